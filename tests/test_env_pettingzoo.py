@@ -19,7 +19,8 @@ CONFIGS = {
     "fleet-4x20-poisson": dict(n_shuttles=4, grid_size=20, demand="poisson", poisson_rate=0.4,
                                poisson_horizon=200, observation="full", stay_action=True, reward="service",
                                start_cells=[(2, 2), (17, 2), (2, 17), (17, 17)]),
-    "fleet-masked": dict(n_shuttles=3, grid_size=12, demand="poisson", action_masks=True, stay_action=True),
+    "fleet-masked-heading": dict(n_shuttles=3, grid_size=12, demand="poisson", action_masks=True, stay_action=True,
+                                 observation="full", observation_frame="heading"),
 }
 
 

@@ -154,6 +154,43 @@ def test_service_reward_charges_each_passenger_step():
     assert rewards[A] == rewards[B] == -2.0
 
 
+HEADING_NAMES = ["north", "east", "south", "west"]
+
+
+def _rotated(cell, size=8):  # a quarter turn clockwise: north becomes east
+    return [cell[1], size - 1 - cell[0]]
+
+
+def test_heading_frame_observation_is_the_same_in_a_rotated_world():
+    """Turn the whole world (shuttles, requests, headings) a quarter: what each shuttle sees ahead
+    and to its right does not change, only its absolute position (features 4-5) does."""
+    requests = [req((1, 6), (5, 2)), req((6, 6), (0, 1)), req((3, 0), (7, 7), t=2)]
+    cells, headings = [(1, 2), (5, 4)], [0, 3]
+    actions = [{A: 0, B: 2}, {A: 2, B: 0}, {A: 0, B: 1}, {A: 1, B: 0}]
+
+    def run(turns):
+        rot = lambda c: c if turns == 0 else _rotated(c)  # noqa: E731
+        env = shuttle_v0.parallel_env(
+            n_shuttles=2, grid_size=8, guidance="off", demand="scenario", observation="full",
+            observation_frame="heading", start_cells=[rot(c) for c in cells],
+            start_headings=[HEADING_NAMES[(h + turns) % 4] for h in headings],
+            scenario=[req(rot(r["origin"]), rot(r["destination"]), r["request_time"]) for r in requests])
+        obs, _ = env.reset(seed=0)
+        seen = [obs]
+        for step in actions:
+            obs, *_ = env.step(step)
+            seen.append(obs)
+        return seen
+
+    for plain, turned in zip(run(0), run(1)):
+        for agent in (A, B):
+            same = np.r_[0:4, 6:len(plain[agent])]
+            np.testing.assert_allclose(plain[agent][same], turned[agent][same], atol=1e-6)
+    first = run(0)[0][A]
+    assert first[:4].tolist() == pytest.approx([5 / 7, 6 / 7, 2 / 7, 1 / 7])  # free cells ahead, right, behind, left
+    assert first[8 + 4 * 6 + 1: 8 + 4 * 6 + 3].tolist() == pytest.approx([4 / 8, 0.0])  # nearest origin (1, 6): 4 ahead
+
+
 def test_paper_reset_observation_for_seed_0():
     obs, _ = shuttle_v0.parallel_env(faithful=True).reset(seed=0)
     np.testing.assert_allclose(obs[A], [1, 0, 4 / 18, 0, 0.5, 0.5, 0, 0.8, 0.6, 0.5, 0.5], atol=1e-6)
@@ -198,6 +235,8 @@ def test_reset_options_scenario_overrides_demand_for_one_episode():
     ({"start_headings": ["up"]}, "heading"),
     ({"demand": "scenario"}, "scenario"),
     ({"render_mode": "vr"}, "render_mode"),
+    ({"observation_frame": "polar"}, "observation_frame"),
+    ({"observation_frame": "heading"}, "observation='full'"),
 ])
 def test_bad_config_values_name_the_problem(kwargs, message):
     with pytest.raises(ValueError, match=message):

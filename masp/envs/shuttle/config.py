@@ -17,6 +17,7 @@ Cell = tuple[int, int]
 
 HEADINGS = ("north", "east", "south", "west")
 OBSERVATIONS = ("paper", "full")
+OBSERVATION_FRAMES = ("grid", "heading")
 GUIDANCES = ("paper", "off")
 REWARDS = ("paper", "service")
 REWARD_SHARING = ("individual", "team")
@@ -68,6 +69,7 @@ class ShuttleConfig:
     observation: str = "paper"
     max_waiting_observed: int = 8  # "full" observation and state(): waiting requests listed
     max_onboard_observed: int = 6  # "full" observation and state(): onboard requests listed
+    observation_frame: str = "grid"  # "full" observation: offsets in grid axes or (ahead, right) of the heading
     action_masks: bool = False
     stay_action: bool = False
     guidance: str = "paper"
@@ -120,6 +122,10 @@ class ShuttleConfig:
                 _check_int(self, name, 1)
         _check_choice(self, "demand", DEMANDS)
         _check_choice(self, "observation", OBSERVATIONS)
+        _check_choice(self, "observation_frame", OBSERVATION_FRAMES)
+        if self.observation_frame != "grid" and self.observation != "full":
+            raise ValueError(f"observation_frame={self.observation_frame!r} needs observation='full' "
+                             f"(the paper's 11 floats have a fixed layout)")
         _check_choice(self, "guidance", GUIDANCES)
         _check_choice(self, "reward", REWARDS)
         _check_choice(self, "reward_sharing", REWARD_SHARING)

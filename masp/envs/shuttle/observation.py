@@ -86,24 +86,54 @@ def paper_observation(shuttle: Shuttle, state: EpisodeState, config: ShuttleConf
 
 
 def full_observations(state: EpisodeState, config: ShuttleConfig) -> np.ndarray:
-    """The "full" view of every shuttle at once, shape (n_shuttles, observation_size)."""
+    """The "full" view of every shuttle at once, shape (n_shuttles, observation_size).
+
+    In the "grid" frame offsets are (dx, dy) in grid axes and the shuttle's own block is its
+    position and heading. In the "heading" frame every offset is (ahead, right) of the shuttle's
+    heading, the frame its actions live in, and the own block starts with the free cells ahead,
+    right, behind and left before the grid's edge: "the target is ahead" then reads the same
+    whichever way the shuttle faces.
+    """
     w, h = config.grid_size
     t, horizon = state.t, config.max_cycles
     n = len(state.shuttles)
     out = np.zeros((n, observation_size(config)), np.float32)
     pos = np.array([s.cell for s in state.shuttles], np.float32)
-    scale = np.array([w, h], np.float32)
-    out[:, 0:2] = pos / scale
-    out[np.arange(n), 2 + np.array([s.heading for s in state.shuttles])] = 1.0
+    headings = np.array([s.heading for s in state.shuttles])
+    if config.observation_frame == "heading":
+        side = float(max(w, h))
+        # rows: the shuttle's ahead and right unit vectors in grid axes
+        axes = np.stack([np.array(FORWARD)[headings], np.array(FORWARD)[(headings + 1) % 4]], 1).astype(np.float32)
+
+        def offsets(deltas: np.ndarray, who=slice(None)) -> np.ndarray:  # (m, k, 2) grid -> (ahead, right)
+            return np.einsum("nkd,nad->nka", deltas, axes[who]) / side
+
+        room = np.stack([h - 1 - pos[:, 1], w - 1 - pos[:, 0], pos[:, 1], pos[:, 0]], 1)  # N, E, S, W
+        turn = (np.arange(4)[None, :] + headings[:, None]) % 4  # ahead, right, behind, left
+        out[:, 0:4] = np.take_along_axis(room, turn, 1) / (side - 1)
+        out[:, 4:6] = pos / np.array([w, h], np.float32)
+    else:
+        scale = np.array([w, h], np.float32)
+
+        def offsets(deltas: np.ndarray, who=slice(None)) -> np.ndarray:
+            return deltas / scale
+
+        out[:, 0:2] = pos / scale
+        out[np.arange(n), 2 + headings] = 1.0
     out[:, 6] = [len(s.onboard) / config.capacity for s in state.shuttles]
     out[:, 7] = t / horizon
     col = OWN_FEATURES
     k_on = config.max_onboard_observed
     for i, s in enumerate(state.shuttles):
-        for j, p in enumerate(s.onboard[:k_on]):
-            base = col + ONBOARD_FEATURES * j
-            out[i, base:base + 4] = (1.0, (p.destination[0] - s.x) / w, (p.destination[1] - s.y) / h,
-                                     min(1.0, (t - p.pickup_time) / horizon))
+        onboard = s.onboard[:k_on]
+        if not onboard:
+            continue
+        deltas = np.array([p.destination for p in onboard], np.float32) - pos[i]
+        block = np.empty((len(onboard), ONBOARD_FEATURES), np.float32)
+        block[:, 0] = 1.0
+        block[:, 1:3] = offsets(deltas[None], [i])[0]
+        block[:, 3] = [min(1.0, (t - p.pickup_time) / horizon) for p in onboard]
+        out[i, col:col + block.size] = block.reshape(-1)
     col += ONBOARD_FEATURES * k_on
     k_wait = config.max_waiting_observed
     waiting = [p for p in state.waiting if p.status == WAITING]
@@ -111,24 +141,23 @@ def full_observations(state: EpisodeState, config: ShuttleConfig) -> np.ndarray:
         origins = np.array([p.origin for p in waiting], np.float32)
         trips = np.array([p.destination for p in waiting], np.float32) - origins
         waits = np.minimum(1.0, np.array([t - p.request_time for p in waiting], np.float32) / horizon)
-        rel = (origins[None, :, :] - pos[:, None, :]) / scale  # (n, W, 2)
-        dist = np.abs(origins[None, :, :] - pos[:, None, :]).sum(-1)
+        deltas = origins[None, :, :] - pos[:, None, :]  # (n, W, 2)
+        dist = np.abs(deltas).sum(-1)
         k = min(k_wait, len(waiting))
         nearest = np.argsort(dist, axis=1, kind="stable")[:, :k]  # ties: longest-waiting first
+        rows = np.arange(n)[:, None]
         block = np.empty((n, k, WAITING_FEATURES), np.float32)
         block[:, :, 0] = 1.0
-        block[:, :, 1:3] = rel[np.arange(n)[:, None], nearest]
-        block[:, :, 3:5] = trips[nearest] / scale
+        block[:, :, 1:3] = offsets(deltas[rows, nearest])
+        block[:, :, 3:5] = offsets(trips[nearest])
         block[:, :, 5] = waits[nearest]
         out[:, col:col + k * WAITING_FEATURES] = block.reshape(n, -1)
     col += WAITING_FEATURES * k_wait
     if n > 1:
         loads = np.array([len(s.onboard) / config.capacity for s in state.shuttles], np.float32)
-        for i in range(n):
-            others = [(i + k) % n for k in range(1, n)]  # fixed order relative to the observer
-            rel = (pos[others] - pos[i]) / scale
-            block = np.concatenate([rel, loads[others, None]], axis=1)
-            out[i, col:] = block.reshape(-1)
+        others = (np.arange(n)[:, None] + np.arange(1, n)[None, :]) % n  # fixed order relative to the observer
+        block = np.concatenate([offsets(pos[others] - pos[:, None, :]), loads[others][..., None]], axis=2)
+        out[:, col:] = block.reshape(n, -1)
     return out
 
 
