@@ -13,8 +13,10 @@ from imitation.data.types import TrajectoryWithRew
 from masp.algos.demonstrations import (
     import_published,
     load_demonstrations,
+    make_expert,
     play,
     record_expert,
+    rollout_policy,
     save_demonstrations,
 )
 from masp.envs import ShuttleGymEnv
@@ -49,6 +51,26 @@ def test_record_expert_is_seeded_and_rejects_unknown_experts(nearest_demos):
     assert all(np.array_equal(a.acts, b.acts) for a, b in zip(nearest_demos, again))
     with pytest.raises(ValueError, match="unknown expert policy 'oracle'"):
         record_expert(PAPER, "oracle", 1, seed=0)
+
+
+class Stay:
+    name = "stay"
+
+    def reset(self, env, seed=None):
+        self.env = env
+
+    def act(self, observations, infos):
+        return {agent: 3 for agent in observations}
+
+
+def test_with_an_executor_the_executor_drives_and_the_expert_labels():
+    env_kwargs = {"guidance": "off", "stay_action": True, "max_cycles": 20}
+    (traj,) = rollout_policy(env_kwargs, make_expert("nearest"), 1, seed=4, executor=Stay())
+    (alone,) = record_expert(env_kwargs, "nearest", 1, seed=4)
+    assert len(traj.acts) == 20 and not traj.terminal  # nobody moved, so nobody was served in time
+    np.testing.assert_array_equal(traj.obs[:, 4:6], np.repeat(traj.obs[:1, 4:6], 21, axis=0))  # x, y never change
+    assert traj.acts[0] == alone.acts[0] != 3  # the stored label is the expert's, taken in the same state
+    assert (traj.acts != 3).all()  # the expert always wants to go somewhere: it never chose to stay
 
 
 def test_save_load_round_trip(tmp_path, nearest_demos):

@@ -12,7 +12,7 @@ import pytest
 import torch as th
 import yaml
 
-from masp.algos.demonstrations import record_expert, rollout_policy, save_demonstrations
+from masp.algos.demonstrations import load_demonstrations, record_expert, rollout_policy, save_demonstrations
 from masp.algos.gail import (
     LearnedPolicy,
     TrainConfig,
@@ -212,8 +212,8 @@ def test_paper_config_is_table_1():
 
 
 def test_config_errors_name_the_problem(tmp_path):
-    with pytest.raises(ValueError, match=r"stages\.1\.algo: Input should be 'bc', 'gail' or 'ppo' \(got 'dagger'\)"):
-        tiny_config(stages=[{"algo": "gail", "timesteps": 10}, {"algo": "dagger", "timesteps": 10}])
+    with pytest.raises(ValueError, match=r"stages\.1\.algo: Input should be 'bc', 'dagger', 'gail' or 'ppo' \(got 'sac'\)"):
+        tiny_config(stages=[{"algo": "gail", "timesteps": 10}, {"algo": "sac", "timesteps": 10}])
     with pytest.raises(ValueError, match=r"stages\.0\.learning_rat: Extra inputs are not permitted"):
         tiny_config(stages=[{"algo": "ppo", "timesteps": 10, "learning_rat": 1e-3}])
     with pytest.raises(ValueError, match=r"stages\.0\.timesteps: Input should be greater than 0"):
@@ -267,6 +267,29 @@ def test_behaviour_cloning_stage_fits_the_expert_then_ppo_continues_from_it(tmp_
     np.testing.assert_allclose(ppo["probe_before_first_update"], bc["probe_end"], atol=1e-6)
     demos_meta = json.loads((tmp_path / "demonstrations.json").read_text())
     assert demos_meta["noise"] == 0.2
+
+
+def test_dagger_stage_grows_the_data_with_expert_labels_and_resumes_from_its_own_data(tmp_path):
+    dagger = {"algo": "dagger", "n_epochs": 5, "batch_size": 256, "learning_rate": 3e-3,
+              "dagger_rounds": 2, "dagger_episodes": 3}
+    stages = [{"algo": "bc", "n_epochs": 20, "batch_size": 256, "learning_rate": 3e-3}, dagger]
+    config = tiny_config(expert={"policy": "nearest", "n_episodes": 10}, stages=stages)
+    train(config, tmp_path / "run", progress=False)
+    bc, stage = json.loads((tmp_path / "run" / "progress.json").read_text())["stages"]
+    first, second = stage["rounds"]
+    assert bc["transitions"] < first["transitions"] < second["transitions"] == stage["transitions"]
+    assert stage["action_agreement"] > 0.6  # chance is 1/3
+    data, metadata = load_demonstrations(tmp_path / "run" / "stage_1_dagger_demonstrations.npz", PAPER)
+    assert len(data) == 10 + 2 * 3 and metadata["dagger_stage"] == 1
+    # a further DAgger stage, resumed from the first one's checkpoint, starts from its grown data set
+    longer = tiny_config(expert={"policy": "nearest", "n_episodes": 10}, stages=[*stages, dagger])
+    train(longer, tmp_path / "run", resume_from=tmp_path / "run" / "stage_1_dagger.zip", progress=False)
+    resumed = json.loads((tmp_path / "run" / "progress.json").read_text())["stages"][2]
+    assert resumed["rounds"][0]["transitions"] > stage["transitions"]
+    with pytest.raises(ValueError, match="DAgger stage needs `expert`"):
+        tiny_config(expert=None, demonstrations=str(tmp_path / "run" / "demonstrations.npz"), stages=[dagger])
+    with pytest.raises(ValueError, match="a ppo stage needs `timesteps`"):
+        tiny_config(stages=[{"algo": "ppo"}])
 
 
 def test_noisy_expert_rollouts_store_the_experts_actions():

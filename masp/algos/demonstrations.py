@@ -89,7 +89,8 @@ def observation_size(env: ShuttleGymEnv) -> int:
 
 
 def rollout_policy(env_kwargs: dict, policy: Policy, n_episodes: int, seed: int,
-                   env: ShuttleGymEnv | None = None, noise: float = 0.0) -> list[TrajectoryWithRew]:
+                   env: ShuttleGymEnv | None = None, noise: float = 0.0,
+                   executor: Policy | None = None) -> list[TrajectoryWithRew]:
     """Play ``n_episodes`` episodes (seeds ``seed``, ``seed + 1``, ...) with a Policy-protocol policy.
 
     Each action is stored with the observation it was taken in (the published recorder paired it with
@@ -97,6 +98,8 @@ def rollout_policy(env_kwargs: dict, policy: Policy, n_episodes: int, seed: int,
     With ``noise`` > 0, a uniformly random action is *executed* with that probability while the
     policy's own action is *stored* (DART, Laskey et al. 2017): the data then shows how the expert
     recovers from states it would never reach itself, which a cloned policy will visit.
+    With an ``executor`` (DAgger, Ross et al. 2011) the executor's action is executed and ``policy``
+    only labels the states the executor visits; rewards are then the executor's.
     """
     if not 0.0 <= noise < 1.0:
         raise ValueError(f"noise must be in [0, 1), got {noise!r}")
@@ -110,11 +113,15 @@ def rollout_policy(env_kwargs: dict, policy: Policy, n_episodes: int, seed: int,
         episode_seed = seed + episode
         obs, info = env.reset(seed=episode_seed)
         policy.reset(env.parallel, episode_seed)
+        if executor is not None:
+            executor.reset(env.parallel, episode_seed)
         observations, actions, rewards, infos = [observation_array(obs)], [], [], []
         terminated = truncated = False
         while not (terminated or truncated):
             action = int(policy.act({agent: obs}, {agent: info})[agent])
-            executed = int(rng.integers(env.action_space.n)) if noise and rng.random() < noise else action
+            executed = action if executor is None else int(executor.act({agent: obs}, {agent: info})[agent])
+            if noise and rng.random() < noise:
+                executed = int(rng.integers(env.action_space.n))
             obs, reward, terminated, truncated, info = env.step(executed)
             observations.append(observation_array(obs))
             actions.append(action)

@@ -96,10 +96,13 @@ class StageConfig(_Strict):
 
     ``bc`` (behaviour cloning on the demonstrations) uses ``n_epochs``, ``batch_size``,
     ``learning_rate`` and ``gamma`` (the critic's return targets) and ignores ``timesteps``.
+    ``dagger`` runs ``dagger_rounds`` rounds of: play ``dagger_episodes`` episodes with the current
+    policy, label every visited state with the expert planner's action, add them to the data, clone
+    again (as ``bc``). It needs ``expert`` (a planner to ask) and ignores ``timesteps``.
     """
 
-    algo: Literal["bc", "gail", "ppo"]
-    timesteps: int = Field(gt=0)  # rounded up to whole rollouts of n_steps * n_envs
+    algo: Literal["bc", "dagger", "gail", "ppo"]
+    timesteps: int = Field(1, gt=0)  # rounded up to whole rollouts of n_steps * n_envs
     learning_rate: float = Field(3e-4, gt=0)
     n_steps: int = Field(2048, gt=1)
     batch_size: int = Field(64, gt=1)
@@ -110,6 +113,14 @@ class StageConfig(_Strict):
     ent_coef: float = Field(0.0, ge=0)
     vf_coef: float = Field(0.5, ge=0)
     max_grad_norm: float = Field(0.5, gt=0)
+    dagger_rounds: int = Field(4, gt=0)
+    dagger_episodes: int = Field(200, gt=0)
+
+    @model_validator(mode="after")
+    def _check_timesteps(self) -> StageConfig:
+        if self.algo in ("gail", "ppo") and "timesteps" not in self.model_fields_set:
+            raise ValueError(f"a {self.algo} stage needs `timesteps`")
+        return self
 
 
 class ExpertConfig(_Strict):
@@ -175,6 +186,8 @@ class TrainConfig(_Strict):
                 self.demonstrations is None):
             raise ValueError("a BC or GAIL stage needs exactly one of `expert` (record a planner) "
                              "or `demonstrations` (a file)")
+        if any(s.algo == "dagger" for s in self.stages) and self.expert is None:
+            raise ValueError("a DAgger stage needs `expert`: the planner that labels the visited states")
         return self
 
     @classmethod
@@ -419,6 +432,26 @@ def behaviour_clone(model: PPO, trajectories: Sequence[TrajectoryWithRew], stage
     return {"transitions": len(obs), "action_agreement": agreement}
 
 
+def dagger(model: PPO, data: list[TrajectoryWithRew], stage: StageConfig, config: TrainConfig, seed: int,
+           progress: bool) -> tuple[list[TrajectoryWithRew], dict]:
+    """DAgger (Ross et al. 2011): the policy drives, the expert planner labels what it sees, and the
+    policy is cloned again on everything gathered so far. Cloning alone trains on the expert's own
+    states only; a clone's small mistakes lead it to states the expert never showed it, where its
+    mistakes compound. Returns the grown data set and, per round, the clone's fit and the W+IV of
+    the episodes it drove. Episodes use seeds apart from the expert's and the evaluation's."""
+    expert = demos.make_expert(config.expert.policy)
+    learner = LearnedPolicy(model, deterministic=True)
+    rounds = []
+    for k in tqdm(range(stage.dagger_rounds), desc="dagger", unit="round", disable=not progress):
+        episode_seed = config.expert.seed + config.expert.n_episodes + (seed % 1000 + k) * stage.dagger_episodes
+        visited = demos.rollout_policy(config.env, expert, stage.dagger_episodes, episode_seed,
+                                       noise=config.expert.noise, executor=learner)
+        data = data + visited
+        fit = behaviour_clone(model, data, stage, seed + k)
+        rounds.append({"driven_mean_service": summarize(visited)["mean_service"], **fit})
+    return data, {**rounds[-1], "rounds": rounds}
+
+
 def _discounted(rewards: np.ndarray, gamma: float) -> np.ndarray:
     out, running = np.empty(len(rewards), np.float32), 0.0
     for i in range(len(rewards) - 1, -1, -1):
@@ -491,7 +524,7 @@ class StageMonitor(BaseCallback):
 # Training
 # --------------------------------------------------------------------------------------------------
 
-STAGE_FILE = re.compile(r"stage_(\d+)_(bc|gail|ppo)\.zip$")
+STAGE_FILE = re.compile(r"stage_(\d+)_(bc|dagger|gail|ppo)\.zip$")
 
 
 def stage_name(index: int, stage: StageConfig) -> str:
@@ -590,7 +623,7 @@ def train(config: TrainConfig | str | Path, run_dir: str | Path, resume_from: st
     curves = run_dir / "curves.csv"
     clock = [0.0]
     uses_gail = any(s.algo == "gail" for s in config.stages)
-    uses_demonstrations = any(s.algo in ("bc", "gail") for s in config.stages)
+    uses_demonstrations = any(s.algo in ("bc", "dagger", "gail") for s in config.stages)
     probe = probe_observations(config)
 
     completed: list[dict] = []
@@ -618,6 +651,10 @@ def train(config: TrainConfig | str | Path, run_dir: str | Path, resume_from: st
             reward_net.load_state_dict(disc_state["reward_net"])
     if uses_demonstrations:
         expert = expert_demonstrations(config, run_dir)
+        aggregated = [run_dir / f"{stage_name(k, config.stages[k])}_demonstrations.npz" for k in range(start)
+                      if config.stages[k].algo == "dagger"]
+        if aggregated:  # resuming after a DAgger stage: its data set, not the first recording
+            expert = demos.load_demonstrations(aggregated[-1], config.env)[0]
         gail_expert = expert
         if config.gail.fixed_horizon:
             rng = np.random.default_rng(config.seed)
@@ -627,12 +664,17 @@ def train(config: TrainConfig | str | Path, run_dir: str | Path, resume_from: st
         stage = config.stages[index]
         name = stage_name(index, stage)
         apply_stage(model, stage)
-        if stage.algo == "bc":
+        if stage.algo in ("bc", "dagger"):
             wall_before = time.perf_counter()
-            fit = behaviour_clone(model, expert, stage, config.seed + 1000 * index)
+            if stage.algo == "bc":
+                fit = behaviour_clone(model, expert, stage, config.seed + 1000 * index)
+            else:
+                expert, fit = dagger(model, expert, stage, config, config.seed + 1000 * index, progress)
+                demos.save_demonstrations(run_dir / f"{name}_demonstrations.npz", expert,
+                                          {"env": config.env, "expert": config.expert.policy, "dagger_stage": index})
             checkpoint = run_dir / f"{name}.zip"
             model.save(checkpoint)
-            completed.append({"index": index, "algo": "bc", "checkpoint": checkpoint.name, **fit,
+            completed.append({"index": index, "algo": stage.algo, "checkpoint": checkpoint.name, **fit,
                               "wall_s": time.perf_counter() - wall_before, "requested": stage.model_dump(),
                               "probe_end": action_probabilities(model, probe).tolist()})
             _write_json(run_dir / "progress.json", {"config": _config_dump(config), "stages": completed})
@@ -688,7 +730,8 @@ def train(config: TrainConfig | str | Path, run_dir: str | Path, resume_from: st
 
     final = run_dir / "ppo_final.zip"
     model.save(final)
-    plot_curves(curves, run_dir / "curves.png")
+    if curves.exists():  # a schedule of bc stages only never steps an env
+        plot_curves(curves, run_dir / "curves.png")
     if config.eval.n_episodes:
         _write_json(run_dir / "eval.json", evaluate(config, final))
     return final
