@@ -212,7 +212,8 @@ def test_paper_config_is_table_1():
 
 
 def test_config_errors_name_the_problem(tmp_path):
-    with pytest.raises(ValueError, match=r"stages\.1\.algo: Input should be 'bc', 'dagger', 'gail' or 'ppo' \(got 'sac'\)"):
+    unknown = r"stages\.1\.algo: Input should be 'bc', 'dagger', 'gail' or 'ppo' \(got 'sac'\)"
+    with pytest.raises(ValueError, match=unknown):
         tiny_config(stages=[{"algo": "gail", "timesteps": 10}, {"algo": "sac", "timesteps": 10}])
     with pytest.raises(ValueError, match=r"stages\.0\.learning_rat: Extra inputs are not permitted"):
         tiny_config(stages=[{"algo": "ppo", "timesteps": 10, "learning_rat": 1e-3}])
