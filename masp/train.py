@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import csv
 import json
-from dataclasses import fields
+from dataclasses import dataclass, fields
 from pathlib import Path
 
 from masp.yaml_config import load_yaml
@@ -58,14 +58,75 @@ def shuttle_env_factory(env_kwargs: dict):
     return partial(ShuttleParallelEnv, **env_kwargs)
 
 
+@dataclass
+class FleetPretrainConfig:
+    """Warm start of the MAPPO actor: clone a planner's fleet episodes, then DAgger rounds (the actor
+    drives, the planner labels every shuttle's action, clone again on all data so far)."""
+
+    expert: str = "nearest"
+    n_episodes: int = 300
+    noise: float = 0.2  # DART: executed actions randomised with this probability, labels the expert's
+    seed: int = 10_000  # apart from training (mappo.seed) and evaluation seeds
+    epochs: int = 30
+    batch_size: int = 1024
+    learning_rate: float = 1e-3
+    dagger_rounds: int = 0
+    dagger_episodes: int = 100
+    dagger_epochs: int = 10
+
+    def __post_init__(self) -> None:
+        from masp.algos.demonstrations import EXPERTS
+
+        if self.expert not in EXPERTS:
+            raise ValueError(f"pretrain.expert must be one of {sorted(EXPERTS)}, got {self.expert!r}")
+        for name in ("n_episodes", "epochs", "batch_size", "dagger_episodes", "dagger_epochs"):
+            value = getattr(self, name)
+            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
+                raise ValueError(f"pretrain.{name} must be an integer >= 1, got {value!r}")
+        if not isinstance(self.dagger_rounds, int) or self.dagger_rounds < 0:
+            raise ValueError(f"pretrain.dagger_rounds must be an integer >= 0, got {self.dagger_rounds!r}")
+        if not (isinstance(self.noise, int | float) and 0 <= self.noise < 1):
+            raise ValueError(f"pretrain.noise must be in [0, 1), got {self.noise!r}")
+        if not (isinstance(self.learning_rate, int | float) and self.learning_rate > 0):
+            raise ValueError(f"pretrain.learning_rate must be > 0, got {self.learning_rate!r}")
+
+
+def pretrain_mappo(trainer, config: FleetPretrainConfig, env_kwargs: dict, progress: bool) -> dict:
+    """Clone ``config.expert`` into ``trainer``'s actor (plus DAgger rounds); returns the record."""
+    import numpy as np
+    from tqdm.auto import tqdm
+
+    from masp.algos.demonstrations import record_fleet
+    from masp.eval.methods import CheckpointedPolicy
+
+    data = record_fleet(env_kwargs, config.expert, config.n_episodes, config.seed, config.noise)
+    record = {"expert": config.expert, "expert_mean_service": float(np.mean(data["mean_service"])),
+              "agreement": trainer.clone(data["obs"], data["masks"], data["actions"], config.epochs,
+                                         config.batch_size, config.learning_rate), "rounds": []}
+    for k in tqdm(range(config.dagger_rounds), desc="dagger", unit="round", disable=not progress):
+        learner = CheckpointedPolicy("mappo", trainer.policy(deterministic=True))
+        seed = config.seed + config.n_episodes + k * config.dagger_episodes
+        visited = record_fleet(env_kwargs, config.expert, config.dagger_episodes, seed, config.noise, learner)
+        data = {key: np.concatenate([data[key], visited[key]]) for key in ("obs", "masks", "actions")}
+        agreement = trainer.clone(data["obs"], data["masks"], data["actions"], config.dagger_epochs,
+                                  config.batch_size, config.learning_rate)
+        record["rounds"].append({"driven_mean_service": float(np.mean(visited["mean_service"])),
+                                 "agreement": agreement, "samples": int(data["actions"].size)})
+    return record
+
+
 def train_mappo(data: dict, run_dir: Path, resume_from: str | None, progress: bool) -> Path:
     from masp.algos.mappo import MAPPO, MAPPOConfig
 
     values = {**data.get("mappo", {}), "log_dir": str(run_dir / "tb"), "checkpoint_dir": str(run_dir),
               "progress_bar": progress}
     config = _build(MAPPOConfig, values, "mappo")
+    pretrain = _build(FleetPretrainConfig, data["pretrain"], "pretrain") if data.get("pretrain") else None
     trainer = MAPPO(shuttle_env_factory(data.get("env", {})), config)
     try:
+        if pretrain is not None and resume_from is None:  # a checkpoint already holds the cloned actor
+            record = pretrain_mappo(trainer, pretrain, data.get("env", {}), progress)
+            (run_dir / "pretrain.json").write_text(json.dumps(record, indent=2))
         history = trainer.train(resume_from=resume_from)
         final = run_dir / "mappo_final.pt"
         trainer.save(final)

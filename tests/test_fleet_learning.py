@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import pytest
+import torch
 
+from masp.algos.demonstrations import record_fleet
 from masp.algos.mappo import MAPPO, MAPPOConfig, MAPPOPolicy, RandomPolicy, evaluate_policy, inspect_env
 from masp.envs.shuttle.env import ShuttleParallelEnv
-from masp.train import shuttle_env_factory
+from masp.train import FleetPretrainConfig, pretrain_mappo, shuttle_env_factory
 
 # Two shuttles, three requests at t = 0 on a 5x5 grid: a random fleet serves most of them late
 # within the 30-step limit, a trained one drives to them.
@@ -66,3 +68,46 @@ def test_checkpoint_for_another_env_is_rejected(tmp_path):
     observations, _ = ShuttleParallelEnv(**{**SMALL_FLEET, "max_waiting_observed": 5}).reset(seed=0)
     with pytest.raises(ValueError, match="expected"):
         policy.act(observations)
+
+
+def test_cloning_a_planner_into_the_shared_actor_then_dagger_rounds(tmp_path):
+    env = {**SMALL_FLEET, "observation_frame": "heading"}
+    trainer = MAPPO(shuttle_env_factory(env), small_config(total_timesteps=240))
+    config = FleetPretrainConfig(expert="nearest", n_episodes=40, noise=0.1, epochs=40, batch_size=256,
+                                 dagger_rounds=2, dagger_episodes=10, dagger_epochs=5)
+    record = pretrain_mappo(trainer, config, env, progress=False)
+    data = record_fleet(env, "nearest", 20, seed=777)  # episodes the clone was not fitted on
+    with torch.no_grad():
+        logits = trainer.actor(torch.as_tensor(data["obs"]), torch.as_tensor(data["masks"], dtype=torch.bool))
+    held_out = float((logits.argmax(-1).numpy() == data["actions"]).mean())
+    assert held_out > 0.6, held_out
+    first, second = record["rounds"]
+    assert first["samples"] < second["samples"]
+    trainer.close()
+
+
+def test_clone_refuses_expert_actions_the_mask_forbids():
+    trainer = MAPPO(shuttle_env_factory(SMALL_FLEET), small_config())
+    data = record_fleet(SMALL_FLEET, "dispatch", 2, seed=0)
+    data["masks"][0, 0, data["actions"][0, 0]] = 0
+    with pytest.raises(ValueError, match="forbidden by their action mask"):
+        trainer.clone(data["obs"], data["masks"], data["actions"], 1, 64, 1e-3)
+
+
+def test_critic_warmup_updates_leave_the_actor_alone():
+    trainer = MAPPO(shuttle_env_factory(SMALL_FLEET), small_config(total_timesteps=480, critic_warmup_updates=2))
+    actor = [p.detach().clone() for p in trainer.actor.parameters()]
+    critic = [p.detach().clone() for p in trainer.critic.parameters()]
+    trainer.train(total_timesteps=480)  # two updates of 8 copies x 30 steps
+    assert all(torch.equal(a, b) for a, b in zip(actor, trainer.actor.parameters()))
+    assert not all(torch.equal(a, b) for a, b in zip(critic, trainer.critic.parameters()))
+    trainer.train(total_timesteps=720)  # the third update moves the actor
+    assert not all(torch.equal(a, b) for a, b in zip(actor, trainer.actor.parameters()))
+    trainer.close()
+
+
+def test_bad_pretrain_values_name_the_field():
+    with pytest.raises(ValueError, match="pretrain.expert"):
+        FleetPretrainConfig(expert="oracle")
+    with pytest.raises(ValueError, match="pretrain.noise"):
+        FleetPretrainConfig(noise=1.0)

@@ -146,6 +146,8 @@ def route_cost(start: Cell, t: int, stops: list[Stop], onboard: int, capacity: i
 class RoutePolicy(_PlannerBase):
     """Shuttles follow per-shuttle stop lists; subclasses decide how the lists are (re)made."""
 
+    every_step = False  # plan at every step with work left, not only when a request appears
+
     def reset(self, env: ShuttleParallelEnv, seed: int | None = None) -> None:
         super().reset(env, seed)
         self.routes: list[list[Stop]] = [[] for _ in env.world.shuttles]
@@ -155,8 +157,8 @@ class RoutePolicy(_PlannerBase):
         world = self.env.world
         new = [p for p in world.waiting if p.status == WAITING and id(p) not in self.known]
         self._reconcile()
-        if new:
-            self.known.update(id(p) for p in new)
+        self.known.update(id(p) for p in new)
+        if new or (self.every_step and any(self.routes)):
             self.plan(new)
         return [route[0].cell if route else None for route in self.routes]
 
@@ -221,7 +223,9 @@ def cheapest_insertion(shuttle: Shuttle, t: int, route: list[Stop], stops: list[
 
 
 class RollingHorizonPolicy(RoutePolicy):
-    """Re-plan all routes with ``solve`` whenever a request appears.
+    """Re-plan all routes with ``solve`` whenever a request appears (or, with ``every_step``, at
+    every step with work left: the actions then depend on the present state only, which is what an
+    expert that labels states someone else visited must do).
 
     ``solve(world, capacity) -> list[list[Stop]]`` sees the present only: shuttles, their onboard
     passengers and the waiting requests; see ``masp.algos.replan`` for the exact and OR-Tools ones.
@@ -229,9 +233,10 @@ class RollingHorizonPolicy(RoutePolicy):
     routes instead (cheapest insertion), and ``fallbacks`` counts how often that happened.
     """
 
-    def __init__(self, solve: Callable, name: str) -> None:
+    def __init__(self, solve: Callable, name: str, every_step: bool = False) -> None:
         self.solve = solve
         self.name = name
+        self.every_step = every_step
         self.fallbacks = 0
 
     def plan(self, new: list[Passenger]) -> None:

@@ -46,10 +46,12 @@ from typing import Any
 import numpy as np
 from imitation.data.types import TrajectoryWithRew
 
-from masp.algos.baselines import InsertionDispatcher, NearestPolicy, WaitAwarePolicy
+from masp.algos.baselines import InsertionDispatcher, NearestPolicy, RollingHorizonPolicy, WaitAwarePolicy
 from masp.algos.policy import GuidedPolicy, Policy
+from masp.algos.replan import exact_replanner
 from masp.envs.gym import ShuttleGymEnv
 from masp.envs.shuttle.config import build_config
+from masp.envs.shuttle.env import ShuttleParallelEnv
 
 FORMAT_NAME = "masp-demonstrations"
 FORMAT_VERSION = 1
@@ -60,6 +62,8 @@ EXPERTS: dict[str, Callable[[], Policy]] = {
     "nearest": NearestPolicy,
     "wait_aware": WaitAwarePolicy,
     "dispatch": InsertionDispatcher,
+    # one shuttle only; re-planned every step, so its labels on states a learner visits are its own
+    "rolling_exact": lambda: RollingHorizonPolicy(exact_replanner(), "rolling_exact", every_step=True),
 }
 
 
@@ -132,6 +136,45 @@ def rollout_policy(env_kwargs: dict, policy: Policy, n_episodes: int, seed: int,
             infos=np.array(infos, dtype=object), terminal=bool(terminated),
             rews=np.asarray(rewards, dtype=np.float32)))
     return trajectories
+
+
+def record_fleet(env_kwargs: dict, policy: Policy | str, n_episodes: int, seed: int, noise: float = 0.0,
+                 executor: Policy | None = None) -> dict[str, np.ndarray]:
+    """Every shuttle's observation, action mask and ``policy``'s action at every step of ``n_episodes``
+    episodes of ``ShuttleParallelEnv(**env_kwargs)`` (any fleet size), for cloning a shared actor.
+
+    Returns ``obs`` (steps, shuttles, D), ``masks`` (steps, shuttles, A; all ones without action masks)
+    and ``actions`` (steps, shuttles), plus ``mean_service``, the W+IV of each episode. ``noise`` and
+    ``executor`` as in ``rollout_policy``: each shuttle's executed action is randomised with
+    probability ``noise``, and with an ``executor`` its actions are executed instead of ``policy``'s.
+    """
+    if not 0.0 <= noise < 1.0:
+        raise ValueError(f"noise must be in [0, 1), got {noise!r}")
+    if isinstance(policy, str):
+        policy = make_expert(policy)
+    env = ShuttleParallelEnv(**env_kwargs)
+    n_actions = env.config.n_actions
+    rng = np.random.default_rng(seed)
+    obs_rows, mask_rows, action_rows, services = [], [], [], []
+    for episode in range(n_episodes):
+        observations, infos = env.reset(seed=seed + episode)
+        for driver in (policy, executor):
+            if driver is not None:
+                driver.reset(env, seed + episode)
+        while env.agents:
+            agents = env.possible_agents
+            labels = policy.act(observations, infos)
+            executed = labels if executor is None else executor.act(observations, infos)
+            executed = {a: int(rng.integers(n_actions)) if noise and rng.random() < noise else int(executed[a])
+                        for a in agents}
+            obs_rows.append(np.stack([observation_array(observations[a]) for a in agents]))
+            mask_rows.append(np.stack([observations[a]["action_mask"] if isinstance(observations[a], dict)
+                                       else np.ones(n_actions, np.int8) for a in agents]))
+            action_rows.append([int(labels[a]) for a in agents])
+            observations, _, _, _, infos = env.step(executed)
+        services.append(infos[env.possible_agents[0]]["episode"]["metrics"]["mean_service"])
+    return {"obs": np.stack(obs_rows).astype(np.float32), "masks": np.stack(mask_rows).astype(np.float32),
+            "actions": np.asarray(action_rows, np.int64), "mean_service": np.asarray(services, np.float64)}
 
 
 def record_expert(env_kwargs: dict, policy: Policy | str, n_episodes: int, seed: int,

@@ -126,7 +126,7 @@ class StageConfig(_Strict):
 class ExpertConfig(_Strict):
     """Record the demonstrations from a planner: ``n_episodes`` seeded ``seed``, ``seed + 1``, ..."""
 
-    policy: Literal["guided", "nearest", "wait_aware", "dispatch"]
+    policy: Literal["guided", "nearest", "wait_aware", "dispatch", "rolling_exact"]
     n_episodes: int = Field(125, gt=0)
     noise: float = Field(0.0, ge=0, lt=1)  # DART: executed actions randomised with this probability
     seed: int = 10_000  # apart from training (config.seed) and evaluation seeds
@@ -651,8 +651,8 @@ def train(config: TrainConfig | str | Path, run_dir: str | Path, resume_from: st
             reward_net.load_state_dict(disc_state["reward_net"])
     if uses_demonstrations:
         expert = expert_demonstrations(config, run_dir)
-        aggregated = [run_dir / f"{stage_name(k, config.stages[k])}_demonstrations.npz" for k in range(start)
-                      if config.stages[k].algo == "dagger"]
+        aggregated = [resume_from.parent / f"{stage_name(k, config.stages[k])}_demonstrations.npz"
+                      for k in range(start) if config.stages[k].algo == "dagger"]
         if aggregated:  # resuming after a DAgger stage: its data set, not the first recording
             expert = demos.load_demonstrations(aggregated[-1], config.env)[0]
         gail_expert = expert

@@ -82,6 +82,9 @@ class MAPPOConfig:
 
     actor_lr: float = 5e-4
     critic_lr: float = 5e-4
+    # Updates at the start that train the critic only: after ``clone`` the critic knows nothing, and
+    # PPO on its advantages would first undo much of the cloned behaviour.
+    critic_warmup_updates: int = 0
     adam_eps: float = 1e-5
     anneal_lr: bool = False  # linear decay to 0 over config.total_timesteps
 
@@ -105,6 +108,8 @@ class MAPPOConfig:
         # YAML and JSON give lists; a tuple keeps the config hashable and comparable.
         if isinstance(self.hidden_sizes, list):
             self.hidden_sizes = tuple(self.hidden_sizes)
+        _require("critic_warmup_updates", _is_int(self.critic_warmup_updates) and self.critic_warmup_updates >= 0,
+                 "an integer >= 0")
         for name in ("total_timesteps", "n_envs", "n_steps", "n_epochs", "n_minibatches"):
             _require(name, _is_int(getattr(self, name)) and getattr(self, name) >= 1, "an integer >= 1")
         _require("checkpoint_every", _is_int(self.checkpoint_every) and self.checkpoint_every >= 0,
@@ -787,7 +792,8 @@ class MAPPO:
                 self.actor_optimizer.zero_grad()
                 (policy_loss - cfg.ent_coef * entropy).backward()
                 actor_grad = nn.utils.clip_grad_norm_(self.actor.parameters(), cfg.max_grad_norm)
-                self.actor_optimizer.step()
+                if self.n_updates >= cfg.critic_warmup_updates:
+                    self.actor_optimizer.step()
 
                 values = self.critic(rollout.critic_inputs[idx])
                 value_loss = self._value_loss(values - targets[idx])
@@ -815,6 +821,34 @@ class MAPPO:
         stats["explained_variance"] = float("nan") if return_var == 0 else \
             1.0 - (rollout.returns - rollout.values).var().item() / return_var
         return stats
+
+    def clone(self, observations: np.ndarray, masks: np.ndarray, actions: np.ndarray, epochs: int,
+              batch_size: int, lr: float) -> float:
+        """Behaviour cloning: fit the shared actor to an expert's actions by maximum likelihood.
+
+        ``observations`` (steps, agents, obs_dim), ``masks`` (steps, agents, n_actions) and
+        ``actions`` (steps, agents), one row per joint step. Returns the share of the expert's
+        actions the actor's most likely action matches afterwards. The actor's PPO optimiser is
+        untouched: cloning uses its own.
+        """
+        obs = self._actor_input(self._tensor(np.asarray(observations, np.float32))).flatten(0, 1)
+        mask = self._tensor(np.asarray(masks, bool)).flatten(0, 1)
+        target = self._tensor(np.asarray(actions, np.int64)).flatten()
+        if not (len(obs) == len(mask) == len(target)):
+            raise ValueError(f"clone: {len(obs)} observations, {len(mask)} masks and {len(target)} actions")
+        if not bool(mask.gather(1, target[:, None]).all()):
+            raise ValueError("clone: some expert actions are forbidden by their action mask")
+        optimizer = torch.optim.Adam(self.actor.parameters(), lr=lr, eps=self.config.adam_eps)
+        for _ in range(epochs):
+            order = torch.randperm(len(target), generator=self.rng, device=self.device)
+            for idx in order.split(batch_size):
+                loss = F.cross_entropy(self.actor(obs[idx], mask[idx]), target[idx])
+                optimizer.zero_grad()
+                loss.backward()
+                nn.utils.clip_grad_norm_(self.actor.parameters(), self.config.max_grad_norm)
+                optimizer.step()
+        with torch.no_grad():
+            return float((self.actor(obs, mask).argmax(-1) == target).float().mean())
 
     # ---- training loop --------------------------------------------------------------------------
 

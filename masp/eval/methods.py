@@ -84,7 +84,7 @@ def _learned(options: dict) -> Policy:
     return LearnedPolicy.load(path, deterministic=options.get("deterministic", True))
 
 
-class _Checkpointed:
+class CheckpointedPolicy:
     """A trained multi-agent policy behind the shared interface (its own reset takes only a seed)."""
 
     def __init__(self, name: str, policy) -> None:
@@ -120,7 +120,8 @@ def _mappo(options: dict) -> Policy:
     from masp.algos.mappo import MAPPOPolicy
 
     path = _needs_path("mappo", options, "runs/<run>/mappo_final.pt")
-    return _Checkpointed("mappo", MAPPOPolicy.from_checkpoint(path, deterministic=options.get("deterministic", True)))
+    policy = MAPPOPolicy.from_checkpoint(path, deterministic=options.get("deterministic", True))
+    return CheckpointedPolicy("mappo", policy)
 
 
 def _ippo(options: dict) -> Policy:
