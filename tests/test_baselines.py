@@ -6,13 +6,14 @@ from collections import deque
 
 import pytest
 
-from masp.algos.baselines import InsertionDispatcher, NearestPolicy, WaitAwarePolicy
+from masp.algos.baselines import InsertionDispatcher, NearestPolicy, ReinsertionDispatcher, WaitAwarePolicy
+from masp.algos.demonstrations import make_expert
 from masp.algos.policy import GuidedPolicy, steps_to_reach
 from masp.data import REFERENCE_TRACES
 from masp.envs import shuttle_v0
 from masp.eval import episodes_from_seeds, evaluate
 
-PLANNERS = [NearestPolicy, WaitAwarePolicy, InsertionDispatcher]
+PLANNERS = [NearestPolicy, WaitAwarePolicy, InsertionDispatcher, ReinsertionDispatcher]
 
 
 def play(env, policy, seed):
@@ -89,7 +90,29 @@ def test_steps_to_reach_matches_search_away_from_the_edges():
 def test_fleet_planners_serve_every_request():
     kwargs = dict(n_shuttles=4, grid_size=15, demand="poisson", poisson_rate=0.3, poisson_horizon=100,
                   guidance="off", stay_action=True, capacity=3, max_cycles=400)
-    for method in ("dispatch", "nearest", "wait_aware"):
+    for method in ("dispatch", "reinsert", "nearest", "wait_aware"):
         rows = evaluate([method], kwargs, episodes_from_seeds(5), progress=False)
         for r in rows:
             assert r["served"] == r["requests"] > 0, r
+
+
+@pytest.mark.parametrize("expert, kwargs", [
+    ("reinsert", dict(n_shuttles=3, grid_size=10, demand="poisson", poisson_rate=0.3, poisson_horizon=40)),
+    ("rolling_exact", dict(preset="paper")),
+])
+def test_markov_experts_act_on_the_present_state_only(expert, kwargs):
+    """A planner started fresh in the middle of an episode picks the actions the one that drove all
+    along picks: what DAgger needs from an expert that labels states a learner visited."""
+    env = shuttle_v0.parallel_env(**kwargs, guidance="off", stay_action=True)
+    driver = make_expert(expert)
+    obs, infos = env.reset(seed=3)
+    driver.reset(env, 3)
+    steps = 0
+    while env.agents:
+        actions = driver.act(obs, infos)
+        fresh = make_expert(expert)
+        fresh.reset(env, 3)
+        assert fresh.act(obs, infos) == actions, steps
+        obs, _, _, _, infos = env.step(actions)
+        steps += 1
+    assert steps > 20

@@ -6,6 +6,7 @@
   by one shuttle only (best score first).
 * ``InsertionDispatcher``: each new request is inserted into the route of the shuttle where it adds
   the least passenger time (cheapest insertion), and routes are followed stop by stop.
+  ``ReinsertionDispatcher`` rebuilds all routes that way at every step instead.
 * ``RollingHorizonPolicy``: re-plans every route with a solver whenever a request appears.
 
 All planners read the env's world (perfect knowledge of the present, none of the future) and steer
@@ -201,6 +202,27 @@ def insert_requests(routes: list[list[Stop]], world, capacity: int, new: list[Pa
                     best = (cost, s.index, trial)
         if best is not None:
             routes[best[1]] = best[2]
+
+
+class ReinsertionDispatcher(RoutePolicy):
+    """Cheapest insertion from scratch at every step: each shuttle's onboard drop-offs, then every
+    waiting request (oldest first) into the fleet's routes. No plan is kept between steps, so the
+    action depends on the present state only (a Markov expert for DAgger), and a request inserted
+    early is moved when a later one makes another shuttle the better choice."""
+
+    name = "reinsert"
+    every_step = True
+
+    def plan(self, new: list[Passenger]) -> None:
+        world, capacity = self.env.world, self.env.config.capacity
+        routes: list[list[Stop]] = []
+        for s in world.shuttles:
+            route: list[Stop] = []
+            for p in s.onboard:
+                route = cheapest_insertion(s, world.t, route, [Stop(p, DROPOFF)], capacity)
+            routes.append(route)
+        insert_requests(routes, world, capacity, [p for p in world.waiting if p.status == WAITING])
+        self.routes = routes
 
 
 def cheapest_insertion(shuttle: Shuttle, t: int, route: list[Stop], stops: list[Stop],

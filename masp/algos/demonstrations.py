@@ -46,7 +46,13 @@ from typing import Any
 import numpy as np
 from imitation.data.types import TrajectoryWithRew
 
-from masp.algos.baselines import InsertionDispatcher, NearestPolicy, RollingHorizonPolicy, WaitAwarePolicy
+from masp.algos.baselines import (
+    InsertionDispatcher,
+    NearestPolicy,
+    ReinsertionDispatcher,
+    RollingHorizonPolicy,
+    WaitAwarePolicy,
+)
 from masp.algos.policy import GuidedPolicy, Policy
 from masp.algos.replan import exact_replanner
 from masp.envs.gym import ShuttleGymEnv
@@ -62,6 +68,7 @@ EXPERTS: dict[str, Callable[[], Policy]] = {
     "nearest": NearestPolicy,
     "wait_aware": WaitAwarePolicy,
     "dispatch": InsertionDispatcher,
+    "reinsert": ReinsertionDispatcher,
     # one shuttle only; re-planned every step, so its labels on states a learner visits are its own
     "rolling_exact": lambda: RollingHorizonPolicy(exact_replanner(), "rolling_exact", every_step=True),
 }

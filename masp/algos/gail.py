@@ -126,7 +126,7 @@ class StageConfig(_Strict):
 class ExpertConfig(_Strict):
     """Record the demonstrations from a planner: ``n_episodes`` seeded ``seed``, ``seed + 1``, ..."""
 
-    policy: Literal["guided", "nearest", "wait_aware", "dispatch", "rolling_exact"]
+    policy: Literal["guided", "nearest", "wait_aware", "dispatch", "reinsert", "rolling_exact"]
     n_episodes: int = Field(125, gt=0)
     noise: float = Field(0.0, ge=0, lt=1)  # DART: executed actions randomised with this probability
     seed: int = 10_000  # apart from training (config.seed) and evaluation seeds

@@ -14,7 +14,13 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
-from masp.algos.baselines import InsertionDispatcher, NearestPolicy, RollingHorizonPolicy, WaitAwarePolicy
+from masp.algos.baselines import (
+    InsertionDispatcher,
+    NearestPolicy,
+    ReinsertionDispatcher,
+    RollingHorizonPolicy,
+    WaitAwarePolicy,
+)
 from masp.algos.darp.requests import GridRequest
 from masp.algos.policy import GuidedPolicy, Policy, RandomPolicy
 from masp.envs.shuttle.config import ShuttleConfig
@@ -138,6 +144,7 @@ ONLINE: dict[str, tuple[Callable[[dict], Policy], dict]] = {
     "nearest": (lambda o: NearestPolicy(), PLANNER_ENV),
     "wait_aware": (lambda o: WaitAwarePolicy(), PLANNER_ENV),
     "dispatch": (lambda o: InsertionDispatcher(), PLANNER_ENV),
+    "reinsert": (lambda o: ReinsertionDispatcher(), PLANNER_ENV),
     "rolling_exact": (_rolling("exact"), PLANNER_ENV),
     "rolling_ortools": (_rolling("ortools"), PLANNER_ENV),
     "policy": (_learned, {}),
