@@ -96,23 +96,28 @@ def test_fleet_planners_serve_every_request():
             assert r["served"] == r["requests"] > 0, r
 
 
-@pytest.mark.parametrize("expert, kwargs", [
-    ("reinsert", dict(n_shuttles=3, grid_size=10, demand="poisson", poisson_rate=0.3, poisson_horizon=40)),
-    ("rolling_exact", dict(preset="paper")),
+BUSY_PAIR = dict(n_shuttles=2, grid_size=10, demand="poisson", poisson_rate=0.5, poisson_horizon=40)
+
+
+@pytest.mark.parametrize("expert, kwargs, markov", [
+    ("reinsert", BUSY_PAIR, True),
+    ("rolling_exact", dict(preset="paper"), True),
+    ("dispatch", BUSY_PAIR, False),  # keeps the routes it made: a fresh one plans differently
 ])
-def test_markov_experts_act_on_the_present_state_only(expert, kwargs):
+def test_markov_experts_act_on_the_present_state_only(expert, kwargs, markov):
     """A planner started fresh in the middle of an episode picks the actions the one that drove all
     along picks: what DAgger needs from an expert that labels states a learner visited."""
     env = shuttle_v0.parallel_env(**kwargs, guidance="off", stay_action=True)
     driver = make_expert(expert)
-    obs, infos = env.reset(seed=3)
-    driver.reset(env, 3)
-    steps = 0
+    obs, infos = env.reset(seed=1)
+    driver.reset(env, 1)
+    steps = disagreements = 0
     while env.agents:
         actions = driver.act(obs, infos)
         fresh = make_expert(expert)
-        fresh.reset(env, 3)
-        assert fresh.act(obs, infos) == actions, steps
+        fresh.reset(env, 1)
+        disagreements += fresh.act(obs, infos) != actions
         obs, _, _, _, infos = env.step(actions)
         steps += 1
     assert steps > 20
+    assert (disagreements == 0) == markov, disagreements
