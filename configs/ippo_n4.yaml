@@ -16,6 +16,7 @@ env:
   poisson_horizon: 100
   max_cycles: 200
   observation: full
+  observation_frame: heading
   max_waiting_observed: 6
   max_onboard_observed: 4
   action_masks: true  # dropped by IPPO (SB3 has no masking); kept so the observation is the same

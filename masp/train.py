@@ -91,8 +91,9 @@ class FleetPretrainConfig:
             raise ValueError(f"pretrain.learning_rate must be > 0, got {self.learning_rate!r}")
 
 
-def pretrain_mappo(trainer, config: FleetPretrainConfig, env_kwargs: dict, progress: bool) -> dict:
-    """Clone ``config.expert`` into ``trainer``'s actor (plus DAgger rounds); returns the record."""
+def pretrain_mappo(trainer, config: FleetPretrainConfig, env_kwargs: dict, progress: bool) -> tuple[dict, dict]:
+    """Clone ``config.expert`` into ``trainer``'s actor (plus DAgger rounds); returns the record and
+    the data set (``obs``, ``masks``, ``actions``) it was fitted on."""
     import numpy as np
     from tqdm.auto import tqdm
 
@@ -112,10 +113,12 @@ def pretrain_mappo(trainer, config: FleetPretrainConfig, env_kwargs: dict, progr
                                   config.batch_size, config.learning_rate)
         record["rounds"].append({"driven_mean_service": float(np.mean(visited["mean_service"])),
                                  "agreement": agreement, "samples": int(data["actions"].size)})
-    return record
+    return record, {key: data[key] for key in ("obs", "masks", "actions")}
 
 
 def train_mappo(data: dict, run_dir: Path, resume_from: str | None, progress: bool) -> Path:
+    import numpy as np
+
     from masp.algos.mappo import MAPPO, MAPPOConfig
 
     values = {**data.get("mappo", {}), "log_dir": str(run_dir / "tb"), "checkpoint_dir": str(run_dir),
@@ -124,9 +127,16 @@ def train_mappo(data: dict, run_dir: Path, resume_from: str | None, progress: bo
     pretrain = _build(FleetPretrainConfig, data["pretrain"], "pretrain") if data.get("pretrain") else None
     trainer = MAPPO(shuttle_env_factory(data.get("env", {})), config)
     try:
-        if pretrain is not None and resume_from is None:  # a checkpoint already holds the cloned actor
-            record = pretrain_mappo(trainer, pretrain, data.get("env", {}), progress)
+        if pretrain is not None and resume_from is None:
+            record, clone_data = pretrain_mappo(trainer, pretrain, data.get("env", {}), progress)
             (run_dir / "pretrain.json").write_text(json.dumps(record, indent=2))
+            np.savez_compressed(run_dir / "pretrain_data.npz", **clone_data)
+        elif pretrain is not None and config.bc_coef:  # the checkpoint holds the cloned actor, not its data
+            saved = Path(resume_from).parent / "pretrain_data.npz"
+            if not saved.exists():
+                raise ValueError(f"bc_coef > 0: resuming needs the clone's data set, {saved} is missing")
+            with np.load(saved) as clone_data:
+                trainer.clone(clone_data["obs"], clone_data["masks"], clone_data["actions"], 0, 1, 1.0)
         history = trainer.train(resume_from=resume_from)
         final = run_dir / "mappo_final.pt"
         trainer.save(final)

@@ -75,7 +75,7 @@ def test_cloning_a_planner_into_the_shared_actor_then_dagger_rounds(tmp_path):
     trainer = MAPPO(shuttle_env_factory(env), small_config(total_timesteps=240))
     config = FleetPretrainConfig(expert="nearest", n_episodes=40, noise=0.1, epochs=40, batch_size=256,
                                  dagger_rounds=2, dagger_episodes=10, dagger_epochs=5)
-    record = pretrain_mappo(trainer, config, env, progress=False)
+    record, _ = pretrain_mappo(trainer, config, env, progress=False)
     data = record_fleet(env, "nearest", 20, seed=777)  # episodes the clone was not fitted on
     with torch.no_grad():
         logits = trainer.actor(torch.as_tensor(data["obs"]), torch.as_tensor(data["masks"], dtype=torch.bool))
@@ -107,7 +107,23 @@ def test_critic_warmup_updates_leave_the_actor_alone():
 
 
 def test_bad_pretrain_values_name_the_field():
-    with pytest.raises(ValueError, match="pretrain.expert"):
+    with pytest.raises(ValueError, match=r"pretrain\.expert"):
         FleetPretrainConfig(expert="oracle")
-    with pytest.raises(ValueError, match="pretrain.noise"):
+    with pytest.raises(ValueError, match=r"pretrain\.noise"):
         FleetPretrainConfig(noise=1.0)
+
+
+def test_bc_loss_keeps_a_cloned_actor_closer_to_its_expert_and_needs_data():
+    data = record_fleet(SMALL_FLEET, "reinsert", 30, seed=0)
+
+    def drift(bc_coef):
+        trainer = MAPPO(shuttle_env_factory(SMALL_FLEET), small_config(total_timesteps=2400, actor_lr=3e-3,
+                                                                        bc_coef=bc_coef))
+        before = trainer.clone(data["obs"], data["masks"], data["actions"], 30, 256, 1e-3)
+        trainer.train()
+        trainer.close()
+        return before - trainer.clone(data["obs"], data["masks"], data["actions"], 0, 1, 1.0)
+
+    assert drift(1.0) < drift(0.0)
+    with pytest.raises(ValueError, match="needs demonstrations"):
+        MAPPO(shuttle_env_factory(SMALL_FLEET), small_config(bc_coef=0.5)).train()

@@ -32,6 +32,11 @@ What differs from the published scripts (spec §8), and why:
   discounted returns) before GAIL or PPO; with ``expert.noise`` the expert's episodes are recorded
   with randomly perturbed executed actions (DART), so the clone has seen recoveries. The corrected
   env with the full observation needs this warm start (``configs/corrected_full.yaml``).
+* ``algo: dagger`` stages continue the clone with DAgger rounds: the policy drives, the expert planner
+  labels the states it reaches, and the policy is cloned again on all data so far. The expert must act
+  on the present state only (``nearest``, ``reinsert``, ``rolling_exact``): a planner that keeps its own
+  routes (``dispatch``) gives labels that depend on a history the learner never had, and DAgger with it
+  made the clone worse (W+IV 28.5 -> 39.3 on 100 episodes).
 
 Reading order: configuration -> environments -> expert data -> model and discriminator -> stage
 hyper-parameters -> per-rollout monitor -> ``train`` (stages, checkpoints, resume) -> curves ->

@@ -76,6 +76,9 @@ class MAPPOConfig:
     value_clip_coef: float = 0.2
     huber_delta: float | None = 10.0  # value loss: Huber with this delta (paper), None -> squared error
     ent_coef: float = 0.01
+    # Weight of a behaviour-cloning loss (cross-entropy on the data ``clone`` fitted) added to every
+    # actor update: keeps a cloned actor near its expert while PPO improves on it. 0: plain MAPPO.
+    bc_coef: float = 0.0
     max_grad_norm: float = 10.0
     normalize_advantages: bool = True
     value_normalization: bool = True
@@ -129,6 +132,7 @@ class MAPPOConfig:
         for name in ("clip_coef", "value_clip_coef", "actor_lr", "critic_lr", "adam_eps", "max_grad_norm"):
             _require(name, _is_real(getattr(self, name)) and getattr(self, name) > 0.0, "a number > 0")
         _require("ent_coef", _is_real(self.ent_coef) and self.ent_coef >= 0.0, "a number >= 0")
+        _require("bc_coef", _is_real(self.bc_coef) and self.bc_coef >= 0.0, "a number >= 0")
         _require("huber_delta", self.huber_delta is None or (_is_real(self.huber_delta) and self.huber_delta > 0),
                  "None or a number > 0")
         _require("hidden_sizes", isinstance(self.hidden_sizes, tuple) and len(self.hidden_sizes) >= 1
@@ -651,6 +655,7 @@ class MAPPO:
         self.global_step = 0  # env steps, summed over copies
         self.n_updates = 0
         self.n_episodes = 0
+        self.demonstrations: tuple[torch.Tensor, torch.Tensor, torch.Tensor] | None = None  # set by clone()
         self.vec_env: SyncParallelVecEnv | SubprocParallelVecEnv | None = None
         self._next: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # obs, masks, states
 
@@ -789,8 +794,16 @@ class MAPPO:
                 ratio = log_ratio.exp()
                 adv = advantages[idx]
                 policy_loss = -torch.min(ratio * adv, ratio.clamp(1 - cfg.clip_coef, 1 + cfg.clip_coef) * adv).mean()
+                actor_loss = policy_loss - cfg.ent_coef * entropy
+                if cfg.bc_coef:
+                    demo = torch.randint(len(self.demonstrations[2]), (len(idx),), generator=self.rng,
+                                         device=self.device)
+                    bc_loss = F.cross_entropy(self.actor(self.demonstrations[0][demo], self.demonstrations[1][demo]),
+                                              self.demonstrations[2][demo])
+                    actor_loss = actor_loss + cfg.bc_coef * bc_loss
+                    sums["bc_loss"] += bc_loss.item()
                 self.actor_optimizer.zero_grad()
-                (policy_loss - cfg.ent_coef * entropy).backward()
+                actor_loss.backward()
                 actor_grad = nn.utils.clip_grad_norm_(self.actor.parameters(), cfg.max_grad_norm)
                 if self.n_updates >= cfg.critic_warmup_updates:
                     self.actor_optimizer.step()
@@ -838,6 +851,7 @@ class MAPPO:
             raise ValueError(f"clone: {len(obs)} observations, {len(mask)} masks and {len(target)} actions")
         if not bool(mask.gather(1, target[:, None]).all()):
             raise ValueError("clone: some expert actions are forbidden by their action mask")
+        self.demonstrations = (obs, mask, target)  # for the bc_coef loss
         optimizer = torch.optim.Adam(self.actor.parameters(), lr=lr, eps=self.config.adam_eps)
         for _ in range(epochs):
             order = torch.randperm(len(target), generator=self.rng, device=self.device)
@@ -866,6 +880,8 @@ class MAPPO:
         cfg = self.config
         if resume_from is not None:
             self.load(resume_from)
+        if cfg.bc_coef and self.demonstrations is None:
+            raise ValueError("MAPPOConfig.bc_coef > 0 needs demonstrations: call clone() before train()")
         total = cfg.total_timesteps if total_timesteps is None else total_timesteps
         end_update = math.ceil(total / self.steps_per_update)
         schedule_updates = math.ceil(cfg.total_timesteps / self.steps_per_update)
