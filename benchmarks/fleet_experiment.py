@@ -50,6 +50,14 @@ def train_or_locate(config: Path, artefact: str, train: bool) -> tuple[Path, flo
     return path, None
 
 
+REWARD_OPTIONS = ("reward", "reward_sharing", "service_reward_scale")
+
+
+def without_reward(env_kwargs: dict) -> dict:
+    """The env options that shape episodes and metrics: learners may train on different rewards."""
+    return {k: v for k, v in env_kwargs.items() if k not in REWARD_OPTIONS}
+
+
 def probe(spec: MethodSpec, env_kwargs: dict, seed: int) -> str | None:
     """Play one episode; the error text if the method cannot run on this env, else None."""
     try:
@@ -93,6 +101,8 @@ def main() -> None:
     parser.add_argument("--train", action="store_true", help="train MAPPO and IPPO first (else load runs/)")
     parser.add_argument("--out", type=Path, default=None, help="default: results/fleet_n<N>")
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--also", action="append", default=[], metavar="LABEL=PATH",
+                        help="another MAPPO checkpoint to evaluate alongside (repeatable)")
     parser.add_argument("--ortools-time-limit", type=float, default=0.1,
                         help="seconds per rolling_ortools re-plan (one per new request)")
     args = parser.parse_args()
@@ -110,13 +120,16 @@ def main() -> None:
     methods = [MethodSpec("mappo", {"path": str(mappo_path)})]
     ippo_wall = None
     if ippo_config.exists():
-        if load_yaml(ippo_config).get("env") != env_kwargs:
+        if without_reward(load_yaml(ippo_config).get("env", {})) != without_reward(env_kwargs):
             raise SystemExit(f"{ippo_config} defines another env than {args.config}: the comparison needs one env")
         ippo_path, ippo_wall = train_or_locate(ippo_config, "ippo_final.zip", args.train)
         methods.append(MethodSpec("ippo", {"path": str(ippo_path)}))
     else:
         notes.append(f"IPPO skipped: {ippo_config} does not exist")
-    methods.append(MethodSpec("dispatch"))
+    for extra in args.also:
+        label, _, path = extra.partition("=")
+        methods.append(MethodSpec("mappo", {"path": path}, label=label))
+    methods += [MethodSpec("dispatch"), MethodSpec("reinsert")]
     # offline_darp keeps its own 0.5 s: one solve covers a whole episode, and 0.1 s often finds nothing.
     methods += [MethodSpec("offline_darp"), MethodSpec("nearest")]
     episodes = episodes_from_seeds(args.episodes, EVAL_BASE_SEED)
@@ -142,7 +155,8 @@ def main() -> None:
 
     df = pd.DataFrame(rows)
     table = fleet_table(df)
-    references = [m for m in ("rolling_ortools", "dispatch", "ippo") if m in set(table["method"])]
+    present = set(table["method"])
+    references = [m for m in ("rolling_ortools", "dispatch", "reinsert", "nearest", "ippo") if m in present]
     lines = [f"### Fleet of {n}: mean over {args.episodes} seeded episodes (W, IV, W+IV over served passengers)",
              "", markdown_table(table), ""]
     lines += [f"MAPPO gap to {ref} on W+IV: {gap(table, 'mappo', ref):+.1f}%" for ref in references]
