@@ -29,7 +29,7 @@ from masp.algos.gail import TrainConfig, train
 from masp.eval import episodes_from_seeds, evaluate, write_report
 from masp.eval.report import results_table
 
-PLANNERS = ("nearest", "dispatch", "rolling_exact")
+PLANNERS = ("nearest", "dispatch", "reinsert", "rolling_exact")
 BOUND = "exact_bound"
 
 

@@ -437,22 +437,23 @@ def behaviour_clone(model: PPO, trajectories: Sequence[TrajectoryWithRew], stage
     return {"transitions": len(obs), "action_agreement": agreement}
 
 
-def dagger(model: PPO, data: list[TrajectoryWithRew], stage: StageConfig, config: TrainConfig, seed: int,
+def dagger(model: PPO, data: list[TrajectoryWithRew], stage: StageConfig, config: TrainConfig, index: int,
            progress: bool) -> tuple[list[TrajectoryWithRew], dict]:
     """DAgger (Ross et al. 2011): the policy drives, the expert planner labels what it sees, and the
     policy is cloned again on everything gathered so far. Cloning alone trains on the expert's own
     states only; a clone's small mistakes lead it to states the expert never showed it, where its
     mistakes compound. Returns the grown data set and, per round, the clone's fit and the W+IV of
-    the episodes it drove. Episodes use seeds apart from the expert's and the evaluation's."""
+    the episodes it drove. Stage ``index``'s episodes follow the expert's recorded ones; evaluation
+    seeds (1,000,000 on) are far away."""
     expert = demos.make_expert(config.expert.policy)
     learner = LearnedPolicy(model, deterministic=True)
     rounds = []
     for k in tqdm(range(stage.dagger_rounds), desc="dagger", unit="round", disable=not progress):
-        episode_seed = config.expert.seed + config.expert.n_episodes + (seed % 1000 + k) * stage.dagger_episodes
+        episode_seed = config.expert.seed + config.expert.n_episodes + 10_000 * index + k * stage.dagger_episodes
         visited = demos.rollout_policy(config.env, expert, stage.dagger_episodes, episode_seed,
                                        noise=config.expert.noise, executor=learner)
         data = data + visited
-        fit = behaviour_clone(model, data, stage, seed + k)
+        fit = behaviour_clone(model, data, stage, config.seed + 1000 * index + k)
         rounds.append({"driven_mean_service": summarize(visited)["mean_service"], **fit})
     return data, {**rounds[-1], "rounds": rounds}
 
@@ -674,7 +675,7 @@ def train(config: TrainConfig | str | Path, run_dir: str | Path, resume_from: st
             if stage.algo == "bc":
                 fit = behaviour_clone(model, expert, stage, config.seed + 1000 * index)
             else:
-                expert, fit = dagger(model, expert, stage, config, config.seed + 1000 * index, progress)
+                expert, fit = dagger(model, expert, stage, config, index, progress)
                 demos.save_demonstrations(run_dir / f"{name}_demonstrations.npz", expert,
                                           {"env": config.env, "expert": config.expert.policy, "dagger_stage": index})
             checkpoint = run_dir / f"{name}.zip"
