@@ -191,6 +191,18 @@ def test_heading_frame_observation_is_the_same_in_a_rotated_world():
     assert first[8 + 4 * 6 + 1: 8 + 4 * 6 + 3].tolist() == pytest.approx([4 / 8, 0.0])  # nearest origin (1, 6): 4 ahead
 
 
+def test_heading_frame_lists_onboard_passengers_nearest_destination_first():
+    # Both board at (0, 1) on the first step; the one boarded first rides farther.
+    env = shuttle_v0.parallel_env(guidance="off", demand="scenario", observation="full", observation_frame="heading",
+                                  max_onboard_observed=1, start_cells=[(0, 0)], start_headings=["north"],
+                                  scenario=[req((0, 1), (0, 9)), req((0, 1), (3, 1))])
+    env.reset(seed=0)
+    obs, *_ = env.step({A: 0})
+    assert [p.destination for p in env.world.shuttles[0].onboard] == [(0, 9), (3, 1)]
+    onboard = obs[A][8:12]  # the one slot: present, ahead, right, ride time
+    assert onboard[:3].tolist() == pytest.approx([1.0, 0.0, 3 / 10])  # (3, 1): 3 cells to the right
+
+
 def test_paper_reset_observation_for_seed_0():
     obs, _ = shuttle_v0.parallel_env(faithful=True).reset(seed=0)
     np.testing.assert_allclose(obs[A], [1, 0, 4 / 18, 0, 0.5, 0.5, 0, 0.8, 0.6, 0.5, 0.5], atol=1e-6)

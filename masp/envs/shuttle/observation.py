@@ -92,7 +92,9 @@ def full_observations(state: EpisodeState, config: ShuttleConfig) -> np.ndarray:
     position and heading. In the "heading" frame every offset is (ahead, right) of the shuttle's
     heading, the frame its actions live in, and the own block starts with the free cells ahead,
     right, behind and left before the grid's edge: "the target is ahead" then reads the same
-    whichever way the shuttle faces.
+    whichever way the shuttle faces. The heading frame also lists onboard passengers nearest
+    destination first (the grid frame keeps boarding order): one canonical order, so a network need
+    not learn that the slots are interchangeable.
     """
     w, h = config.grid_size
     t, horizon = state.t, config.max_cycles
@@ -125,14 +127,19 @@ def full_observations(state: EpisodeState, config: ShuttleConfig) -> np.ndarray:
     col = OWN_FEATURES
     k_on = config.max_onboard_observed
     for i, s in enumerate(state.shuttles):
-        onboard = s.onboard[:k_on]
-        if not onboard:
+        if not s.onboard:
             continue
-        deltas = np.array([p.destination for p in onboard], np.float32) - pos[i]
-        block = np.empty((len(onboard), ONBOARD_FEATURES), np.float32)
+        deltas = np.array([p.destination for p in s.onboard], np.float32) - pos[i]
+        rides = np.array([min(1.0, (t - p.pickup_time) / horizon) for p in s.onboard], np.float32)
+        order = np.arange(len(s.onboard))
+        if config.observation_frame == "heading":
+            order = np.argsort(np.abs(deltas).sum(1), kind="stable")  # ties: boarded first
+        order = order[:k_on]
+        deltas, rides = deltas[order], rides[order]
+        block = np.empty((len(order), ONBOARD_FEATURES), np.float32)
         block[:, 0] = 1.0
         block[:, 1:3] = offsets(deltas[None], [i])[0]
-        block[:, 3] = [min(1.0, (t - p.pickup_time) / horizon) for p in onboard]
+        block[:, 3] = rides
         out[i, col:col + block.size] = block.reshape(-1)
     col += ONBOARD_FEATURES * k_on
     k_wait = config.max_waiting_observed
