@@ -1,9 +1,7 @@
-# IPPO baseline for configs/mappo_n4.yaml: the same env and PPO settings, one policy shared by the
+# IPPO baseline for the 4-shuttle fleet: the env of configs/mappo_n4.yaml and the reward and PPO
+# settings of configs/mappo_n4_scratch.yaml (pure RL, no warm start), one policy shared by the
 # shuttles, but each shuttle's critic sees only its own observation (no centralized state).
 # SB3 counts shuttle-steps: 2.8M here = MAPPO's 700k env steps of 4 shuttles.
-# Not yet trained with these settings: the IPPO figure in the README comes from an earlier run of
-# 1.2M shuttle-steps on the "service"/team reward (15 epochs, lr 5e-4, gamma 0.97, lambda 0.8),
-# which served 1.5% of the requests.
 trainer: ippo
 env:
   n_shuttles: 4

@@ -18,12 +18,46 @@ from masp.yaml_config import load_yaml
 TRAINERS = ("gail", "mappo", "ippo")
 
 
-def train_from_yaml(path: str | Path, run_dir: str | Path | None = None, resume_from: str | None = None,
-                    progress: bool = True) -> Path:
+SECTIONS = {"mappo": ("trainer", "env", "mappo", "pretrain"), "ippo": ("trainer", "env", "ippo")}
+
+
+def check_config(path: str | Path) -> str:
+    """Validate a training config without training (unknown keys, bad values, a bad env); returns
+    the trainer's name. ``train_from_yaml`` runs the same checks first."""
     data = load_yaml(path)
     trainer = data.get("trainer", "gail")
     if trainer not in TRAINERS:
-        raise ValueError(f"trainer must be one of {TRAINERS}, got {trainer!r}")
+        raise ValueError(f"{path}: trainer must be one of {TRAINERS}, got {trainer!r}")
+    if trainer == "gail":
+        from masp.algos.gail import TrainConfig
+
+        TrainConfig.from_yaml(path)
+        return trainer
+    unknown = sorted(set(data) - set(SECTIONS[trainer]))
+    if unknown:
+        raise ValueError(f"{path}: unknown section(s) {', '.join(unknown)} (a {trainer} config has "
+                         f"{', '.join(SECTIONS[trainer])})")
+    try:
+        shuttle_env_factory(data.get("env", {}))
+        if trainer == "mappo":
+            from masp.algos.mappo import MAPPOConfig
+
+            _build(MAPPOConfig, data.get("mappo", {}), "mappo")
+            if data.get("pretrain"):
+                _build(FleetPretrainConfig, data["pretrain"], "pretrain")
+        else:
+            from masp.algos.ippo import IPPOConfig
+
+            _build(IPPOConfig, {**data.get("ippo", {}), "env": data.get("env", {})}, "ippo")
+    except (ValueError, TypeError) as exc:
+        raise ValueError(f"{path}: {exc}") from None
+    return trainer
+
+
+def train_from_yaml(path: str | Path, run_dir: str | Path | None = None, resume_from: str | None = None,
+                    progress: bool = True) -> Path:
+    trainer = check_config(path)
+    data = load_yaml(path)
     run_dir = Path(run_dir or Path("runs") / Path(path).stem)
     run_dir.mkdir(parents=True, exist_ok=True)
     if trainer == "gail":

@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 import torch
 
 from masp.algos.demonstrations import record_fleet
 from masp.algos.mappo import MAPPO, MAPPOConfig, MAPPOPolicy, RandomPolicy, evaluate_policy, inspect_env
 from masp.envs.shuttle.env import ShuttleParallelEnv
-from masp.train import FleetPretrainConfig, pretrain_mappo, shuttle_env_factory
+from masp.train import FleetPretrainConfig, check_config, pretrain_mappo, shuttle_env_factory
 
 # Two shuttles, three requests at t = 0 on a 5x5 grid: a random fleet serves most of them late
 # within the 30-step limit, a trained one drives to them.
@@ -127,3 +129,20 @@ def test_bc_loss_keeps_a_cloned_actor_closer_to_its_expert_and_needs_data():
     assert drift(1.0) < drift(0.0)
     with pytest.raises(ValueError, match="needs demonstrations"):
         MAPPO(shuttle_env_factory(SMALL_FLEET), small_config(bc_coef=0.5)).train()
+
+
+CONFIGS = sorted((Path(__file__).resolve().parents[1] / "configs").glob("*.yaml"))
+
+
+@pytest.mark.parametrize("path", CONFIGS, ids=[p.name for p in CONFIGS])
+def test_every_shipped_config_validates(path):
+    assert check_config(path) in ("gail", "mappo", "ippo")
+
+
+def test_config_with_a_misspelt_section_or_bad_value_names_it(tmp_path):
+    (tmp_path / "typo.yaml").write_text("trainer: mappo\nenv: {n_shuttles: 2}\npretrian: {expert: nearest}\n")
+    with pytest.raises(ValueError, match=r"unknown section.*pretrian"):
+        check_config(tmp_path / "typo.yaml")
+    (tmp_path / "bad.yaml").write_text("trainer: mappo\nenv: {n_shuttles: 2}\npretrain: {noise: 2}\n")
+    with pytest.raises(ValueError, match=r"bad\.yaml: pretrain\.noise"):
+        check_config(tmp_path / "bad.yaml")
