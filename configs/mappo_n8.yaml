@@ -1,4 +1,5 @@
-# MAPPO for 8 shuttles on a 20x20 grid; hyper-parameters as configs/mappo_n4.yaml.
+# MAPPO for 8 shuttles on a 20x20 grid; the recipe of configs/mappo_n4.yaml (heading frame,
+# cloned reinsertion dispatcher + DAgger, MAPPO with the cloning loss). Not trained yet.
 #
 # Demand: 8 requests at t = 0, then Poisson(0.4) per step for 100 steps (~48 requests; trips are twice
 # as long as on 10x10). Measured with the cheapest-insertion dispatcher (20 seeds): 100% served, mean
@@ -16,30 +17,44 @@ env:
   poisson_horizon: 100
   max_cycles: 250
   observation: full
+  observation_frame: heading
   max_waiting_observed: 6
   max_onboard_observed: 4  # = capacity: every onboard passenger is visible
   action_masks: true
   stay_action: true
   guidance: "off"  # planners drive with guidance off: every method sees the same dynamics
-  # Paid to the acting shuttle, as in configs/mappo_n4.yaml (the "service" reward shared by the team
-  # gave one shuttle's move too little credit: the fleet collapsed to "stay").
-  reward: paper
-  reward_sharing: individual
-# MAPPO settings as configs/mappo_n4.yaml (the ones that learned there); not trained at this size yet.
+  # The fleet's objective, shared (see configs/mappo_n4.yaml: it needs the cloned start).
+  reward: service
+  reward_sharing: team
+# Clone the reinsertion dispatcher (cheapest insertion of every open request, re-planned each step: a
+# Markov expert, so DAgger's labels on states the actor reaches are consistent), then DAgger rounds.
+pretrain:
+  expert: reinsert
+  n_episodes: 300
+  noise: 0.2  # DART: 20% of executed actions random, labels the expert's
+  epochs: 30
+  batch_size: 1024
+  learning_rate: 1.0e-3
+  dagger_rounds: 4
+  dagger_episodes: 100
+  dagger_epochs: 10
 mappo:
-  total_timesteps: 1_000_000
+  total_timesteps: 300_000
   n_envs: 8
   n_steps: 125
   n_epochs: 5
   n_minibatches: 4
   clip_coef: 0.2
-  actor_lr: 1.0e-3
+  actor_lr: 1.0e-4
   critic_lr: 1.0e-3
   gamma: 0.99
   gae_lambda: 0.95
   critic_input: agent_specific
-  ent_coef: 0.01
-  hidden_sizes: [128, 128]
+  critic_warmup_updates: 20  # 20k env steps that fit the critic to the cloned actor before it moves
+  bc_coef: 0.5
+  ent_coef: 0.001
+  hidden_sizes: [256, 256]
+  activation: relu
   seed: 0
   torch_threads: 1
-  checkpoint_every: 100
+  checkpoint_every: 20  # every 20k env steps; update_000020.pt is the clone with its warmed-up critic

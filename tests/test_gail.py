@@ -207,8 +207,9 @@ def test_paper_config_is_table_1():
                for s in quick.stages)
     assert sum(s.timesteps for s in quick.stages) <= 400_000  # the README's few-minute main job
     corrected = TrainConfig.from_yaml(CONFIGS / "corrected_full.yaml")
-    assert corrected.env == {"observation": "full", "guidance": "off", "stay_action": True, "reward": "service"}
-    assert corrected.expert.policy == "dispatch" and corrected.stages[0].algo == "bc"
+    assert corrected.env == {"observation": "full", "observation_frame": "heading", "guidance": "off",
+                             "stay_action": True, "reward": "service"}
+    assert corrected.expert.policy == "reinsert" and [s.algo for s in corrected.stages] == ["bc", "dagger"]
 
 
 def test_config_errors_name_the_problem(tmp_path):
