@@ -36,7 +36,7 @@ policy:
   activation: relu
 stages:
   - {algo: bc, n_epochs: 80, batch_size: 512, learning_rate: 1.0e-3}
-  - {algo: dagger, n_epochs: 15, batch_size: 512, learning_rate: 5.0e-4, dagger_rounds: 6, dagger_episodes: 300}
+  - {algo: dagger, n_epochs: 15, batch_size: 512, learning_rate: 5.0e-4, dagger_rounds: 8, dagger_episodes: 300}
 eval:
   n_episodes: 100
   seed: 1000000
