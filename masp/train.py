@@ -117,8 +117,10 @@ class FleetPretrainConfig:
             value = getattr(self, name)
             if not isinstance(value, int) or isinstance(value, bool) or value < 1:
                 raise ValueError(f"pretrain.{name} must be an integer >= 1, got {value!r}")
-        if not isinstance(self.dagger_rounds, int) or self.dagger_rounds < 0:
-            raise ValueError(f"pretrain.dagger_rounds must be an integer >= 0, got {self.dagger_rounds!r}")
+        for name in ("dagger_rounds", "seed"):
+            value = getattr(self, name)
+            if not isinstance(value, int) or isinstance(value, bool) or value < 0:
+                raise ValueError(f"pretrain.{name} must be an integer >= 0, got {value!r}")
         if not (isinstance(self.noise, int | float) and 0 <= self.noise < 1):
             raise ValueError(f"pretrain.noise must be in [0, 1), got {self.noise!r}")
         if not (isinstance(self.learning_rate, int | float) and self.learning_rate > 0):
