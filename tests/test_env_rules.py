@@ -203,6 +203,20 @@ def test_heading_frame_lists_onboard_passengers_nearest_destination_first():
     assert onboard[:3].tolist() == pytest.approx([1.0, 0.0, 3 / 10])  # (3, 1): 3 cells to the right
 
 
+def test_other_shuttles_next_drop_offs_are_observed_when_asked():
+    # B boards at (2, 1) and rides to (2, 5); A, at (0, 1) facing east, sees that stop 2 ahead, 4 left.
+    env = fleet(observation="full", observation_frame="heading", other_onboard_observed=2,
+                start_cells=[(0, 1), (2, 0)], start_headings=["east", "north"],
+                scenario=[req((2, 1), (2, 5)), req((5, 5), (4, 4), t=9)])
+    env.reset(seed=0)
+    obs, *_ = env.step({A: 3, B: 0})
+    assert env.world.shuttles[1].onboard[0].destination == (2, 5)
+    mine = obs[A]
+    assert len(mine) == 8 + 4 * 6 + 6 * 8 + 3 + 3 * 2
+    np.testing.assert_allclose(mine[-6:], [1.0, 2 / 6, -4 / 6, 0.0, 0.0, 0.0], atol=1e-6)
+    assert not obs[B][-6:].any()  # A carries nobody
+
+
 def test_paper_reset_observation_for_seed_0():
     obs, _ = shuttle_v0.parallel_env(faithful=True).reset(seed=0)
     np.testing.assert_allclose(obs[A], [1, 0, 4 / 18, 0, 0.5, 0.5, 0, 0.8, 0.6, 0.5, 0.5], atol=1e-6)
@@ -248,6 +262,8 @@ def test_reset_options_scenario_overrides_demand_for_one_episode():
     ({"demand": "scenario"}, "scenario"),
     ({"render_mode": "vr"}, "render_mode"),
     ({"observation_frame": "polar"}, "observation_frame"),
+    ({"other_onboard_observed": -1}, "other_onboard_observed"),
+    ({"n_shuttles": 2, "other_onboard_observed": 1}, "observation='full'"),
     ({"observation_frame": "heading"}, "observation='full'"),
 ])
 def test_bad_config_values_name_the_problem(kwargs, message):

@@ -69,6 +69,7 @@ class ShuttleConfig:
     observation: str = "paper"
     max_waiting_observed: int = 8  # "full" observation and state(): waiting requests listed
     max_onboard_observed: int = 6  # "full" observation and state(): onboard requests listed
+    other_onboard_observed: int = 0  # "full" observation: each other shuttle's k next drop-offs (nearest first)
     observation_frame: str = "grid"  # "full" observation: offsets in grid axes or (ahead, right) of the heading
     action_masks: bool = False
     stay_action: bool = False
@@ -113,6 +114,7 @@ class ShuttleConfig:
         _check_int(self, "poisson_horizon", 0)
         _check_int(self, "max_waiting_observed", 1)
         _check_int(self, "max_onboard_observed", 1)
+        _check_int(self, "other_onboard_observed", 0)
         if not (isinstance(self.poisson_rate, int | float) and self.poisson_rate >= 0):
             raise ValueError(f"poisson_rate must be a number >= 0, got {self.poisson_rate!r}")
         if not (isinstance(self.service_reward_scale, int | float) and self.service_reward_scale > 0):
@@ -123,9 +125,9 @@ class ShuttleConfig:
         _check_choice(self, "demand", DEMANDS)
         _check_choice(self, "observation", OBSERVATIONS)
         _check_choice(self, "observation_frame", OBSERVATION_FRAMES)
-        if self.observation_frame != "grid" and self.observation != "full":
-            raise ValueError(f"observation_frame={self.observation_frame!r} needs observation='full' "
-                             f"(the paper's 11 floats have a fixed layout)")
+        if self.observation != "full" and (self.observation_frame != "grid" or self.other_onboard_observed):
+            raise ValueError("observation_frame and other_onboard_observed need observation='full' "
+                             "(the paper's 11 floats have a fixed layout)")
         _check_choice(self, "guidance", GUIDANCES)
         _check_choice(self, "reward", REWARDS)
         _check_choice(self, "reward_sharing", REWARD_SHARING)

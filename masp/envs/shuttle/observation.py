@@ -20,6 +20,7 @@ OWN_FEATURES = 8  # x, y, heading one-hot (4), load, time
 ONBOARD_FEATURES = 4  # present, dx, dy to destination, ride time
 WAITING_FEATURES = 6  # present, dx, dy to origin, trip dx, dy, wait time
 OTHER_FEATURES = 3  # dx, dy, load
+OTHER_ONBOARD_FEATURES = 3  # present, dx, dy from the observer to one of another shuttle's destinations
 STATE_SHUTTLE_FEATURES = 7  # x, y, heading one-hot (4), load
 STATE_WAITING_FEATURES = 6  # present, origin x, y, destination x, y, wait time
 STATE_ONBOARD_FEATURES = 4  # present, destination x, y, ride time
@@ -29,7 +30,8 @@ def observation_size(config: ShuttleConfig) -> int:
     if config.observation == "paper":
         return PAPER_OBS_SIZE
     return (OWN_FEATURES + ONBOARD_FEATURES * config.max_onboard_observed
-            + WAITING_FEATURES * config.max_waiting_observed + OTHER_FEATURES * (config.n_shuttles - 1))
+            + WAITING_FEATURES * config.max_waiting_observed
+            + (OTHER_FEATURES + OTHER_ONBOARD_FEATURES * config.other_onboard_observed) * (config.n_shuttles - 1))
 
 
 def observation_space(config: ShuttleConfig) -> spaces.Space:
@@ -164,7 +166,20 @@ def full_observations(state: EpisodeState, config: ShuttleConfig) -> np.ndarray:
         loads = np.array([len(s.onboard) / config.capacity for s in state.shuttles], np.float32)
         others = (np.arange(n)[:, None] + np.arange(1, n)[None, :]) % n  # fixed order relative to the observer
         block = np.concatenate([offsets(pos[others] - pos[:, None, :]), loads[others][..., None]], axis=2)
-        out[:, col:] = block.reshape(n, -1)
+        out[:, col:col + block[0].size] = block.reshape(n, -1)
+        col += block[0].size
+        k_other = config.other_onboard_observed
+        if k_other:
+            # where the others are heading: each one's next k drop-offs, nearest to it first
+            stops = np.zeros((n, k_other, 2), np.float32)
+            present = np.zeros((n, k_other), np.float32)
+            for j, s in enumerate(state.shuttles):
+                dests = sorted((p.destination for p in s.onboard), key=lambda d: abs(d[0] - s.x) + abs(d[1] - s.y))
+                for m, d in enumerate(dests[:k_other]):
+                    stops[j, m], present[j, m] = d, 1.0
+            rel = stops[others] - pos[:, None, None, :]  # (n, n-1, k, 2)
+            rel = offsets(rel.reshape(n, -1, 2)).reshape(n, n - 1, k_other, 2) * present[others][..., None]
+            out[:, col:] = np.concatenate([present[others][..., None], rel], axis=3).reshape(n, -1)
     return out
 
 
