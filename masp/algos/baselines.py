@@ -214,15 +214,11 @@ class ReinsertionDispatcher(RoutePolicy):
     every_step = True
 
     def plan(self, new: list[Passenger]) -> None:
-        world, capacity = self.env.world, self.env.config.capacity
-        routes: list[list[Stop]] = []
-        for s in world.shuttles:
-            route: list[Stop] = []
-            for p in s.onboard:
-                route = cheapest_insertion(s, world.t, route, [Stop(p, DROPOFF)], capacity)
-            routes.append(route)
-        insert_requests(routes, world, capacity, [p for p in world.waiting if p.status == WAITING])
-        self.routes = routes
+        world = self.env.world
+        self.routes = [[] for _ in world.shuttles]
+        self._reconcile()  # puts every onboard drop-off back, by cheapest insertion
+        insert_requests(self.routes, world, self.env.config.capacity,
+                        [p for p in world.waiting if p.status == WAITING])
 
 
 def cheapest_insertion(shuttle: Shuttle, t: int, route: list[Stop], stops: list[Stop],
