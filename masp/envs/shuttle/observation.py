@@ -87,6 +87,12 @@ def paper_observation(shuttle: Shuttle, state: EpisodeState, config: ShuttleConf
     ]
 
 
+def nearest_drop_offs(shuttle: Shuttle) -> list[Passenger]:
+    """The shuttle's onboard passengers, nearest destination first (ties: boarded first)."""
+    x, y = shuttle.cell
+    return sorted(shuttle.onboard, key=lambda p: abs(p.destination[0] - x) + abs(p.destination[1] - y))
+
+
 def full_observations(state: EpisodeState, config: ShuttleConfig) -> np.ndarray:
     """The "full" view of every shuttle at once, shape (n_shuttles, observation_size).
 
@@ -129,16 +135,12 @@ def full_observations(state: EpisodeState, config: ShuttleConfig) -> np.ndarray:
     col = OWN_FEATURES
     k_on = config.max_onboard_observed
     for i, s in enumerate(state.shuttles):
-        if not s.onboard:
+        onboard = (nearest_drop_offs(s) if config.observation_frame == "heading" else s.onboard)[:k_on]
+        if not onboard:
             continue
-        deltas = np.array([p.destination for p in s.onboard], np.float32) - pos[i]
-        rides = np.array([min(1.0, (t - p.pickup_time) / horizon) for p in s.onboard], np.float32)
-        order = np.arange(len(s.onboard))
-        if config.observation_frame == "heading":
-            order = np.argsort(np.abs(deltas).sum(1), kind="stable")  # ties: boarded first
-        order = order[:k_on]
-        deltas, rides = deltas[order], rides[order]
-        block = np.empty((len(order), ONBOARD_FEATURES), np.float32)
+        deltas = np.array([p.destination for p in onboard], np.float32) - pos[i]
+        rides = np.array([min(1.0, (t - p.pickup_time) / horizon) for p in onboard], np.float32)
+        block = np.empty((len(onboard), ONBOARD_FEATURES), np.float32)
         block[:, 0] = 1.0
         block[:, 1:3] = offsets(deltas[None], [i])[0]
         block[:, 3] = rides
@@ -174,9 +176,8 @@ def full_observations(state: EpisodeState, config: ShuttleConfig) -> np.ndarray:
             stops = np.zeros((n, k_other, 2), np.float32)
             present = np.zeros((n, k_other), np.float32)
             for j, s in enumerate(state.shuttles):
-                dests = sorted((p.destination for p in s.onboard), key=lambda d: abs(d[0] - s.x) + abs(d[1] - s.y))
-                for m, d in enumerate(dests[:k_other]):
-                    stops[j, m], present[j, m] = d, 1.0
+                for m, p in enumerate(nearest_drop_offs(s)[:k_other]):
+                    stops[j, m], present[j, m] = p.destination, 1.0
             rel = stops[others] - pos[:, None, None, :]  # (n, n-1, k, 2)
             rel = offsets(rel.reshape(n, -1, 2)).reshape(n, n - 1, k_other, 2) * present[others][..., None]
             out[:, col:] = np.concatenate([present[others][..., None], rel], axis=3).reshape(n, -1)
