@@ -24,14 +24,17 @@ SECTIONS = {"mappo": ("trainer", "env", "mappo", "pretrain"), "ippo": ("trainer"
 def check_config(path: str | Path) -> str:
     """Validate a training config without training (unknown keys, bad values, a bad env); returns
     the trainer's name. ``train_from_yaml`` runs the same checks first."""
-    data = load_yaml(path)
+    return _check(load_yaml(path), path)
+
+
+def _check(data: dict, path: str | Path) -> str:
     trainer = data.get("trainer", "gail")
     if trainer not in TRAINERS:
         raise ValueError(f"{path}: trainer must be one of {TRAINERS}, got {trainer!r}")
     if trainer == "gail":
         from masp.algos.gail import TrainConfig
 
-        TrainConfig.from_yaml(path)
+        TrainConfig.from_dict(data, str(path))
         return trainer
     unknown = sorted(set(data) - set(SECTIONS[trainer]))
     if unknown:
@@ -56,14 +59,14 @@ def check_config(path: str | Path) -> str:
 
 def train_from_yaml(path: str | Path, run_dir: str | Path | None = None, resume_from: str | None = None,
                     progress: bool = True) -> Path:
-    trainer = check_config(path)
     data = load_yaml(path)
+    trainer = _check(data, path)
     run_dir = Path(run_dir or Path("runs") / Path(path).stem)
     run_dir.mkdir(parents=True, exist_ok=True)
     if trainer == "gail":
         from masp.algos.gail import TrainConfig, train
 
-        return train(TrainConfig.from_yaml(path), run_dir, resume_from=resume_from, progress=progress)
+        return train(TrainConfig.from_dict(data, str(path)), run_dir, resume_from=resume_from, progress=progress)
     if trainer == "mappo":
         return train_mappo(data, run_dir, resume_from, progress)
     from masp.algos.ippo import IPPOConfig, train_ippo
