@@ -8,9 +8,10 @@ import pytest
 
 from masp.algos.baselines import InsertionDispatcher, NearestPolicy, ReinsertionDispatcher, WaitAwarePolicy
 from masp.algos.demonstrations import make_expert
-from masp.algos.policy import GuidedPolicy, steps_to_reach
+from masp.algos.policy import GuidedPolicy
 from masp.data import REFERENCE_TRACES
 from masp.envs import shuttle_v0
+from masp.envs.shuttle.steering import steps_to_reach
 from masp.eval import episodes_from_seeds, evaluate
 
 PLANNERS = [NearestPolicy, WaitAwarePolicy, InsertionDispatcher, ReinsertionDispatcher]

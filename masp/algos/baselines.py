@@ -19,9 +19,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from masp.envs.shuttle.env import ShuttleParallelEnv
+from masp.envs.shuttle.steering import steer
 from masp.envs.shuttle.types import SERVED, WAITING, Cell, Passenger, Shuttle
-
-from .policy import steer
 
 PICKUP, DROPOFF = "pickup", "dropoff"
 
@@ -68,7 +67,7 @@ class _PlannerBase:
         actions = {}
         for agent, shuttle, target in zip(env.possible_agents, env.world.shuttles, targets):
             if agent in env.agents:
-                actions[agent] = steer(shuttle, target if target is not None else idle_cell(env, shuttle), env)
+                actions[agent] = steer(shuttle, target if target is not None else idle_cell(env, shuttle), env.config)
         return actions
 
 
