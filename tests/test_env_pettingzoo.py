@@ -21,6 +21,8 @@ CONFIGS = {
                                start_cells=[(2, 2), (17, 2), (2, 17), (17, 17)]),
     "fleet-masked-heading": dict(n_shuttles=3, grid_size=12, demand="poisson", action_masks=True, stay_action=True,
                                  observation="full", observation_frame="heading"),
+    "fleet-stop-actions": dict(n_shuttles=2, grid_size=8, demand="poisson", action_masks=True, stay_action=True,
+                               observation="full", observation_frame="heading", action_mode="stop", guidance="off"),
 }
 
 

@@ -217,6 +217,68 @@ def test_other_shuttles_next_drop_offs_are_observed_when_asked():
     assert not obs[B][-6:].any()  # A carries nobody
 
 
+def stop_fleet(**kwargs):
+    return fleet(observation="full", action_mode="stop", action_masks=True, max_onboard_observed=2,
+                 max_waiting_observed=2, **kwargs)
+
+
+def test_stop_actions_drive_to_the_listed_stops_and_the_mask_marks_the_filled_slots():
+    # A at (0, 0) sees two waiting requests; B, at (2, 0), too. Actions: hold, home, 2 drop-offs, 2 pickups.
+    env = stop_fleet(capacity=1, scenario=[req((3, 3), (5, 5)), req((0, 2), (4, 0))])
+    obs, _ = env.reset(seed=0)
+    assert env.action_space(A).n == 6
+    assert env.stop_targets(A) == [(0, 0), (0, 0), None, None, (0, 2), (3, 3)]  # nearest pickup first
+    assert obs[A]["action_mask"].tolist() == [1, 1, 0, 0, 1, 1]
+    for _ in range(2):
+        obs, *_ = env.step({A: 4, B: 0})  # A drives to (0, 2) and boards; B holds
+    assert env.world.shuttles[0].cell == (0, 2) and env.world.shuttles[1].cell == (2, 0)
+    assert env.stop_targets(A) == [(0, 2), (0, 0), (4, 0), None, None, None]  # full: no pickups offered
+    assert obs[A]["action_mask"].tolist() == [1, 1, 1, 0, 0, 0]
+    obs, *_ = env.step({A: 5, B: 1})  # an empty slot holds
+    assert env.world.shuttles[0].cell == (0, 2)
+
+
+def test_stop_targets_are_the_cells_the_full_observation_lists():
+    env = shuttle_v0.parallel_env(n_shuttles=3, grid_size=8, demand="poisson", poisson_rate=0.8, guidance="off",
+                                  observation="full", stay_action=True, action_mode="stop", max_waiting_observed=3,
+                                  max_onboard_observed=3, capacity=3)
+    obs, _ = env.reset(seed=3)
+    rng = np.random.default_rng(0)
+    for _ in range(40):
+        for i, agent in enumerate(env.agents):
+            shuttle, o, targets = env.world.shuttles[i], obs[agent], env.stop_targets(agent)
+            listed = []
+            for slot in range(3):  # onboard slots: present, dx, dy, ride; then waiting: present, dx, dy, ...
+                on, wait = o[8 + 4 * slot: 12 + 4 * slot], o[20 + 6 * slot: 26 + 6 * slot]
+                listed.append(tuple(np.rint(on[1:3] * 8).astype(int) + shuttle.cell) if on[0] else None)
+                full = len(shuttle.onboard) == 3
+                listed.append(tuple(np.rint(wait[1:3] * 8).astype(int) + shuttle.cell) if wait[0] and not full
+                              else None)
+            assert targets[2:] == listed[0::2] + listed[1::2]
+        obs, *_ = env.step({a: int(rng.integers(8)) for a in env.agents})
+
+
+@pytest.mark.parametrize("expert", ["nearest", "dispatch", "reinsert"])
+def test_planners_drive_the_same_episodes_with_stop_actions_as_with_turns(expert):
+    from masp.algos.demonstrations import make_expert
+
+    kwargs = dict(n_shuttles=3, grid_size=8, demand="poisson", poisson_rate=0.5, poisson_horizon=40, guidance="off",
+                  observation="full", stay_action=True, max_waiting_observed=4, max_onboard_observed=4,
+                  start_cells=[(1, 1), (6, 1), (4, 6)])
+    for seed in range(3):
+        episodes = []
+        for mode in ("turn", "stop"):
+            env, policy = shuttle_v0.parallel_env(action_mode=mode, **kwargs), make_expert(expert)
+            obs, infos = env.reset(seed=seed)
+            policy.reset(env, seed)
+            cells = []
+            while env.agents:
+                obs, _, _, _, infos = env.step(policy.act(obs, infos))
+                cells.append([s.cell for s in env.world.shuttles])
+            episodes.append(cells)
+        assert episodes[0] == episodes[1]
+
+
 def test_paper_reset_observation_for_seed_0():
     obs, _ = shuttle_v0.parallel_env(faithful=True).reset(seed=0)
     np.testing.assert_allclose(obs[A], [1, 0, 4 / 18, 0, 0.5, 0.5, 0, 0.8, 0.6, 0.5, 0.5], atol=1e-6)
@@ -265,6 +327,9 @@ def test_reset_options_scenario_overrides_demand_for_one_episode():
     ({"other_onboard_observed": -1}, "other_onboard_observed"),
     ({"n_shuttles": 2, "other_onboard_observed": 1}, "observation='full'"),
     ({"observation_frame": "heading"}, "observation='full'"),
+    ({"action_mode": "goto"}, "action_mode"),
+    ({"action_mode": "stop", "stay_action": True}, "observation='full'"),
+    ({"action_mode": "stop", "observation": "full"}, "stay_action=True"),
 ])
 def test_bad_config_values_name_the_problem(kwargs, message):
     with pytest.raises(ValueError, match=message):

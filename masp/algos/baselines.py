@@ -65,10 +65,20 @@ class _PlannerBase:
         env = self.env
         targets = self.targets()
         actions = {}
+        stops = env.config.action_mode == "stop"
         for agent, shuttle, target in zip(env.possible_agents, env.world.shuttles, targets):
             if agent in env.agents:
-                actions[agent] = steer(shuttle, target if target is not None else idle_cell(env, shuttle), env.config)
+                target = target if target is not None else idle_cell(env, shuttle)
+                actions[agent] = stop_action(env.stop_targets(agent), target) if stops else \
+                    steer(shuttle, target, env.config)
         return actions
+
+
+def stop_action(stops: list[Cell | None], target: Cell) -> int:
+    """The stop action that drives to ``target``; when the observation does not list it (a waiting
+    request beyond the nearest ones), the listed stop nearest to it."""
+    listed = [(manhattan(cell, target), action) for action, cell in enumerate(stops) if cell is not None]
+    return min(listed)[1]
 
 
 # -- greedy heuristics -----------------------------------------------------------------------

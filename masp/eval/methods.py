@@ -28,7 +28,7 @@ from masp.envs.shuttle.types import Passenger
 
 # Planners route themselves; the paper's guidance is a learning aid that would overrule them, so by
 # default they drive with it switched off (the demand does not depend on it).
-PLANNER_ENV = {"guidance": "off"}
+PLANNER_ENV = {"guidance": "off", "action_mode": "turn"}  # planners steer themselves
 
 
 @dataclass(frozen=True)

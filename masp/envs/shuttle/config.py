@@ -18,6 +18,7 @@ Cell = tuple[int, int]
 HEADINGS = ("north", "east", "south", "west")
 OBSERVATIONS = ("paper", "full")
 OBSERVATION_FRAMES = ("grid", "heading")
+ACTION_MODES = ("turn", "stop")
 GUIDANCES = ("paper", "off")
 REWARDS = ("paper", "service")
 REWARD_SHARING = ("individual", "team")
@@ -72,6 +73,10 @@ class ShuttleConfig:
     other_onboard_observed: int = 0  # "full" observation: each other shuttle's k next drop-offs (nearest first)
     observation_frame: str = "grid"  # "full" observation: offsets in grid axes or (ahead, right) of the heading
     action_masks: bool = False
+    # "turn": forward / left / right (/ stay), the paper's actions. "stop": each action names where to
+    # drive (hold, home, one of the listed onboard drop-offs or waiting pickups) and the env steers
+    # one step along a shortest way there; see observation.stop_targets.
+    action_mode: str = "turn"
     stay_action: bool = False
     guidance: str = "paper"
     reward: str = "paper"
@@ -91,6 +96,8 @@ class ShuttleConfig:
 
     @property
     def n_actions(self) -> int:
+        if self.action_mode == "stop":
+            return 2 + self.max_onboard_observed + self.max_waiting_observed
         return 4 if self.stay_action else 3
 
     def shuttle_starts(self) -> list[tuple[Cell, int]]:
@@ -128,6 +135,10 @@ class ShuttleConfig:
         if self.observation != "full" and (self.observation_frame != "grid" or self.other_onboard_observed):
             raise ValueError("observation_frame and other_onboard_observed need observation='full' "
                              "(the paper's 11 floats have a fixed layout)")
+        _check_choice(self, "action_mode", ACTION_MODES)
+        if self.action_mode == "stop" and (self.observation != "full" or not self.stay_action):
+            raise ValueError("action_mode='stop' needs observation='full' (its actions name the listed stops) "
+                             "and stay_action=True (holding and arriving both stay)")
         _check_choice(self, "guidance", GUIDANCES)
         _check_choice(self, "reward", REWARDS)
         _check_choice(self, "reward_sharing", REWARD_SHARING)

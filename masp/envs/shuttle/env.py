@@ -14,6 +14,7 @@ from .config import ShuttleConfig, build_config
 from .demand import generate_demand, parse_scenario
 from .metrics import episode_report
 from .reward import step_rewards
+from .steering import steer
 from .types import EpisodeState, Guidance, Shuttle
 
 
@@ -47,6 +48,7 @@ class ShuttleParallelEnv(ParallelEnv):
         self._last_guidance: list[Guidance] | None = None  # survives reset() in faithful mode
         self._agent_set: set[str] = set()
         self._any_max_wait = False
+        self._stop_targets: list[list] | None = None  # action_mode="stop": each action's cell, per shuttle
 
     # -- spaces: built once, so every call returns the same object ------------------------------
     def observation_space(self, agent: str) -> spaces.Space:
@@ -92,6 +94,9 @@ class ShuttleParallelEnv(ParallelEnv):
         if state is None or not self.agents:
             raise RuntimeError("step() called on a finished episode (or before reset()); call reset() first")
         chosen = self._validated(actions)
+        if cfg.action_mode == "stop":
+            chosen = [steer(shuttle, targets[action] or shuttle.cell, cfg)
+                      for shuttle, targets, action in zip(state.shuttles, self._stop_targets, chosen)]
         state.t += 1
         width, height = cfg.grid_size
         for shuttle, action in zip(state.shuttles, chosen):
@@ -173,11 +178,19 @@ class ShuttleParallelEnv(ParallelEnv):
                 s, state, cfg, (s.guidance.pickup_target, s.guidance.dropoff_target) if reuse else None),
                 np.float32) for s in state.shuttles]
         else:
-            arrays = list(observation.full_observations(state, cfg))
+            listed = observation.listed_waiting(state, cfg)
+            arrays = list(observation.full_observations(state, cfg, listed))
+            if cfg.action_mode == "stop":
+                self._stop_targets = observation.stop_targets(state, cfg, listed)
         if cfg.action_masks:
-            return {agent: {"observation": arr, "action_mask": observation.action_mask(s, cfg)}
-                    for agent, arr, s in zip(self.possible_agents, arrays, state.shuttles)}
+            return {agent: {"observation": arr, "action_mask": mask}
+                    for agent, arr, mask in zip(self.possible_agents, arrays, self._masks())}
         return dict(zip(self.possible_agents, arrays))
+
+    def _masks(self) -> list[np.ndarray]:
+        if self.config.action_mode == "stop":
+            return [np.array([cell is not None for cell in targets], np.int8) for targets in self._stop_targets]
+        return [observation.action_mask(s, self.config) for s in self._state.shuttles]
 
     def state(self) -> np.ndarray:
         if self._state is None:
@@ -188,7 +201,15 @@ class ShuttleParallelEnv(ParallelEnv):
         """The current action mask of every shuttle (also in the observation with action_masks=True)."""
         if self._state is None:
             raise RuntimeError("action_masks() called before reset()")
-        return {a: observation.action_mask(s, self.config) for a, s in zip(self.possible_agents, self._state.shuttles)}
+        return dict(zip(self.possible_agents, self._masks()))
+
+    def stop_targets(self, agent: str) -> list:
+        """``action_mode="stop"``: the cell each of ``agent``'s actions drives to now (None: nothing there)."""
+        if self.config.action_mode != "stop":
+            raise RuntimeError("stop_targets() needs action_mode='stop'")
+        if self._state is None:
+            raise RuntimeError("stop_targets() called before reset()")
+        return list(self._stop_targets[self._check_agent(agent)])
 
     @property
     def world(self) -> EpisodeState:

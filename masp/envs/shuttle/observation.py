@@ -2,7 +2,8 @@
 
 "paper" is the published 11-float view (spec §6); "full" lists the shuttle's own state, its onboard
 requests, the nearest waiting requests and the other shuttles, enough to plan with. ``state()`` is
-one fixed-size vector of the whole world for a centralized critic.
+one fixed-size vector of the whole world for a centralized critic. With ``action_mode="stop"`` the
+actions name the stops the "full" observation lists (``stop_targets``).
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ from gymnasium import spaces
 from .config import ShuttleConfig
 from .dynamics import STAY_ACTION, target_cell
 from .guidance import dropoff_target, pickup_target
-from .types import FORWARD, WAITING, EpisodeState, Passenger, Shuttle
+from .types import FORWARD, WAITING, Cell, EpisodeState, Passenger, Shuttle
 
 PAPER_OBS_SIZE = 11
 OWN_FEATURES = 8  # x, y, heading one-hot (4), load, time
@@ -93,7 +94,26 @@ def nearest_drop_offs(shuttle: Shuttle) -> list[Passenger]:
     return sorted(shuttle.onboard, key=lambda p: abs(p.destination[0] - x) + abs(p.destination[1] - y))
 
 
-def full_observations(state: EpisodeState, config: ShuttleConfig) -> np.ndarray:
+def listed_onboard(shuttle: Shuttle, config: ShuttleConfig) -> list[Passenger]:
+    """The onboard passengers the "full" observation lists, in slot order."""
+    onboard = nearest_drop_offs(shuttle) if config.observation_frame == "heading" else shuttle.onboard
+    return onboard[: config.max_onboard_observed]
+
+
+def listed_waiting(state: EpisodeState, config: ShuttleConfig) -> tuple[list[Passenger], np.ndarray]:
+    """The waiting requests, and for each shuttle the indices of the ones its "full" observation lists
+    (its ``max_waiting_observed`` nearest, ties: longest-waiting first), shape (n_shuttles, k)."""
+    waiting = [p for p in state.waiting if p.status == WAITING]
+    if not waiting:
+        return waiting, np.zeros((len(state.shuttles), 0), np.int64)
+    pos = np.array([s.cell for s in state.shuttles])
+    origins = np.array([p.origin for p in waiting])
+    dist = np.abs(origins[None, :, :] - pos[:, None, :]).sum(-1)
+    return waiting, np.argsort(dist, axis=1, kind="stable")[:, : config.max_waiting_observed]
+
+
+def full_observations(state: EpisodeState, config: ShuttleConfig,
+                      listed: tuple[list[Passenger], np.ndarray] | None = None) -> np.ndarray:
     """The "full" view of every shuttle at once, shape (n_shuttles, observation_size).
 
     In the "grid" frame offsets are (dx, dy) in grid axes and the shuttle's own block is its
@@ -102,7 +122,7 @@ def full_observations(state: EpisodeState, config: ShuttleConfig) -> np.ndarray:
     right, behind and left before the grid's edge: "the target is ahead" then reads the same
     whichever way the shuttle faces. The heading frame also lists onboard passengers nearest
     destination first (the grid frame keeps boarding order): one canonical order, so a network need
-    not learn that the slots are interchangeable.
+    not learn that the slots are interchangeable. ``listed``: ``listed_waiting``'s answer, if known.
     """
     w, h = config.grid_size
     t, horizon = state.t, config.max_cycles
@@ -135,7 +155,7 @@ def full_observations(state: EpisodeState, config: ShuttleConfig) -> np.ndarray:
     col = OWN_FEATURES
     k_on = config.max_onboard_observed
     for i, s in enumerate(state.shuttles):
-        onboard = (nearest_drop_offs(s) if config.observation_frame == "heading" else s.onboard)[:k_on]
+        onboard = listed_onboard(s, config)
         if not onboard:
             continue
         deltas = np.array([p.destination for p in onboard], np.float32) - pos[i]
@@ -147,15 +167,13 @@ def full_observations(state: EpisodeState, config: ShuttleConfig) -> np.ndarray:
         out[i, col:col + block.size] = block.reshape(-1)
     col += ONBOARD_FEATURES * k_on
     k_wait = config.max_waiting_observed
-    waiting = [p for p in state.waiting if p.status == WAITING]
+    waiting, nearest = listed if listed is not None else listed_waiting(state, config)
     if waiting:
         origins = np.array([p.origin for p in waiting], np.float32)
         trips = np.array([p.destination for p in waiting], np.float32) - origins
         waits = np.minimum(1.0, np.array([t - p.request_time for p in waiting], np.float32) / horizon)
         deltas = origins[None, :, :] - pos[:, None, :]  # (n, W, 2)
-        dist = np.abs(deltas).sum(-1)
-        k = min(k_wait, len(waiting))
-        nearest = np.argsort(dist, axis=1, kind="stable")[:, :k]  # ties: longest-waiting first
+        k = nearest.shape[1]
         rows = np.arange(n)[:, None]
         block = np.empty((n, k, WAITING_FEATURES), np.float32)
         block[:, :, 0] = 1.0
@@ -204,6 +222,29 @@ def global_state(state: EpisodeState, config: ShuttleConfig) -> np.ndarray:
             values += [1.0, p.destination[0] / w, p.destination[1] / h, min(1.0, (t - p.pickup_time) / horizon)]
         values += [0.0] * (STATE_ONBOARD_FEATURES * (k_on - min(k_on, len(s.onboard))))
     return np.array(values, np.float32)
+
+
+HOLD_STOP, HOME_STOP = 0, 1  # action_mode="stop": then one action per onboard slot, one per waiting slot
+
+
+def stop_targets(state: EpisodeState, config: ShuttleConfig,
+                 listed: tuple[list[Passenger], np.ndarray] | None = None) -> list[list[Cell | None]]:
+    """For each shuttle, the cell each of its actions drives to in ``action_mode="stop"``.
+
+    Actions: hold (the shuttle's own cell), home (its start cell), then the drop-off of each onboard
+    slot and the origin of each waiting slot of its "full" observation, in the observation's order.
+    None marks an action with nothing to drive to: an empty slot, or a pickup for a full shuttle. The
+    action mask is "not None"; an unmasked None action holds.
+    """
+    waiting, nearest = listed if listed is not None else listed_waiting(state, config)
+    k_on, k_wait = config.max_onboard_observed, config.max_waiting_observed
+    out = []
+    for shuttle, home in zip(state.shuttles, config.shuttle_starts()):
+        drop_offs = [p.destination for p in listed_onboard(shuttle, config)]
+        pickups = [waiting[j].origin for j in nearest[shuttle.index]] if len(shuttle.onboard) < config.capacity else []
+        out.append([shuttle.cell, home[0], *drop_offs, *[None] * (k_on - len(drop_offs)),
+                    *pickups, *[None] * (k_wait - len(pickups))])
+    return out
 
 
 def action_mask(shuttle: Shuttle, config: ShuttleConfig) -> np.ndarray:
