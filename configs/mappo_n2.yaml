@@ -1,5 +1,5 @@
-# MAPPO for 2 shuttles on a 10x10 grid; the recipe of configs/mappo_n4.yaml (heading frame,
-# cloned reinsertion dispatcher + DAgger, MAPPO with the cloning loss). Not trained yet.
+# MAPPO for 2 shuttles on a 10x10 grid; the recipe of configs/mappo_n4_turn.yaml (heading frame,
+# cloned reinsertion dispatcher + DAgger, MAPPO with the cloning loss); results in the README.
 #
 # Demand: 2 requests at t = 0, then Poisson(0.2) per step for 100 steps (~22 requests): the same 0.1
 # requests per shuttle per step as N=4. Measured with the cheapest-insertion dispatcher (20 seeds):
@@ -23,7 +23,7 @@ env:
   action_masks: true
   stay_action: true
   guidance: "off"  # planners drive with guidance off: every method sees the same dynamics
-  # The fleet's objective, shared (see configs/mappo_n4.yaml: it needs the cloned start).
+  # The fleet's objective, shared (see configs/mappo_n4_turn.yaml: it needs the cloned start).
   reward: service
   reward_sharing: team
 # Clone the reinsertion dispatcher (cheapest insertion of every open request, re-planned each step: a

@@ -1,5 +1,6 @@
 # MAPPO (shared actor, centralized critic) for a fleet of 4 shuttles on a 10x10 grid, warm-started by
-# cloning the reinsertion dispatcher into the actor.
+# cloning a planner into the actor. Each action names a stop (action_mode: stop) and the env steers
+# there; configs/mappo_n4_turn.yaml is the earlier recipe on the paper's turn actions.
 #
 # Demand: 4 requests at t = 0, then Poisson(0.4) per step for 100 steps (~44 requests). Measured with
 # the cheapest-insertion dispatcher (20 seeds): 100% served, mean load 0.83 passengers per shuttle,
@@ -18,10 +19,13 @@ env:
   poisson_horizon: 100
   max_cycles: 200
   observation: full
-  # Offsets as (ahead, right) of each shuttle's heading, the frame its turn actions live in. In grid
-  # axes, MAPPO from scratch (paper reward, 700k steps) drove its passengers around: IV 35 against 8.5
-  # for the dispatcher; this frame learns about 3x faster per env step.
+  # Offsets as (ahead, right) of each shuttle's heading (see mappo_n4_turn.yaml for what it bought).
   observation_frame: heading
+  # Hold, home, one of the 4 onboard drop-offs or one of the 6 nearest pickups. Every planner drives
+  # the same episodes this way as with turns; a clone of one fits far better: with turn actions the
+  # clone's steering errors compound (measured, 300 episodes + 4 DAgger rounds of the reinsertion
+  # dispatcher: clone 15.35 W+IV with turns, 14.97 with stops).
+  action_mode: stop
   max_waiting_observed: 6  # ~2.4 requests wait on average; 6 nearest covers the busy moments
   max_onboard_observed: 4  # = capacity: every onboard passenger is visible
   action_masks: true
@@ -32,21 +36,19 @@ env:
   # a cloned actor with a warmed-up critic it does not.
   reward: service
   reward_sharing: team
-# Clone the reinsertion dispatcher (cheapest insertion of every open request, re-planned each step: a
-# Markov expert, so DAgger's labels on states the actor reaches are consistent), then DAgger rounds.
+# Clone the best-of-6-orders reinsertion dispatcher (cheapest insertion of every open request, re-built
+# each step, keeping the cheapest of 6 insertion orders: a Markov expert 4% better than one order).
+# The clone improves with data (measured, BC on the one-order reinsertion dispatcher: 2000 episodes
+# 14.76 W+IV, 4000 episodes 14.57; held-out agreement 86.5% and 88.0%).
 pretrain:
-  expert: reinsert
-  n_episodes: 300
+  expert: reinsert_6
+  n_episodes: 4000
   noise: 0.2  # DART: 20% of executed actions random, labels the expert's
   epochs: 30
   batch_size: 1024
   learning_rate: 1.0e-3
-  dagger_rounds: 4
-  dagger_episodes: 100
-  dagger_epochs: 10
-# Fine-tuning. Measured (100 episodes, previous observation layout): the clone alone 15.7 W+IV; plain
-# MAPPO on top drifted away from it (16.7 after 160 updates, 17.1 after 200); with the cloning loss
-# kept in the actor's objective (bc_coef 0.5) it stays at 15.7-15.8 but does not improve either.
+  anneal_lr: true
+  workers: 2
 mappo:
   total_timesteps: 300_000
   n_envs: 8
@@ -60,7 +62,7 @@ mappo:
   gae_lambda: 0.95
   critic_input: agent_specific
   critic_warmup_updates: 20  # 20k env steps that fit the critic to the cloned actor before it moves
-  bc_coef: 0.5
+  bc_coef: 0.5  # the cloning loss stays in the actor's objective (without it MAPPO drifts from the clone)
   ent_coef: 0.001
   hidden_sizes: [256, 256]
   activation: relu

@@ -21,6 +21,7 @@ env:
   max_cycles: 200
   observation: full
   observation_frame: heading
+  action_mode: stop
   max_waiting_observed: 6
   max_onboard_observed: 4
   action_masks: true

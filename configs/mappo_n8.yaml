@@ -1,4 +1,4 @@
-# MAPPO for 8 shuttles on a 20x20 grid; the recipe of configs/mappo_n4.yaml (heading frame,
+# MAPPO for 8 shuttles on a 20x20 grid; the recipe of configs/mappo_n4_turn.yaml (heading frame,
 # cloned reinsertion dispatcher + DAgger, MAPPO with the cloning loss). Not trained yet.
 #
 # Demand: 8 requests at t = 0, then Poisson(0.4) per step for 100 steps (~48 requests; trips are twice
@@ -23,7 +23,7 @@ env:
   action_masks: true
   stay_action: true
   guidance: "off"  # planners drive with guidance off: every method sees the same dynamics
-  # The fleet's objective, shared (see configs/mappo_n4.yaml: it needs the cloned start).
+  # The fleet's objective, shared (see configs/mappo_n4_turn.yaml: it needs the cloned start).
   reward: service
   reward_sharing: team
 # Clone the reinsertion dispatcher (cheapest insertion of every open request, re-planned each step: a

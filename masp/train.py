@@ -107,16 +107,18 @@ class FleetPretrainConfig:
     epochs: int = 30
     batch_size: int = 1024
     learning_rate: float = 1e-3
+    anneal_lr: bool = False  # each fit's learning rate falls linearly to 0 over its epochs
     dagger_rounds: int = 0
     dagger_episodes: int = 100
     dagger_epochs: int = 10
+    workers: int = 1  # processes recording the expert's own episodes (same data for any number)
 
     def __post_init__(self) -> None:
         from masp.algos.demonstrations import EXPERTS
 
         if self.expert not in EXPERTS:
             raise ValueError(f"pretrain.expert must be one of {sorted(EXPERTS)}, got {self.expert!r}")
-        for name in ("n_episodes", "epochs", "batch_size", "dagger_episodes", "dagger_epochs"):
+        for name in ("n_episodes", "epochs", "batch_size", "dagger_episodes", "dagger_epochs", "workers"):
             value = getattr(self, name)
             if not isinstance(value, int) or isinstance(value, bool) or value < 1:
                 raise ValueError(f"pretrain.{name} must be an integer >= 1, got {value!r}")
@@ -128,6 +130,8 @@ class FleetPretrainConfig:
             raise ValueError(f"pretrain.noise must be in [0, 1), got {self.noise!r}")
         if not (isinstance(self.learning_rate, int | float) and self.learning_rate > 0):
             raise ValueError(f"pretrain.learning_rate must be > 0, got {self.learning_rate!r}")
+        if not isinstance(self.anneal_lr, bool):
+            raise ValueError(f"pretrain.anneal_lr must be true or false, got {self.anneal_lr!r}")
 
 
 def pretrain_mappo(trainer, config: FleetPretrainConfig, env_kwargs: dict, progress: bool) -> tuple[dict, dict]:
@@ -139,17 +143,18 @@ def pretrain_mappo(trainer, config: FleetPretrainConfig, env_kwargs: dict, progr
     from masp.algos.demonstrations import record_fleet
     from masp.eval.methods import CheckpointedPolicy
 
-    data = record_fleet(env_kwargs, config.expert, config.n_episodes, config.seed, config.noise)
+    data = record_fleet(env_kwargs, config.expert, config.n_episodes, config.seed, config.noise,
+                        workers=config.workers)
     record = {"expert": config.expert, "expert_mean_service": float(np.mean(data["mean_service"])),
               "agreement": trainer.clone(data["obs"], data["masks"], data["actions"], config.epochs,
-                                         config.batch_size, config.learning_rate), "rounds": []}
+                                         config.batch_size, config.learning_rate, config.anneal_lr), "rounds": []}
     for k in tqdm(range(config.dagger_rounds), desc="dagger", unit="round", disable=not progress):
         learner = CheckpointedPolicy("mappo", trainer.policy(deterministic=True))
         seed = config.seed + config.n_episodes + k * config.dagger_episodes
         visited = record_fleet(env_kwargs, config.expert, config.dagger_episodes, seed, config.noise, learner)
         data = {key: np.concatenate([data[key], visited[key]]) for key in ("obs", "masks", "actions")}
         agreement = trainer.clone(data["obs"], data["masks"], data["actions"], config.dagger_epochs,
-                                  config.batch_size, config.learning_rate)
+                                  config.batch_size, config.learning_rate, config.anneal_lr)
         record["rounds"].append({"driven_mean_service": float(np.mean(visited["mean_service"])),
                                  "agreement": agreement, "samples": int(data["actions"].size)})
     return record, {key: data[key] for key in ("obs", "masks", "actions")}

@@ -6,7 +6,13 @@ from collections import deque
 
 import pytest
 
-from masp.algos.baselines import InsertionDispatcher, NearestPolicy, ReinsertionDispatcher, WaitAwarePolicy
+from masp.algos.baselines import (
+    InsertionDispatcher,
+    NearestPolicy,
+    ReinsertionDispatcher,
+    WaitAwarePolicy,
+    route_cost,
+)
 from masp.algos.demonstrations import make_expert
 from masp.algos.policy import GuidedPolicy
 from masp.data import REFERENCE_TRACES
@@ -91,7 +97,7 @@ def test_steps_to_reach_matches_search_away_from_the_edges():
 def test_fleet_planners_serve_every_request():
     kwargs = dict(n_shuttles=4, grid_size=15, demand="poisson", poisson_rate=0.3, poisson_horizon=100,
                   guidance="off", stay_action=True, capacity=3, max_cycles=400)
-    for method in ("dispatch", "reinsert", "nearest", "wait_aware"):
+    for method in ("dispatch", "reinsert", "reinsert_6", "nearest", "wait_aware"):
         rows = evaluate([method], kwargs, episodes_from_seeds(5), progress=False)
         for r in rows:
             assert r["served"] == r["requests"] > 0, r
@@ -102,6 +108,7 @@ BUSY_PAIR = dict(n_shuttles=2, grid_size=10, demand="poisson", poisson_rate=0.5,
 
 @pytest.mark.parametrize("expert, kwargs, markov", [
     ("reinsert", BUSY_PAIR, True),
+    ("reinsert_6", BUSY_PAIR, True),
     ("rolling_exact", dict(preset="paper"), True),
     ("dispatch", BUSY_PAIR, False),  # keeps the routes it made: a fresh one plans differently
 ])
@@ -122,3 +129,28 @@ def test_markov_experts_act_on_the_present_state_only(expert, kwargs, markov):
         steps += 1
     assert steps > 20
     assert (disagreements == 0) == markov, disagreements
+
+
+def test_more_insertion_orders_never_make_a_costlier_plan():
+    """Each step keeps the cheapest of the orders tried, and the oldest-first order is one of them."""
+    env = shuttle_v0.parallel_env(**BUSY_PAIR, guidance="off", stay_action=True)
+    single, several = ReinsertionDispatcher(), ReinsertionDispatcher(orders=6)
+    obs, infos = env.reset(seed=2)
+    for planner in (single, several):
+        planner.reset(env, 2)
+    cheaper = 0
+    while env.agents:
+        actions = several.act(obs, infos)
+        single.act(obs, infos)
+        world, cap = env.world, env.config.capacity
+        costs = [sum(route_cost(s.cell, world.t, r, len(s.onboard), cap) for s, r in zip(world.shuttles, p.routes))
+                 for p in (single, several)]
+        assert costs[1] <= costs[0]
+        cheaper += costs[1] < costs[0]
+        obs, _, _, _, infos = env.step(actions)
+    assert cheaper > 0
+
+
+def test_insertion_orders_must_be_positive():
+    with pytest.raises(ValueError, match="orders"):
+        ReinsertionDispatcher(orders=0)

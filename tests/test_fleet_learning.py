@@ -4,10 +4,11 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pytest
 import torch
 
-from masp.algos.demonstrations import record_fleet
+from masp.algos.demonstrations import make_expert, record_fleet
 from masp.algos.mappo import MAPPO, MAPPOConfig, MAPPOPolicy, RandomPolicy, evaluate_policy, inspect_env
 from masp.envs.shuttle.env import ShuttleParallelEnv
 from masp.train import FleetPretrainConfig, check_config, pretrain_mappo, shuttle_env_factory
@@ -86,6 +87,15 @@ def test_cloning_a_planner_into_the_shared_actor_then_dagger_rounds(tmp_path):
     first, second = record["rounds"]
     assert first["samples"] < second["samples"]
     trainer.close()
+
+
+def test_fleet_recording_with_worker_processes_equals_one_process():
+    one = record_fleet(SMALL_FLEET, "reinsert", 5, seed=3, noise=0.3)
+    two = record_fleet(SMALL_FLEET, "reinsert", 5, seed=3, noise=0.3, workers=2)
+    for key in one:
+        np.testing.assert_array_equal(one[key], two[key])
+    with pytest.raises(ValueError, match="by name"):
+        record_fleet(SMALL_FLEET, make_expert("reinsert"), 5, seed=3, workers=2)
 
 
 def test_clone_refuses_expert_actions_the_mask_forbids():

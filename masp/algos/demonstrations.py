@@ -34,6 +34,7 @@ observation is reduced to its ``"observation"`` array (the mask is derived from 
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import json
 import os
 import tempfile
@@ -69,6 +70,7 @@ EXPERTS: dict[str, Callable[[], Policy]] = {
     "wait_aware": WaitAwarePolicy,
     "dispatch": InsertionDispatcher,
     "reinsert": ReinsertionDispatcher,
+    "reinsert_6": lambda: ReinsertionDispatcher(orders=6),  # best of 6 insertion orders
     # one shuttle only; re-planned every step, so its labels on states a learner visits are its own
     "rolling_exact": lambda: RollingHorizonPolicy(exact_replanner(), "rolling_exact", every_step=True),
 }
@@ -146,7 +148,7 @@ def rollout_policy(env_kwargs: dict, policy: Policy, n_episodes: int, seed: int,
 
 
 def record_fleet(env_kwargs: dict, policy: Policy | str, n_episodes: int, seed: int, noise: float = 0.0,
-                 executor: Policy | None = None) -> dict[str, np.ndarray]:
+                 executor: Policy | None = None, workers: int = 1) -> dict[str, np.ndarray]:
     """Every shuttle's observation, action mask and ``policy``'s action at every step of ``n_episodes``
     episodes of ``ShuttleParallelEnv(**env_kwargs)`` (any fleet size), for cloning a shared actor.
 
@@ -154,17 +156,32 @@ def record_fleet(env_kwargs: dict, policy: Policy | str, n_episodes: int, seed: 
     and ``actions`` (steps, shuttles), plus ``mean_service``, the W+IV of each episode. ``noise`` and
     ``executor`` as in ``rollout_policy``: each shuttle's executed action is randomised with
     probability ``noise``, and with an ``executor`` its actions are executed instead of ``policy``'s.
+    Episode ``i`` is seeded ``seed + i`` (demand and noise), so ``workers`` processes (a planner named
+    by its ``EXPERTS`` name, no executor) record exactly what one does.
     """
     if not 0.0 <= noise < 1.0:
         raise ValueError(f"noise must be in [0, 1), got {noise!r}")
+    if not isinstance(workers, int) or workers < 1:
+        raise ValueError(f"workers must be an integer >= 1, got {workers!r}")
+    if workers > 1 and n_episodes > 1:
+        if not isinstance(policy, str) or executor is not None:
+            raise ValueError("record_fleet with workers > 1 needs the expert by name and no executor")
+        from concurrent.futures import ProcessPoolExecutor
+
+        bounds = np.linspace(0, n_episodes, min(workers, n_episodes) + 1).astype(int).tolist()
+        chunks = list(itertools.pairwise(bounds))
+        with ProcessPoolExecutor(len(chunks)) as pool:
+            parts = list(pool.map(record_fleet, [env_kwargs] * len(chunks), [policy] * len(chunks),
+                                  [b - a for a, b in chunks], [seed + a for a, _ in chunks], [noise] * len(chunks)))
+        return {key: np.concatenate([part[key] for part in parts]) for key in parts[0]}
     if isinstance(policy, str):
         policy = make_expert(policy)
     env = ShuttleParallelEnv(**env_kwargs)
     n_actions = env.config.n_actions
-    rng = np.random.default_rng(seed)
     obs_rows, mask_rows, action_rows, services = [], [], [], []
     for episode in range(n_episodes):
         observations, infos = env.reset(seed=seed + episode)
+        rng = np.random.default_rng(seed + episode)
         for driver in (policy, executor):
             if driver is not None:
                 driver.reset(env, seed + episode)

@@ -836,13 +836,13 @@ class MAPPO:
         return stats
 
     def clone(self, observations: np.ndarray, masks: np.ndarray, actions: np.ndarray, epochs: int,
-              batch_size: int, lr: float) -> float:
+              batch_size: int, lr: float, anneal_lr: bool = False) -> float:
         """Behaviour cloning: fit the shared actor to an expert's actions by maximum likelihood.
 
         ``observations`` (steps, agents, obs_dim), ``masks`` (steps, agents, n_actions) and
         ``actions`` (steps, agents), one row per joint step. Returns the share of the expert's
         actions the actor's most likely action matches afterwards. The actor's PPO optimiser is
-        untouched: cloning uses its own.
+        untouched: cloning uses its own. ``anneal_lr``: the rate falls linearly to 0 over the epochs.
         """
         obs = self._actor_input(self._tensor(np.asarray(observations, np.float32))).flatten(0, 1)
         mask = self._tensor(np.asarray(masks, bool)).flatten(0, 1)
@@ -853,9 +853,12 @@ class MAPPO:
             raise ValueError("clone: some expert actions are forbidden by their action mask")
         self.demonstrations = (obs, mask, target)  # for the bc_coef loss
         optimizer = torch.optim.Adam(self.actor.parameters(), lr=lr, eps=self.config.adam_eps)
-        for _ in range(epochs):
+        batches = math.ceil(len(target) / batch_size)
+        for epoch in range(epochs):
             order = torch.randperm(len(target), generator=self.rng, device=self.device)
-            for idx in order.split(batch_size):
+            for k, idx in enumerate(order.split(batch_size)):
+                if anneal_lr:
+                    optimizer.param_groups[0]["lr"] = lr * (1 - (epoch * batches + k) / (epochs * batches))
                 loss = F.cross_entropy(self.actor(obs[idx], mask[idx]), target[idx])
                 optimizer.zero_grad()
                 loss.backward()

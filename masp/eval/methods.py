@@ -145,6 +145,7 @@ ONLINE: dict[str, tuple[Callable[[dict], Policy], dict]] = {
     "wait_aware": (lambda o: WaitAwarePolicy(), PLANNER_ENV),
     "dispatch": (lambda o: InsertionDispatcher(), PLANNER_ENV),
     "reinsert": (lambda o: ReinsertionDispatcher(), PLANNER_ENV),
+    "reinsert_6": (lambda o: ReinsertionDispatcher(orders=6), PLANNER_ENV),
     "rolling_exact": (_rolling("exact"), PLANNER_ENV),
     "rolling_ortools": (_rolling("ortools"), PLANNER_ENV),
     "policy": (_learned, {}),

@@ -1,0 +1,37 @@
+# IPPO baseline for the 4-shuttle fleet: the env of configs/mappo_n4_turn.yaml and the reward and PPO
+# settings of configs/mappo_n4_scratch.yaml (pure RL, no warm start), one policy shared by the
+# shuttles, but each shuttle's critic sees only its own observation (no centralized state).
+# SB3 counts shuttle-steps: 2.8M here = MAPPO's 700k env steps of 4 shuttles.
+trainer: ippo
+env:
+  n_shuttles: 4
+  grid_size: 10
+  capacity: 4
+  start_cells: [[2, 2], [7, 2], [2, 7], [7, 7]]
+  demand: poisson
+  initial_requests: 4
+  poisson_rate: 0.4
+  poisson_horizon: 100
+  max_cycles: 200
+  observation: full
+  observation_frame: heading
+  max_waiting_observed: 6
+  max_onboard_observed: 4
+  action_masks: true  # dropped by IPPO (SB3 has no masking); kept so the observation is the same
+  stay_action: true
+  guidance: "off"
+  reward: paper
+  reward_sharing: individual
+ippo:
+  total_timesteps: 2_800_000
+  n_envs: 8
+  n_steps: 125  # per shuttle slot: 8 copies x 4 shuttles x 125 = 4000 samples per update, as MAPPO
+  batch_size: 1000  # four mini-batches, as MAPPO
+  n_epochs: 5
+  learning_rate: 1.0e-3
+  gamma: 0.99
+  gae_lambda: 0.95
+  clip_range: 0.2
+  ent_coef: 0.01
+  hidden_sizes: [128, 128]
+  seed: 0
