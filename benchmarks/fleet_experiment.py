@@ -8,9 +8,11 @@ Trains (``--train``) or loads MAPPO and IPPO, then plays every method on the sam
 
 MAPPO comes from ``runs/<config stem>/mappo_final.pt`` and IPPO from ``runs/<ippo stem>/ippo_final.zip``
 (the IPPO config defaults to the MAPPO one with ``mappo`` -> ``ippo`` in its name; it must define the
-same env). Methods: mappo, ippo, dispatch (cheapest insertion), rolling_ortools (re-plans with OR-Tools
-at each new request; skipped with a note if it fails), offline_darp (perfect-information OR-Tools,
-minimum distance, as the paper scores its DARP) and nearest. Learned policies act greedily (argmax).
+same env). Methods: mappo, ippo, dispatch (cheapest insertion), reinsert and reinsert_6 (cheapest
+insertion of every open request at every step, in one order or the best of 6), rolling_ortools
+(re-plans with OR-Tools at each new request; skipped with a note if it fails), offline_darp
+(perfect-information OR-Tools, minimum distance, as the paper scores its DARP) and nearest. Learned
+policies act greedily (argmax).
 
 W+IV and its parts are means over *served* passengers, so a policy that leaves passengers behind at the
 time limit can look fast: read them with the served rate and the unserved count next to them.
@@ -129,7 +131,7 @@ def main() -> None:
     for extra in args.also:
         label, _, path = extra.partition("=")
         methods.append(MethodSpec("mappo", {"path": path}, label=label))
-    methods += [MethodSpec("dispatch"), MethodSpec("reinsert")]
+    methods += [MethodSpec("dispatch"), MethodSpec("reinsert"), MethodSpec("reinsert_6")]
     # offline_darp keeps its own 0.5 s: one solve covers a whole episode, and 0.1 s often finds nothing.
     methods += [MethodSpec("offline_darp"), MethodSpec("nearest")]
     episodes = episodes_from_seeds(args.episodes, EVAL_BASE_SEED)
@@ -156,7 +158,8 @@ def main() -> None:
     df = pd.DataFrame(rows)
     table = fleet_table(df)
     present = set(table["method"])
-    references = [m for m in ("rolling_ortools", "dispatch", "reinsert", "nearest", "ippo") if m in present]
+    references = [m for m in ("rolling_ortools", "dispatch", "reinsert", "reinsert_6", "nearest", "ippo")
+                  if m in present]
     lines = [f"### Fleet of {n}: mean over {args.episodes} seeded episodes (W, IV, W+IV over served passengers)",
              "", markdown_table(table), ""]
     lines += [f"MAPPO gap to {ref} on W+IV: {gap(table, 'mappo', ref):+.1f}%" for ref in references]
