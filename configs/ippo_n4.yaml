@@ -15,7 +15,7 @@ env:
   max_cycles: 200
   observation: full
   observation_frame: heading
-  action_mode: stop  # each action names a listed stop; the env steers there
+  action_mode: stop  # each action names a listed stop; the env steers there (an empty slot holds)
   max_waiting_observed: 6
   max_onboard_observed: 4
   action_masks: true  # dropped by IPPO (SB3 has no masking); kept so the observation is the same

@@ -49,6 +49,11 @@ pretrain:
   learning_rate: 1.0e-3
   anneal_lr: true
   workers: 2
+  # DAgger: the clone drives (500 episodes a round), the expert labels, clone again on everything.
+  # Without these rounds: clone 14.35 W+IV, 14.32 after MAPPO (tied with the insertion dispatcher).
+  dagger_rounds: 2
+  dagger_episodes: 500
+  dagger_epochs: 10
 mappo:
   total_timesteps: 300_000
   n_envs: 8
@@ -67,5 +72,5 @@ mappo:
   hidden_sizes: [256, 256]
   activation: relu
   seed: 0
-  torch_threads: 1
+  torch_threads: 2  # the clone's fits dominate the run: give them both cores
   checkpoint_every: 20  # every 20k env steps; update_000020.pt is the clone with its warmed-up critic

@@ -4,6 +4,9 @@
 # "service" reward shared by the team) gave one shuttle's move a tiny, noisy credit and the fleet
 # collapsed to "stay" (2.7% served). This is the pure-RL comparison with IPPO (configs/ippo_n4.yaml,
 # same reward, same env, same 700k env steps).
+# Measured (200 episodes): 22.7 W+IV with stop actions, 17.3 with turn actions (the same config without
+# action_mode); IPPO 21.6 and 17.1. From scratch, stop actions learn slower: random stop choices
+# flip between targets, and the event reward comes rarely.
 #
 # Probes (150k env steps, 30 eval episodes): gamma 0.99 / lambda 0.95 (a trip is 10-20 steps; 0.97 /
 # 0.8 was too short to tie a move to its drop-off); entropy 0.01; 5 epochs at lr 1e-3 learned as fast
