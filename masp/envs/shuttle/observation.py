@@ -224,9 +224,6 @@ def global_state(state: EpisodeState, config: ShuttleConfig) -> np.ndarray:
     return np.array(values, np.float32)
 
 
-HOLD_STOP, HOME_STOP = 0, 1  # action_mode="stop": then one action per onboard slot, one per waiting slot
-
-
 def stop_targets(state: EpisodeState, config: ShuttleConfig,
                  listed: tuple[list[Passenger], np.ndarray] | None = None) -> list[list[Cell | None]]:
     """For each shuttle, the cell each of its actions drives to in ``action_mode="stop"``.
