@@ -50,7 +50,7 @@ pretrain:
   anneal_lr: true
   workers: 2
   # DAgger: the clone drives (500 episodes a round), the expert labels, clone again on everything.
-  # Without these rounds: clone 14.35 W+IV, 14.32 after MAPPO (tied with the insertion dispatcher).
+  # Without these rounds: clone 14.35 W+IV, 14.32 after MAPPO; with 2: 14.21, 14.24; with 4: 14.23, 14.25.
   dagger_rounds: 2
   dagger_episodes: 500
   dagger_epochs: 10
@@ -72,5 +72,7 @@ mappo:
   hidden_sizes: [256, 256]
   activation: relu
   seed: 0
-  torch_threads: 2  # the clone's fits dominate the run: give them both cores
+  # The clone's fits dominate the run: both cores. Two threads make the fits differ in the last digits
+  # between runs (two runs' first clone: 90.45% and 90.50% agreement); 1 thread gives bit-identical runs.
+  torch_threads: 2
   checkpoint_every: 20  # every 20k env steps; update_000020.pt is the clone with its warmed-up critic
