@@ -20,6 +20,7 @@ import time
 
 import numpy as np
 
+from masp.algos.demonstrations import record_fleet
 from masp.algos.mappo import MAPPO, MAPPOConfig
 from masp.train import _build, load_yaml, shuttle_env_factory
 
@@ -43,6 +44,9 @@ def measure(config_path: str, updates: int) -> dict:
     env_fn = shuttle_env_factory(data["env"])
     config = _build(MAPPOConfig, {**data.get("mappo", {}), "progress_bar": False, "checkpoint_every": 0}, "mappo")
     trainer = MAPPO(env_fn, config)
+    if config.bc_coef:  # the cloning loss needs demonstrations; it samples a batch of them, whatever their number
+        data_set = record_fleet(data["env"], "nearest", 2, seed=0)
+        trainer.clone(data_set["obs"], data_set["masks"], data_set["actions"], 0, 1, 1.0)
     steps_per_update = trainer.steps_per_update
     # One extra update first: it pays for env construction and torch warm-up, which a long run amortises.
     history = trainer.train(total_timesteps=(updates + 1) * steps_per_update)[1:]
