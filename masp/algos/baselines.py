@@ -197,12 +197,16 @@ class InsertionDispatcher(RoutePolicy):
     name = "dispatch"
 
     def plan(self, new: list[Passenger]) -> None:
-        insert_requests(self.routes, self.env.world, self.env.config.capacity, new)
+        insert_requests(self.routes, self.env.world, self.env.config.capacity, oldest_first(new))
+
+
+def oldest_first(requests: list[Passenger]) -> list[Passenger]:
+    return sorted(requests, key=lambda q: q.request_time)
 
 
 def insert_requests(routes: list[list[Stop]], world, capacity: int, new: list[Passenger]) -> None:
-    """Put each new request (oldest first) into the route where it adds the least completion time."""
-    for p in sorted(new, key=lambda q: q.request_time):
+    """Put each new request, in the order given, into the route where it adds the least completion time."""
+    for p in new:
         best = None
         for s, route in zip(world.shuttles, routes):
             base = route_cost(s.cell, world.t, route, len(s.onboard), capacity)
@@ -237,17 +241,19 @@ class ReinsertionDispatcher(RoutePolicy):
 
     def plan(self, new: list[Passenger]) -> None:
         world, capacity = self.env.world, self.env.config.capacity
-        oldest_first = [p for p in world.waiting if p.status == WAITING]
-        orders = [oldest_first, oldest_first[::-1]][: self.orders]
-        rng = np.random.default_rng(world.t)
-        orders += [[oldest_first[i] for i in rng.permutation(len(oldest_first))] for _ in range(self.orders - 2)]
+        waiting = oldest_first([p for p in world.waiting if p.status == WAITING])
+        orders = [waiting]
+        if len(waiting) > 1:  # with fewer, every order is the same
+            rng = np.random.default_rng(world.t)
+            orders += [waiting[::-1], *([waiting[i] for i in rng.permutation(len(waiting))]
+                                        for _ in range(self.orders - 2))]
+            orders = orders[: self.orders]
         best = None
         for order in orders:
             self.routes = [[] for _ in world.shuttles]
             self._reconcile()  # puts every onboard drop-off back, by cheapest insertion
-            for p in order:
-                insert_requests(self.routes, world, capacity, [p])
-            cost = sum(route_cost(s.cell, world.t, route, len(s.onboard), capacity) or 0
+            insert_requests(self.routes, world, capacity, order)
+            cost = sum(route_cost(s.cell, world.t, route, len(s.onboard), capacity)
                        for s, route in zip(world.shuttles, self.routes))
             if best is None or cost < best[0]:
                 best = (cost, self.routes)
@@ -297,4 +303,4 @@ class RollingHorizonPolicy(RoutePolicy):
             self.routes = self.solve(self.env.world, self.env.config.capacity)
         except DarpSolveError:
             self.fallbacks += 1
-            insert_requests(self.routes, self.env.world, self.env.config.capacity, new)
+            insert_requests(self.routes, self.env.world, self.env.config.capacity, oldest_first(new))
