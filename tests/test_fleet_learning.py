@@ -98,6 +98,26 @@ def test_fleet_recording_with_worker_processes_equals_one_process():
         record_fleet(SMALL_FLEET, make_expert("reinsert"), 5, seed=3, workers=2)
 
 
+def test_annealed_clone_rate_falls_linearly_to_zero_over_its_epochs(monkeypatch):
+    data = record_fleet(SMALL_FLEET, "reinsert", 2, seed=0)
+    trainer = MAPPO(shuttle_env_factory(SMALL_FLEET), small_config())
+    rates = []
+    step = torch.optim.Adam.step
+
+    def recording_step(self, *args, **kwargs):
+        rates.append(self.param_groups[0]["lr"])
+        return step(self, *args, **kwargs)
+
+    monkeypatch.setattr(torch.optim.Adam, "step", recording_step)
+    batch = -(-data["actions"].size // 4)  # four batches an epoch
+    trainer.clone(data["obs"], data["masks"], data["actions"], 2, batch, 1e-2, anneal_lr=True)
+    np.testing.assert_allclose(rates, 1e-2 * (1 - np.arange(8) / 8))
+    rates.clear()
+    trainer.clone(data["obs"], data["masks"], data["actions"], 2, batch, 1e-2)
+    assert rates == [1e-2] * 8
+    trainer.close()
+
+
 def test_clone_refuses_expert_actions_the_mask_forbids():
     trainer = MAPPO(shuttle_env_factory(SMALL_FLEET), small_config())
     data = record_fleet(SMALL_FLEET, "dispatch", 2, seed=0)
