@@ -144,14 +144,15 @@ def pretrain_mappo(trainer, config: FleetPretrainConfig, env_kwargs: dict, progr
     from masp.eval.methods import CheckpointedPolicy
 
     data = record_fleet(env_kwargs, config.expert, config.n_episodes, config.seed, config.noise,
-                        workers=config.workers)
+                        workers=config.workers, progress=progress)
     record = {"expert": config.expert, "expert_mean_service": float(np.mean(data["mean_service"])),
               "agreement": trainer.clone(data["obs"], data["masks"], data["actions"], config.epochs,
                                          config.batch_size, config.learning_rate, config.anneal_lr), "rounds": []}
     for k in tqdm(range(config.dagger_rounds), desc="dagger", unit="round", disable=not progress):
         learner = CheckpointedPolicy("mappo", trainer.policy(deterministic=True))
         seed = config.seed + config.n_episodes + k * config.dagger_episodes
-        visited = record_fleet(env_kwargs, config.expert, config.dagger_episodes, seed, config.noise, learner)
+        visited = record_fleet(env_kwargs, config.expert, config.dagger_episodes, seed, config.noise, learner,
+                               progress=progress)
         data = {key: np.concatenate([data[key], visited[key]]) for key in ("obs", "masks", "actions")}
         agreement = trainer.clone(data["obs"], data["masks"], data["actions"], config.dagger_epochs,
                                   config.batch_size, config.learning_rate, config.anneal_lr)

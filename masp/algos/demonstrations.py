@@ -36,6 +36,7 @@ from __future__ import annotations
 import dataclasses
 import itertools
 import json
+import math
 import os
 import tempfile
 import warnings
@@ -46,6 +47,7 @@ from typing import Any
 
 import numpy as np
 from imitation.data.types import TrajectoryWithRew
+from tqdm.auto import tqdm
 
 from masp.algos.baselines import (
     InsertionDispatcher,
@@ -62,6 +64,7 @@ from masp.envs.shuttle.env import ShuttleParallelEnv
 
 FORMAT_NAME = "masp-demonstrations"
 FORMAT_VERSION = 1
+RECORD_CHUNK_EPISODES = 25  # record_fleet hands its workers this many episodes at a time
 
 # Planners that can serve as the expert, by the names configs use.
 EXPERTS: dict[str, Callable[[], Policy]] = {
@@ -148,7 +151,7 @@ def rollout_policy(env_kwargs: dict, policy: Policy, n_episodes: int, seed: int,
 
 
 def record_fleet(env_kwargs: dict, policy: Policy | str, n_episodes: int, seed: int, noise: float = 0.0,
-                 executor: Policy | None = None, workers: int = 1) -> dict[str, np.ndarray]:
+                 executor: Policy | None = None, workers: int = 1, progress: bool = False) -> dict[str, np.ndarray]:
     """Every shuttle's observation, action mask and ``policy``'s action at every step of ``n_episodes``
     episodes of ``ShuttleParallelEnv(**env_kwargs)`` (any fleet size), for cloning a shared actor.
 
@@ -157,22 +160,31 @@ def record_fleet(env_kwargs: dict, policy: Policy | str, n_episodes: int, seed: 
     ``executor`` as in ``rollout_policy``: each shuttle's executed action is randomised with
     probability ``noise``, and with an ``executor`` its actions are executed instead of ``policy``'s.
     Episode ``i`` is seeded ``seed + i`` (demand and noise), so ``workers`` processes (a planner named
-    by its ``EXPERTS`` name, no executor) record exactly what one does.
+    by its ``EXPERTS`` name, no executor) record exactly what one does. ``progress``: a bar over episodes.
     """
     if not 0.0 <= noise < 1.0:
         raise ValueError(f"noise must be in [0, 1), got {noise!r}")
     if not isinstance(workers, int) or workers < 1:
         raise ValueError(f"workers must be an integer >= 1, got {workers!r}")
+    if workers > 1 and n_episodes > 1 and (not isinstance(policy, str) or executor is not None):
+        raise ValueError("record_fleet with workers > 1 needs the expert by name and no executor")
+    bar = tqdm(total=n_episodes, desc=f"record {policy if isinstance(policy, str) else 'episodes'}",
+               unit="episode", disable=not progress, leave=False)
     if workers > 1 and n_episodes > 1:
-        if not isinstance(policy, str) or executor is not None:
-            raise ValueError("record_fleet with workers > 1 needs the expert by name and no executor")
         from concurrent.futures import ProcessPoolExecutor
 
-        bounds = np.linspace(0, n_episodes, min(workers, n_episodes) + 1).astype(int).tolist()
+        # Small chunks, so the bar moves and the workers finish together.
+        chunk = min(RECORD_CHUNK_EPISODES, math.ceil(n_episodes / workers))
+        bounds = [*range(0, n_episodes, chunk), n_episodes]
         chunks = list(itertools.pairwise(bounds))
-        with ProcessPoolExecutor(len(chunks)) as pool:
-            parts = list(pool.map(record_fleet, [env_kwargs] * len(chunks), [policy] * len(chunks),
-                                  [b - a for a, b in chunks], [seed + a for a, _ in chunks], [noise] * len(chunks)))
+        parts = []
+        with ProcessPoolExecutor(min(workers, len(chunks))) as pool, bar:
+            for (first, end), part in zip(chunks, pool.map(
+                    record_fleet, [env_kwargs] * len(chunks), [policy] * len(chunks),
+                    [end - first for first, end in chunks], [seed + first for first, _ in chunks],
+                    [noise] * len(chunks)), strict=True):
+                parts.append(part)
+                bar.update(end - first)
         return {key: np.concatenate([part[key] for part in parts]) for key in parts[0]}
     if isinstance(policy, str):
         policy = make_expert(policy)
@@ -197,6 +209,8 @@ def record_fleet(env_kwargs: dict, policy: Policy | str, n_episodes: int, seed: 
             action_rows.append([int(labels[a]) for a in agents])
             observations, _, _, _, infos = env.step(executed)
         services.append(infos[env.possible_agents[0]]["episode"]["metrics"]["mean_service"])
+        bar.update()
+    bar.close()
     return {"obs": np.stack(obs_rows).astype(np.float32), "masks": np.stack(mask_rows).astype(np.float32),
             "actions": np.asarray(action_rows, np.int64), "mean_service": np.asarray(services, np.float64)}
 

@@ -854,7 +854,8 @@ class MAPPO:
         self.demonstrations = (obs, mask, target)  # for the bc_coef loss
         optimizer = torch.optim.Adam(self.actor.parameters(), lr=lr, eps=self.config.adam_eps)
         batches = math.ceil(len(target) / batch_size)
-        for epoch in range(epochs):
+        for epoch in tqdm(range(epochs), desc="clone", unit="epoch", disable=not self.config.progress_bar,
+                          leave=False):
             order = torch.randperm(len(target), generator=self.rng, device=self.device)
             for k, idx in enumerate(order.split(batch_size)):
                 if anneal_lr:
