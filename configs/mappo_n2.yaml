@@ -1,5 +1,5 @@
-# MAPPO for 2 shuttles on a 10x10 grid; the recipe of configs/mappo_n4_turn.yaml (heading frame,
-# cloned reinsertion dispatcher + DAgger, MAPPO with the cloning loss); results in the README.
+# MAPPO for 2 shuttles on a 10x10 grid; the recipe of configs/mappo_n4.yaml (stop actions, heading
+# frame, a clone of the best-of-6-orders reinsertion dispatcher + DAgger, MAPPO with the cloning loss).
 #
 # Demand: 2 requests at t = 0, then Poisson(0.2) per step for 100 steps (~22 requests): the same 0.1
 # requests per shuttle per step as N=4. Measured with the cheapest-insertion dispatcher (20 seeds):
@@ -18,25 +18,28 @@ env:
   max_cycles: 200
   observation: full
   observation_frame: heading
+  action_mode: stop  # hold, home, one of the onboard drop-offs or listed pickups; the env steers
   max_waiting_observed: 6
   max_onboard_observed: 4  # = capacity: every onboard passenger is visible
   action_masks: true
   stay_action: true
   guidance: "off"  # planners drive with guidance off: every method sees the same dynamics
-  # The fleet's objective, shared (see configs/mappo_n4_turn.yaml: it needs the cloned start).
+  # The fleet's objective, shared (see configs/mappo_n4.yaml: it needs the cloned start).
   reward: service
   reward_sharing: team
-# Clone the reinsertion dispatcher (cheapest insertion of every open request, re-planned each step: a
-# Markov expert, so DAgger's labels on states the actor reaches are consistent), then DAgger rounds.
+# Clone the best-of-6-orders reinsertion dispatcher (see configs/mappo_n4.yaml): 4000 episodes of
+# ~230 shuttle-steps (0.9M samples).
 pretrain:
-  expert: reinsert
-  n_episodes: 300
+  expert: reinsert_6
+  n_episodes: 4000
   noise: 0.2  # DART: 20% of executed actions random, labels the expert's
   epochs: 30
   batch_size: 1024
   learning_rate: 1.0e-3
-  dagger_rounds: 4
-  dagger_episodes: 100
+  anneal_lr: true
+  workers: 2
+  dagger_rounds: 2
+  dagger_episodes: 500
   dagger_epochs: 10
 mappo:
   total_timesteps: 300_000
@@ -56,5 +59,5 @@ mappo:
   hidden_sizes: [256, 256]
   activation: relu
   seed: 0
-  torch_threads: 1
+  torch_threads: 2  # the fits dominate: both cores (reruns then differ in the last digits)
   checkpoint_every: 20  # every 20k env steps; update_000020.pt is the clone with its warmed-up critic

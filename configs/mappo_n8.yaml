@@ -1,5 +1,5 @@
-# MAPPO for 8 shuttles on a 20x20 grid; the recipe of configs/mappo_n4_turn.yaml (heading frame,
-# cloned reinsertion dispatcher + DAgger, MAPPO with the cloning loss). Not trained yet.
+# MAPPO for 8 shuttles on a 20x20 grid; the recipe of configs/mappo_n4.yaml (stop actions, heading
+# frame, a clone of the best-of-6-orders reinsertion dispatcher + DAgger, MAPPO with the cloning loss).
 #
 # Demand: 8 requests at t = 0, then Poisson(0.4) per step for 100 steps (~48 requests; trips are twice
 # as long as on 10x10). Measured with the cheapest-insertion dispatcher (20 seeds): 100% served, mean
@@ -18,25 +18,28 @@ env:
   max_cycles: 250
   observation: full
   observation_frame: heading
+  action_mode: stop  # hold, home, one of the onboard drop-offs or listed pickups; the env steers
   max_waiting_observed: 6
   max_onboard_observed: 4  # = capacity: every onboard passenger is visible
   action_masks: true
   stay_action: true
   guidance: "off"  # planners drive with guidance off: every method sees the same dynamics
-  # The fleet's objective, shared (see configs/mappo_n4_turn.yaml: it needs the cloned start).
+  # The fleet's objective, shared (see configs/mappo_n4.yaml: it needs the cloned start).
   reward: service
   reward_sharing: team
-# Clone the reinsertion dispatcher (cheapest insertion of every open request, re-planned each step: a
-# Markov expert, so DAgger's labels on states the actor reaches are consistent), then DAgger rounds.
+# Clone the best-of-6-orders reinsertion dispatcher (see configs/mappo_n4.yaml). An episode here has
+# ~1,150 shuttle-steps (N=4: ~460), so 1500 episodes give about the data N=4 clones from (1.7M samples).
 pretrain:
-  expert: reinsert
-  n_episodes: 300
+  expert: reinsert_6
+  n_episodes: 1500
   noise: 0.2  # DART: 20% of executed actions random, labels the expert's
   epochs: 30
   batch_size: 1024
   learning_rate: 1.0e-3
-  dagger_rounds: 4
-  dagger_episodes: 100
+  anneal_lr: true
+  workers: 2
+  dagger_rounds: 2
+  dagger_episodes: 200
   dagger_epochs: 10
 mappo:
   total_timesteps: 300_000
@@ -56,5 +59,5 @@ mappo:
   hidden_sizes: [256, 256]
   activation: relu
   seed: 0
-  torch_threads: 1
+  torch_threads: 2  # the fits dominate: both cores (reruns then differ in the last digits)
   checkpoint_every: 20  # every 20k env steps; update_000020.pt is the clone with its warmed-up critic
