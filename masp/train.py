@@ -202,6 +202,7 @@ def write_curves(history: list[dict], stem: Path) -> None:
         writer.writeheader()
         writer.writerows(history)
     import matplotlib
+    import numpy as np
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -215,7 +216,12 @@ def write_curves(history: list[dict], stem: Path) -> None:
         points = [(r[step_key], r[key]) for r in history if isinstance(r.get(key), int | float)]
         if points:
             xs, ys = zip(*points)
-            ax.plot(xs, ys, lw=1)
+            ax.plot(xs, ys, lw=1, alpha=0.35, label="per update")
+            window = max(1, len(ys) // 20)  # per-update episode means are noisy: show the trend too
+            if window > 1:
+                trend = np.convolve(ys, np.ones(window) / window, mode="valid")
+                ax.plot(xs[window - 1:], trend, lw=2, label=f"mean of {window} updates")
+                ax.legend(fontsize=8)
         ax.set_xlabel(step_key)
         ax.set_title(key)
         ax.grid(alpha=0.3)
