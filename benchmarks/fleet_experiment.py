@@ -5,6 +5,7 @@ Trains (``--train``) or loads MAPPO and IPPO, then plays every method on the sam
 
     python benchmarks/fleet_experiment.py --config configs/mappo_n4.yaml --train
     python benchmarks/fleet_experiment.py --config configs/mappo_n4.yaml --episodes 200   # reuse runs/
+    python benchmarks/fleet_experiment.py --config configs/mappo_n4.yaml --reuse   # re-tabulate results/
 
 MAPPO comes from ``runs/<config stem>/mappo_final.pt`` and IPPO from ``runs/<ippo stem>/ippo_final.zip``
 (the IPPO config defaults to the MAPPO one with ``mappo`` -> ``ippo`` in its name; it must define the
@@ -21,6 +22,7 @@ time limit can look fast: read them with the served rate and the unserved count 
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import shutil
 import time
@@ -30,6 +32,7 @@ import pandas as pd
 
 from masp.eval import MethodSpec, episodes_from_seeds, evaluate, write_report
 from masp.eval.report import markdown_table
+from masp.eval.stats import compare
 from masp.train import load_yaml, train_from_yaml
 
 EVAL_BASE_SEED = 100_000  # far from the trainers' seeds (0 .. n_envs), so evaluation demand is unseen
@@ -89,35 +92,24 @@ def fleet_table(df: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def gap(table: pd.DataFrame, method: str, reference: str) -> float:
-    """(method - reference) / reference on mean W+IV, in %; positive: the method is slower."""
-    values = table.set_index("method")["W+IV"]
-    return 100 * (values[method] - values[reference]) / values[reference]
+def paired_line(df: pd.DataFrame, method: str, reference: str) -> str:
+    """``method`` against ``reference`` on W+IV, episode by episode: mean difference with its 95% CI, the
+    gap of the means in %, the Wilcoxon signed-rank p and the share of episodes the method does better."""
+    result = compare(df[df["method"].isin([method, reference])], reference, metrics=("mean_service",))
+    entry = result[method]["mean_service"]
+    low, high = entry["diff_ci95"]
+    means = df.groupby("method")["mean_service"].mean()
+    return (f"{method} - {reference} on W+IV: {entry['mean_diff']:+.2f} (95% CI {low:+.2f} .. {high:+.2f}; "
+            f"{100 * (means[method] / means[reference] - 1):+.1f}% of the mean), "
+            f"Wilcoxon p = {entry['wilcoxon_p']:.2g}, better in {100 * entry['win_rate']:.0f}% of episodes")
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--config", type=Path, required=True, help="MAPPO training config (YAML)")
-    parser.add_argument("--ippo-config", type=Path, default=None, help="default: the config with mappo -> ippo")
-    parser.add_argument("--episodes", type=int, default=200)
-    parser.add_argument("--train", action="store_true", help="train MAPPO and IPPO first (else load runs/)")
-    parser.add_argument("--out", type=Path, default=None, help="default: results/fleet_n<N>")
-    parser.add_argument("--workers", type=int, default=2)
-    parser.add_argument("--also", action="append", default=[], metavar="LABEL=PATH",
-                        help="another MAPPO checkpoint to evaluate alongside (repeatable)")
-    parser.add_argument("--ortools-time-limit", type=float, default=0.1,
-                        help="seconds per rolling_ortools re-plan (one per new request)")
-    args = parser.parse_args()
-
-    data = load_yaml(args.config)
-    if data.get("trainer") != "mappo":
-        raise SystemExit(f"{args.config} is not a MAPPO config (trainer: {data.get('trainer')!r})")
-    env_kwargs = data["env"]
-    n = env_kwargs.get("n_shuttles", 1)
-    out = args.out or Path("results") / f"fleet_n{n}"
+def play(args: argparse.Namespace, config: dict, out: Path) -> tuple[list[dict], list[str]]:
+    """Train or load MAPPO and IPPO, play every method on the same seeded episodes and write the
+    evaluator's report to ``out``; returns the per-episode rows and notes on left-out methods."""
+    env_kwargs = config["env"]
     ippo_config = args.ippo_config or ippo_config_for(args.config)
     notes = []
-
     mappo_path, mappo_wall = train_or_locate(args.config, "mappo_final.pt", args.train)
     methods = [MethodSpec("mappo", {"path": str(mappo_path)})]
     ippo_wall = None
@@ -154,24 +146,56 @@ def main() -> None:
             "eval_base_seed": EVAL_BASE_SEED, "notes": notes, "eval_wall_s": eval_wall,
             "mappo_train_wall_s": mappo_wall, "ippo_train_wall_s": ippo_wall}
     write_report(rows, out, baseline="dispatch", subject="mappo", meta=meta)
+    curves = mappo_path.parent / "mappo_curves.png"
+    if curves.exists():  # masp.train draws them at the end of training
+        shutil.copy(curves, out / "mappo_curves.png")
+    print(f"evaluation: {eval_wall:.0f} s")
+    return rows, notes
+
+
+def saved_episodes(out: Path) -> tuple[list[dict], list[str]]:
+    """The rows and notes of an earlier run's report in ``out``."""
+    episodes, summary = out / "episodes.csv", out / "summary.json"
+    if not (episodes.exists() and summary.exists()):
+        raise SystemExit(f"--reuse needs {episodes} and {summary} from an earlier run")
+    return pd.read_csv(episodes).to_dict("records"), json.loads(summary.read_text())["meta"].get("notes", [])
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--config", type=Path, required=True, help="MAPPO training config (YAML)")
+    parser.add_argument("--ippo-config", type=Path, default=None, help="default: the config with mappo -> ippo")
+    parser.add_argument("--episodes", type=int, default=200)
+    parser.add_argument("--train", action="store_true", help="train MAPPO and IPPO first (else load runs/)")
+    parser.add_argument("--reuse", action="store_true",
+                        help="rebuild the fleet table from <out>/episodes.csv instead of playing the episodes")
+    parser.add_argument("--out", type=Path, default=None, help="default: results/fleet_n<N>")
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--also", action="append", default=[], metavar="LABEL=PATH",
+                        help="another MAPPO checkpoint to evaluate alongside (repeatable)")
+    parser.add_argument("--ortools-time-limit", type=float, default=0.1,
+                        help="seconds per rolling_ortools re-plan (one per new request)")
+    args = parser.parse_args()
+
+    config = load_yaml(args.config)
+    if config.get("trainer") != "mappo":
+        raise SystemExit(f"{args.config} is not a MAPPO config (trainer: {config.get('trainer')!r})")
+    n = config["env"].get("n_shuttles", 1)
+    out = args.out or Path("results") / f"fleet_n{n}"
+    rows, notes = saved_episodes(out) if args.reuse else play(args, config, out)
 
     df = pd.DataFrame(rows)
     table = fleet_table(df)
-    present = set(table["method"])
-    references = [m for m in ("rolling_ortools", "dispatch", "reinsert", "reinsert_6", "nearest", "ippo")
-                  if m in present]
-    lines = [f"### Fleet of {n}: mean over {args.episodes} seeded episodes (W, IV, W+IV over served passengers)",
-             "", markdown_table(table), ""]
-    lines += [f"MAPPO gap to {ref} on W+IV: {gap(table, 'mappo', ref):+.1f}%" for ref in references]
+    episodes = df["episode"].nunique()
+    lines = [f"### Fleet of {n}: mean over {episodes} seeded episodes (W, IV, W+IV over served passengers)",
+             "", markdown_table(table), "", "Paired per episode (negative: MAPPO is faster):", ""]
+    lines += [f"- {paired_line(df, 'mappo', ref)}" for ref in table["method"] if ref not in ("mappo", "offline_darp")]
     lines += [f"note: {note}" for note in notes]
     text = "\n".join(lines) + "\n"
     table.to_csv(out / "fleet_table.csv", index=False)
     (out / "fleet_table.md").write_text(text)
-    curves = mappo_path.parent / "mappo_curves.png"
-    if curves.exists():  # masp.train draws them at the end of training
-        shutil.copy(curves, out / "mappo_curves.png")
     print(text)
-    print(f"evaluation: {eval_wall:.0f} s; report in {out}/")
+    print(f"report in {out}/")
 
 
 if __name__ == "__main__":

@@ -5,6 +5,7 @@ import math
 
 import pandas as pd
 import pytest
+import scipy.stats
 
 from masp.cli import main
 from masp.eval import episodes_from_seeds, evaluate, write_report
@@ -42,6 +43,10 @@ def test_paired_differences_follow_the_papers_formula(rows):
     assert math.isclose(result["nearest"]["mean_wait"]["pct_diff"]["mean"], pct.mean())
     assert math.isclose(result["nearest"]["mean_wait"]["pct_diff"]["median"], pct.median())
     assert math.isclose(result["nearest"]["mean_wait"]["win_rate"], float((a < b).mean()))
+    diff = a - b  # the absolute difference's 95% t-interval
+    half = scipy.stats.t.ppf(0.975, len(diff) - 1) * diff.std(ddof=1) / math.sqrt(len(diff))
+    low, high = result["nearest"]["mean_wait"]["diff_ci95"]
+    assert math.isclose(low, diff.mean() - half) and math.isclose(high, diff.mean() + half)
 
 
 def test_report_files_and_tables_agree_with_the_rows(rows, tmp_path):

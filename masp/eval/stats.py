@@ -81,6 +81,7 @@ def compare(df: pd.DataFrame, baseline: str, metrics=TIME_METRICS) -> dict:
                 "episodes": len(pairs),
                 "pct_diff": describe(pct),
                 "mean_diff": float(diff.mean()),
+                "diff_ci95": describe(diff.to_numpy(float))["ci95"],
                 "win_rate": float((diff < 0).mean()),
                 "tie_rate": float((diff == 0).mean()),
                 "loss_rate": float((diff > 0).mean()),
