@@ -82,7 +82,8 @@ def test_cloning_a_planner_into_the_shared_actor_then_dagger_rounds(tmp_path):
     data = record_fleet(env, "nearest", 20, seed=777)  # episodes the clone was not fitted on
     with torch.no_grad():
         logits = trainer.actor(torch.as_tensor(data["obs"]), torch.as_tensor(data["masks"], dtype=torch.bool))
-    held_out = float((logits.argmax(-1).numpy() == data["actions"]).mean())
+    held_out = trainer.agreement(data["obs"], data["masks"], data["actions"])
+    assert held_out == pytest.approx(float((logits.argmax(-1).numpy() == data["actions"]).mean()))
     assert held_out > 0.6, held_out
     first, second = record["rounds"]
     assert first["samples"] < second["samples"]

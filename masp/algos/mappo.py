@@ -844,9 +844,7 @@ class MAPPO:
         actions the actor's most likely action matches afterwards. The actor's PPO optimiser is
         untouched: cloning uses its own. ``anneal_lr``: the rate falls linearly to 0 over the epochs.
         """
-        obs = self._actor_input(self._tensor(np.asarray(observations, np.float32))).flatten(0, 1)
-        mask = self._tensor(np.asarray(masks, bool)).flatten(0, 1)
-        target = self._tensor(np.asarray(actions, np.int64)).flatten()
+        obs, mask, target = self._demonstration_tensors(observations, masks, actions)
         if not (len(obs) == len(mask) == len(target)):
             raise ValueError(f"clone: {len(obs)} observations, {len(mask)} masks and {len(target)} actions")
         if not bool(mask.gather(1, target[:, None]).all()):
@@ -865,8 +863,21 @@ class MAPPO:
                 loss.backward()
                 nn.utils.clip_grad_norm_(self.actor.parameters(), self.config.max_grad_norm)
                 optimizer.step()
-        with torch.no_grad():
-            return float((self.actor(obs, mask).argmax(-1) == target).float().mean())
+        return self._agreement(obs, mask, target)
+
+    def agreement(self, observations: np.ndarray, masks: np.ndarray, actions: np.ndarray) -> float:
+        """The share of ``actions`` (shaped as for ``clone``) that the actor's most likely action matches."""
+        return self._agreement(*self._demonstration_tensors(observations, masks, actions))
+
+    def _demonstration_tensors(self, observations, masks, actions) -> tuple[torch.Tensor, ...]:
+        """(steps, agents, ...) arrays as flat per-sample actor inputs, masks and targets."""
+        return (self._actor_input(self._tensor(np.asarray(observations, np.float32))).flatten(0, 1),
+                self._tensor(np.asarray(masks, bool)).flatten(0, 1),
+                self._tensor(np.asarray(actions, np.int64)).flatten())
+
+    @torch.no_grad()
+    def _agreement(self, obs: torch.Tensor, mask: torch.Tensor, target: torch.Tensor) -> float:
+        return float((self.actor(obs, mask).argmax(-1) == target).float().mean())
 
     # ---- training loop --------------------------------------------------------------------------
 
