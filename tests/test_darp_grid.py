@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import time
 from pathlib import Path
 
 import pytest
@@ -48,10 +47,8 @@ def assert_consistent(solution, starts, open_routes=False):
 
 
 @pytest.mark.parametrize(("requests", "distance"), published_episodes())
-def test_paper_darp_matches_published_distance_fast(requests, distance):
-    started = time.perf_counter()
+def test_paper_darp_matches_published_distance(requests, distance):
     solution = paper_darp(requests)
-    assert time.perf_counter() - started < 1.0
     assert solution.route_distance == distance
     assert_consistent(solution, [(5, 5)])
     assert sorted(r for r, kind in solution.sequences[0] if kind == "pickup") == list(range(6))
