@@ -3,9 +3,9 @@
     python benchmarks/clone_capacity.py --config configs/mappo_n4.yaml --sizes 256,256 512,512,512
 
 Reads ``runs/<config stem>/pretrain_data.npz`` (written by ``masp train`` with a ``pretrain:`` section),
-fits each size for ``--epochs`` on the first ``--train-steps`` joint steps (annealed rate, the config's batch
-size and rate) and prints the share of the expert's actions each clone matches on those steps and on the
-next ``--held-out-steps`` (later episodes of the same recording). Same seed, same data: same numbers.
+fits each size for ``--epochs`` on the first ``--train-steps`` joint steps (the config's batch size, rate,
+annealing and other actor settings) and prints the share of the expert's actions each clone matches on those
+steps and on the next ``--held-out-steps`` (later episodes of the same recording). Same seed, same data: same numbers.
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from masp.algos.mappo import MAPPO, MAPPOConfig
-from masp.train import load_yaml, shuttle_env_factory
+from masp.train import FleetPretrainConfig, _build, load_yaml, shuttle_env_factory
 
 
 def sizes_arg(text: str) -> tuple[int, ...]:
@@ -49,18 +49,18 @@ def main() -> None:
         raise SystemExit(f"{path} holds {len(data['actions'])} joint steps; asked for {end}")
     fit = {key: value[:args.train_steps] for key, value in data.items()}
     held_out = {key: value[args.train_steps:end] for key, value in data.items()}
-    pretrain, mappo = config["pretrain"], config.get("mappo", {})
+    pretrain = _build(FleetPretrainConfig, config["pretrain"], "pretrain")
 
     print(f"{path}: fit on {args.train_steps} joint steps, scored on the next {args.held_out_steps}")
     print("| actor | fitted agreement | held-out agreement | seconds |\n|---|---|---|---|")
     for sizes in args.sizes:
         start = time.perf_counter()
-        trainer = MAPPO(shuttle_env_factory(config["env"]), MAPPOConfig(
-            n_envs=1, hidden_sizes=sizes, activation=mappo.get("activation", MAPPOConfig.activation),
-            torch_threads=mappo.get("torch_threads", 1), seed=mappo.get("seed", 0), progress_bar=False))
+        actor = {**config.get("mappo", {}), "n_envs": 1, "hidden_sizes": sizes, "progress_bar": False,
+                 "checkpoint_every": 0}
+        trainer = MAPPO(shuttle_env_factory(config["env"]), _build(MAPPOConfig, actor, "mappo"))
         try:
-            fitted = trainer.clone(fit["obs"], fit["masks"], fit["actions"], args.epochs,
-                                   pretrain.get("batch_size", 1024), pretrain.get("learning_rate", 1e-3), True)
+            fitted = trainer.clone(fit["obs"], fit["masks"], fit["actions"], args.epochs, pretrain.batch_size,
+                                   pretrain.learning_rate, pretrain.anneal_lr)
             scored = trainer.agreement(held_out["obs"], held_out["masks"], held_out["actions"])
         finally:
             trainer.close()
