@@ -177,14 +177,14 @@ def record_fleet(env_kwargs: dict, policy: Policy | str, n_episodes: int, seed: 
         chunk = min(RECORD_CHUNK_EPISODES, math.ceil(n_episodes / workers))
         bounds = [*range(0, n_episodes, chunk), n_episodes]
         chunks = list(itertools.pairwise(bounds))
+        sizes = [end - first for first, end in chunks]
         parts = []
         with ProcessPoolExecutor(min(workers, len(chunks))) as pool, bar:
-            for (first, end), part in zip(chunks, pool.map(
-                    record_fleet, [env_kwargs] * len(chunks), [policy] * len(chunks),
-                    [end - first for first, end in chunks], [seed + first for first, _ in chunks],
-                    [noise] * len(chunks)), strict=True):
+            recorded = pool.map(record_fleet, [env_kwargs] * len(chunks), [policy] * len(chunks), sizes,
+                                [seed + first for first, _ in chunks], [noise] * len(chunks))
+            for size, part in zip(sizes, recorded, strict=True):
                 parts.append(part)
-                bar.update(end - first)
+                bar.update(size)
         return {key: np.concatenate([part[key] for part in parts]) for key in parts[0]}
     if isinstance(policy, str):
         policy = make_expert(policy)
