@@ -2,6 +2,9 @@
 # knows where "home" is. Fitted for 10 epochs on 400k joint steps of the N = 4 cloning data, [512, 512, 512]
 # matches the expert's actions 1 point more often held out than [256, 256] (benchmarks/clone_capacity.py),
 # the id adds 0.3; each epoch costs about 3x, so the fits run 20 and 8 epochs instead of 30 and 10.
+# Measured (60 minutes on 2 cores; 200 seeded episodes, benchmarks/fleet_experiment.py): the clone fits 95%
+# of its labels (90% with [256, 256]) yet drives no better: clone 14.28, MAPPO 14.27 W+IV, against 14.21
+# and 14.24 for mappo_n4.yaml and 14.33 for the insertion dispatcher.
 #
 # MAPPO (shared actor, centralized critic) for a fleet of 4 shuttles on a 10x10 grid, warm-started by
 # cloning a planner into the actor. Each action names a stop (action_mode: stop) and the env steers
