@@ -17,6 +17,7 @@ def load_yaml(path: str | Path) -> dict:
 
 
 def _load(path: Path, chain: tuple[Path, ...]) -> dict:
+    """``chain``: the resolved files that extend this one, outermost first."""
     try:
         data = yaml.safe_load(path.read_text())
     except FileNotFoundError:
@@ -31,10 +32,11 @@ def _load(path: Path, chain: tuple[Path, ...]) -> dict:
     base = data.pop("extends")
     if not isinstance(base, str):
         raise ValueError(f"{path}: extends must name one YAML file, got {base!r}")
+    chain = (*chain, path.resolve())
     base_path = (path.parent / base).resolve()
-    if base_path in chain or base_path == path.resolve():
+    if base_path in chain:
         raise ValueError(f"{path}: extends {base} makes a cycle ({' -> '.join(str(p) for p in (*chain, base_path))})")
-    return _merge(_load(base_path, (*chain, path.resolve())), data)
+    return _merge(_load(base_path, chain), data)
 
 
 def _merge(base: dict, override: dict) -> dict:

@@ -37,7 +37,7 @@ def test_extends_errors_name_the_problem(tmp_path):
         load_yaml(missing)
     write(tmp_path / "x.yaml", "extends: y.yaml\n")
     y = write(tmp_path / "y.yaml", "extends: x.yaml\n")
-    with pytest.raises(ValueError, match="makes a cycle"):
+    with pytest.raises(ValueError, match=r"makes a cycle \(.*y\.yaml -> .*x\.yaml -> .*y\.yaml\)"):
         load_yaml(y)
     itself = write(tmp_path / "self.yaml", "extends: self.yaml\n")
     with pytest.raises(ValueError, match="makes a cycle"):
