@@ -222,6 +222,23 @@ def stop_fleet(**kwargs):
                  max_waiting_observed=2, **kwargs)
 
 
+def test_other_shuttles_last_stops_are_observed_when_asked():
+    # A (0, 0) east sends itself to (3, 3), B (2, 0) west to (0, 2); both then stand at (1, 0).
+    env = stop_fleet(other_targets_observed=True, observation_frame="heading",
+                     scenario=[req((3, 3), (5, 5)), req((0, 2), (4, 0))])
+    obs, _ = env.reset(seed=0)
+    assert len(obs[A]["observation"]) == 8 + 4 * 2 + 6 * 2 + 3 + 3
+    assert not obs[A]["observation"][-3:].any()  # nobody has been sent anywhere yet
+    assert env.stop_targets(A)[5] == (3, 3) and env.stop_targets(B)[5] == (0, 2)
+    obs, *_ = env.step({A: 5, B: 5})
+    assert [s.cell for s in env.world.shuttles] == [(1, 0), (1, 0)]
+    # A faces east: (0, 2) is 1 behind and 2 left. B faces west: (3, 3) is 2 behind and 3 right.
+    np.testing.assert_allclose(obs[A]["observation"][-3:], [1.0, -1 / 6, -2 / 6], atol=1e-6)
+    np.testing.assert_allclose(obs[B]["observation"][-3:], [1.0, -2 / 6, 3 / 6], atol=1e-6)
+    obs, *_ = env.step({A: 0, B: 0})  # holding names the shuttle's own cell
+    np.testing.assert_allclose(obs[A]["observation"][-3:], [1.0, 0.0, 0.0], atol=1e-6)
+
+
 def test_stop_actions_drive_to_the_listed_stops_and_the_mask_marks_the_filled_slots():
     # A at (0, 0) sees two waiting requests; B, at (2, 0), too. Actions: hold, home, 2 drop-offs, 2 pickups.
     env = stop_fleet(capacity=1, scenario=[req((3, 3), (5, 5)), req((0, 2), (4, 0))])
@@ -328,6 +345,8 @@ def test_reset_options_scenario_overrides_demand_for_one_episode():
     ({"n_shuttles": 2, "other_onboard_observed": 1}, "observation='full'"),
     ({"observation_frame": "heading"}, "observation='full'"),
     ({"action_mode": "goto"}, "action_mode"),
+    ({"other_targets_observed": True}, "action_mode='stop'"),
+    ({"other_targets_observed": 1}, "True or False"),
     ({"action_mode": "stop", "stay_action": True}, "observation='full'"),
     ({"action_mode": "stop", "observation": "full"}, "stay_action=True"),
 ])

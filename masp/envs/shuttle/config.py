@@ -71,6 +71,7 @@ class ShuttleConfig:
     max_waiting_observed: int = 8  # "full" observation and state(): waiting requests listed
     max_onboard_observed: int = 6  # "full" observation and state(): onboard requests listed
     other_onboard_observed: int = 0  # "full" observation: each other shuttle's k next drop-offs (nearest first)
+    other_targets_observed: bool = False  # "full" + "stop" actions: the stop each other shuttle's last action named
     observation_frame: str = "grid"  # "full" observation: offsets in grid axes or (ahead, right) of the heading
     action_masks: bool = False
     # "turn": forward / left / right (/ stay), the paper's actions. "stop": each action names where to
@@ -136,6 +137,11 @@ class ShuttleConfig:
             raise ValueError("observation_frame and other_onboard_observed need observation='full' "
                              "(the paper's 11 floats have a fixed layout)")
         _check_choice(self, "action_mode", ACTION_MODES)
+        if not isinstance(self.other_targets_observed, bool):
+            raise ValueError(f"other_targets_observed must be True or False, got {self.other_targets_observed!r}")
+        if self.other_targets_observed and self.action_mode != "stop":
+            raise ValueError("other_targets_observed needs action_mode='stop' (only a stop action names where "
+                             "a shuttle is going)")
         if self.action_mode == "stop" and (self.observation != "full" or not self.stay_action):
             raise ValueError("action_mode='stop' needs observation='full' (its actions name the listed stops) "
                              "and stay_action=True (holding and arriving both stay)")

@@ -95,8 +95,9 @@ class ShuttleParallelEnv(ParallelEnv):
             raise RuntimeError("step() called on a finished episode (or before reset()); call reset() first")
         chosen = self._validated(actions)
         if cfg.action_mode == "stop":
-            chosen = [steer(shuttle, targets[action] or shuttle.cell, cfg)
-                      for shuttle, targets, action in zip(state.shuttles, self._stop_targets, chosen)]
+            for shuttle, targets, action in zip(state.shuttles, self._stop_targets, chosen):
+                shuttle.target = targets[action] or shuttle.cell
+            chosen = [steer(shuttle, shuttle.target, cfg) for shuttle in state.shuttles]
         state.t += 1
         width, height = cfg.grid_size
         for shuttle, action in zip(state.shuttles, chosen):

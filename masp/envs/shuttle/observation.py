@@ -22,6 +22,7 @@ ONBOARD_FEATURES = 4  # present, dx, dy to destination, ride time
 WAITING_FEATURES = 6  # present, dx, dy to origin, trip dx, dy, wait time
 OTHER_FEATURES = 3  # dx, dy, load
 OTHER_ONBOARD_FEATURES = 3  # present, dx, dy from the observer to one of another shuttle's destinations
+OTHER_TARGET_FEATURES = 3  # present, dx, dy from the observer to the stop another shuttle last drove to
 STATE_SHUTTLE_FEATURES = 7  # x, y, heading one-hot (4), load
 STATE_WAITING_FEATURES = 6  # present, origin x, y, destination x, y, wait time
 STATE_ONBOARD_FEATURES = 4  # present, destination x, y, ride time
@@ -32,7 +33,8 @@ def observation_size(config: ShuttleConfig) -> int:
         return PAPER_OBS_SIZE
     return (OWN_FEATURES + ONBOARD_FEATURES * config.max_onboard_observed
             + WAITING_FEATURES * config.max_waiting_observed
-            + (OTHER_FEATURES + OTHER_ONBOARD_FEATURES * config.other_onboard_observed) * (config.n_shuttles - 1))
+            + (OTHER_FEATURES + OTHER_ONBOARD_FEATURES * config.other_onboard_observed
+               + OTHER_TARGET_FEATURES * config.other_targets_observed) * (config.n_shuttles - 1))
 
 
 def observation_space(config: ShuttleConfig) -> spaces.Space:
@@ -198,7 +200,15 @@ def full_observations(state: EpisodeState, config: ShuttleConfig,
                     stops[j, m], present[j, m] = p.destination, 1.0
             rel = stops[others] - pos[:, None, None, :]  # (n, n-1, k, 2)
             rel = offsets(rel.reshape(n, -1, 2)).reshape(n, n - 1, k_other, 2) * present[others][..., None]
-            out[:, col:] = np.concatenate([present[others][..., None], rel], axis=3).reshape(n, -1)
+            block = np.concatenate([present[others][..., None], rel], axis=3).reshape(n, -1)
+            out[:, col:col + block.shape[1]] = block
+            col += block.shape[1]
+        if config.other_targets_observed:
+            # where each other shuttle is going: the stop its last action named (none before its first)
+            present = np.array([s.target is not None for s in state.shuttles], np.float32)
+            stops = np.array([s.target or s.cell for s in state.shuttles], np.float32)
+            rel = offsets(stops[others] - pos[:, None, :]) * present[others][..., None]
+            out[:, col:] = np.concatenate([present[others][..., None], rel], axis=2).reshape(n, -1)
     return out
 
 

@@ -78,6 +78,7 @@ class Shuttle:
     guidance: Guidance = field(default_factory=Guidance)
     distance: int = 0  # cells driven this episode
     load_steps: int = 0  # sum over steps of the number onboard, for mean occupancy
+    target: Cell | None = None  # action_mode="stop": the cell its last action drove to
 
     @property
     def cell(self) -> Cell:
