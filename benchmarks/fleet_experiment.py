@@ -6,14 +6,16 @@ Trains (``--train``) or loads MAPPO and IPPO, then plays every method on the sam
     python benchmarks/fleet_experiment.py --config configs/mappo_n4.yaml --train
     python benchmarks/fleet_experiment.py --config configs/mappo_n4.yaml --episodes 200   # reuse runs/
     python benchmarks/fleet_experiment.py --config configs/mappo_n4.yaml --reuse   # re-tabulate results/
+    python benchmarks/fleet_experiment.py --config configs/mappo_n4.yaml --episodes 1000 --baselines dispatch
 
 MAPPO comes from ``runs/<config stem>/mappo_final.pt`` and IPPO from ``runs/<ippo stem>/ippo_final.zip``
 (the IPPO config defaults to the MAPPO one with ``mappo`` -> ``ippo`` in its name; it must define the
 same env). Methods: mappo, ippo, dispatch (cheapest insertion), reinsert and reinsert_6 (cheapest
 insertion of every open request at every step, in one order or the best of 6), rolling_ortools
 (re-plans with OR-Tools at each new request; skipped with a note if it fails), offline_darp
-(perfect-information OR-Tools, minimum distance, as the paper scores its DARP) and nearest. Learned
-policies act greedily (argmax).
+(perfect-information OR-Tools, minimum distance, as the paper scores its DARP) and nearest
+(``--baselines`` picks some of them: the OR-Tools ones take most of the time). Learned policies act
+greedily (argmax).
 
 W+IV and its parts are means over *served* passengers, so a policy that leaves passengers behind at the
 time limit can look fast: read them with the served rate and the unserved count next to them.
@@ -35,6 +37,7 @@ from masp.eval.report import markdown_table
 from masp.eval.stats import compare
 from masp.train import load_yaml, train_from_yaml
 
+BASELINES = ("dispatch", "reinsert", "reinsert_6", "offline_darp", "nearest", "rolling_ortools")
 EVAL_BASE_SEED = 100_000  # far from the trainers' seeds (0 .. n_envs), so evaluation demand is unseen
 
 
@@ -123,24 +126,24 @@ def play(args: argparse.Namespace, config: dict, out: Path) -> tuple[list[dict],
     for extra in args.also:
         label, _, path = extra.partition("=")
         methods.append(MethodSpec("mappo", {"path": path}, label=label))
-    methods += [MethodSpec("dispatch"), MethodSpec("reinsert"), MethodSpec("reinsert_6")]
     # offline_darp keeps its own 0.5 s: one solve covers a whole episode, and 0.1 s often finds nothing.
-    methods += [MethodSpec("offline_darp"), MethodSpec("nearest")]
+    methods += [MethodSpec(name) for name in args.baselines if name != "rolling_ortools"]
     episodes = episodes_from_seeds(args.episodes, EVAL_BASE_SEED)
 
     start = time.perf_counter()
     rows = evaluate(methods, env_kwargs, episodes, workers=args.workers)
-    # The rolling planner runs on its own: one solve that finds no route within its time limit (a busy
-    # CPU makes that likelier) raises, and must not cost the other methods' results.
-    rolling = MethodSpec("rolling_ortools", {"time_limit_s": args.ortools_time_limit})
-    failure = probe(rolling, env_kwargs, EVAL_BASE_SEED)
-    if failure is None:
-        try:
-            rows += evaluate([rolling], env_kwargs, episodes, workers=args.workers)
-        except Exception as exc:  # the solver's errors arrive re-raised from worker processes
-            failure = f"{type(exc).__name__}: {exc}"
-    if failure is not None:
-        notes.append(f"rolling_ortools left out, it failed: {failure}")
+    if "rolling_ortools" in args.baselines:
+        # The rolling planner runs on its own: one solve that finds no route within its time limit (a
+        # busy CPU makes that likelier) raises, and must not cost the other methods' results.
+        rolling = MethodSpec("rolling_ortools", {"time_limit_s": args.ortools_time_limit})
+        failure = probe(rolling, env_kwargs, EVAL_BASE_SEED)
+        if failure is None:
+            try:
+                rows += evaluate([rolling], env_kwargs, episodes, workers=args.workers)
+            except Exception as exc:  # the solver's errors arrive re-raised from worker processes
+                failure = f"{type(exc).__name__}: {exc}"
+        if failure is not None:
+            notes.append(f"rolling_ortools left out, it failed: {failure}")
     eval_wall = time.perf_counter() - start
     meta = {"config": str(args.config), "ippo_config": str(ippo_config), "episodes": args.episodes,
             "eval_base_seed": EVAL_BASE_SEED, "notes": notes, "eval_wall_s": eval_wall,
@@ -173,9 +176,13 @@ def main() -> None:
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--also", action="append", default=[], metavar="LABEL=PATH",
                         help="another MAPPO checkpoint to evaluate alongside (repeatable)")
+    parser.add_argument("--baselines", nargs="+", choices=BASELINES, default=list(BASELINES),
+                        help="the planners to play beside MAPPO and IPPO (default: all; dispatch is the reference)")
     parser.add_argument("--ortools-time-limit", type=float, default=0.1,
                         help="seconds per rolling_ortools re-plan (one per new request)")
     args = parser.parse_args()
+    if "dispatch" not in args.baselines:
+        parser.error("--baselines must include dispatch: the report compares every method with it")
 
     config = load_yaml(args.config)
     if config.get("trainer") != "mappo":

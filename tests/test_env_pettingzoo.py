@@ -23,6 +23,9 @@ CONFIGS = {
                                  observation="full", observation_frame="heading"),
     "fleet-stop-actions": dict(n_shuttles=2, grid_size=8, demand="poisson", action_masks=True, stay_action=True,
                                observation="full", observation_frame="heading", action_mode="stop", guidance="off"),
+    "fleet-stop-targets-future": dict(n_shuttles=3, grid_size=8, demand="poisson", action_masks=True,
+                                      stay_action=True, observation="full", action_mode="stop",
+                                      other_targets_observed=True, state_future_requests=5),
 }
 
 

@@ -239,6 +239,23 @@ def test_other_shuttles_last_stops_are_observed_when_asked():
     np.testing.assert_allclose(obs[A]["observation"][-3:], [1.0, 0.0, 0.0], atol=1e-6)
 
 
+def test_state_lists_the_requests_still_to_come_when_asked():
+    # 6x6 grid, horizon 500: requests at t = 0, 3 and 4; state() shows the next two still to come.
+    plain = fleet(scenario=[req((1, 1), (2, 2)), req((3, 0), (0, 5), t=3), req((5, 5), (4, 4), t=4)])
+    env = fleet(state_future_requests=2,
+                scenario=[req((1, 1), (2, 2)), req((3, 0), (0, 5), t=3), req((5, 5), (4, 4), t=4)])
+    plain.reset(seed=0)
+    env.reset(seed=0)
+    assert env.state_space.shape[0] == plain.state_space.shape[0] + 2 * 6
+    np.testing.assert_array_equal(env.state()[:-12], plain.state())
+    np.testing.assert_allclose(env.state()[-12:], [1, 3 / 500, 3 / 6, 0, 0, 5 / 6,  # present, in 3 steps, from, to
+                                                   1, 4 / 500, 5 / 6, 5 / 6, 4 / 6, 4 / 6])
+    for _ in range(3):  # the second request is made at t = 3: the last one moves up, an empty slot follows
+        env.step({A: 3, B: 3})
+    np.testing.assert_allclose(env.state()[-12:], [1, 1 / 500, 5 / 6, 5 / 6, 4 / 6, 4 / 6, 0, 0, 0, 0, 0, 0])
+    assert env.observation_space(A) == plain.observation_space(A)  # the shuttles never see the future
+
+
 def test_stop_actions_drive_to_the_listed_stops_and_the_mask_marks_the_filled_slots():
     # A at (0, 0) sees two waiting requests; B, at (2, 0), too. Actions: hold, home, 2 drop-offs, 2 pickups.
     env = stop_fleet(capacity=1, scenario=[req((3, 3), (5, 5)), req((0, 2), (4, 0))])
@@ -347,6 +364,7 @@ def test_reset_options_scenario_overrides_demand_for_one_episode():
     ({"action_mode": "goto"}, "action_mode"),
     ({"other_targets_observed": True}, "action_mode='stop'"),
     ({"other_targets_observed": 1}, "True or False"),
+    ({"state_future_requests": -1}, "state_future_requests"),
     ({"action_mode": "stop", "stay_action": True}, "observation='full'"),
     ({"action_mode": "stop", "observation": "full"}, "stay_action=True"),
 ])

@@ -71,6 +71,9 @@ class ShuttleConfig:
     max_waiting_observed: int = 8  # "full" observation and state(): waiting requests listed
     max_onboard_observed: int = 6  # "full" observation and state(): onboard requests listed
     other_onboard_observed: int = 0  # "full" observation: each other shuttle's k next drop-offs (nearest first)
+    # state() only, never an observation: the next k requests not yet made, so that a centralized
+    # critic can condition its baseline on the demand to come (an input-driven baseline, Mao et al. 2019)
+    state_future_requests: int = 0
     other_targets_observed: bool = False  # "full" + "stop" actions: the stop each other shuttle's last action named
     observation_frame: str = "grid"  # "full" observation: offsets in grid axes or (ahead, right) of the heading
     action_masks: bool = False
@@ -123,6 +126,7 @@ class ShuttleConfig:
         _check_int(self, "max_waiting_observed", 1)
         _check_int(self, "max_onboard_observed", 1)
         _check_int(self, "other_onboard_observed", 0)
+        _check_int(self, "state_future_requests", 0)
         if not (isinstance(self.poisson_rate, int | float) and self.poisson_rate >= 0):
             raise ValueError(f"poisson_rate must be a number >= 0, got {self.poisson_rate!r}")
         if not (isinstance(self.service_reward_scale, int | float) and self.service_reward_scale > 0):

@@ -26,6 +26,7 @@ OTHER_TARGET_FEATURES = 3  # present, dx, dy from the observer to the stop anoth
 STATE_SHUTTLE_FEATURES = 7  # x, y, heading one-hot (4), load
 STATE_WAITING_FEATURES = 6  # present, origin x, y, destination x, y, wait time
 STATE_ONBOARD_FEATURES = 4  # present, destination x, y, ride time
+STATE_FUTURE_FEATURES = 6  # present, steps until requested, origin x, y, destination x, y
 
 
 def observation_size(config: ShuttleConfig) -> int:
@@ -48,7 +49,8 @@ def observation_space(config: ShuttleConfig) -> spaces.Space:
 def state_size(config: ShuttleConfig) -> int:
     n = config.n_shuttles
     return (1 + STATE_SHUTTLE_FEATURES * n + STATE_WAITING_FEATURES * config.max_waiting_observed
-            + STATE_ONBOARD_FEATURES * config.max_onboard_observed * n)
+            + STATE_ONBOARD_FEATURES * config.max_onboard_observed * n
+            + STATE_FUTURE_FEATURES * config.state_future_requests)
 
 
 def state_space(config: ShuttleConfig) -> spaces.Box:
@@ -213,7 +215,8 @@ def full_observations(state: EpisodeState, config: ShuttleConfig,
 
 
 def global_state(state: EpisodeState, config: ShuttleConfig) -> np.ndarray:
-    """Everything a centralized critic needs, in absolute coordinates; waiting listed oldest first."""
+    """Everything a centralized critic needs, in absolute coordinates; waiting listed oldest first, then
+    (``state_future_requests``) the requests still to come, soonest first."""
     w, h = config.grid_size
     t, horizon = state.t, config.max_cycles
     values = [min(1.0, t / horizon)]
@@ -231,6 +234,12 @@ def global_state(state: EpisodeState, config: ShuttleConfig) -> np.ndarray:
         for p in s.onboard[:k_on]:
             values += [1.0, p.destination[0] / w, p.destination[1] / h, min(1.0, (t - p.pickup_time) / horizon)]
         values += [0.0] * (STATE_ONBOARD_FEATURES * (k_on - min(k_on, len(s.onboard))))
+    k_future = config.state_future_requests
+    future = state.passengers[state.next_release: state.next_release + k_future]
+    for p in future:
+        values += [1.0, min(1.0, (p.request_time - t) / horizon), p.origin[0] / w, p.origin[1] / h,
+                   p.destination[0] / w, p.destination[1] / h]
+    values += [0.0] * (STATE_FUTURE_FEATURES * (k_future - len(future)))
     return np.array(values, np.float32)
 
 
