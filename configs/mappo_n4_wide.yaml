@@ -4,7 +4,8 @@
 # the id adds 0.3; each epoch costs about 3x, so the fits run 20 and 8 epochs instead of 30 and 10.
 # Measured (60 minutes on 2 cores; 200 seeded episodes, benchmarks/fleet_experiment.py): the clone fits 95%
 # of its labels (90% with [256, 256]) yet drives no better: clone 14.28, MAPPO 14.27 W+IV, against 14.21
-# and 14.24 for mappo_n4.yaml and 14.33 for the insertion dispatcher.
+# and 14.24 for mappo_n4.yaml and 14.33 for the insertion dispatcher. On 1000 episodes MAPPO 14.45, against
+# 14.32 for mappo_n4.yaml and 14.39 for the dispatcher.
 extends: mappo_n4.yaml
 pretrain:
   epochs: 20
