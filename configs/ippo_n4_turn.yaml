@@ -2,24 +2,10 @@
 # settings of configs/mappo_n4_scratch.yaml (pure RL, no warm start), one policy shared by the
 # shuttles, but each shuttle's critic sees only its own observation (no centralized state).
 # SB3 counts shuttle-steps: 2.8M here = MAPPO's 700k env steps of 4 shuttles.
+extends: env/fleet_n4.yaml
 trainer: ippo
 env:
-  n_shuttles: 4
-  grid_size: 10
-  capacity: 4
-  start_cells: [[2, 2], [7, 2], [2, 7], [7, 7]]
-  demand: poisson
-  initial_requests: 4
-  poisson_rate: 0.4
-  poisson_horizon: 100
-  max_cycles: 200
-  observation: full
-  observation_frame: heading
-  max_waiting_observed: 6
-  max_onboard_observed: 4
-  action_masks: true  # dropped by IPPO (SB3 has no masking); kept so the observation is the same
-  stay_action: true
-  guidance: "off"
+  action_mode: turn
   reward: paper
   reward_sharing: individual
 ippo:

@@ -11,25 +11,9 @@
 # Probes (150k env steps, 30 eval episodes): gamma 0.99 / lambda 0.95 (a trip is 10-20 steps; 0.97 /
 # 0.8 was too short to tie a move to its drop-off); entropy 0.01; 5 epochs at lr 1e-3 learned as fast
 # per env step as 10 epochs at 5e-4 or 1e-3 and runs ~1.6x faster (updates, not env steps, dominate).
+extends: env/fleet_n4.yaml
 trainer: mappo
 env:
-  n_shuttles: 4
-  grid_size: 10
-  capacity: 4
-  start_cells: [[2, 2], [7, 2], [2, 7], [7, 7]]
-  demand: poisson
-  initial_requests: 4
-  poisson_rate: 0.4
-  poisson_horizon: 100
-  max_cycles: 200
-  observation: full
-  observation_frame: heading
-  action_mode: stop
-  max_waiting_observed: 6
-  max_onboard_observed: 4
-  action_masks: true
-  stay_action: true
-  guidance: "off"
   reward: paper
   reward_sharing: individual
 mappo:
