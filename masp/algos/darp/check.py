@@ -23,7 +23,7 @@ def check_routes(instance: DarpInstance, routes: Sequence[Sequence[int]]) -> flo
 
     ``routes`` holds one list of node ids per vehicle, depots left out (empty lists allowed).
     """
-    routes = [list(route) for route in routes]
+    routes = _as_routes(routes)
     _check_assignment(instance, routes)
     total = 0.0
     for vehicle, route in enumerate(routes):
@@ -94,6 +94,28 @@ def _forward_slack(instance: DarpInstance, path: Sequence[int], begin: np.ndarra
                 room = min(room, instance.max_ride_time - ride)
         slack = min(slack, waiting + max(room, 0.0))
     return float(slack)
+
+
+def _as_routes(routes: object) -> list[list[int]]:
+    """``routes`` as lists of int node ids, or a ValueError saying what shape or id is wrong."""
+    if not _is_sequence(routes):
+        raise ValueError(f"routes must be a list of routes (one list of node ids per vehicle), "
+                         f"got {type(routes).__name__}")
+    checked = []
+    for vehicle, route in enumerate(routes):
+        if not _is_sequence(route):
+            raise ValueError(f"routes must be a list of routes (one list of node ids per vehicle), but entry "
+                             f"{vehicle} is {route!r} ({type(route).__name__}); wrap a single route as [route]")
+        for node in route:
+            if isinstance(node, bool) or not isinstance(node, int | np.integer):
+                raise ValueError(f"node id {node!r} on vehicle {vehicle} is a {type(node).__name__}, "
+                                 "expected an integer")
+        checked.append([int(node) for node in route])
+    return checked
+
+
+def _is_sequence(value: object) -> bool:
+    return isinstance(value, Sequence | np.ndarray) and not isinstance(value, str | bytes)
 
 
 def _check_assignment(instance: DarpInstance, routes: list[list[int]]) -> None:

@@ -1,4 +1,4 @@
-"""Reader for the Cordeau dial-a-ride benchmark files (see /work/shared/darp/README.md).
+"""Reader for the Cordeau dial-a-ride benchmark files (see masp/data/darp/README.md).
 
 Two layouts exist and are told apart by the number of node lines:
 
@@ -10,13 +10,18 @@ Two layouts exist and are told apart by the number of node lines:
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-_NODE_FIELDS = ("id", "x", "y", "service_time", "load", "tw_start", "tw_end")
-_HEADER_FIELDS = ("vehicles", "requests", "max_route_duration", "capacity", "max_ride_time")
+# What each field must hold; every value must also be finite (a nan ride limit would read as "no limit").
+_POSITIVE_INTEGER, _INTEGER, _NON_NEGATIVE, _NUMBER = "positive integer", "integer", "non-negative number", "number"
+_HEADER_FIELDS = {"vehicles": _POSITIVE_INTEGER, "requests": _POSITIVE_INTEGER, "max_route_duration": _NON_NEGATIVE,
+                  "capacity": _POSITIVE_INTEGER, "max_ride_time": _NON_NEGATIVE}
+_NODE_FIELDS = {"id": _INTEGER, "x": _NUMBER, "y": _NUMBER, "service_time": _NON_NEGATIVE, "load": _INTEGER,
+                "tw_start": _NUMBER, "tw_end": _NUMBER}
 
 
 @dataclass(frozen=True, eq=False)
@@ -80,14 +85,17 @@ def read_instance(path: str | Path) -> DarpInstance:
     for position, (number, _) in enumerate(node_lines):
         if rows[position, 0] != position:
             raise ValueError(f"{path}, line {number}: node id {rows[position, 0]:g}, expected {position}")
+        if rows[position, 5] > rows[position, 6]:
+            raise ValueError(f"{path}, line {number}: time window [{rows[position, 5]:g}, {rows[position, 6]:g}] "
+                             "closes before it opens")
     _check_loads(path, rows, n_requests, [number for number, _ in node_lines])
     coords = rows[:, 1:3].copy()
     return DarpInstance(
         name=path.stem,
-        n_vehicles=_as_int(path, header_line, "vehicles", vehicles),
+        n_vehicles=int(vehicles),
         n_requests=n_requests,
         max_route_duration=duration,
-        capacity=_as_int(path, header_line, "capacity", capacity),
+        capacity=int(capacity),
         max_ride_time=ride,
         coords=coords,
         service_time=rows[:, 3].copy(),
@@ -112,22 +120,28 @@ def _layout(path: Path, second_field: int, n_node_lines: int) -> tuple[int, bool
     )
 
 
-def _parse_fields(path: Path, number: int, fields: list[str], names: tuple[str, ...]) -> list[float]:
-    if len(fields) != len(names):
-        raise ValueError(f"{path}, line {number}: {len(fields)} fields, expected {len(names)} ({' '.join(names)})")
-    values = []
-    for name, text in zip(names, fields, strict=True):
-        try:
-            values.append(float(text))
-        except ValueError:
-            raise ValueError(f"{path}, line {number}: {name} {text!r} is not a number") from None
-    return values
+def _parse_fields(path: Path, number: int, fields: list[str], kinds: dict[str, str]) -> list[float]:
+    if len(fields) != len(kinds):
+        raise ValueError(f"{path}, line {number}: {len(fields)} fields, expected {len(kinds)} ({' '.join(kinds)})")
+    return [_parse_value(path, number, name, kind, text) for (name, kind), text in zip(kinds.items(), fields,
+                                                                                       strict=True)]
 
 
-def _as_int(path: Path, number: int, name: str, value: float) -> int:
-    if value != int(value) or value < 1:
-        raise ValueError(f"{path}, line {number}: {name} {value:g} is not a positive integer")
-    return int(value)
+def _parse_value(path: Path, number: int, name: str, kind: str, text: str) -> float:
+    """The number in ``text``, or a ValueError naming the file, the line, the field and what is wrong."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise ValueError(f"{path}, line {number}: {name} {text!r} is not a number") from None
+    if not math.isfinite(value):
+        problem = "is not finite"
+    elif kind in (_POSITIVE_INTEGER, _INTEGER) and not value.is_integer():
+        problem = "is not an integer"
+    elif (kind == _POSITIVE_INTEGER and value <= 0) or (kind == _NON_NEGATIVE and value < 0):
+        problem = "is out of range"
+    else:
+        return value
+    raise ValueError(f"{path}, line {number}: {name} {text!r} {problem} (expected a finite {kind})")
 
 
 def _check_loads(path: Path, rows: np.ndarray, n_requests: int, line_numbers: list[int]) -> None:
