@@ -14,25 +14,47 @@ import json
 import sys
 from pathlib import Path
 
-import yaml
+from masp.yaml_config import load_yaml, parse_yaml
 
 
-def _parse_value(text: str):
-    """``KEY=VALUE`` values are read as YAML, so numbers, booleans and lists work."""
-    return yaml.safe_load(text)
+def _parse_value(item: str, text: str):
+    """``KEY=VALUE`` values are read as YAML 1.2 (numbers, booleans, lists; ``010`` is ten)."""
+    try:
+        return parse_yaml(text)
+    except Exception as exc:
+        raise ValueError(f"--env {item}: cannot read the value ({' '.join(str(exc).split())})") from None
+
+
+def _env_section(path: str) -> dict:
+    """The env options of a YAML file: its ``env:`` section (a training config) or the whole file."""
+    data = load_yaml(path)
+    env = data.get("env", data)
+    if not isinstance(env, dict):
+        raise ValueError(f"{path}: the env section must be a mapping of options, got {type(env).__name__}")
+    return dict(env)
 
 
 def env_kwargs_from_args(args: argparse.Namespace) -> dict:
-    kwargs: dict = {}
-    if args.env_config:
-        data = yaml.safe_load(Path(args.env_config).read_text()) or {}
-        kwargs.update(data.get("env", data))
+    kwargs = _env_section(args.env_config) if args.env_config else {}
     for item in args.env or []:
         key, sep, value = item.partition("=")
-        if not sep:
-            raise SystemExit(f"--env takes KEY=VALUE, got {item!r}")
-        kwargs[key] = _parse_value(value)
+        if not sep or not key:
+            raise ValueError(f"--env takes KEY=VALUE, got {item!r}")
+        kwargs[key] = _parse_value(item, value)
     return kwargs
+
+
+def _at_least(minimum: int):
+    def parse(text: str) -> int:
+        try:
+            value = int(text, 10)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"must be at least {minimum}, got {value}")
+        return value
+    parse.__name__ = f"integer >= {minimum}"
+    return parse
 
 
 def _add_env_args(parser: argparse.ArgumentParser) -> None:
@@ -41,26 +63,44 @@ def _add_env_args(parser: argparse.ArgumentParser) -> None:
                         help="env option, e.g. --env faithful=true --env n_shuttles=4 (repeatable)")
 
 
-def cmd_evaluate(args: argparse.Namespace) -> int:
-    from masp.eval import episodes_from_seeds, evaluate, write_report
-    from masp.eval.paper import paper_side_by_side, paper_validation_episodes
+def _evaluation_plan(args: argparse.Namespace) -> tuple[list[str], list]:
+    """The methods and episodes to run, with every argument checked before any episode is played."""
+    from masp.eval import MethodSpec, episodes_from_seeds
+    from masp.eval.paper import paper_validation_episodes
 
-    env_kwargs = env_kwargs_from_args(args)
     methods = [m.strip() for m in args.methods.split(",") if m.strip()]
     if args.policy:
         methods.insert(0, f"learned=policy:{args.policy}")
+    if not methods:
+        raise ValueError("--methods names no method")
+    titles = [MethodSpec.parse(m).title for m in methods]
+    for flag, name in (("--baseline", args.baseline), ("--subject", args.subject)):
+        if name is not None and name not in titles:
+            raise ValueError(f"{flag} {name!r} is not among the evaluated methods {titles}")
     if args.scenarios == "paper":
-        episodes = paper_validation_episodes()
-    else:
-        episodes = episodes_from_seeds(args.episodes, args.seed)
-    rows = evaluate(methods, env_kwargs, episodes, workers=args.workers, backend=args.backend,
-                    same_env=args.same_env, progress=not args.quiet)
-    meta = {"env": env_kwargs, "methods": methods, "episodes": len(episodes), "base_seed": args.seed,
-            "scenarios": args.scenarios, "same_env": args.same_env}
-    summary = write_report(rows, args.out, baseline=args.baseline, subject=args.subject, meta=meta)
+        if args.episodes is not None:
+            raise ValueError("--episodes does not apply to --scenarios paper (its 10 logged episodes)")
+        return methods, paper_validation_episodes()
+    return methods, episodes_from_seeds(1000 if args.episodes is None else args.episodes, args.seed)
+
+
+def cmd_evaluate(args: argparse.Namespace) -> int:
+    from masp.eval import evaluate, write_report
+    from masp.eval.paper import paper_side_by_side
+    from masp.outputs import replacing_folder
+
+    env_kwargs = env_kwargs_from_args(args)
+    methods, episodes = _evaluation_plan(args)
+    with replacing_folder(args.out) as staging:
+        rows = evaluate(methods, env_kwargs, episodes, workers=args.workers, backend=args.backend,
+                        same_env=args.same_env, progress=not args.quiet)
+        meta = {"env": env_kwargs, "methods": methods, "episodes": len(episodes), "base_seed": args.seed,
+                "scenarios": args.scenarios, "same_env": args.same_env}
+        summary = write_report(rows, staging, baseline=args.baseline, subject=args.subject, meta=meta)
+        side_by_side = paper_side_by_side(rows, staging) if args.scenarios == "paper" else ""
     print((Path(args.out) / "results.md").read_text())
-    if args.scenarios == "paper":
-        print(paper_side_by_side(rows, Path(args.out)))
+    if side_by_side:
+        print(side_by_side)
     print(f"wrote {args.out}/ (episodes.csv, summary.json, tables, figures); baseline = {summary['baseline']}")
     return 0
 
@@ -69,10 +109,15 @@ def cmd_render(args: argparse.Namespace) -> int:
     from masp.envs.shuttle.env import ShuttleParallelEnv
     from masp.envs.shuttle.viewer import record_episode
     from masp.eval.methods import ONLINE, MethodSpec
+    from masp.outputs import check_output_folder
 
     spec = MethodSpec.parse(args.method if not args.policy else f"policy:{args.policy}")
     if spec.name not in ONLINE:
         raise SystemExit(f"render needs an online method (one that drives the env), got {spec.name!r}")
+    out = Path(args.out)
+    if out.is_dir():
+        raise ValueError(f"--out {out} is a folder; name the GIF file to write")
+    check_output_folder(out.parent)
     factory, overrides = ONLINE[spec.name]
     env = ShuttleParallelEnv(**{**env_kwargs_from_args(args), **overrides, "render_mode": "rgb_array"})
     policy = factory(spec.options)
@@ -84,7 +129,8 @@ def cmd_render(args: argparse.Namespace) -> int:
             started.append(True)
         return policy.act(observations, infos)
 
-    report = record_episode(env, drive, args.out, seed=args.seed)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    report = record_episode(env, drive, out, seed=args.seed)
     print(json.dumps(report["metrics"] if report else {}, indent=2, default=str))
     print(f"wrote {args.out}")
     return 0
@@ -101,7 +147,7 @@ def cmd_train(args: argparse.Namespace) -> int:
 def cmd_reproduce(args: argparse.Namespace) -> int:
     from masp.reproduce import reproduce
 
-    reproduce(quick=args.quick, run_dir=args.run_dir, episodes=args.episodes, workers=args.workers)
+    reproduce(quick=args.quick, out=args.out, episodes=args.episodes, workers=args.workers)
     return 0
 
 
@@ -125,8 +171,8 @@ def build_parser() -> argparse.ArgumentParser:
                     help=f"comma-separated; available: {', '.join(available_methods())}; "
                          "'policy:PATH' or 'label=policy:PATH' for a trained model")
     ev.add_argument("--policy", help="a trained SB3 model (.zip) to evaluate first, labelled 'learned'")
-    ev.add_argument("--episodes", type=int, default=1000)
-    ev.add_argument("--seed", type=int, default=0, help="episode i uses seed SEED + i")
+    ev.add_argument("--episodes", type=_at_least(1), help="seeded episodes (default 1000)")
+    ev.add_argument("--seed", type=_at_least(0), default=0, help="episode i uses seed SEED + i")
     ev.add_argument("--scenarios", choices=["seeded", "paper"], default="seeded",
                     help="'paper': the logged demands of the paper's Table 2 rows 11-20")
     ev.add_argument("--baseline", help="method the paired comparisons and paper tables are against "
@@ -134,7 +180,7 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--subject", help="method in the paper tables' DRL columns (default: the first)")
     ev.add_argument("--same-env", action="store_true",
                     help="run planners in exactly the given env (default: with the paper's guidance off)")
-    ev.add_argument("--workers", type=int, default=1)
+    ev.add_argument("--workers", type=_at_least(1), default=1)
     ev.add_argument("--backend", choices=["process", "ray"], default="process")
     ev.add_argument("--out", default="results/evaluate")
     ev.add_argument("--quiet", action="store_true")
@@ -144,7 +190,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_env_args(rd)
     rd.add_argument("--method", default="rolling_exact")
     rd.add_argument("--policy", help="a trained SB3 model (.zip) instead of --method")
-    rd.add_argument("--seed", type=int, default=0)
+    rd.add_argument("--seed", type=_at_least(0), default=0)
     rd.add_argument("--out", default="results/episode.gif")
     rd.set_defaults(func=cmd_render)
 
@@ -157,16 +203,19 @@ def build_parser() -> argparse.ArgumentParser:
 
     rp = sub.add_parser("reproduce", help="demonstrations -> GAIL -> PPO -> evaluation -> tables and figures")
     rp.add_argument("--quick", action="store_true", help="small step counts (about 5 minutes)")
-    rp.add_argument("--run-dir", default=None)
-    rp.add_argument("--episodes", type=int, default=None, help="seeded evaluation episodes (default 1000)")
-    rp.add_argument("--workers", type=int, default=2)
+    rp.add_argument("--out", default=None, help="one folder for everything it writes: the training run under "
+                                                 "training/, the tables and figures beside it "
+                                                 "(default: results/reproduce_paper or results/reproduce_paper_quick)")
+    rp.add_argument("--episodes", type=_at_least(1), default=None,
+                    help="seeded evaluation episodes (default 1000; 100 with --quick)")
+    rp.add_argument("--workers", type=_at_least(1), default=2)
     rp.set_defaults(func=cmd_reproduce)
 
     pl = sub.add_parser("play", help="drive the shuttle from the keyboard and record demonstrations")
     _add_env_args(pl)
     pl.add_argument("--out", default="demos/human.npz")
-    pl.add_argument("--episodes", type=int, default=1)
-    pl.add_argument("--seed", type=int, default=0)
+    pl.add_argument("--episodes", type=_at_least(1), default=1)
+    pl.add_argument("--seed", type=_at_least(0), default=0)
     pl.set_defaults(func=cmd_play)
     return parser
 

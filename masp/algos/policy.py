@@ -50,6 +50,9 @@ class GuidedPolicy:
     name = "guided"
 
     def reset(self, env: ShuttleParallelEnv, seed: int | None = None) -> None:
+        if env.config.guidance == "off":
+            raise ValueError("the guided policy follows the env's guidance, which this env switches off "
+                             "(guidance='off'); give it an env with guidance='paper'")
         self.env = env
 
     def act(self, observations: dict, infos: dict) -> dict[str, int]:

@@ -46,15 +46,19 @@ class MethodSpec:
         """``"nearest"``, ``"policy:path.zip"`` or ``"label=policy:path.zip"``."""
         if isinstance(text, MethodSpec):
             return text
-        label = None
-        if "=" in text:
-            label, text = text.split("=", 1)
-        name, _, arg = text.partition(":")
-        options = {"path": arg} if arg else {}
-        spec = MethodSpec(name, options, label)
+        label, sep, rest = text.partition("=")
+        if not sep or ":" in label:  # the "=" is inside a path or an argument, not after a label
+            label, rest = None, text
+        elif not label:
+            raise ValueError(f"method {text!r} has an empty label before '='")
+        name, has_arg, arg = rest.partition(":")
         if name not in ONLINE and name not in OFFLINE:
-            raise ValueError(f"unknown method {name!r}; available: {', '.join(available_methods())}")
-        return spec
+            raise ValueError(f"unknown method {name!r} in {text!r}; available: {', '.join(available_methods())}")
+        if has_arg and name not in TAKES_PATH:
+            raise ValueError(f"method {name!r} takes no argument, got {text!r}")
+        if name in TAKES_PATH and not arg:
+            raise ValueError(f"method {name!r} needs a model path: {name}:{TAKES_PATH[name]}")
+        return MethodSpec(name, {"path": arg} if arg else {}, label)
 
 
 @dataclass(frozen=True)
@@ -75,6 +79,11 @@ def _rolling(solver: str) -> Callable[[dict], Policy]:
             time_limit_s=options.get("time_limit_s", 0.5))
         return RollingHorizonPolicy(solve, f"rolling_{solver}")
     return make
+
+
+# methods whose argument is a trained model's file, with an example of it
+TAKES_PATH = {"policy": "runs/<run>/ppo_final.zip", "mappo": "runs/<run>/mappo_final.pt",
+              "ippo": "runs/<run>/ippo_final.zip"}
 
 
 def _needs_path(name: str, options: dict, example: str) -> str:
@@ -213,18 +222,26 @@ def available_methods() -> list[str]:
     return [*ONLINE, *OFFLINE]
 
 
+def check_offline(name: str, config: ShuttleConfig) -> None:
+    """Refuse, before any episode, a config the offline method cannot solve."""
+    if name == "exact_bound" and config.n_shuttles != 1:
+        raise ValueError(f"exact_bound solves single-shuttle instances only (this env has {config.n_shuttles})")
+
+
 def schedule_metrics(passengers: list[Passenger], schedule: OfflineSchedule) -> dict[str, Any]:
-    """The env's episode metrics for an offline schedule, with the same definitions."""
+    """The env's episode metrics for an offline schedule, with the same definitions (an offline method
+    sees every request of the episode, so none is left unreleased)."""
+    n = len(passengers)
+    known = {"requests": n, "released": n, "ended_early": False}
     if schedule.pickup is None:
         nan = math.nan
-        return {"requests": len(passengers), "served": 0, "mean_wait": nan, "mean_in_vehicle": nan,
-                "mean_service": nan, "end_time": nan, "distance": nan, "cumulative_trip_distance":
-                sum(p.trip_distance for p in passengers)}
+        return {**known, "served": 0, "mean_wait": nan, "mean_in_vehicle": nan, "mean_service": nan,
+                "end_time": nan, "distance": nan,
+                "cumulative_trip_distance": sum(p.trip_distance for p in passengers)}
     waits = [pick - p.request_time for p, pick in zip(passengers, schedule.pickup)]
     rides = [drop - pick for pick, drop in zip(schedule.pickup, schedule.dropoff)]
-    n = len(passengers)
     return {
-        "requests": n, "served": n,
+        **known, "served": n,
         "mean_wait": sum(waits) / n, "mean_in_vehicle": sum(rides) / n,
         "mean_service": (sum(waits) + sum(rides)) / n,
         "end_time": max(schedule.dropoff), "distance": schedule.distance,

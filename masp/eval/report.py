@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .stats import LABELS, TIME_METRICS, compare, frame, paired_differences, summarize
+from .stats import LABELS, TIME_METRICS, compare, ended_early, frame, paired_differences, summarize
 
 FIGURE_METRICS = (("mean_wait", 3), ("mean_in_vehicle", 4), ("end_time", 5))
 
@@ -60,8 +60,9 @@ def paper_tables(df: pd.DataFrame, method: str, baseline: str, out: Path) -> str
     table3["episode"] += 1
 
     stats_rows = []
+    complete = df[~ended_early(df)]
     for name in df["method"].unique():
-        group = df[df["method"] == name]
+        group = complete[complete["method"] == name]
         for label, fn in (("mean", np.nanmean), ("median", np.nanmedian), ("min", np.nanmin), ("max", np.nanmax)):
             stats_rows.append({"method": name, "statistic": label,
                                **{LABELS[m]: float(fn(group[m].to_numpy(float))) for m in TIME_METRICS}})
@@ -140,7 +141,8 @@ def box_plots(df: pd.DataFrame, out: Path) -> None:
 
 
 def results_table(summary: dict) -> pd.DataFrame:
-    """One row per method: mean W, IV, W+IV, end time (with 95% CI half-widths) and served rate."""
+    """One row per method: mean W, IV, W+IV, end time (with 95% CI half-widths) over the episodes that
+    ran to their end, the share of all requests served, and how many episodes ended early."""
     rows = []
     for method, entry in summary.items():
         row = {"method": method}
@@ -150,28 +152,33 @@ def results_table(summary: dict) -> pd.DataFrame:
             row[f"±{LABELS[metric]}"] = (d["ci95"][1] - d["mean"]) if not math.isnan(d["mean"]) else math.nan
         row["served %"] = 100 * entry["served_rate"]
         row["episodes"] = entry["episodes"]
+        row["ended early"] = entry["episodes_ended_early"]
         rows.append(row)
     return pd.DataFrame(rows)
 
 
 def write_report(rows: list[dict], out: str | Path, *, baseline: str | None = None, subject: str | None = None,
                  meta: dict | None = None) -> dict:
-    """Write everything; returns the JSON summary. ``subject`` vs ``baseline`` fill the paper tables
-    (defaults: the first method against the last)."""
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    """Write everything into ``out``; returns the JSON summary. ``subject`` vs ``baseline`` fill the paper
+    tables (defaults: the first method against the last). Writing into ``masp.outputs.replacing_folder``
+    keeps a folder from ever holding parts of two runs."""
+    if not rows:
+        raise ValueError("no episodes to report")
     df = frame(rows)
-    df.to_csv(out / "episodes.csv", index=False)
     methods = list(df["method"].unique())
     baseline = baseline or methods[-1]
     subject = subject or methods[0]
     for name in (baseline, subject):
         if name not in methods:
             raise ValueError(f"{name!r} is not among the evaluated methods {methods}")
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    df.to_csv(out / "episodes.csv", index=False)
     summary = {"meta": meta or {}, "methods": summarize(df), "baseline": baseline,
                "paired": compare(df, baseline) if len(methods) > 1 else {}}
     table = results_table(summary["methods"])
-    _write_table(table, out, "results", f"Mean over {df['episode'].nunique()} episodes (± = 95% CI half-width)")
+    _write_table(table, out, "results", f"Mean over {df['episode'].nunique()} episodes (± = 95% CI half-width; "
+                 "episodes that ended before all their requests were released are counted apart)")
     if subject != baseline:
         tables_md = paper_tables(df, subject, baseline, out)
         summary["figures"] = paper_figures(df, subject, baseline, out)

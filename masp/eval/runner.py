@@ -16,10 +16,7 @@ from dataclasses import dataclass
 
 from masp.envs.shuttle.env import ShuttleParallelEnv
 
-from .methods import OFFLINE, ONLINE, MethodSpec, OfflineSchedule, schedule_metrics
-
-METRICS = ("mean_wait", "mean_in_vehicle", "mean_service", "end_time", "served", "requests", "distance",
-           "cumulative_trip_distance")
+from .methods import OFFLINE, ONLINE, MethodSpec, OfflineSchedule, check_offline, schedule_metrics
 
 
 @dataclass(frozen=True)
@@ -75,10 +72,24 @@ def run_offline(env: ShuttleParallelEnv, solve, options: dict, episode: Episode)
     return metrics
 
 
+def _online_policy(spec: MethodSpec):
+    return ONLINE[spec.name][0](spec.options)
+
+
+def check_method(spec: MethodSpec, env_kwargs: dict, episode: Episode, same_env: bool = False) -> None:
+    """Build the method and its env and start one episode, so that what cannot run says so now."""
+    env = _env_for(env_kwargs, spec, same_env)
+    _reset(env, episode)
+    if spec.name in ONLINE:
+        _online_policy(spec).reset(env, episode.seed)
+    else:
+        check_offline(spec.name, env.config)
+
+
 def run_chunk(spec: MethodSpec, env_kwargs: dict, episodes: list[Episode], same_env: bool = False) -> list[dict]:
     """Play ``episodes`` with one method; one row per episode."""
     env = _env_for(env_kwargs, spec, same_env)
-    policy = ONLINE[spec.name][0](spec.options) if spec.name in ONLINE else None
+    policy = _online_policy(spec) if spec.name in ONLINE else None
     if "torch" in sys.modules:  # a learned policy: its forward passes are tiny, extra threads only contend
         sys.modules["torch"].set_num_threads(1)
     rows = []
@@ -107,10 +118,17 @@ def evaluate(methods: Sequence[str | MethodSpec], env_kwargs: dict, episodes: Se
     """
     specs = [MethodSpec.parse(m) for m in methods]
     titles = [s.title for s in specs]
+    episodes = list(episodes)
+    if not specs:
+        raise ValueError("no methods to evaluate")
+    if not episodes:
+        raise ValueError("no episodes to evaluate")
     if len(set(titles)) != len(titles):
         raise ValueError(f"method labels must be unique, got {titles}")
-    ShuttleParallelEnv(**env_kwargs)  # a bad env config fails here, before any work starts
-    episodes = list(episodes)
+    if workers < 1 or chunk_size < 1:
+        raise ValueError(f"workers and chunk_size must be at least 1, got {workers} and {chunk_size}")
+    for spec in specs:  # a bad env config, model file or method/env mismatch fails here, before any work
+        check_method(spec, env_kwargs, episodes[0], same_env)
     jobs = [(spec, episodes[i:i + chunk_size]) for spec in specs for i in range(0, len(episodes), chunk_size)]
     rows: list[dict] = []
     with _progress(progress, total=len(specs) * len(episodes)) as advance:

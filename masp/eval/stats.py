@@ -15,10 +15,18 @@ LABELS = {"mean_wait": "W", "mean_in_vehicle": "IV", "end_time": "end time", "me
 
 def frame(rows: list[dict]) -> pd.DataFrame:
     df = pd.DataFrame(rows)
-    for column in (*TIME_METRICS, "distance", "served", "requests"):
+    for column in (*TIME_METRICS, "distance", "served", "requests", "released"):
         if column in df:
             df[column] = pd.to_numeric(df[column], errors="coerce")
+    if "ended_early" in df:
+        df["ended_early"] = df["ended_early"].astype(bool)
     return df
+
+
+def ended_early(df: pd.DataFrame) -> pd.Series:
+    """Rows whose episode ended while some of its requests were still to come (the faithful env ends
+    once every request released so far is served): their means are over fewer passengers."""
+    return df["ended_early"] if "ended_early" in df else pd.Series(False, index=df.index)
 
 
 def describe(values: np.ndarray) -> dict:
@@ -36,24 +44,39 @@ def describe(values: np.ndarray) -> dict:
 
 
 def summarize(df: pd.DataFrame, metrics=(*TIME_METRICS, "distance")) -> dict:
+    """Per method: statistics of each metric over the episodes that ran to their end, the same
+    statistics of the early-ended ones apart (under ``ended_early``), and served counts over every
+    request of every episode."""
     out = {}
     for method, group in df.groupby("method", sort=False):
-        entry = {m: describe(group[m].to_numpy(float)) for m in metrics if m in group}
+        early = ended_early(group)
+        complete, cut_short = group[~early], group[early]
+        entry = {m: describe(complete[m].to_numpy(float)) for m in metrics if m in group}
         served = group["served"].sum()
         requested = group["requests"].sum()
         entry["served_rate"] = float(served / requested) if requested else math.nan
         entry["episodes"] = len(group)
         entry["episodes_without_solution"] = int(group["status"].str.startswith("no solution").sum())
         entry["episodes_fully_served"] = int((group["served"] == group["requests"]).sum())
+        entry["episodes_ended_early"] = len(cut_short)
+        if len(cut_short):
+            entry["ended_early"] = {m: describe(cut_short[m].to_numpy(float)) for m in metrics if m in group}
         out[method] = entry
     return out
 
 
 def paired_differences(df: pd.DataFrame, method: str, baseline: str, metric: str) -> pd.DataFrame:
-    """Per episode: the method's value, the baseline's, and the paper's (A - B) / B."""
-    a = df[df["method"] == method].set_index("episode")[metric]
-    b = df[df["method"] == baseline].set_index("episode")[metric]
-    joined = pd.concat({"method": a, "baseline": b}, axis=1).dropna()
+    """Per episode: the method's value, the baseline's, and the paper's (A - B) / B.
+
+    An episode is paired only where both methods saw the same passengers: one that ended early for
+    one method (fewer requests released) and not for the other is left out."""
+    a = df[df["method"] == method].set_index("episode")
+    b = df[df["method"] == baseline].set_index("episode")
+    joined = pd.concat({"method": a[metric], "baseline": b[metric]}, axis=1)
+    if "released" in df:
+        index = joined.index
+        joined = joined[a["released"].reindex(index).eq(b["released"].reindex(index))]
+    joined = joined.dropna()
     joined["pct_diff"] = (joined["method"] - joined["baseline"]) / joined["baseline"].replace(0, np.nan)
     return joined
 

@@ -1,0 +1,142 @@
+"""The command line: what a user typed is what runs, bad input is one line naming it, checked before any
+work, and a results folder is one run's, never a mix of two."""
+
+import argparse
+import json
+
+import pytest
+
+from masp.cli import env_kwargs_from_args, main
+from masp.eval import report
+
+
+def env_args(*items: str, config: str | None = None) -> argparse.Namespace:
+    return argparse.Namespace(env=list(items), env_config=config)
+
+
+def error_of(capsys, argv: list[str]) -> str:
+    """Run the CLI on bad input: exit code 2 and one error line, the last on stderr (argparse's usage lines
+    may come before it), no traceback."""
+    with pytest.raises(SystemExit) as exit_info:
+        raise SystemExit(main(argv))
+    assert exit_info.value.code == 2
+    err = capsys.readouterr().err
+    assert "Traceback" not in err
+    line = err.strip().splitlines()[-1]
+    assert line.startswith(f"masp {argv[0]}: error: "), err
+    return line
+
+
+def test_command_line_values_are_read_as_typed():
+    kwargs = env_kwargs_from_args(env_args("grid_size=010", "poisson_rate=1e-1", "faithful=true", "demand=on",
+                                           "start_cells=[[1, 2]]"))
+    assert kwargs == {"grid_size": 10, "poisson_rate": 0.1, "faithful": True, "demand": "on",
+                      "start_cells": [[1, 2]]}
+
+
+def test_env_config_takes_a_training_configs_env_section_through_extends(tmp_path):
+    base = tmp_path / "base.yaml"
+    base.write_text("env:\n  n_shuttles: 4\n  grid_size: 010\n")
+    child = tmp_path / "train.yaml"
+    child.write_text("extends: base.yaml\ntrainer: mappo\nenv:\n  capacity: 3\nmappo:\n  total_timesteps: 10\n")
+    assert env_kwargs_from_args(env_args(config=str(child))) == {"n_shuttles": 4, "grid_size": 10, "capacity": 3}
+
+
+def test_shipped_training_config_works_as_env_config():
+    kwargs = env_kwargs_from_args(env_args(config="configs/mappo_n4.yaml"))
+    assert kwargs["n_shuttles"] == 4 and "mappo" not in kwargs
+
+
+@pytest.mark.parametrize(("content", "message"), [
+    (None, "does not exist"),
+    ("- 1\n- 2\n", "expected a mapping"),
+    ("env: [1, 2]\n", "env section must be a mapping"),
+    (b"\x89PNG\r\n\x1a\n\xff\xfe", "not a text file"),
+    ("env: {grid_size: [1,\n", "not valid YAML"),
+])
+def test_bad_env_config_files_are_named(tmp_path, capsys, content, message):
+    path = tmp_path / "env.yaml"
+    if isinstance(content, bytes):
+        path.write_bytes(content)
+    elif content is not None:
+        path.write_text(content)
+    line = error_of(capsys, ["evaluate", "--env-config", str(path), "--out", str(tmp_path / "out")])
+    assert message in line and str(path) in line
+
+
+@pytest.mark.parametrize(("argv", "message"), [
+    (["--episodes", "0"], "--episodes: must be at least 1"),
+    (["--episodes", "-1"], "--episodes: must be at least 1"),
+    (["--workers", "0"], "--workers: must be at least 1"),
+    (["--workers", "-2"], "--workers: must be at least 1"),
+    (["--seed", "-5"], "--seed: must be at least 0"),
+    (["--methods", ""], "--methods names no method"),
+    (["--methods", " , "], "--methods names no method"),
+    (["--methods", "nearest:foo=bar"], "method 'nearest' takes no argument"),
+    (["--methods", "nearest,magic"], "unknown method 'magic'"),
+    (["--methods", "mappo"], "needs a model path"),
+    (["--methods", "nearest", "--baseline", "dispatch"], "--baseline 'dispatch' is not among"),
+    (["--methods", "nearest", "--subject", "guided"], "--subject 'guided' is not among"),
+    (["--scenarios", "paper", "--episodes", "5"], "--episodes does not apply to --scenarios paper"),
+    (["--methods", "guided", "--env", "guidance=off"], "guidance='off'"),
+    (["--methods", "exact_bound", "--env", "n_shuttles=2"], "exact_bound solves single-shuttle"),
+    (["--env", "grid_size"], "--env takes KEY=VALUE"),
+    (["--env", "grid_size=[1,"], "--env grid_size=[1,: cannot read the value"),
+])
+def test_bad_evaluate_arguments_fail_before_any_episode(tmp_path, capsys, monkeypatch, argv, message):
+    played = []
+    monkeypatch.setattr("masp.eval.runner.run_chunk", lambda *a, **k: played.append(a) or [])
+    line = error_of(capsys, ["evaluate", "--quiet", "--out", str(tmp_path / "out"), *argv])
+    assert message in line
+    assert not played and not (tmp_path / "out").exists()
+
+
+def test_an_output_that_cannot_be_written_is_refused_before_any_episode(tmp_path, capsys, monkeypatch):
+    played = []
+    monkeypatch.setattr("masp.eval.runner.run_chunk", lambda *a, **k: played.append(a) or [])
+    a_file = tmp_path / "results.txt"
+    a_file.write_text("not a folder")
+    line = error_of(capsys, ["evaluate", "--methods", "nearest", "--episodes", "1", "--quiet", "--out", str(a_file)])
+    assert "is a file" in line
+    line = error_of(capsys, ["evaluate", "--methods", "nearest", "--episodes", "1", "--quiet",
+                             "--out", str(a_file / "sub")])
+    assert "is a file" in line
+    assert not played and a_file.read_text() == "not a folder"
+
+
+def run_evaluate(out, *extra: str) -> int:
+    return main(["evaluate", "--methods", "nearest,dispatch", "--episodes", "3", "--seed", "7", "--quiet",
+                 "--out", str(out), *extra])
+
+
+def test_a_failure_while_writing_leaves_the_previous_results_whole(tmp_path, monkeypatch):
+    out = tmp_path / "results"
+    assert run_evaluate(out) == 0
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+
+    def broken_box_plots(df, folder):
+        raise ValueError("disk full")
+
+    monkeypatch.setattr(report, "box_plots", broken_box_plots)  # fails after episodes.csv was written
+    assert main(["evaluate", "--methods", "nearest", "--episodes", "2", "--quiet", "--out", str(out)]) == 2
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+    assert [p.name for p in tmp_path.iterdir()] == ["results"]  # no staging folder left behind
+
+
+def test_a_new_run_replaces_the_folder_whole(tmp_path):
+    out = tmp_path / "results"
+    out.mkdir()
+    (out / "stale_table.md").write_text("from an older run")
+    assert run_evaluate(out) == 0
+    assert not (out / "stale_table.md").exists()
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["meta"]["episodes"] == 3 and set(summary["methods"]) == {"nearest", "dispatch"}
+
+
+def test_render_creates_the_folder_it_writes_into(tmp_path, capsys):
+    target = tmp_path / "new" / "folder" / "episode.gif"
+    assert main(["render", "--method", "nearest", "--seed", "1", "--out", str(target)]) == 0
+    assert target.read_bytes()[:6] in (b"GIF87a", b"GIF89a")
+    assert error_of(capsys, ["render", "--method", "nearest", "--out", str(tmp_path)]).endswith(
+        "is a folder; name the GIF file to write")
+
