@@ -8,9 +8,9 @@ import pytest
 import scipy.stats
 
 from masp.cli import main
-from masp.eval import episodes_from_seeds, evaluate, write_report
+from masp.eval import Episode, episodes_from_seeds, evaluate, write_report
 from masp.eval.paper import paper_validation_episodes
-from masp.eval.stats import compare, frame
+from masp.eval.stats import compare, frame, paired_differences, summarize
 
 METHODS = ["nearest", "dispatch", "guided", "exact_bound"]
 
@@ -97,3 +97,50 @@ def test_ray_backend_gives_the_same_rows(rows):
                       chunk_size=4, progress=False)
     strip = lambda rs: [{k: v for k, v in r.items() if k != "seconds"} for r in rs]  # noqa: E731
     assert strip(rows) == strip(on_ray)
+
+
+PAPER_FAITHFUL = {"preset": "paper", "faithful": True}
+
+
+def without_seconds(csv_path) -> pd.DataFrame:
+    df = pd.read_csv(csv_path)
+    return df.drop(columns=[c for c in df.columns if "seconds" in c])
+
+
+def test_identical_runs_give_identical_episode_files_with_every_method(tmp_path):
+    """Every method that needs no trained model, offline solvers included, on the faithful paper env:
+    two runs and a run on two workers write the same episodes.csv apart from wall-time columns."""
+    from masp.eval.methods import TAKES_PATH, available_methods
+
+    methods = ",".join(m for m in available_methods() if m not in TAKES_PATH)
+    files = []
+    for name, workers in (("first", "1"), ("again", "1"), ("two_workers", "2")):
+        out = tmp_path / name
+        assert main(["evaluate", "--env", "preset=paper", "--env", "faithful=true", "--methods", methods,
+                     "--episodes", "4", "--seed", "31", "--workers", workers, "--quiet", "--out", str(out)]) == 0
+        files.append(without_seconds(out / "episodes.csv"))
+    assert len(files[0]) == 4 * len(methods.split(","))
+    pd.testing.assert_frame_equal(files[0], files[1])
+    pd.testing.assert_frame_equal(files[0], files[2])
+
+
+def test_early_ended_episodes_count_every_request_and_are_never_paired_with_other_passengers():
+    # the faithful env ends once every request released so far is served: the dispatcher does that on a
+    # few seeds (two among the first 400 from 1,000,000), before the last request appears
+    scan = frame(evaluate(["dispatch"], PAPER_FAITHFUL, episodes_from_seeds(400, 1_000_000), progress=False))
+    early_seeds = scan[scan["ended_early"]]["seed"].tolist()[:2]
+    assert len(early_seeds) == 2
+    episodes = [Episode(i, seed) for i, seed in enumerate([*early_seeds, 5, 6])]
+    df = frame(evaluate(["dispatch", "exact_bound"], PAPER_FAITHFUL, episodes, progress=False))
+    assert (df["requests"] == 6).all()  # every request the demand defines, released or not
+    dispatch = df[df.method == "dispatch"].set_index("episode")
+    early = dispatch["ended_early"]
+    assert early.loc[[0, 1]].all() and not early.loc[[2, 3]].any()
+    assert (dispatch.loc[early, "released"] < 6).all() and (dispatch.loc[early, "served"] < 6).all()
+    summary = summarize(df)["dispatch"]
+    assert summary["episodes_ended_early"] == 2 and summary["episodes_fully_served"] == 2
+    assert summary["mean_service"]["n"] == 2  # the means are over the episodes that ran to their end
+    assert summary["ended_early"]["mean_service"]["n"] == 2
+    assert summary["served_rate"] == dispatch["served"].sum() / 24
+    pairs = paired_differences(df, "dispatch", "exact_bound", "mean_service")
+    assert sorted(pairs.index) == [2, 3]
