@@ -96,9 +96,12 @@ def _check_report(env, report):
     assert len(report["passengers"]) == len(released)
     served = [p for p in report["passengers"] if p["status"] == SERVED]
     m = report["metrics"]
-    assert m["served"] == len(served) and m["requests"] == len(released)
-    assert m["served"] + m["abandoned"] + sum(p["status"] in (WAITING, ONBOARD) for p in report["passengers"]) \
-        == m["requests"]
+    assert m["served"] == len(served) and m["released"] == len(released)
+    assert m["requests"] == len(world.passengers) == m["released"] + m["unreleased"]
+    assert m["ended_early"] == (m["unreleased"] > 0)
+    still_in = sum(p["status"] in (WAITING, ONBOARD) for p in report["passengers"])
+    assert m["served"] + m["abandoned"] + still_in == m["released"]
+    assert m["unserved"] == m["requests"] - m["served"] == m["abandoned"] + still_in + m["unreleased"]
     if served:
         waits = [p["pickup_time"] - p["request_time"] for p in served]
         rides = [p["dropoff_time"] - p["pickup_time"] for p in served]

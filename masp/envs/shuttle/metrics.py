@@ -1,14 +1,26 @@
 """Per-passenger records and episode metrics, reported in ``infos[agent]["episode"]`` at the end.
 
+Counts, over every request the episode's demand defines (the paper schedule's ``total_requests``,
+a Poisson draw, a scenario's length), made or not when the episode ended:
+
+* ``requests``: all of them. An episode can end before some were made: the faithful env stops once
+  every request made *so far* is served (``terminate_when_current_served``), and any env stops at
+  ``max_cycles``; those requests still count, so such an episode never looks fully served.
+* ``released``: those made (released into the waiting list) before the episode ended.
+* ``unreleased``: ``requests - released``, never made; ``ended_early``: ``unreleased > 0``.
+* ``served``: those dropped off. ``abandoned``: those that left after waiting ``max_wait`` steps.
+* ``unserved``: ``requests - served``: abandoned, unreleased, or still waiting or onboard at the end.
+
 Means are over served passengers, as the paper's tables are; wait = pickup - request, in-vehicle =
-drop-off - pickup, service = W + IV = drop-off - request; end time = the last drop-off.
+drop-off - pickup, service = W + IV = drop-off - request; end time = the last drop-off. The report's
+``passengers`` holds the released requests only.
 """
 
 from __future__ import annotations
 
 import math
 
-from .types import SERVED, UNRELEASED, EpisodeState, Passenger
+from .types import ABANDONED, SERVED, UNRELEASED, EpisodeState, Passenger
 
 
 def passenger_record(p: Passenger) -> dict:
@@ -29,16 +41,20 @@ def _mean(values: list[int]) -> float:
 
 def episode_metrics(state: EpisodeState) -> dict:
     served = [p for p in state.passengers if p.status == SERVED]
-    released = [p for p in state.passengers if p.status != UNRELEASED]
+    released = sum(1 for p in state.passengers if p.status != UNRELEASED)
+    requests = len(state.passengers)
     waits = [p.pickup_time - p.request_time for p in served]
     rides = [p.dropoff_time - p.pickup_time for p in served]
     steps = max(state.t, 1)
     n = len(state.shuttles)
     return {
-        "requests": len(released),
+        "requests": requests,
+        "released": released,
+        "unreleased": requests - released,
+        "ended_early": released < requests,
         "served": len(served),
-        "abandoned": sum(1 for p in state.passengers if p.status == "abandoned"),
-        "unserved": len(released) - len(served),
+        "abandoned": sum(1 for p in state.passengers if p.status == ABANDONED),
+        "unserved": requests - len(served),
         "mean_wait": _mean(waits),
         "mean_in_vehicle": _mean(rides),
         "mean_service": _mean([w + r for w, r in zip(waits, rides)]),
