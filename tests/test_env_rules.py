@@ -124,6 +124,46 @@ def test_fixed_env_waits_for_every_scheduled_request_faithful_does_not():
         assert terms[A] == (expect_end == 2)
 
 
+def guided_episode(env, seed):
+    """Play one episode with the first action the guidance lets move (left when none does)."""
+    env.reset(seed=seed)
+    while env.agents:
+        mask = env.action_masks()[A]
+        _, _, terms, truncs, infos = env.step({A: next((a for a in (0, 1, 2) if mask[a]), 1)})
+    return infos[A]["episode"]["metrics"], terms[A], truncs[A]
+
+
+# Seeds whose guided faithful episode serves every request made so far before the next is due.
+FAITHFUL_EARLY_ENDS = {13116: (29, 5), 17683: (19, 4), 35588: (18, 4)}  # seed: (end step, requests made)
+
+
+@pytest.mark.parametrize("seed", FAITHFUL_EARLY_ENDS)
+def test_faithful_episode_ending_before_its_last_request_counts_every_request(seed):
+    metrics, terminated, _ = guided_episode(shuttle_v0.parallel_env(preset="paper", faithful=True), seed)
+    end, made = FAITHFUL_EARLY_ENDS[seed]
+    assert terminated and metrics["episode_length"] == end
+    assert metrics["requests"] == 6 and metrics["released"] == made < 6
+    assert metrics["unreleased"] == 6 - made and metrics["ended_early"] is True
+    assert metrics["served"] == made and metrics["unserved"] == 6 - made
+
+
+@pytest.mark.parametrize("faithful", [True, False])
+def test_episodes_that_see_all_their_requests_did_not_end_early(faithful):
+    for seed in range(5):
+        metrics, terminated, _ = guided_episode(shuttle_v0.parallel_env(preset="paper", faithful=faithful), seed)
+        assert terminated and metrics["ended_early"] is False
+        assert metrics["requests"] == metrics["released"] == metrics["served"] == 6
+        assert metrics["unreleased"] == metrics["unserved"] == 0
+
+
+def test_a_time_limit_before_the_last_request_ends_the_episode_early():
+    env = shuttle_v0.parallel_env(preset="paper", max_cycles=15)  # requests at 0, 0, 0, 10, 20, 30
+    metrics, terminated, truncated = guided_episode(env, 0)
+    assert truncated and not terminated
+    assert (metrics["requests"], metrics["released"], metrics["unreleased"]) == (6, 4, 2)
+    assert metrics["ended_early"] is True and metrics["unserved"] == 6 - metrics["served"]
+
+
 def test_waiting_requests_leave_after_max_wait():
     env = shuttle_v0.parallel_env(demand="scenario", guidance="off", stay_action=True,
                                   scenario=[req((0, 0), (1, 1), max_wait=3)])
@@ -133,6 +173,7 @@ def test_waiting_requests_leave_after_max_wait():
     assert terms[A]
     metrics = infos[A]["episode"]["metrics"]
     assert metrics["abandoned"] == 1 and metrics["served"] == 0
+    assert metrics["requests"] == metrics["released"] == metrics["unserved"] == 1 and not metrics["ended_early"]
 
 
 def test_team_reward_is_shared_and_individual_is_not():
@@ -152,6 +193,25 @@ def test_service_reward_charges_each_passenger_step():
     env.reset(seed=0)
     _, rewards, *_ = env.step({A: 3, B: 3})
     assert rewards[A] == rewards[B] == -2.0
+
+
+def test_individual_service_reward_charges_own_riders_and_a_share_of_the_waiting():
+    # Three shuttles on row 0; A boards P1 at (1, 0), B boards P2 and P3 at (3, 0), C stays. P4 waits
+    # throughout; at t = 2, A drops P1 at (1, 1) and P5 is made. Each shuttle pays 0.3 per own rider
+    # and a third of 0.3 per waiting request, after the step's events.
+    env = shuttle_v0.parallel_env(
+        n_shuttles=3, grid_size=6, guidance="off", stay_action=True, reward="service", reward_sharing="individual",
+        service_reward_scale=0.3, start_cells=[(0, 0), (2, 0), (5, 0)], start_headings=["east", "east", "north"],
+        scenario=[req((1, 0), (1, 1)), req((3, 0), (3, 5)), req((3, 0), (4, 5)), req((5, 5), (4, 4)),
+                  req((0, 5), (0, 4), t=2)])
+    C = "shuttle_2"
+    env.reset(seed=0)
+    _, rewards, *_ = env.step({A: 0, B: 0, C: 3})  # riders A 1, B 2, C 0; waiting: P4
+    assert [len(s.onboard) for s in env.world.shuttles] == [1, 2, 0]
+    assert [rewards[A], rewards[B], rewards[C]] == pytest.approx([-0.3 * (1 + 1 / 3), -0.3 * (2 + 1 / 3), -0.1])
+    _, rewards, *_ = env.step({A: 1, B: 3, C: 3})  # A turns north and drops P1; waiting: P4, P5
+    assert env.world.passengers[0].status == "served"
+    assert [rewards[A], rewards[B], rewards[C]] == pytest.approx([-0.2, -0.3 * (2 + 2 / 3), -0.2])
 
 
 HEADING_NAMES = ["north", "east", "south", "west"]
