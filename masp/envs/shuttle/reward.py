@@ -5,6 +5,10 @@ length, a drop-off 0.15 plus a bonus on the ride relative to 2.5x the trip lengt
 end pays 0.01 per step left. The paper's vicinity reward and exploration penalty are dead code in the
 published env and are not paid. Service: minus ``service_reward_scale`` per passenger per step spent
 waiting or riding, so maximising it minimises total passenger time (the W+IV the paper reports).
+
+Sharing: "individual" pays each shuttle for its own pickups and drop-offs plus the completion bonus
+(paper), or charges it for its own riders plus an equal 1/N share of the waiting requests (service);
+"team" pays every shuttle the fleet's total, the completion bonus counted once.
 """
 
 from __future__ import annotations
