@@ -1,10 +1,10 @@
 """One step of the world: moves, guidance, drop-offs and pickups, abandonment, new requests.
 
-The order within a step follows the published env (spec §5.1): the clock advances first, so every
-event of step ``t`` is stamped ``t``; a request made at ``t`` appears at the end of the step and can
-board from ``t + 1``. Multi-shuttle rules the paper never needed: all shuttles move at once, cells
-may be shared, and when several shuttles stand on a waiting passenger's origin the lowest-indexed
-one with a free seat boards them.
+The order within a step follows the published env (docs/published-env.md, "Step order"): the clock
+advances first, so every event of step ``t`` is stamped ``t``; a request made at ``t`` appears at the
+end of the step and can board from ``t + 1``. Multi-shuttle rules the paper never needed: all shuttles
+move at once, cells may be shared, and when several shuttles stand on a waiting passenger's origin the
+lowest-indexed one with a free seat boards them.
 """
 
 from __future__ import annotations

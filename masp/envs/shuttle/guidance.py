@@ -2,7 +2,8 @@
 
 The published env enumerates every shortest path to both targets (exponential in the distance) and
 blocks every cell not on one. On an open grid the cells on shortest paths between two cells are
-exactly their bounding rectangle, so the same blocked set is two rectangle tests (spec §2.1-2.2).
+exactly their bounding rectangle, so the same blocked set is two rectangle tests (see
+docs/published-env.md, "Guidance").
 """
 
 from __future__ import annotations

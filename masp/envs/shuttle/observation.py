@@ -1,6 +1,6 @@
 """What each shuttle observes, the global state for centralized critics, and action masks.
 
-"paper" is the published 11-float view (spec §6); "full" lists the shuttle's own state, its onboard
+"paper" is the published 11-float view (docs/published-env.md); "full" lists the shuttle's own state, its onboard
 requests, the nearest waiting requests and the other shuttles, enough to plan with. ``state()`` is
 one fixed-size vector of the whole world for a centralized critic. With ``action_mode="stop"`` the
 actions name the stops the "full" observation lists (``stop_targets``).
@@ -58,7 +58,7 @@ def state_space(config: ShuttleConfig) -> spaces.Box:
 
 
 def _points_toward(shuttle: Shuttle, cell: tuple[int, int]) -> float:
-    # Only the heading's axis is tested (spec §6, dims 0-1).
+    # Only the heading's axis is tested, as in the published observation's first two numbers.
     h, x, y = shuttle.heading, shuttle.x, shuttle.y
     tx, ty = cell
     return float((h == 0 and y < ty) or (h == 2 and y > ty) or (h == 1 and x < tx) or (h == 3 and x > tx))

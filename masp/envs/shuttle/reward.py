@@ -1,4 +1,4 @@
-"""Rewards: "paper" pays exactly what the published env pays (spec §7); "service" charges time.
+"""Rewards: "paper" pays exactly what the published env pays (docs/published-env.md); "service" charges time.
 
 Paper: a pickup pays 0.20 plus a speed bonus that falls with the wait relative to 1.75x the trip
 length, a drop-off 0.15 plus a bonus on the ride relative to 2.5x the trip length, and the episode's
