@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
@@ -24,6 +25,11 @@ REWARDS = ("paper", "service")
 REWARD_SHARING = ("individual", "team")
 DEMANDS = ("paper", "poisson", "scenario")
 PRESETS = ("paper", "default")
+# Bounds on the demand a config may define: every request is drawn at reset and scanned every step,
+# so an unbounded one (poisson_rate=1e9) would hang reset() instead of failing here.
+MAX_REQUESTS = 10_000  # requests in one episode's paper schedule, or in one Poisson draw (longer draws are cut)
+MAX_EXPECTED_POISSON_REQUESTS = MAX_REQUESTS // 2  # so the cut (70 standard deviations up) never shapes a draw
+MAX_POISSON_HORIZON = 100_000  # steps of Poisson arrivals drawn at reset
 
 
 @dataclass(frozen=True)
@@ -31,15 +37,15 @@ class Quirks:
     """Behaviours of the published env that masp fixes unless asked to reproduce them.
 
     Each field is True when the published behaviour is kept (``faithful=True`` sets all of them).
-    See ``shared/spec/published-env.md`` for each one.
+    ``docs/published-env.md`` describes each one.
     """
 
-    stale_guidance_after_reset: bool = False  # §2.2: the blocked set survives reset()
-    duplicate_arrivals: bool = False  # §3.4: P4..P6 inserted twice into the waiting list (ghosts)
-    dropoff_cost_plus: bool = False  # §2.1: drop-off priority = distance + ride time (favours LIFO)
-    terminate_when_current_served: bool = False  # §5.3: ends once all *generated so far* are served
-    time_limit_as_termination: bool = False  # §5.1.9: the step limit reported as terminated
-    guidance_from_previous_step: bool = False  # §2.1: guidance uses the lists before this step's events
+    stale_guidance_after_reset: bool = False  # the blocked set survives reset()
+    duplicate_arrivals: bool = False  # P4..P6 inserted twice into the waiting list (ghosts)
+    dropoff_cost_plus: bool = False  # drop-off priority = distance + ride time (favours LIFO)
+    terminate_when_current_served: bool = False  # ends once all *generated so far* are served
+    time_limit_as_termination: bool = False  # the step limit reported as terminated
+    guidance_from_previous_step: bool = False  # guidance uses the lists before this step's events
 
     @classmethod
     def all_on(cls) -> Quirks:
@@ -60,10 +66,13 @@ class ShuttleConfig:
     demand: str = "paper"
     initial_requests: int = 3  # paper schedule: requests at t = 0 ...
     request_interval: int = 10  # ... then one every `request_interval` steps ...
-    total_requests: int = 6  # ... until this many were made
+    total_requests: int = 6  # ... until this many were made (at most MAX_REQUESTS)
     poisson_rate: float = 0.3  # Poisson demand: expected requests per step ...
-    poisson_horizon: int = 100  # ... for steps 1..horizon (plus `initial_requests` at t = 0)
-    scenario: tuple[dict, ...] | None = None  # explicit requests (see demand.parse_scenario)
+    # ... for steps 1..horizon (plus `initial_requests` at t = 0). Bounded so that reset() ends: the
+    # horizon by MAX_POISSON_HORIZON (100,000 steps), the expected count initial_requests + poisson_rate *
+    # poisson_horizon by MAX_EXPECTED_POISSON_REQUESTS (5,000), a draw by MAX_REQUESTS (10,000)
+    poisson_horizon: int = 100
+    scenario: tuple[dict, ...] | None = None  # explicit requests, each before max_cycles (demand.parse_scenario)
     max_wait: int | None = None  # a waiting request leaves after this many steps
     max_ride: int | None = None  # ride time above this counts as a violation in the metrics
     # interface
@@ -111,38 +120,83 @@ class ShuttleConfig:
 
     # -- validation ---------------------------------------------------------------------------
     def __post_init__(self) -> None:
+        self._check_fleet()
+        self._check_demand()
+        self._check_interface()
+        self._check_rewards()
+
+    def _check_fleet(self) -> None:
         _check_int(self, "n_shuttles", 1)
-        if len(self.grid_size) != 2:
+        if not (isinstance(self.grid_size, tuple) and len(self.grid_size) == 2):
             raise ValueError(f"grid_size must be an int or a (width, height) pair, got {self.grid_size!r}")
-        for side in self.grid_size:
-            if not isinstance(side, int) or isinstance(side, bool) or side < 2:
-                raise ValueError(f"grid_size sides must be integers >= 2, got {self.grid_size!r}")
+        if not all(_is_int(side) and side >= 2 for side in self.grid_size):
+            raise ValueError(f"grid_size sides must be integers >= 2, got {self.grid_size!r}")
         _check_int(self, "capacity", 1)
         _check_int(self, "max_cycles", 1)
-        _check_int(self, "initial_requests", 0)
+        self._check_start_cells()
+        self._check_start_headings()
+
+    def _check_start_cells(self) -> None:
+        if self.start_cells is None:
+            return
+        if not isinstance(self.start_cells, tuple):
+            raise ValueError(f"start_cells must be a list of (x, y) cells, one per shuttle, got {self.start_cells!r}")
+        if len(self.start_cells) != self.n_shuttles:
+            raise ValueError(f"start_cells has {len(self.start_cells)} cells for {self.n_shuttles} shuttles")
+        for cell in self.start_cells:
+            if not (isinstance(cell, tuple) and len(cell) == 2 and all(_is_int(v) for v in cell)):
+                raise ValueError(f"start cell {cell!r} must be a pair of integers (x, y)")
+            if not (0 <= cell[0] < self.width and 0 <= cell[1] < self.height):
+                raise ValueError(f"start cell {cell!r} is outside the {self.width}x{self.height} grid")
+
+    def _check_start_headings(self) -> None:
+        if self.start_headings is None:
+            return
+        if not isinstance(self.start_headings, tuple):
+            raise ValueError(f"start_headings must be a list of headings, one per shuttle, got {self.start_headings!r}")
+        if len(self.start_headings) != self.n_shuttles:
+            raise ValueError(f"start_headings has {len(self.start_headings)} entries for {self.n_shuttles} shuttles")
+        for heading in self.start_headings:
+            if not (isinstance(heading, str) and heading in HEADINGS):
+                raise ValueError(f"start heading {heading!r} is not one of {HEADINGS}")
+
+    def _check_demand(self) -> None:
+        _check_choice(self, "demand", DEMANDS)
+        for name in ("initial_requests", "total_requests"):
+            _check_int(self, name, 0, MAX_REQUESTS)
         _check_int(self, "request_interval", 1)
-        _check_int(self, "total_requests", 0)
-        _check_int(self, "poisson_horizon", 0)
-        _check_int(self, "max_waiting_observed", 1)
-        _check_int(self, "max_onboard_observed", 1)
-        _check_int(self, "other_onboard_observed", 0)
-        _check_int(self, "state_future_requests", 0)
-        if not (isinstance(self.poisson_rate, int | float) and self.poisson_rate >= 0):
-            raise ValueError(f"poisson_rate must be a number >= 0, got {self.poisson_rate!r}")
-        if not (isinstance(self.service_reward_scale, int | float) and self.service_reward_scale > 0):
-            raise ValueError(f"service_reward_scale must be > 0, got {self.service_reward_scale!r}")
+        _check_int(self, "poisson_horizon", 0, MAX_POISSON_HORIZON)
+        _check_number(self, "poisson_rate", 0.0, strict=False)
         for name in ("max_wait", "max_ride"):
             if getattr(self, name) is not None:
                 _check_int(self, name, 1)
-        _check_choice(self, "demand", DEMANDS)
+        if self.demand == "paper" and self.initial_requests > self.total_requests:
+            raise ValueError("initial_requests must not exceed total_requests")
+        if self.demand == "poisson":
+            expected = self.initial_requests + self.poisson_rate * self.poisson_horizon
+            if expected > MAX_EXPECTED_POISSON_REQUESTS:
+                raise ValueError(
+                    f"poisson demand expects initial_requests + poisson_rate * poisson_horizon = {expected:g} "
+                    f"requests per episode, more than the {MAX_EXPECTED_POISSON_REQUESTS} allowed")
+        if self.demand == "scenario" and self.scenario is None:
+            raise ValueError("demand='scenario' needs a scenario (a list of requests or a JSON file path)")
+        if self.demand != "scenario" and self.scenario is not None:
+            raise ValueError(f"a scenario is given but demand={self.demand!r} would ignore it: "
+                             "use demand='scenario' (or leave demand out)")
+
+    def _check_interface(self) -> None:
+        for name in ("max_waiting_observed", "max_onboard_observed"):
+            _check_int(self, name, 1)
+        for name in ("other_onboard_observed", "state_future_requests"):
+            _check_int(self, name, 0)
+        for name in ("other_targets_observed", "action_masks", "stay_action"):
+            _check_flag(self, name)
         _check_choice(self, "observation", OBSERVATIONS)
         _check_choice(self, "observation_frame", OBSERVATION_FRAMES)
         if self.observation != "full" and (self.observation_frame != "grid" or self.other_onboard_observed):
             raise ValueError("observation_frame and other_onboard_observed need observation='full' "
                              "(the paper's 11 floats have a fixed layout)")
         _check_choice(self, "action_mode", ACTION_MODES)
-        if not isinstance(self.other_targets_observed, bool):
-            raise ValueError(f"other_targets_observed must be True or False, got {self.other_targets_observed!r}")
         if self.other_targets_observed and self.action_mode != "stop":
             raise ValueError("other_targets_observed needs action_mode='stop' (only a stop action names where "
                              "a shuttle is going)")
@@ -150,39 +204,37 @@ class ShuttleConfig:
             raise ValueError("action_mode='stop' needs observation='full' (its actions name the listed stops) "
                              "and stay_action=True (holding and arriving both stay)")
         _check_choice(self, "guidance", GUIDANCES)
-        _check_choice(self, "reward", REWARDS)
-        _check_choice(self, "reward_sharing", REWARD_SHARING)
         if self.render_mode not in (None, "human", "rgb_array", "ansi"):
             raise ValueError(f"render_mode must be None, 'human', 'rgb_array' or 'ansi', got {self.render_mode!r}")
-        if self.demand == "paper" and self.initial_requests > self.total_requests:
-            raise ValueError("initial_requests must not exceed total_requests")
-        if self.demand == "scenario" and self.scenario is None:
-            raise ValueError("demand='scenario' needs a scenario (a list of requests or a JSON file path)")
-        self._check_starts()
 
-    def _check_starts(self) -> None:
-        if self.start_cells is not None:
-            if len(self.start_cells) != self.n_shuttles:
-                raise ValueError(
-                    f"start_cells has {len(self.start_cells)} cells for {self.n_shuttles} shuttles"
-                )
-            for cell in self.start_cells:
-                if not (len(cell) == 2 and 0 <= cell[0] < self.width and 0 <= cell[1] < self.height):
-                    raise ValueError(f"start cell {cell!r} is outside the {self.width}x{self.height} grid")
-        if self.start_headings is not None:
-            if len(self.start_headings) != self.n_shuttles:
-                raise ValueError(
-                    f"start_headings has {len(self.start_headings)} entries for {self.n_shuttles} shuttles"
-                )
-            for heading in self.start_headings:
-                if heading not in HEADINGS:
-                    raise ValueError(f"start heading {heading!r} is not one of {HEADINGS}")
+    def _check_rewards(self) -> None:
+        _check_choice(self, "reward", REWARDS)
+        _check_choice(self, "reward_sharing", REWARD_SHARING)
+        _check_number(self, "service_reward_scale", 0.0, strict=True)
 
 
-def _check_int(cfg: ShuttleConfig, name: str, minimum: int) -> None:
+def _is_int(value: object) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+def _check_int(cfg: ShuttleConfig, name: str, minimum: int, maximum: int | None = None) -> None:
     value = getattr(cfg, name)
-    if not isinstance(value, int) or isinstance(value, bool) or value < minimum:
-        raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
+    if not _is_int(value) or value < minimum or (maximum is not None and value > maximum):
+        bounds = f">= {minimum}" if maximum is None else f"in [{minimum}, {maximum}]"
+        raise ValueError(f"{name} must be an integer {bounds}, got {value!r}")
+
+
+def _check_number(cfg: ShuttleConfig, name: str, minimum: float, strict: bool) -> None:
+    value = getattr(cfg, name)
+    ok = isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
+    if not (ok and (value > minimum if strict else value >= minimum)):
+        raise ValueError(f"{name} must be a finite number {'>' if strict else '>='} {minimum:g}, got {value!r}")
+
+
+def _check_flag(cfg: ShuttleConfig, name: str) -> None:
+    value = getattr(cfg, name)
+    if not isinstance(value, bool):
+        raise ValueError(f"{name} must be True or False, got {value!r}")
 
 
 def _check_choice(cfg: ShuttleConfig, name: str, choices: tuple[str, ...]) -> None:
@@ -223,19 +275,21 @@ def build_config(preset: str = "paper", faithful: bool = False, **overrides: Any
 
 
 def _normalise(values: dict[str, Any]) -> dict[str, Any]:
-    """Turn user-friendly forms (int grid, lists, a scenario path) into the dataclass's types."""
+    """Turn user-friendly forms (int grid, lists, a scenario path) into the dataclass's types.
+
+    Only the forms named here are converted; anything else reaches the checks as given, so that
+    their error shows the value the user wrote (a float cell is never rounded, a string never split).
+    """
     out = dict(values)
     grid = out.get("grid_size")
-    if isinstance(grid, int) and not isinstance(grid, bool):
+    if _is_int(grid):
         out["grid_size"] = (grid, grid)
-    elif grid is not None:
-        try:
-            out["grid_size"] = tuple(grid)
-        except TypeError:
-            raise ValueError(f"grid_size must be an int or a (width, height) pair, got {grid!r}") from None
-    if out.get("start_cells") is not None:
-        out["start_cells"] = tuple(tuple(int(v) for v in c) for c in out["start_cells"])
-    if out.get("start_headings") is not None:
+    elif isinstance(grid, list):
+        out["grid_size"] = tuple(grid)
+    cells = out.get("start_cells")
+    if isinstance(cells, list | tuple):
+        out["start_cells"] = tuple(tuple(c) if isinstance(c, list | tuple) else c for c in cells)
+    if isinstance(out.get("start_headings"), list):
         out["start_headings"] = tuple(out["start_headings"])
     scenario = out.get("scenario")
     if scenario is not None:

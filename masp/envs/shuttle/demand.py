@@ -3,6 +3,9 @@
 Drawing everything at reset gives the same requests as the published env, which draws a passenger
 when it appears: passenger sampling is its only use of the generator, so the order of draws is the
 same. The demand is then a fixed function of the seed, independent of the actions taken.
+
+A Poisson draw keeps at most ``MAX_REQUESTS`` requests (the earliest); the config's bound on the
+expected count keeps draws far below that, so the cut only guarantees that reset() ends.
 """
 
 from __future__ import annotations
@@ -11,7 +14,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from .config import ShuttleConfig
+from .config import MAX_REQUESTS, ShuttleConfig
 from .types import Cell, Passenger
 
 
@@ -22,7 +25,7 @@ def generate_demand(config: ShuttleConfig, rng: np.random.Generator) -> list[Pas
         per_step = rng.poisson(config.poisson_rate, size=config.poisson_horizon)
         times = [0] * config.initial_requests + np.repeat(
             np.arange(1, config.poisson_horizon + 1), per_step
-        ).tolist()
+        ).tolist()[:MAX_REQUESTS - config.initial_requests]
     else:
         return parse_scenario(config.scenario, config)
     passengers = []
@@ -38,7 +41,7 @@ def paper_request_times(initial: int, interval: int, total: int) -> list[int]:
 
 
 def _draw_trip(rng: np.random.Generator, grid: Cell) -> tuple[Cell, Cell]:
-    # One size-2 draw for the origin, then size-2 draws until the destination differs (§3.2).
+    # One size-2 draw for the origin, then size-2 draws until the destination differs, as published.
     high = np.asarray(grid)
     ox, oy = rng.integers(0, high)
     while True:
@@ -48,7 +51,11 @@ def _draw_trip(rng: np.random.Generator, grid: Cell) -> tuple[Cell, Cell]:
 
 
 def parse_scenario(requests: Sequence[dict] | None, config: ShuttleConfig) -> list[Passenger]:
-    """Validate an explicit scenario; a bad entry raises ValueError naming the request and field."""
+    """Validate an explicit scenario; a bad entry raises ValueError naming the request and field.
+
+    A request must be made before ``max_cycles``: a later one could never board, and an episode
+    that silently never made it would look fully served.
+    """
     passengers = []
     for i, req in enumerate(requests or ()):
         where = f"scenario request {i}"
@@ -67,6 +74,9 @@ def parse_scenario(requests: Sequence[dict] | None, config: ShuttleConfig) -> li
         t = req["request_time"]
         if not isinstance(t, int) or isinstance(t, bool) or t < 0:
             raise ValueError(f"{where} request_time must be an integer >= 0, got {t!r}")
+        if t >= config.max_cycles:
+            raise ValueError(f"{where} request_time {t} must be < max_cycles={config.max_cycles} "
+                             "(the episode ends before it could be served)")
         limits = {}
         for key, default in (("max_wait", config.max_wait), ("max_ride", config.max_ride)):
             value = req.get(key, default)
