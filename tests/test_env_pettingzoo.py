@@ -106,3 +106,33 @@ def test_supersuit_vector_env_trains_sb3_ppo():
     changed = any(not np.allclose(b, p.detach()) for b, p in zip(before, model.policy.parameters()))
     assert changed
     vec.close()
+
+
+def test_gym_info_carries_the_action_mask_and_action_masks_returns_the_same():
+    # At (5, 5) facing north with the only target due north, only "forward" moves; after a blocked
+    # left turn (now facing west) only "right" does (as in test_env_rules).
+    scenario = [{"origin": [5, 8], "destination": [0, 8], "request_time": 0}]
+    env = ShuttleGymEnv(scenario=scenario)
+    _, info = env.reset(seed=0)
+    assert info["action_mask"].tolist() == [1, 0, 0] and info["action_mask"].dtype == np.int8
+    _, _, _, _, info = env.step(1)
+    assert info["action_mask"].tolist() == [0, 0, 1]
+    np.testing.assert_array_equal(info["action_mask"], env.action_masks())
+
+
+@pytest.mark.parametrize("faithful", [True, False])
+def test_gym_info_mask_matches_the_parallel_env_mask_every_step_to_the_end(faithful):
+    env = ShuttleGymEnv(preset="paper", faithful=faithful)
+    masked = shuttle_v0.parallel_env(preset="paper", faithful=faithful, action_masks=True)
+    _, info = env.reset(seed=3)
+    observations, _ = masked.reset(seed=3)
+    done = False
+    while not done:
+        mask = info["action_mask"]
+        np.testing.assert_array_equal(mask, env.action_masks())
+        np.testing.assert_array_equal(mask, observations["shuttle_0"]["action_mask"])
+        action = int(np.flatnonzero(mask)[0])
+        _, _, terminated, truncated, info = env.step(action)
+        observations, *_ = masked.step({"shuttle_0": action})
+        done = terminated or truncated
+    assert "episode" in info and "action_mask" in info

@@ -12,8 +12,9 @@ from .shuttle.env import ShuttleParallelEnv
 class ShuttleGymEnv(gymnasium.Env):
     """The same dynamics as ``shuttle_v0.parallel_env(n_shuttles=1, ...)``, as a ``gymnasium.Env``.
 
-    The per-step info carries ``action_mask``, so masked PPO variants and planners can use it;
-    the last step's info also carries ``episode`` (see ``metrics.episode_report``).
+    The info of ``reset`` and of every step carries ``action_mask`` (int8, see ``observation.action_mask``),
+    the Gymnasium convention for masks; ``action_masks()``, which sb3-contrib's MaskablePPO calls, returns
+    the same array. The last step's info also carries ``episode`` (see ``metrics.episode_report``).
     """
 
     metadata = {"render_modes": ShuttleParallelEnv.metadata["render_modes"],
@@ -31,12 +32,15 @@ class ShuttleGymEnv(gymnasium.Env):
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
         obs, infos = self.parallel.reset(seed=seed, options=options)
-        return obs[self.agent], infos[self.agent]
+        return obs[self.agent], self._with_mask(infos[self.agent])
 
     def step(self, action):
         obs, rewards, terms, truncs, infos = self.parallel.step({self.agent: action})
         a = self.agent
-        return obs[a], rewards[a], terms[a], truncs[a], infos[a]
+        return obs[a], rewards[a], terms[a], truncs[a], self._with_mask(infos[a])
+
+    def _with_mask(self, info: dict) -> dict:
+        return {**info, "action_mask": self.action_masks()}
 
     def action_masks(self):
         return self.parallel.action_masks()[self.agent]
