@@ -1,4 +1,7 @@
-"""The shuttle env's renderer: RGB frames, the text grid, the headless window, GIF recording."""
+"""The shuttle env's renderer: RGB frames, the text grid, the headless window, GIF recording, and
+the error that names the extra to install when pillow or matplotlib is missing."""
+
+import sys
 
 import matplotlib
 import numpy as np
@@ -6,6 +9,7 @@ import pytest
 from PIL import Image
 
 from masp.envs import shuttle_v0
+from masp.envs.shuttle import ShuttleConfig
 from masp.envs.shuttle.viewer import Viewer, record_episode, save_gif
 
 matplotlib.use("Agg")
@@ -184,3 +188,31 @@ def test_record_episode_refuses_a_bad_max_steps(tmp_path):
     env = shuttle_v0.parallel_env(render_mode="rgb_array")
     with pytest.raises(ValueError, match="max_steps"):
         record_episode(env, None, tmp_path / "x.gif", max_steps=-1)
+
+
+@pytest.mark.parametrize("mode, hidden, package", [
+    ("rgb_array", "PIL", "pillow"),
+    ("human", "PIL", "pillow"),
+    ("human", "matplotlib", "matplotlib"),
+])
+def test_a_missing_render_package_names_the_extra_at_construction(monkeypatch, mode, hidden, package):
+    monkeypatch.setitem(sys.modules, hidden, None)  # what an install without the extra looks like to import
+    message = rf"render_mode='{mode}' needs {package}.*pip install 'masp\[render\]'"
+    with pytest.raises(ModuleNotFoundError, match=message):
+        shuttle_v0.parallel_env(render_mode=mode)
+    with pytest.raises(ModuleNotFoundError, match=r"masp\[render\]"):
+        Viewer(ShuttleConfig(render_mode=mode))
+
+
+def test_without_pillow_ansi_and_rgb_free_envs_still_work_and_save_gif_names_the_extra(monkeypatch, tmp_path):
+    monkeypatch.setitem(sys.modules, "PIL", None)
+    env = reset_env(render_mode="ansi")
+    assert "t=0" in env.render()
+    reset_env(render_mode=None).step({"shuttle_0": 0})
+    with pytest.raises(ModuleNotFoundError, match=r"save_gif needs pillow.*pip install 'masp\[render\]'"):
+        save_gif([np.zeros((4, 4, 3), np.uint8)], tmp_path / "x.gif")
+
+
+def test_rgb_array_without_matplotlib_still_renders(monkeypatch):
+    monkeypatch.setitem(sys.modules, "matplotlib", None)
+    assert reset_env(render_mode="rgb_array").render().dtype == np.uint8

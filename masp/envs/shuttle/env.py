@@ -34,6 +34,10 @@ class ShuttleParallelEnv(ParallelEnv):
         self.config: ShuttleConfig = build_config(render_mode=render_mode, max_cycles=max_cycles, **kwargs)
         if self.config.demand == "scenario":
             parse_scenario(self.config.scenario, self.config)  # fail at construction, not at reset
+        if render_mode is not None:
+            from .viewer import require_render_packages  # fail now, not at the first render()
+
+            require_render_packages(render_mode, f"render_mode={render_mode!r}")
         self.render_mode = render_mode
         self.possible_agents = [f"shuttle_{i}" for i in range(self.config.n_shuttles)]
         self._index = {agent: i for i, agent in enumerate(self.possible_agents)}

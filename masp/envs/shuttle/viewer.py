@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import colorsys
 import functools
+import importlib.util
 import math
 from collections import defaultdict
 from collections.abc import Callable
@@ -46,6 +47,19 @@ TAB10 = ((31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103
 HEADING_GLYPHS = "^>v<"  # north, east, south, west
 
 Policy = Callable[[dict, dict], dict]
+
+# The optional packages each render mode draws with (import name: pip name); "ansi" needs none.
+RENDER_PACKAGES = {"rgb_array": {"PIL": "pillow"}, "human": {"PIL": "pillow", "matplotlib": "matplotlib"},
+                   "ansi": {}}
+
+
+def require_render_packages(mode: str, purpose: str) -> None:
+    """Fail before drawing, naming the extra that installs them, if ``mode``'s packages are missing."""
+    missing = [module for module in RENDER_PACKAGES[mode] if importlib.util.find_spec(module) is None]
+    if missing:
+        packages = " and ".join(RENDER_PACKAGES[mode][module] for module in missing)
+        raise ModuleNotFoundError(f"{purpose} needs {packages}, which is not installed: pip install 'masp[render]'",
+                                  name=missing[0])
 
 
 def shuttle_colours(n: int) -> list[tuple[int, int, int]]:
@@ -104,6 +118,8 @@ class Viewer:
     """Renders :class:`EpisodeState` of one config as "rgb_array", "human" or "ansi"."""
 
     def __init__(self, config: ShuttleConfig, fps: int = 4) -> None:
+        if config.render_mode is not None:
+            require_render_packages(config.render_mode, f"render_mode={config.render_mode!r}")
         self.config = config
         self.fps = fps
         self.width, self.height = config.grid_size
@@ -298,6 +314,7 @@ def save_gif(frames: list[np.ndarray], path: str | Path, fps: float = 4) -> Path
     Pillow merges a frame identical to the one before it into that one (its duration added), so a
     GIF may hold fewer frames than given while playing just as long.
     """
+    require_render_packages("rgb_array", "save_gif")
     from PIL import Image
 
     frames = list(frames)
