@@ -3,7 +3,7 @@
 import math
 
 import numpy as np
-from hypothesis import HealthCheck, given, settings
+from hypothesis import given
 from hypothesis import strategies as st
 
 from masp.envs import shuttle_v0
@@ -64,7 +64,6 @@ def _check_world(env, previous_cells, previous_times):
         previous_times[id(p)] = now
 
 
-@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(configs, st.integers(0, 2**16), st.integers(0, 2**16))
 def test_invariants_hold_under_random_play(kwargs, seed, action_seed):
     env = shuttle_v0.parallel_env(**kwargs)
@@ -115,7 +114,6 @@ def _check_report(env, report):
     assert 0.0 <= m["mean_occupancy"] <= env.config.capacity
 
 
-@settings(max_examples=15, deadline=None)
 @given(configs, st.integers(0, 2**16))
 def test_same_seed_same_episode(kwargs, seed):
     def play():
