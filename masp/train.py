@@ -62,6 +62,8 @@ def train_from_yaml(path: str | Path, run_dir: str | Path | None = None, resume_
     data = load_yaml(path)
     trainer = _check(data, path)
     run_dir = Path(run_dir or Path("runs") / Path(path).stem)
+    if trainer != "gail":  # gail.train checks its own run folder and resume
+        _check_run_dir(trainer, run_dir, resume_from)
     run_dir.mkdir(parents=True, exist_ok=True)
     if trainer == "gail":
         from masp.algos.gail import TrainConfig, train
@@ -75,13 +77,30 @@ def train_from_yaml(path: str | Path, run_dir: str | Path | None = None, resume_
                       progress=progress)
 
 
+# What a MAPPO or IPPO run writes into its folder, which a new run there would overwrite.
+RUN_OUTPUTS = {"mappo": ("update_*.pt", "last.pt", "mappo_final.pt", "pretrain.json", "mappo_curves.csv"),
+               "ippo": ("ippo_final.zip",)}
+RUN_NAMES = {"mappo": "a MAPPO", "ippo": "an IPPO"}
+
+
+def _check_run_dir(trainer: str, run_dir: Path, resume_from: str | None) -> None:
+    """Refuse, before any work, to start a run over an earlier one's outputs (or to resume IPPO)."""
+    if resume_from is not None:
+        if trainer == "ippo":
+            raise ValueError("IPPO training cannot resume: train it into a new run dir")
+        return
+    found = sorted(p.name for pattern in RUN_OUTPUTS[trainer] for p in run_dir.glob(pattern))
+    if found:
+        advice = f"pass --resume {run_dir / 'last.pt'} to continue it, or " if trainer == "mappo" else ""
+        raise ValueError(f"{run_dir} already holds {RUN_NAMES[trainer]} run ({', '.join(found[:3])}"
+                         f"{', ...' if len(found) > 3 else ''}); {advice}choose another run dir")
+
+
 def _build(cls, values: dict, section: str):
     names = {f.name for f in fields(cls)}
     unknown = sorted(set(values) - names)
     if unknown:
         raise ValueError(f"unknown {section} option(s): {', '.join(unknown)}")
-    if "hidden_sizes" in values:
-        values = {**values, "hidden_sizes": tuple(values["hidden_sizes"])}
     return cls(**values)
 
 
@@ -164,6 +183,7 @@ def pretrain_mappo(trainer, config: FleetPretrainConfig, env_kwargs: dict, progr
 def train_mappo(data: dict, run_dir: Path, resume_from: str | None, progress: bool) -> Path:
     import numpy as np
 
+    from masp.algos.checkpoints import load_arrays
     from masp.algos.mappo import MAPPO, MAPPOConfig
 
     values = {**data.get("mappo", {}), "log_dir": str(run_dir / "tb"), "checkpoint_dir": str(run_dir),
@@ -180,8 +200,9 @@ def train_mappo(data: dict, run_dir: Path, resume_from: str | None, progress: bo
             saved = Path(resume_from).parent / "pretrain_data.npz"
             if not saved.exists():
                 raise ValueError(f"bc_coef > 0: resuming needs the clone's data set, {saved} is missing")
-            with np.load(saved) as clone_data:
-                trainer.clone(clone_data["obs"], clone_data["masks"], clone_data["actions"], 0, 1, 1.0)
+            clone_data = load_arrays(saved, ("obs", "masks", "actions"), "clone data set")
+            trainer.clone(clone_data["obs"], clone_data["masks"], clone_data["actions"], 0, 1, 1.0)
+        # The records of the whole run: after a resume, the checkpoint's followed by the new ones.
         history = trainer.train(resume_from=resume_from)
         final = run_dir / "mappo_final.pt"
         trainer.save(final)

@@ -177,3 +177,15 @@ def test_config_with_a_misspelt_section_or_bad_value_names_it(tmp_path):
     (tmp_path / "bad.yaml").write_text("trainer: mappo\nenv: {n_shuttles: 2}\npretrain: {noise: 2}\n")
     with pytest.raises(ValueError, match=r"bad\.yaml: pretrain\.noise"):
         check_config(tmp_path / "bad.yaml")
+
+
+@pytest.mark.parametrize("trainer, widths, field", [
+    ("mappo", "[0]", r"MAPPOConfig\.hidden_sizes"), ("mappo", "64", r"MAPPOConfig\.hidden_sizes"),
+    ("mappo", "[32, 1.5]", r"MAPPOConfig\.hidden_sizes"), ("ippo", "[0]", "IPPO hidden_sizes"),
+    ("ippo", "[64, -1]", "IPPO hidden_sizes"), ("ippo", "64", "IPPO hidden_sizes"),
+])
+def test_bad_layer_widths_in_a_config_name_the_field(tmp_path, trainer, widths, field):
+    config = f"trainer: {trainer}\nenv: {{n_shuttles: 2}}\n{trainer}: {{hidden_sizes: {widths}}}\n"
+    (tmp_path / "widths.yaml").write_text(config)
+    with pytest.raises(ValueError, match=rf"widths\.yaml: {field}"):
+        check_config(tmp_path / "widths.yaml")

@@ -229,6 +229,15 @@ def test_config_errors_name_the_problem(tmp_path):
         TrainConfig.from_yaml(tmp_path / "bad.yaml")
 
 
+@pytest.mark.parametrize("section, key, widths", [
+    ("policy", "net_arch", [0]), ("policy", "net_arch", [64, -1]), ("policy", "net_arch", [64.0]),
+    ("policy", "net_arch", ["64"]), ("gail", "reward_hidden_sizes", [32, 0]),
+])
+def test_layer_widths_must_be_integers_of_at_least_one(section, key, widths):
+    with pytest.raises(ValueError, match=rf"{section}\.{key}\.\d: "):
+        tiny_config(**{section: {key: widths}})
+
+
 def test_demonstrations_with_the_wrong_observation_size_are_refused(tmp_path):
     full = {"observation": "full", "guidance": "off", "stay_action": True}
     save_demonstrations(tmp_path / "full_demo", record_expert(full, "dispatch", 1, seed=0), {"env": full})

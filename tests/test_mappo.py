@@ -173,9 +173,13 @@ def test_same_seed_gives_identical_runs_and_other_seed_differs():
     assert not all(torch.equal(p, q) for p, q in zip(params_a, params_c))
 
 
-def test_resume_continues_exactly_like_an_uninterrupted_run(tmp_path):
+def test_resume_restores_the_trainer_and_restarts_episodes_at_a_seed_of_the_update(tmp_path):
+    # Checkpoints hold no env state, so a resumed run equals an uninterrupted one whose episodes restart
+    # (close() drops the env copies) at the same update: everything else is restored exactly.
     config = small_config(total_timesteps=4 * 4 * 16, anneal_lr=True)
     straight = MAPPO(LineTargets, config)
+    straight.train(total_timesteps=2 * 4 * 16)
+    straight.close()
     straight_history = straight.train()
     straight.close()
 
@@ -191,7 +195,9 @@ def test_resume_continues_exactly_like_an_uninterrupted_run(tmp_path):
     assert all(torch.equal(p, q) for p, q in zip(params(straight), params(resumed)))
     assert resumed.global_step == straight.global_step == 4 * 4 * 16
     assert resumed.n_updates == 4
-    assert without_timing(resumed_history) == without_timing(straight_history[2:])
+    # The records of the whole run, the first two from the checkpoint.
+    assert [r["update"] for r in resumed_history] == [1, 2, 3, 4]
+    assert without_timing(resumed_history) == without_timing(straight_history)
 
 
 def test_save_load_round_trip_restores_everything(tmp_path):

@@ -40,7 +40,6 @@ import math
 import os
 import tempfile
 import warnings
-import zipfile
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
@@ -56,6 +55,7 @@ from masp.algos.baselines import (
     RollingHorizonPolicy,
     WaitAwarePolicy,
 )
+from masp.algos.checkpoints import load_arrays
 from masp.algos.policy import GuidedPolicy, Policy
 from masp.algos.replan import exact_replanner
 from masp.envs.gym import ShuttleGymEnv
@@ -362,11 +362,7 @@ def load_demonstrations(path: str | Path, env_kwargs: dict | None = None) -> tup
         raise ValueError(f"{json_path}: not a {FORMAT_NAME} sidecar")
     if metadata.get("version") != FORMAT_VERSION:
         raise ValueError(f"{json_path}: format version {metadata.get('version')!r}, this code reads {FORMAT_VERSION}")
-    try:
-        with np.load(npz_path, allow_pickle=False) as data:
-            arrays = {k: data[k] for k in ("obs", "acts", "rews", "lengths", "terminal", "infos")}
-    except (zipfile.BadZipFile, EOFError, OSError, KeyError, ValueError) as exc:
-        raise ValueError(f"{npz_path}: corrupt or truncated demonstration file ({type(exc).__name__}: {exc})") from None
+    arrays = load_arrays(npz_path, ("obs", "acts", "rews", "lengths", "terminal", "infos"), "demonstration file")
     lengths = arrays["lengths"]
     n, total = len(lengths), int(lengths.sum())
     consistent = (
@@ -380,10 +376,14 @@ def load_demonstrations(path: str | Path, env_kwargs: dict | None = None) -> tup
         check_env_match(metadata, env_kwargs, str(npz_path))
     obs_split = np.split(arrays["obs"], np.cumsum(lengths + 1)[:-1])
     step_split = np.cumsum(lengths)[:-1]
+    try:
+        infos = [np.array(json.loads(i), dtype=object) for i in arrays["infos"]]
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"{npz_path}: corrupt info records ({exc})") from None
     trajectories = [
-        TrajectoryWithRew(obs=o, acts=a, infos=np.array(json.loads(i), dtype=object), terminal=bool(term), rews=r)
+        TrajectoryWithRew(obs=o, acts=a, infos=i, terminal=bool(term), rews=r)
         for o, a, r, term, i in zip(obs_split, np.split(arrays["acts"], step_split),
-                                    np.split(arrays["rews"], step_split), arrays["terminal"], arrays["infos"])
+                                    np.split(arrays["rews"], step_split), arrays["terminal"], infos)
     ]
     return trajectories, metadata
 
@@ -432,11 +432,8 @@ def _read_h5(path: Path) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
 
 
 def _read_published_npz(path: Path) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
-    try:
-        with np.load(path, allow_pickle=False) as data:
-            obs, acts, rews, dones = (data[k] for k in ("observations", "actions", "rewards", "dones"))
-    except (zipfile.BadZipFile, EOFError, OSError, KeyError, ValueError) as exc:
-        raise ValueError(f"{path}: not a published demonstration .npz ({type(exc).__name__}: {exc})") from None
+    arrays = load_arrays(path, ("observations", "actions", "rewards", "dones"), "published demonstration .npz")
+    obs, acts, rews, dones = (arrays[k] for k in ("observations", "actions", "rewards", "dones"))
     if not (len(obs) == len(acts) == len(rews) == len(dones)) or len(obs) == 0:
         raise ValueError(f"{path}: arrays of different lengths")
     ends = np.flatnonzero(dones) + 1

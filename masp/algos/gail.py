@@ -57,10 +57,9 @@ import os
 import re
 import tempfile
 import time
-import zipfile
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 import gymnasium
 import numpy as np
@@ -86,6 +85,7 @@ from masp.envs.shuttle.config import build_config
 from masp.yaml_config import load_yaml
 
 from . import demonstrations as demos
+from .checkpoints import load_ppo, load_tensors
 
 # --------------------------------------------------------------------------------------------------
 # Configuration
@@ -94,6 +94,10 @@ from . import demonstrations as demos
 
 class _Strict(BaseModel):
     model_config = ConfigDict(extra="forbid")
+
+
+# A hidden layer's width: an integer >= 1 (not 0, not 64.0 or "64").
+LayerWidth = Annotated[int, Field(gt=0, strict=True)]
 
 
 class StageConfig(_Strict):
@@ -141,14 +145,14 @@ class GailConfig(_Strict):
     demo_batch_size: int = Field(512, gt=0)  # expert samples per discriminator batch (as many generator ones)
     n_disc_updates_per_round: int = Field(2, gt=0)
     disc_learning_rate: float = Field(1e-4, gt=0)  # the published script's value
-    reward_hidden_sizes: list[int] = [32, 32]  # imitation's BasicRewardNet default
+    reward_hidden_sizes: list[LayerWidth] = [32, 32]  # imitation's BasicRewardNet default
     normalize_input: bool = True  # RunningNorm on the discriminator input, as published
     fixed_horizon: bool = False  # see the module docstring
     horizon: int | None = Field(None, gt=0)  # fixed-horizon episode length; None: the env's max_cycles
 
 
 class PolicyConfig(_Strict):
-    net_arch: list[int] = [64, 64]  # separate actor and critic MLPs of these sizes (SB3 MlpPolicy)
+    net_arch: list[LayerWidth] = [64, 64]  # separate actor and critic MLPs of these sizes (SB3 MlpPolicy)
     activation: Literal["tanh", "relu"] = "tanh"
 
 
@@ -340,7 +344,7 @@ def discriminator_reward(reward_net: BasicRewardNet, obs: np.ndarray, acts: np.n
 def load_discriminator(path: str | Path, config: TrainConfig) -> BasicRewardNet:
     venv = make_venv(config, [0.0], for_gail=False)
     net = build_discriminator(config, venv.observation_space, venv.action_space)
-    net.load_state_dict(th.load(path, weights_only=True)["reward_net"])
+    net.load_state_dict(load_tensors(path)["reward_net"])
     return net.eval()
 
 
@@ -548,14 +552,11 @@ def _config_dump(config: TrainConfig) -> dict:
     return config.model_dump(mode="json", exclude={"stage_defaults"})
 
 
-def load_model(path: str | Path) -> PPO:
-    path = Path(path)
-    if not path.exists():
-        raise ValueError(f"checkpoint {path} does not exist")
-    try:
-        return PPO.load(path, device="cpu")
-    except (zipfile.BadZipFile, KeyError, EOFError, RuntimeError, ValueError) as exc:
-        raise ValueError(f"{path}: not a readable SB3 PPO checkpoint ({type(exc).__name__}: {exc})") from None
+def load_model(path: str | Path, venv: VecEnv | None = None) -> PPO:
+    """A saved PPO model, read without unpickling (``checkpoints.load_ppo``); with ``venv``, on its spaces."""
+    if venv is None:
+        return load_ppo(path)
+    return load_ppo(path, venv.observation_space, venv.action_space)
 
 
 def check_model_spaces(model: PPO, observation_space: gymnasium.Space, action_space: gymnasium.Space,
@@ -598,6 +599,24 @@ def _resume_state(resume_from: Path, config: TrainConfig) -> tuple[int, list[dic
     return index, done
 
 
+def _resume(resume_from: Path, config: TrainConfig, clock: list[float]) -> tuple[int, list[dict], PPO, dict | None,
+                                                                              list[TrajectoryWithRew] | None]:
+    """(first stage to run, completed-stage records, model, discriminator state, DAgger data set) of a
+    resume from ``resume_from``; refuses one that would silently lose what the checkpoint carries."""
+    last, completed = _resume_state(resume_from, config)
+    model = load_model(resume_from, make_venv(config, clock, for_gail=False))
+    disc_file = resume_from.with_name(resume_from.stem + "_discriminator.pt")
+    if "discriminator" in completed[-1] and not disc_file.exists():
+        raise ValueError(f"{disc_file} is missing: {resume_from.name} was saved with a GAIL discriminator, and "
+                         "resuming without it would start a fresh one")
+    disc_state = load_tensors(disc_file) if disc_file.exists() else None
+    aggregated = [resume_from.parent / f"{stage_name(k, config.stages[k])}_demonstrations.npz"
+                  for k in range(last + 1) if config.stages[k].algo == "dagger"]
+    # Resuming after a DAgger stage: its data set, not the first recording.
+    dagger_data = demos.load_demonstrations(aggregated[-1], config.env)[0] if aggregated else None
+    return last + 1, completed, model, disc_state, dagger_data
+
+
 def _copy_curves(source: Path, target: Path, last_stage: int) -> None:
     """Keep the curve rows of stages up to ``last_stage`` (drops those of stages about to be re-run)."""
     rows = []
@@ -623,10 +642,7 @@ def train(config: TrainConfig | str | Path, run_dir: str | Path, resume_from: st
     if resume_from is None and (run_dir / "progress.json").exists():
         raise ValueError(f"{run_dir} already holds a run (progress.json); resume it with resume_from="
                          f"{run_dir}/stage_{{k}}_{{algo}}.zip or choose another run_dir")
-    run_dir.mkdir(parents=True, exist_ok=True)
     th.set_num_threads(config.torch_threads)
-    (run_dir / "config.yaml").write_text(yaml.safe_dump(_config_dump(config), sort_keys=False))
-    curves = run_dir / "curves.csv"
     clock = [0.0]
     uses_gail = any(s.algo == "gail" for s in config.stages)
     uses_demonstrations = any(s.algo in ("bc", "dagger", "gail") for s in config.stages)
@@ -635,16 +651,15 @@ def train(config: TrainConfig | str | Path, run_dir: str | Path, resume_from: st
     completed: list[dict] = []
     start = 0
     disc_state = None
-    if resume_from is not None:
+    dagger_data = None
+    if resume_from is not None:  # read and checked in full before anything in run_dir is written
         resume_from = Path(resume_from)
-        last, completed = _resume_state(resume_from, config)
-        model = load_model(resume_from)
-        env = ShuttleGymEnv(**config.env)
-        check_model_spaces(model, env.observation_space, env.action_space, str(resume_from))
-        disc_file = resume_from.with_name(resume_from.stem + "_discriminator.pt")
-        disc_state = th.load(disc_file, weights_only=True) if disc_file.exists() else None
-        _copy_curves(resume_from.parent / "curves.csv", curves, last)
-        start = last + 1
+        start, completed, model, disc_state, dagger_data = _resume(resume_from, config, clock)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    (run_dir / "config.yaml").write_text(yaml.safe_dump(_config_dump(config), sort_keys=False))
+    curves = run_dir / "curves.csv"
+    if resume_from is not None:
+        _copy_curves(resume_from.parent / "curves.csv", curves, start - 1)
     else:
         curves.unlink(missing_ok=True)
         model = build_model(config, make_venv(config, clock, for_gail=False))
@@ -656,11 +671,7 @@ def train(config: TrainConfig | str | Path, run_dir: str | Path, resume_from: st
         if disc_state is not None:
             reward_net.load_state_dict(disc_state["reward_net"])
     if uses_demonstrations:
-        expert = expert_demonstrations(config, run_dir)
-        aggregated = [resume_from.parent / f"{stage_name(k, config.stages[k])}_demonstrations.npz"
-                      for k in range(start) if config.stages[k].algo == "dagger"]
-        if aggregated:  # resuming after a DAgger stage: its data set, not the first recording
-            expert = demos.load_demonstrations(aggregated[-1], config.env)[0]
+        expert = expert_demonstrations(config, run_dir) if dagger_data is None else dagger_data
         gail_expert = expert
         if config.gail.fixed_horizon:
             rng = np.random.default_rng(config.seed)

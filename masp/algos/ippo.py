@@ -37,6 +37,11 @@ class IPPOConfig:
     seed: int = 0
 
     def __post_init__(self) -> None:
+        if isinstance(self.hidden_sizes, list):  # YAML gives lists
+            self.hidden_sizes = tuple(self.hidden_sizes)
+        if not isinstance(self.hidden_sizes, tuple) or not all(
+                isinstance(h, int) and not isinstance(h, bool) and h >= 1 for h in self.hidden_sizes):
+            raise ValueError(f"IPPO hidden_sizes must be a list of integers >= 1, got {self.hidden_sizes!r}")
         for name in ("total_timesteps", "n_envs", "n_steps", "batch_size", "n_epochs"):
             value = getattr(self, name)
             if not isinstance(value, int) or value < 1:

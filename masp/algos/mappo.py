@@ -22,12 +22,13 @@ normaliser -> GAE -> the trainer (rollout, update, checkpoints) -> policy wrappe
 from __future__ import annotations
 
 import copy
+import csv
 import dataclasses
+import json
 import math
 import multiprocessing as mp
 import time
 import traceback
-import warnings
 from collections import defaultdict
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -41,6 +42,8 @@ from gymnasium import spaces
 from torch import nn
 from torch.nn import functional as F
 from tqdm.auto import tqdm
+
+from .checkpoints import CONVERT_HINT, PickledObjectsError, existing_file, load_tensors, one_line
 
 EnvFn = Callable[[], Any]
 
@@ -136,7 +139,7 @@ class MAPPOConfig:
         _require("huber_delta", self.huber_delta is None or (_is_real(self.huber_delta) and self.huber_delta > 0),
                  "None or a number > 0")
         _require("hidden_sizes", isinstance(self.hidden_sizes, tuple) and len(self.hidden_sizes) >= 1
-                 and all(_is_int(h) and h >= 1 for h in self.hidden_sizes), "a non-empty tuple of integers >= 1")
+                 and all(_is_int(h) and h >= 1 for h in self.hidden_sizes), "a non-empty list of integers >= 1")
         for name in ("clip_value_loss", "normalize_advantages", "value_normalization", "anneal_lr",
                      "actor_agent_id", "progress_bar"):
             _require(name, isinstance(getattr(self, name), bool), "a bool")
@@ -358,29 +361,6 @@ class SyncParallelVecEnv:
                 out[name].append(value)
         return VecStep(**{name: np.stack(values) for name, values in out.items()}, episodes=episodes)
 
-    def get_state(self) -> list[bytes | None]:
-        """Snapshot each copy (env object and episode counters) for an exact resume.
-
-        A copy is None where the pickled env does not reproduce the live one: gymnasium's EzPickle
-        (used by PettingZoo's MPE envs, for one) pickles constructor arguments, not the current state.
-        """
-        blobs = []
-        for i, env in enumerate(self.envs):
-            try:
-                blob = cloudpickle.dumps((env, self.ep_returns[i].copy(), int(self.ep_lengths[i])))
-                faithful = np.array_equal(np.asarray(cloudpickle.loads(blob)[0].state()), np.asarray(env.state()))
-            except Exception:
-                faithful = False
-            blobs.append(blob if faithful else None)
-        return blobs
-
-    def set_state(self, blobs: Sequence[bytes]) -> None:
-        self.close()
-        self.envs = []
-        for i, blob in enumerate(blobs):
-            env, self.ep_returns[i], self.ep_lengths[i] = cloudpickle.loads(blob)
-            self.envs.append(env)
-
     def close(self) -> None:
         for env in self.envs:
             env.close()
@@ -467,12 +447,6 @@ class SubprocParallelVecEnv:
 
     def step(self, actions: np.ndarray) -> VecStep:
         return VecStep.concat(self._call("step", [(actions[s],) for s in self.slices]))
-
-    def get_state(self) -> list[bytes | None]:
-        return [blob for part in self._call("get_state", [()] * len(self.conns)) for blob in part]
-
-    def set_state(self, blobs: Sequence[bytes]) -> None:
-        self._call("set_state", [([blobs[i] for i in s],) for s in self.slices])
 
     def close(self) -> None:
         for conn in self.conns:
@@ -656,6 +630,7 @@ class MAPPO:
         self.n_updates = 0
         self.n_episodes = 0
         self.demonstrations: tuple[torch.Tensor, torch.Tensor, torch.Tensor] | None = None  # set by clone()
+        self.history: list[dict] = []  # one record per update since update 1 (restored by load)
         self.vec_env: SyncParallelVecEnv | SubprocParallelVecEnv | None = None
         self._next: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # obs, masks, states
 
@@ -691,8 +666,9 @@ class MAPPO:
         if self.vec_env is None:
             self.vec_env = self._make_vec_env()
         if self._next is None:
-            # Copy i starts from seed + i; after a resume without env snapshots, seeds derive from
-            # (seed, update) so the restarted episodes are still reproducible.
+            # Copy i starts from seed + i. Checkpoints hold no env state (it could only be restored by
+            # unpickling), so after a resume, or close(), episodes restart at seeds derived from
+            # (seed, update): reproducible, though not the episodes an uninterrupted run was in.
             seeds = [cfg.seed + i for i in range(cfg.n_envs)] if self.n_updates == 0 else \
                 np.random.SeedSequence([cfg.seed, self.n_updates]).generate_state(cfg.n_envs).tolist()
             self._next = self.vec_env.reset(seeds)
@@ -888,9 +864,10 @@ class MAPPO:
     def train(self, total_timesteps: int | None = None, resume_from: str | Path | None = None) -> list[dict]:
         """Train until ``total_timesteps`` env steps (default: config.total_timesteps).
 
-        ``resume_from`` loads a checkpoint first and continues from its counters. The learning-rate
-        schedule always spans config.total_timesteps, so stopping early and resuming follows the same
-        schedule. Returns one record per update (losses, diagnostics, episode statistics).
+        ``resume_from`` loads a checkpoint first and continues from its counters and weights, with fresh
+        episodes (see ``_ensure_envs``). The learning-rate schedule always spans config.total_timesteps,
+        so stopping early and resuming follows the same schedule. Returns one record per update of the
+        whole run (losses, diagnostics, episode statistics), those before a resume from the checkpoint.
         """
         cfg = self.config
         if resume_from is not None:
@@ -903,7 +880,6 @@ class MAPPO:
         writer = _summary_writer(cfg.log_dir)
         bar = tqdm(total=end_update * self.steps_per_update, initial=self.global_step, unit="step",
                    disable=not cfg.progress_bar, dynamic_ncols=True)
-        history = []
         try:
             while self.n_updates < end_update:
                 if cfg.anneal_lr:
@@ -916,7 +892,7 @@ class MAPPO:
                 stats = self.learn(rollout)
                 self.n_updates += 1
                 record = self._record(stats, rollout, rollout_end - start, time.perf_counter() - rollout_end)
-                history.append(record)
+                self.history.append(record)
                 if writer is not None:
                     for key, value in record.items():
                         if key not in ("update", "global_step"):
@@ -932,7 +908,7 @@ class MAPPO:
             bar.close()
             if writer is not None:
                 writer.close()
-        return history
+        return self.history
 
     def _record(self, stats: dict, rollout: Rollout, rollout_time: float, learn_time: float) -> dict:
         record = {"update": self.n_updates, "global_step": self.global_step}
@@ -954,16 +930,9 @@ class MAPPO:
     # ---- checkpoints ----------------------------------------------------------------------------
 
     def save(self, path: str | Path) -> None:
-        """Write networks, optimisers, value normaliser, counters, RNG and (where possible) env state."""
-        env_blobs = None
-        if self.vec_env is not None:
-            env_blobs = self.vec_env.get_state()
-            if any(blob is None for blob in env_blobs):
-                warnings.warn("some env copies cannot be snapshotted faithfully (pickling does not reproduce "
-                              "their state); resuming from this checkpoint restarts their episodes, so it "
-                              "will not continue exactly", stacklevel=2)
-                env_blobs = None
-        checkpoint = {
+        """Write networks, optimisers, value normaliser, counters, RNG and the update records, as tensors
+        and plain containers only (``CHECKPOINT_FORMAT``), so that loading it cannot run code."""
+        _write_checkpoint(path, {
             "config": dataclasses.asdict(self.config),
             "spec": dataclasses.asdict(self.spec),
             "actor": self.actor.state_dict(),
@@ -973,15 +942,12 @@ class MAPPO:
             "value_normalizer": self.value_normalizer.state_dict(),
             "rng": self.rng.get_state(),
             "counters": {"global_step": self.global_step, "n_updates": self.n_updates, "n_episodes": self.n_episodes},
-            "envs": env_blobs,
-            "next": self._next if env_blobs is not None else None,
-        }
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        torch.save(checkpoint, path)
+            "history": self.history,
+        })
 
     def load(self, path: str | Path) -> None:
-        """Restore a checkpoint written by ``save``; the config must match except runtime fields."""
+        """Restore a checkpoint written by ``save``; the config must match except runtime fields. The env
+        copies restart their episodes (checkpoints hold no env state)."""
         checkpoint = _load_checkpoint(path)
         mine = dataclasses.asdict(self.config)
         theirs = checkpoint["config"]
@@ -990,22 +956,22 @@ class MAPPO:
         if differing:
             raise ValueError(f"checkpoint {path} was trained with a different config: "
                              + ", ".join(f"{k}={theirs.get(k)!r} (here {mine[k]!r})" for k in differing))
-        if EnvSpec(**{**checkpoint["spec"], "agents": tuple(checkpoint["spec"]["agents"])}) != self.spec:
+        if _spec(checkpoint, path) != self.spec:
             raise ValueError(f"checkpoint {path} was trained on a different environment: {checkpoint['spec']}")
-        self.actor.load_state_dict(checkpoint["actor"])
-        self.critic.load_state_dict(checkpoint["critic"])
-        self.actor_optimizer.load_state_dict(checkpoint["actor_optimizer"])
-        self.critic_optimizer.load_state_dict(checkpoint["critic_optimizer"])
-        self.value_normalizer.load_state_dict(checkpoint["value_normalizer"])
-        self.rng.set_state(checkpoint["rng"])
-        counters = checkpoint["counters"]
-        self.global_step, self.n_updates, self.n_episodes = (
-            counters["global_step"], counters["n_updates"], counters["n_episodes"])
+        try:
+            self.actor.load_state_dict(checkpoint["actor"])
+            self.critic.load_state_dict(checkpoint["critic"])
+            self.actor_optimizer.load_state_dict(checkpoint["actor_optimizer"])
+            self.critic_optimizer.load_state_dict(checkpoint["critic_optimizer"])
+            self.value_normalizer.load_state_dict(checkpoint["value_normalizer"])
+            self.rng.set_state(checkpoint["rng"])
+            counters = checkpoint["counters"]
+            self.global_step, self.n_updates, self.n_episodes = (
+                int(counters["global_step"]), int(counters["n_updates"]), int(counters["n_episodes"]))
+        except (RuntimeError, KeyError, TypeError, ValueError) as err:
+            raise ValueError(f"checkpoint {path} is damaged ({one_line(err)})") from None
+        self.history = list(checkpoint["history"])
         self.close()
-        if checkpoint["envs"] is not None:
-            self.vec_env = self._make_vec_env()
-            self.vec_env.set_state(checkpoint["envs"])
-            self._next = checkpoint["next"]
 
     def policy(self, deterministic: bool = False) -> MAPPOPolicy:
         """A frozen copy of the current actor, wrapped for evaluation."""
@@ -1016,10 +982,88 @@ def _as_tuple(value: Any) -> Any:
     return tuple(value) if isinstance(value, list) else value
 
 
+# Checkpoint files: torch.save of a dict of tensors and plain containers, which weights_only loading
+# accepts; config and update records are JSON strings (so no numpy scalar slips in). Version 1 (no
+# "format" key) also held numpy arrays and cloudpickled env snapshots: see convert_legacy_checkpoint.
+CHECKPOINT_FORMAT, CHECKPOINT_VERSION = "masp-mappo", 2
+_CHECKPOINT_KEYS = ("config", "spec", "actor", "critic", "actor_optimizer", "critic_optimizer", "value_normalizer",
+                    "rng", "counters", "history")
+
+
+def _plain(value: Any) -> Any:
+    if isinstance(value, np.generic):
+        return value.item()
+    raise TypeError(f"{type(value).__name__} is not JSON serializable")
+
+
+def _write_checkpoint(path: str | Path, checkpoint: dict) -> None:
+    checkpoint = {**checkpoint, "format": CHECKPOINT_FORMAT, "version": CHECKPOINT_VERSION,
+                  "config": json.dumps(checkpoint["config"], default=_plain),
+                  "history": json.dumps(checkpoint["history"], default=_plain)}
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    torch.save(checkpoint, path)
+
+
 def _load_checkpoint(path: str | Path) -> dict:
-    # Checkpoints hold numpy arrays and pickled env snapshots, which weights_only loading rejects; they
-    # are files this trainer wrote, so full unpickling is acceptable (never load untrusted checkpoints).
-    return torch.load(path, map_location="cpu", weights_only=False)
+    """A checkpoint ``save`` wrote, read without unpickling; config and records decoded."""
+    try:
+        checkpoint = load_tensors(existing_file(path, "checkpoint"))
+    except PickledObjectsError as err:
+        raise ValueError(f"{err}. A MAPPO checkpoint of an older masp holds such objects: if you trust the "
+                         f"file, convert it with {CONVERT_HINT}") from None
+    if not isinstance(checkpoint, dict) or "format" not in checkpoint:
+        raise ValueError(f"{path}: not a MAPPO checkpoint of this masp (if it is an older masp's and you "
+                         f"trust it, convert it with {CONVERT_HINT})")
+    if checkpoint["format"] != CHECKPOINT_FORMAT or checkpoint.get("version") != CHECKPOINT_VERSION:
+        raise ValueError(f"{path}: format {checkpoint['format']!r} version {checkpoint.get('version')!r}; "
+                         f"this code reads {CHECKPOINT_FORMAT!r} version {CHECKPOINT_VERSION}")
+    missing = [k for k in _CHECKPOINT_KEYS if k not in checkpoint]
+    if missing:
+        raise ValueError(f"checkpoint {path} is damaged (no {', '.join(missing)})")
+    try:
+        config, history = json.loads(checkpoint["config"]), json.loads(checkpoint["history"])
+    except (TypeError, json.JSONDecodeError) as err:
+        raise ValueError(f"checkpoint {path} is damaged ({one_line(err)})") from None
+    if not isinstance(config, dict) or not isinstance(history, list):
+        raise ValueError(f"checkpoint {path} is damaged (its config or update records have the wrong type)")
+    return {**checkpoint, "config": config, "history": history}
+
+
+def _spec(checkpoint: dict, path: str | Path) -> EnvSpec:
+    try:
+        return EnvSpec(**{**checkpoint["spec"], "agents": tuple(checkpoint["spec"]["agents"])})
+    except (TypeError, KeyError) as err:
+        raise ValueError(f"checkpoint {path} is damaged ({one_line(err)})") from None
+
+
+def convert_legacy_checkpoint(old: str | Path, new: str | Path) -> None:
+    """Rewrite a checkpoint of an older masp (format version 1) as this version's. This unpickles
+    ``old``, which runs any code stored in it: convert only files you trust. Its env snapshots are
+    dropped (a resume restarts episodes), and its update records are read back from the
+    ``mappo_curves.csv`` beside it, where there is one."""
+    old = existing_file(old, "checkpoint")
+    try:
+        legacy = torch.load(old, map_location="cpu", weights_only=False)
+    except Exception as err:  # any unpickling failure: the file is not what it claims
+        raise ValueError(f"{old}: not a readable torch checkpoint ({one_line(err)})") from None
+    if not isinstance(legacy, dict) or "format" in legacy:
+        raise ValueError(f"{old}: not a legacy (version 1) MAPPO checkpoint")
+    missing = [k for k in _CHECKPOINT_KEYS if k != "history" and k not in legacy]
+    if missing:
+        raise ValueError(f"{old}: not a MAPPO checkpoint (no {', '.join(missing)})")
+    history = _curve_records(old.parent / "mappo_curves.csv", int(legacy["counters"]["n_updates"]))
+    _write_checkpoint(new, {**{k: legacy[k] for k in _CHECKPOINT_KEYS if k != "history"}, "history": history})
+
+
+def _curve_records(curves: Path, n_updates: int) -> list[dict]:
+    """The update records up to ``n_updates`` that ``masp.train.write_curves`` wrote to ``curves``."""
+    if not curves.exists():
+        return []
+    with open(curves, newline="") as handle:
+        records = [{k: int(v) if k in ("update", "global_step") else float(v) for k, v in row.items() if v != ""}
+                   for row in csv.DictReader(handle)]
+    return [r for r in records if r.get("update", n_updates + 1) <= n_updates]
 
 
 def _summary_writer(log_dir: str | None) -> Any:
@@ -1049,11 +1093,17 @@ class MAPPOPolicy:
     @classmethod
     def from_checkpoint(cls, path: str | Path, deterministic: bool = False) -> MAPPOPolicy:
         checkpoint = _load_checkpoint(path)
-        config = MAPPOConfig(**checkpoint["config"])
-        spec = EnvSpec(**{**checkpoint["spec"], "agents": tuple(checkpoint["spec"]["agents"])})
+        try:
+            config = MAPPOConfig(**checkpoint["config"])
+        except (TypeError, ValueError) as err:
+            raise ValueError(f"checkpoint {path} is damaged ({one_line(err)})") from None
+        spec = _spec(checkpoint, path)
         in_dim = spec.obs_dim + (spec.n_agents if config.actor_agent_id else 0)
         actor = Actor(in_dim, spec.n_actions, config.hidden_sizes, config.activation)
-        actor.load_state_dict(checkpoint["actor"])
+        try:
+            actor.load_state_dict(checkpoint["actor"])
+        except (RuntimeError, TypeError, AttributeError) as err:
+            raise ValueError(f"checkpoint {path} is damaged ({one_line(err)})") from None
         return cls(actor, spec, config.actor_agent_id, deterministic)
 
     def reset(self, seed: int | None = None) -> None:

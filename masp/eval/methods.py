@@ -140,10 +140,10 @@ def _mappo(options: dict) -> Policy:
 
 
 def _ippo(options: dict) -> Policy:
-    from stable_baselines3 import PPO
+    from masp.algos.checkpoints import load_ppo  # reads the file without unpickling it
 
     path = _needs_path("ippo", options, "runs/<run>/ippo_final.zip")
-    return _SharedSB3(PPO.load(path, device="cpu"), options.get("deterministic", True))
+    return _SharedSB3(load_ppo(path), options.get("deterministic", True))
 
 
 # name -> (factory, env overrides)
