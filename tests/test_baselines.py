@@ -7,10 +7,14 @@ from collections import deque
 import pytest
 
 from masp.algos.baselines import (
+    DROPOFF,
+    PICKUP,
     InsertionDispatcher,
     NearestPolicy,
     ReinsertionDispatcher,
+    Stop,
     WaitAwarePolicy,
+    nearest_score,
     route_cost,
 )
 from masp.algos.demonstrations import make_expert
@@ -18,6 +22,7 @@ from masp.algos.policy import GuidedPolicy
 from masp.data import REFERENCE_TRACES
 from masp.envs import shuttle_v0
 from masp.envs.shuttle.steering import steps_to_reach
+from masp.envs.shuttle.types import Passenger
 from masp.eval import episodes_from_seeds, evaluate
 
 PLANNERS = [NearestPolicy, WaitAwarePolicy, InsertionDispatcher, ReinsertionDispatcher]
@@ -154,3 +159,62 @@ def test_more_insertion_orders_never_make_a_costlier_plan():
 def test_insertion_orders_must_be_positive():
     with pytest.raises(ValueError, match="orders"):
         ReinsertionDispatcher(orders=0)
+
+
+def passenger(index: int, origin, destination, request_time: int = 0) -> Passenger:
+    return Passenger(index, origin, destination, request_time)
+
+
+def test_route_cost_is_the_sum_of_drop_off_times_and_respects_capacity_exactly():
+    a, b = passenger(0, (2, 0), (4, 0)), passenger(1, (0, 3), (0, 5))
+    # from (0, 0) at t = 10: pick a at 12, drop a at 14, pick b at 21, drop b at 23
+    route = [Stop(a, PICKUP), Stop(a, DROPOFF), Stop(b, PICKUP), Stop(b, DROPOFF)]
+    assert route_cost((0, 0), 10, route, onboard=0, capacity=1) == 14 + 23
+    both_aboard = [Stop(a, PICKUP), Stop(b, PICKUP), Stop(a, DROPOFF), Stop(b, DROPOFF)]
+    assert route_cost((0, 0), 10, both_aboard, onboard=0, capacity=2) is not None  # a load of 2 fits 2 seats
+    assert route_cost((0, 0), 10, both_aboard, onboard=0, capacity=1) is None  # and not 1
+    assert route_cost((0, 0), 10, both_aboard, onboard=1, capacity=3) is not None  # 1 aboard + 2 = 3 seats
+    assert route_cost((0, 0), 10, both_aboard, onboard=1, capacity=2) is None
+
+
+def test_dispatchers_plan_within_capacity_at_two_seats():
+    """Every plan the insertion planners make, step by step, keeps the load within 2 seats, and the env
+    (which boards only into free seats) never sees a load over 2."""
+    env = shuttle_v0.parallel_env(n_shuttles=1, capacity=2, guidance="off", demand="poisson", poisson_rate=0.3,
+                                  poisson_horizon=60, initial_requests=4)
+    for make in (InsertionDispatcher, ReinsertionDispatcher):
+        policy = make()
+        obs, infos = env.reset(seed=3)
+        policy.reset(env, 3)
+        while env.agents:
+            actions = policy.act(obs, infos)  # plans (and re-plans) on the state before this step
+            shuttle = env.world.shuttles[0]
+            load = len(shuttle.onboard)
+            for stop in policy.routes[0]:
+                load += 1 if stop.kind == PICKUP else -1
+                assert load <= 2, (make.__name__, env.world.t)
+            obs, _, _, _, infos = env.step(actions)
+            assert len(env.world.shuttles[0].onboard) <= 2
+        assert infos["shuttle_0"]["episode"]["metrics"]["served"] > 0
+
+
+def test_nearest_heads_for_the_nearest_stop_ties_to_drop_offs_then_to_the_older_request():
+    env = shuttle_v0.parallel_env(guidance="off", demand="scenario", scenario=[
+        {"origin": [5, 8], "destination": [9, 9], "request_time": 0},  # P1: 3 steps north of (5, 5)
+        {"origin": [8, 5], "destination": [0, 0], "request_time": 0},  # P2: 3 steps east, the same distance
+        {"origin": [2, 5], "destination": [0, 9], "request_time": 0},  # P3: 3 steps west, the same distance
+        {"origin": [5, 7], "destination": [9, 0], "request_time": 30},  # P4: nearer, but not yet made
+    ])
+    policy = NearestPolicy()
+    env.reset(seed=0)
+    policy.reset(env, 0)
+    assert policy.targets() == [(5, 8)]  # three pickups 3 away: the oldest request, P1
+
+    world = env.world
+    p1, p2 = world.passengers[0], world.passengers[1]
+    scores = sorted([nearest_score(0, (5, 5), Stop(p2, PICKUP)), nearest_score(0, (5, 5), Stop(p1, PICKUP))])
+    assert scores[0][-1] == 0  # the generation order breaks the tie
+    aboard = passenger(7, (5, 5), (5, 2))  # its drop-off is 3 away too
+    assert min([nearest_score(0, (5, 5), Stop(p1, PICKUP)), nearest_score(0, (5, 5), Stop(aboard, DROPOFF))]) == \
+        nearest_score(0, (5, 5), Stop(aboard, DROPOFF))  # a drop-off wins a tie with a pickup
+    assert nearest_score(0, (5, 5), Stop(p1, PICKUP)) < nearest_score(0, (5, 5), Stop(p2, DROPOFF))  # nearer wins

@@ -176,7 +176,9 @@ class RoutePolicy(_PlannerBase):
 
     def _reconcile(self) -> None:
         """Drop finished stops, and fix routes when a passenger boarded another shuttle than planned
-        (boarding is automatic: any shuttle with a free seat on the origin takes the passenger)."""
+        or earlier than planned (boarding is automatic: any shuttle with a free seat on the origin
+        takes the passenger). A route that no longer fits the seats is rebuilt by cheapest insertion;
+        a request that no longer fits is forgotten, so the next plan places it anew."""
         world, capacity = self.env.world, self.env.config.capacity
         for s, route in zip(world.shuttles, self.routes):
             route[:] = [stop for stop in route if not stop.done() and stop.passenger.status != "abandoned"
@@ -186,6 +188,24 @@ class RoutePolicy(_PlannerBase):
                 if id(p) not in planned:
                     route[:] = cheapest_insertion(s, world.t, route, [Stop(p, DROPOFF)], capacity) or route + [
                         Stop(p, DROPOFF)]
+            if route_cost(s.cell, world.t, route, len(s.onboard), capacity) is None:
+                route[:] = self._rebuilt(s, route)
+
+    def _rebuilt(self, shuttle: Shuttle, route: list[Stop]) -> list[Stop]:
+        """``route``'s stops re-inserted one by one: onboard drop-offs first, then the pickups in their
+        planned order; a pickup that fits nowhere is left out and forgotten."""
+        t, capacity = self.env.world.t, self.env.config.capacity
+        rebuilt: list[Stop] = []
+        for p in shuttle.onboard:
+            rebuilt = cheapest_insertion(shuttle, t, rebuilt, [Stop(p, DROPOFF)], capacity)
+        for stop in route:
+            if stop.kind == PICKUP:
+                trial = cheapest_insertion(shuttle, t, rebuilt, [stop, Stop(stop.passenger, DROPOFF)], capacity)
+                if trial is None:
+                    self.known.discard(id(stop.passenger))
+                else:
+                    rebuilt = trial
+        return rebuilt
 
     def plan(self, new: list[Passenger]) -> None:
         raise NotImplementedError
