@@ -617,6 +617,16 @@ def _resume(resume_from: Path, config: TrainConfig, clock: list[float]) -> tuple
     return last + 1, completed, model, disc_state, dagger_data
 
 
+def _training_data(config: TrainConfig, run_dir: Path, dagger_data: list[TrajectoryWithRew] | None,
+                   n_actions: int) -> tuple[list[TrajectoryWithRew], list[TrajectoryWithRew]]:
+    """(the demonstrations BC and DAgger stages fit, those GAIL's discriminator sees: padded to the
+    horizon with ``gail.fixed_horizon``)."""
+    expert = expert_demonstrations(config, run_dir) if dagger_data is None else dagger_data
+    if not config.gail.fixed_horizon:
+        return expert, expert
+    return expert, pad_to_horizon(expert, config.horizon(), n_actions, np.random.default_rng(config.seed))
+
+
 def _copy_curves(source: Path, target: Path, last_stage: int) -> None:
     """Keep the curve rows of stages up to ``last_stage`` (drops those of stages about to be re-run)."""
     rows = []
@@ -671,29 +681,15 @@ def train(config: TrainConfig | str | Path, run_dir: str | Path, resume_from: st
         if disc_state is not None:
             reward_net.load_state_dict(disc_state["reward_net"])
     if uses_demonstrations:
-        expert = expert_demonstrations(config, run_dir) if dagger_data is None else dagger_data
-        gail_expert = expert
-        if config.gail.fixed_horizon:
-            rng = np.random.default_rng(config.seed)
-            gail_expert = pad_to_horizon(expert, config.horizon(), int(model.action_space.n), rng)
+        expert, gail_expert = _training_data(config, run_dir, dagger_data, int(model.action_space.n))
 
     for index in range(start, len(config.stages)):
         stage = config.stages[index]
         name = stage_name(index, stage)
         apply_stage(model, stage)
         if stage.algo in ("bc", "dagger"):
-            wall_before = time.perf_counter()
-            if stage.algo == "bc":
-                fit = behaviour_clone(model, expert, stage, config.seed + 1000 * index)
-            else:
-                expert, fit = dagger(model, expert, stage, config, index, progress)
-                demos.save_demonstrations(run_dir / f"{name}_demonstrations.npz", expert,
-                                          {"env": config.env, "expert": config.expert.policy, "dagger_stage": index})
-            checkpoint = run_dir / f"{name}.zip"
-            model.save(checkpoint)
-            completed.append({"index": index, "algo": stage.algo, "checkpoint": checkpoint.name, **fit,
-                              "wall_s": time.perf_counter() - wall_before, "requested": stage.model_dump(),
-                              "probe_end": action_probabilities(model, probe).tolist()})
+            expert, record = _cloning_stage(model, expert, config, index, run_dir, probe, progress)
+            completed.append(record)
             _write_json(run_dir / "progress.json", {"config": _config_dump(config), "stages": completed})
             continue
         per_round = stage.n_steps * config.n_envs
@@ -752,6 +748,26 @@ def train(config: TrainConfig | str | Path, run_dir: str | Path, resume_from: st
     if config.eval.n_episodes:
         _write_json(run_dir / "eval.json", evaluate(config, final))
     return final
+
+
+def _cloning_stage(model: PPO, expert: list[TrajectoryWithRew], config: TrainConfig, index: int, run_dir: Path,
+                   probe: np.ndarray, progress: bool) -> tuple[list[TrajectoryWithRew], dict]:
+    """Run bc or dagger stage ``index`` and save its checkpoint; returns the data set (grown by DAgger)
+    and the stage's record."""
+    stage = config.stages[index]
+    name = stage_name(index, stage)
+    wall_before = time.perf_counter()
+    if stage.algo == "bc":
+        fit = behaviour_clone(model, expert, stage, config.seed + 1000 * index)
+    else:
+        expert, fit = dagger(model, expert, stage, config, index, progress)
+        demos.save_demonstrations(run_dir / f"{name}_demonstrations.npz", expert,
+                                  {"env": config.env, "expert": config.expert.policy, "dagger_stage": index})
+    checkpoint = run_dir / f"{name}.zip"
+    model.save(checkpoint)
+    return expert, {"index": index, "algo": stage.algo, "checkpoint": checkpoint.name, **fit,
+                    "wall_s": time.perf_counter() - wall_before, "requested": stage.model_dump(),
+                    "probe_end": action_probabilities(model, probe).tolist()}
 
 
 def _progress_bar(enabled: bool, name: str, total: int):
