@@ -91,7 +91,8 @@ def _check_run_dir(trainer: str, run_dir: Path, resume_from: str | None) -> None
         return
     found = sorted(p.name for pattern in RUN_OUTPUTS[trainer] for p in run_dir.glob(pattern))
     if found:
-        advice = f"pass --resume {run_dir / 'last.pt'} to continue it, or " if trainer == "mappo" else ""
+        latest = (["last.pt"] if "last.pt" in found else [n for n in found if n.startswith("update_")])[-1:]
+        advice = f"pass --resume {run_dir / latest[0]} to continue it, or " if trainer == "mappo" and latest else ""
         raise ValueError(f"{run_dir} already holds {RUN_NAMES[trainer]} run ({', '.join(found[:3])}"
                          f"{', ...' if len(found) > 3 else ''}); {advice}choose another run dir")
 

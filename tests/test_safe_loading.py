@@ -347,8 +347,12 @@ def test_mappo_run_folder_is_not_overwritten_and_a_resume_keeps_the_whole_curve(
     run_dir = tmp_path / "run"
     train_from_yaml(mappo_yaml(tmp_path, 2), run_dir, progress=False)
     first = (run_dir / "update_000001.pt").read_bytes()
-    with pytest.raises(ValueError, match=rf"{run_dir} already holds a MAPPO run \(last\.pt.*--resume"):
+    with pytest.raises(ValueError, match=rf"{run_dir} already holds a MAPPO run \(last\.pt.*--resume {run_dir}/last"):
         train_from_yaml(mappo_yaml(tmp_path, 2), run_dir, progress=False)
+    (run_dir / "last.pt").rename(tmp_path / "last.pt")  # a run stopped before its end: only update_*.pt
+    with pytest.raises(ValueError, match=r"--resume \S+update_000002\.pt"):
+        train_from_yaml(mappo_yaml(tmp_path, 2), run_dir, progress=False)
+    (tmp_path / "last.pt").rename(run_dir / "last.pt")
     assert (run_dir / "update_000001.pt").read_bytes() == first
     crafted = tmp_path / "crafted.pt"
     crafted.write_bytes(pickled_torch({"format": "masp-mappo", "actor": WritesMarker(marker)}))
