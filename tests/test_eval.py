@@ -144,3 +144,13 @@ def test_early_ended_episodes_count_every_request_and_are_never_paired_with_othe
     assert summary["served_rate"] == dispatch["served"].sum() / 24
     pairs = paired_differences(df, "dispatch", "exact_bound", "mean_service")
     assert sorted(pairs.index) == [2, 3]
+
+
+def test_a_method_that_serves_nobody_is_reported_not_a_crash(tmp_path):
+    rows = evaluate(["random", "nearest"], {"preset": "paper", "max_cycles": 6}, episodes_from_seeds(3),
+                    progress=False)
+    assert all(r["served"] == 0 and r["ended_early"] for r in rows)  # cut off at t = 6, before t = 10's request
+    summary = write_report(rows, tmp_path)
+    assert summary["methods"]["random"]["served_rate"] == 0 and summary["methods"]["random"]["episodes_ended_early"] == 3
+    table4 = pd.read_csv(tmp_path / "table4_statistics.csv")
+    assert table4["W+IV"].isna().all()

@@ -11,9 +11,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .stats import LABELS, TIME_METRICS, compare, ended_early, frame, paired_differences, summarize
+from .stats import LABELS, TIME_METRICS, compare, describe, ended_early, frame, paired_differences, summarize
 
 FIGURE_METRICS = (("mean_wait", 3), ("mean_in_vehicle", 4), ("end_time", 5))
+STATISTICS = ("mean", "median", "min", "max")  # the rows of the paper's Tables 4 and 5
 
 
 def markdown_table(df: pd.DataFrame, floatfmt: str = ".2f") -> str:
@@ -42,6 +43,12 @@ def trip_distance(df: pd.DataFrame) -> pd.DataFrame:
     return per_episode
 
 
+def _statistics(columns: dict[str, np.ndarray]) -> dict[str, dict[str, float]]:
+    """Mean, median, min and max of each column, ignoring NaN (all NaN for a column with no values)."""
+    described = {name: describe(values) for name, values in columns.items()}
+    return {statistic: {name: d[statistic] for name, d in described.items()} for statistic in STATISTICS}
+
+
 def paper_tables(df: pd.DataFrame, method: str, baseline: str, out: Path) -> str:
     """Tables 2-5 of the paper with ``method`` in the DRL columns and ``baseline`` in the DARP ones."""
     trips = trip_distance(df)
@@ -59,20 +66,16 @@ def paper_tables(df: pd.DataFrame, method: str, baseline: str, out: Path) -> str
         columns={"cumulative": "cumulative trip distance", "average": "avg trip distance"})).reset_index()
     table3["episode"] += 1
 
-    stats_rows = []
     complete = df[~ended_early(df)]
-    for name in df["method"].unique():
-        group = complete[complete["method"] == name]
-        for label, fn in (("mean", np.nanmean), ("median", np.nanmedian), ("min", np.nanmin), ("max", np.nanmax)):
-            stats_rows.append({"method": name, "statistic": label,
-                               **{LABELS[m]: float(fn(group[m].to_numpy(float))) for m in TIME_METRICS}})
-    table4 = pd.DataFrame(stats_rows)
-
-    summary_rows = []
+    table4 = pd.DataFrame([
+        {"method": name, "statistic": statistic, **values}
+        for name in df["method"].unique()
+        for statistic, values in _statistics({LABELS[m]: complete[complete["method"] == name][m].to_numpy(float)
+                                              for m in TIME_METRICS}).items()
+    ])
     numeric = table3.drop(columns=["episode", "avg trip distance"])
-    for label, fn in (("mean", np.nanmean), ("median", np.nanmedian), ("min", np.nanmin), ("max", np.nanmax)):
-        summary_rows.append({"statistic": label, **{c: float(fn(numeric[c].to_numpy(float))) for c in numeric}})
-    table5 = pd.DataFrame(summary_rows)
+    table5 = pd.DataFrame([{"statistic": statistic, **values} for statistic, values in
+                           _statistics({c: numeric[c].to_numpy(float) for c in numeric}).items()])
 
     texts = [
         _write_table(table2, out, "table2_episodes", f"Table 2: per-episode metrics, {method} vs {baseline}"),
