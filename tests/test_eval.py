@@ -151,6 +151,7 @@ def test_a_method_that_serves_nobody_is_reported_not_a_crash(tmp_path):
                     progress=False)
     assert all(r["served"] == 0 and r["ended_early"] for r in rows)  # cut off at t = 6, before t = 10's request
     summary = write_report(rows, tmp_path)
-    assert summary["methods"]["random"]["served_rate"] == 0 and summary["methods"]["random"]["episodes_ended_early"] == 3
+    random_play = summary["methods"]["random"]
+    assert random_play["served_rate"] == 0 and random_play["episodes_ended_early"] == 3
     table4 = pd.read_csv(tmp_path / "table4_statistics.csv")
     assert table4["W+IV"].isna().all()
