@@ -197,7 +197,8 @@ def build_parser() -> argparse.ArgumentParser:
     tr = sub.add_parser("train", help="train from a YAML config")
     tr.add_argument("--config", required=True)
     tr.add_argument("--run-dir", help="default: runs/<config name>")
-    tr.add_argument("--resume", help="a stage checkpoint to resume from")
+    tr.add_argument("--resume", help="a checkpoint of this run to resume from: a GAIL/PPO stage .zip or a MAPPO "
+                                     "update .pt (MAPPO resumes with fresh episodes, seeded by the update)")
     tr.add_argument("--quiet", action="store_true")
     tr.set_defaults(func=cmd_train)
 
