@@ -1,11 +1,13 @@
 """Solve the Cordeau DARP benchmark instances with the OR-Tools solver and compare to best-known costs.
 
-    python benchmarks/darp_cordeau.py --set a --time-limit 60 --workers 2
-    python benchmarks/darp_cordeau.py --instances a2-16 a8-96 --time-limit 10
+    python benchmarks/darp_cordeau.py --set a --iterations 100 --workers 2
+    python benchmarks/darp_cordeau.py --instances a2-16 a8-96 --iterations 20
 
 Prints one row per instance (cost, best-known cost, gap, requests served, time) and a summary, and
-writes the rows to a CSV file. Instances: Cordeau (2006) and Ropke, Cordeau & Laporte (2007) 'a'/'b'
-sets, Cordeau & Laporte (2003) 'pr' set.
+writes the rows to a CSV file. The search budget is a number of ruin-and-recreate steps, so costs are the
+same on every machine and run; only the times vary. ``--time-limit`` adds a wall-clock cap, which makes
+the costs depend on machine speed and load wherever it binds. Instances (shipped in masp/data/darp):
+Cordeau (2006) and Ropke, Cordeau & Laporte (2007) 'a'/'b' sets, Cordeau & Laporte (2003) 'pr' set.
 """
 
 from __future__ import annotations
@@ -21,8 +23,8 @@ from rich.console import Console
 from rich.table import Table
 
 from masp.algos.darp import DarpSolveError, DarpSolverConfig, read_instance, solve_instance
+from masp.data import data_path
 
-DATA = Path("/work/shared/darp")
 SETS = {"a": "a*.txt", "b": "b*.txt", "pr": "pr[0-9][0-9]"}
 
 
@@ -71,7 +73,7 @@ def solve_one(job: tuple[Path, DarpSolverConfig, float]) -> Row:
         solution = solve_instance(instance, config)
     except (DarpSolveError, ValueError, AssertionError) as error:
         return Row(instance.name, instance.n_vehicles, instance.n_requests, math.nan, bks, math.nan, 0,
-                   config.time_limit_s, f"error: {error}")
+                   math.nan, f"error: {error}")
     gap = 100 * (solution.cost / bks - 1) if math.isfinite(bks) and solution.feasible else math.nan
     return Row(instance.name, instance.n_vehicles, instance.n_requests, solution.cost, bks, gap, solution.served,
                solution.wall_time_s, "ok" if solution.feasible else solution.status)
@@ -98,24 +100,34 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--set", choices=[*SETS, "all"], default="a", help="instance set (default a)")
     parser.add_argument("--instances", nargs="+", help="instance names, overriding --set")
-    parser.add_argument("--time-limit", type=float, default=60.0, help="seconds per instance (default 60)")
+    parser.add_argument("--iterations", type=int, default=100,
+                        help="ruin-and-recreate steps per instance, the deterministic search budget (default 100)")
+    parser.add_argument("--time-limit", type=float,
+                        help="optional wall-clock cap in seconds per instance; costs vary between runs where it binds")
     parser.add_argument("--workers", type=int, default=1, help="instances solved in parallel, one core each")
     parser.add_argument("--first-solution", default=DarpSolverConfig.first_solution_strategy)
     parser.add_argument("--metaheuristic", default=DarpSolverConfig.local_search_metaheuristic)
     parser.add_argument("--restarts", type=int, default=1,
-                        help="searches from different first solutions sharing the time limit (default 1: with "
-                             "LNS, the time is better spent improving one)")
+                        help="searches from different first solutions (default 1: with LNS, the effort is better "
+                             "spent improving one)")
     parser.add_argument("--no-lns", dest="lns", action="store_false",
-                        help="run --metaheuristic for the whole time limit instead of ruin-and-recreate LNS")
-    parser.add_argument("--data", type=Path, default=DATA, help="folder with instances/ and bks.csv")
+                        help="run --metaheuristic for --solution-limit solutions instead of ruin-and-recreate LNS")
+    parser.add_argument("--solution-limit", type=int, help="solutions per OR-Tools search (needed with --no-lns "
+                                                         "unless --time-limit is given)")
+    parser.add_argument("--data", type=Path, help="folder with instances/ and bks.csv (default: masp/data/darp)")
     parser.add_argument("--results", type=Path, help="CSV output (default benchmarks/results/darp_<set>.csv)")
     args = parser.parse_args(argv)
 
-    config = DarpSolverConfig(first_solution_strategy=args.first_solution,
-                              local_search_metaheuristic=args.metaheuristic, time_limit_s=args.time_limit,
-                              restarts=args.restarts, lns=args.lns)
-    bks = best_known(args.data / "bks.csv")
-    files = instance_files(args.data, args.set, args.instances)
+    try:
+        config = DarpSolverConfig(first_solution_strategy=args.first_solution,
+                                  local_search_metaheuristic=args.metaheuristic, lns_iterations=args.iterations,
+                                  solution_limit=args.solution_limit, time_limit_s=args.time_limit,
+                                  restarts=args.restarts, lns=args.lns)
+    except ValueError as error:
+        parser.error(str(error))
+    data = args.data or data_path("darp")
+    bks = best_known(data / "bks.csv")
+    files = instance_files(data, args.set, args.instances)
     jobs = [(f, config, bks.get(f.name.removesuffix(".txt"), math.nan)) for f in files]
     if args.workers > 1:
         with ProcessPoolExecutor(args.workers) as pool:

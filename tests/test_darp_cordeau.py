@@ -20,19 +20,20 @@ from masp.algos.darp import (
     solve_instance,
 )
 from masp.algos.darp.solver import _related_requests, problem_from_instance
+from masp.data import data_path
 
-DATA = Path("/work/shared/darp")
-OPTIMA = sorted((DATA / "optimal_routes").glob("*.json"))
-pytestmark = pytest.mark.skipif(not DATA.is_dir(), reason="benchmark data not available")
+DATA = data_path("darp")
+OPTIMA = sorted(data_path("darp/optimal_routes").glob("*.json"))
 
 
 def instance_path(name: str) -> Path:
+    """A shipped instance: the 'a'/'b' files end in .txt, the pr ones have no suffix."""
     path = DATA / "instances" / f"{name}.txt"
-    return path if path.exists() else DATA / "instances" / name
+    return path if path.exists() else data_path(f"darp/instances/{name}")
 
 
 def load_optimum(name: str) -> tuple[object, list[list[int]], float]:
-    data = json.loads((DATA / "optimal_routes" / f"{name}.json").read_text())
+    data = json.loads(data_path(f"darp/optimal_routes/{name}.json").read_text())
     return read_instance(instance_path(name)), data["routes"], data["obj"]
 
 
@@ -182,6 +183,10 @@ def test_config_rejects_bad_values():
         DarpSolverConfig(local_search_metaheuristic="ANNEALING")
     with pytest.raises(ValueError, match="time_limit_s must be a positive"):
         DarpSolverConfig(time_limit_s=0)
+    with pytest.raises(ValueError, match="lns_iterations must be a non-negative integer"):
+        DarpSolverConfig(lns_iterations=2.5)
+    with pytest.raises(ValueError, match="lns=False with GUIDED_LOCAL_SEARCH searches forever"):
+        DarpSolverConfig(lns=False)
     with pytest.raises(ValueError, match="scale must be a positive integer"):
         DarpSolverConfig(scale=0.5)
     with pytest.raises(ValueError, match="unknown objective 'time'"):
@@ -192,7 +197,7 @@ def test_config_rejects_bad_values():
 
 def test_solves_a2_16_near_optimum():
     instance = read_instance(instance_path("a2-16"))
-    solution = solve_instance(instance, DarpSolverConfig(time_limit_s=3))
+    solution = solve_instance(instance, DarpSolverConfig(lns_iterations=60))
     assert solution.feasible and solution.served == 16
     assert check_routes(instance, solution.routes) == pytest.approx(solution.cost)
     assert solution.cost <= 294.25 * 1.01
@@ -206,7 +211,7 @@ def test_solves_a2_16_near_optimum():
 
 def test_solver_schedule_respects_the_instance(tmp_path):
     instance = toy(tmp_path, nodes=[*TOY_NODES[:3], "3 2 0 1 -1 100 105", *TOY_NODES[4:]])
-    solution = solve_instance(instance, DarpSolverConfig(time_limit_s=0.5))
+    solution = solve_instance(instance, DarpSolverConfig(lns_iterations=10))
     begin = solution.begin
     for request in range(2):
         p, d = instance.pickup(request), instance.dropoff(request)
@@ -218,7 +223,7 @@ def test_infeasible_window_is_reported(tmp_path):
     # The drop-off must start before the vehicle can possibly get there.
     instance = toy(tmp_path, nodes=[*TOY_NODES[:3], "3 2 0 1 -1 0 2", *TOY_NODES[4:]])
     with pytest.raises(DarpSolveError, match="infeasible"):
-        solve_instance(instance, DarpSolverConfig(time_limit_s=0.5))
+        solve_instance(instance, DarpSolverConfig(lns_iterations=10))
 
 
 def test_unservable_request_is_reported_not_hidden(tmp_path):
@@ -226,14 +231,14 @@ def test_unservable_request_is_reported_not_hidden(tmp_path):
     nodes = ["0 0 0 0 0 0 480", "1 1 0 0 1 10 10", "2 0 5 0 1 10 10",
              "3 2 0 0 -1 0 1440", "4 0 6 0 -1 0 1440", "5 0 0 0 0 0 480"]
     instance = toy(tmp_path, vehicles=1, nodes=nodes)
-    solution = solve_darp(problem_from_instance(instance), DarpSolverConfig(time_limit_s=0.5))
+    solution = solve_darp(problem_from_instance(instance), DarpSolverConfig(lns_iterations=10))
     assert not solution.feasible and len(solution.dropped) == 1 and "dropped 1 request" in solution.status
     assert solution.served == 1
 
 
 def test_metaheuristic_search_without_lns():
     instance = read_instance(instance_path("a2-16"))
-    solution = solve_instance(instance, DarpSolverConfig(time_limit_s=1, lns=False))
+    solution = solve_instance(instance, DarpSolverConfig(lns=False, solution_limit=200))
     assert solution.feasible and check_routes(instance, solution.routes) == pytest.approx(solution.cost)
 
 
@@ -258,5 +263,34 @@ def test_problem_rejects_inconsistent_arrays():
 def test_medium_instances_within_two_percent(name):
     instance = read_instance(instance_path(name))
     bks = {"a4-24": 375.02, "a5-40": 498.41, "b2-16": 309.41}[name]
-    solution = solve_instance(instance, DarpSolverConfig(time_limit_s=20))
+    solution = solve_instance(instance, DarpSolverConfig(lns_iterations=100))
     assert solution.feasible and solution.cost <= bks * 1.02
+
+
+def test_identical_calls_give_identical_solutions():
+    # Two vehicles, 16 requests: enough ties and LNS steps for a time-limited search to differ.
+    instance = read_instance(instance_path("a2-16"))
+    config = DarpSolverConfig(lns_iterations=40)
+    first, second = solve_instance(instance, config), solve_instance(instance, config)
+    assert first.routes == second.routes and first.begin == second.begin
+    assert (first.departure, first.finish, first.cost) == (second.departure, second.finish, second.cost)
+
+
+def test_metaheuristic_with_a_solution_limit_is_deterministic():
+    instance = read_instance(instance_path("a2-16"))
+    config = DarpSolverConfig(lns=False, solution_limit=100)
+    first, second = solve_instance(instance, config), solve_instance(instance, config)
+    assert first.routes == second.routes and first.begin == second.begin
+
+
+def test_lns_iterations_are_the_budget():
+    # A larger budget can only keep or improve the best solution, since the first steps are the same.
+    instance = read_instance(instance_path("a3-24"))
+    costs = [solve_instance(instance, DarpSolverConfig(lns_iterations=n)).cost for n in (0, 5, 40)]
+    assert costs[0] >= costs[1] >= costs[2] and costs[0] > costs[2]
+
+
+def test_time_limit_remains_a_safety_net():
+    instance = read_instance(instance_path("a3-24"))
+    solution = solve_instance(instance, DarpSolverConfig(lns_iterations=10**6, time_limit_s=0.5))
+    assert solution.feasible and solution.wall_time_s < 5

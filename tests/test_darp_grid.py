@@ -3,19 +3,18 @@
 from __future__ import annotations
 
 import json
-from pathlib import Path
+import random
 
 import pytest
 
-from masp.algos.darp import DarpSolveError, GridRequest, manhattan, paper_darp, solve_grid_darp
+from masp.algos.darp import DarpSolveError, DarpSolverConfig, GridRequest, manhattan, paper_darp, solve_grid_darp
+from masp.data import data_path
 
-EPISODES = Path("/work/shared/spec/paper_episodes.json")
+EPISODES = data_path("spec/paper_episodes.json")
 
 
 def published_episodes() -> list[tuple[list[GridRequest], int]]:
     """The demands with a rerun of the published DARP, passengers in name order as it numbered them."""
-    if not EPISODES.exists():
-        return []
     cases = []
     for episode in json.loads(EPISODES.read_text())["episodes"]:
         if "rerun_offline_darp_committed_code" not in episode:
@@ -118,3 +117,54 @@ def test_unreachable_pickup_is_infeasible():
 def test_no_requests_is_an_error():
     with pytest.raises(ValueError, match="no requests"):
         solve_grid_darp([], [(5, 5)], 1)
+
+
+def random_requests(n: int, seed: int, horizon: int = 40) -> list[GridRequest]:
+    rng = random.Random(seed)
+
+    def cell() -> tuple[int, int]:
+        return rng.randrange(10), rng.randrange(10)
+
+    return [GridRequest(cell(), cell(), rng.randrange(horizon)) for _ in range(n)]
+
+
+def schedule(solution):
+    return solution.pickup_time, solution.dropoff_time, solution.vehicle, solution.sequences
+
+
+def test_paper_darp_is_deterministic():
+    # Many tours share the minimal distance; a time-limited search returned a different one (and so
+    # different W and IV) in about half of the episodes.
+    for requests, _ in published_episodes():
+        assert schedule(paper_darp(requests)) == schedule(paper_darp(requests))
+
+
+@pytest.mark.parametrize(("objective", "open_routes"), [("distance", False), ("service_time", True)])
+def test_fleet_solve_is_deterministic(objective, open_routes):
+    requests, starts = random_requests(12, seed=5), [(0, 0), (9, 9), (5, 5)]
+    config = DarpSolverConfig(lns_iterations=20, scale=1)
+    solutions = [solve_grid_darp(requests, starts, 3, objective=objective, open_routes=open_routes, config=config)
+                 for _ in range(2)]
+    assert schedule(solutions[0]) == schedule(solutions[1])
+    assert_consistent(solutions[0], starts, open_routes=open_routes)
+    if objective == "service_time":  # passengers are served sooner by several shuttles at once
+        assert len(set(solutions[0].vehicle)) > 1
+
+
+def test_time_limit_is_an_optional_safety_net():
+    assert DarpSolverConfig().time_limit_s is None  # off by default: the budget is a step count
+    requests, distance = published_episodes()[0]
+    capped = DarpSolverConfig(lns_iterations=10**6, time_limit_s=0.3, scale=1)
+    assert paper_darp(requests, capped).route_distance == distance
+
+
+def test_rolling_replanner_is_deterministic():
+    from masp.envs.shuttle import ShuttleParallelEnv
+    from masp.eval.methods import ONLINE
+    from masp.eval.runner import Episode, run_online
+
+    make, env_overrides = ONLINE["rolling_ortools"]
+    env = ShuttleParallelEnv(preset="paper", n_shuttles=2, start_cells=[(2, 2), (7, 7)],
+                             start_headings=["north", "north"], **env_overrides)
+    runs = [run_online(env, make({}), Episode(0, seed=3)) for _ in range(2)]
+    assert runs[0] == runs[1] and runs[0]["served"] == runs[0]["requests"]

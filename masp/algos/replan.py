@@ -16,6 +16,9 @@ from .baselines import DROPOFF, PICKUP, Stop
 from .darp.requests import GridRequest
 
 Replanner = Callable[[EpisodeState, int], list[list[Stop]]]
+# Ruin-and-recreate steps per OR-Tools re-plan: about the 0.5 s a re-plan used to get on a paper-size
+# demand, as a step count so that re-plans are reproducible.
+REPLAN_LNS_ITERATIONS = 20
 
 
 def _present(world: EpisodeState) -> tuple[list[Passenger], list[GridRequest], list[int | None]]:
@@ -55,12 +58,17 @@ def exact_replanner() -> Replanner:
     return solve
 
 
-def ortools_replanner(time_limit_s: float = 0.5) -> Replanner:
-    """Fleet re-planning with the OR-Tools DARP model (open routes, total service time)."""
+def ortools_replanner(lns_iterations: int = REPLAN_LNS_ITERATIONS, time_limit_s: float | None = None) -> Replanner:
+    """Fleet re-planning with the OR-Tools DARP model (open routes, total service time).
+
+    ``lns_iterations`` is each re-plan's search budget, so the same world always gets the same routes;
+    ``time_limit_s`` optionally caps each re-plan's wall time, and where it binds the routes depend on
+    machine speed and load.
+    """
     from .darp.grid import solve_grid_darp
     from .darp.solver import DarpSolverConfig
 
-    config = DarpSolverConfig(time_limit_s=time_limit_s, scale=1)
+    config = DarpSolverConfig(lns_iterations=lns_iterations, time_limit_s=time_limit_s, scale=1)
 
     def solve(world: EpisodeState, capacity: int) -> list[list[Stop]]:
         passengers, requests, carrier = _present(world)

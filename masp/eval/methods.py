@@ -75,8 +75,10 @@ def _rolling(solver: str) -> Callable[[dict], Policy]:
     def make(options: dict) -> Policy:
         from masp.algos import replan
 
+        # A step budget keeps re-plans reproducible; time_limit_s is an optional cap that breaks that when it binds.
         solve = replan.exact_replanner() if solver == "exact" else replan.ortools_replanner(
-            time_limit_s=options.get("time_limit_s", 0.5))
+            lns_iterations=options.get("lns_iterations", replan.REPLAN_LNS_ITERATIONS),
+            time_limit_s=options.get("time_limit_s"))
         return RollingHorizonPolicy(solve, f"rolling_{solver}")
     return make
 
@@ -172,11 +174,14 @@ def _requests(passengers: list[Passenger], env_clock: bool) -> list[GridRequest]
 
 def offline_darp(passengers: list[Passenger], config: ShuttleConfig, options: dict) -> OfflineSchedule:
     """The paper's DARP: minimum route distance, closed routes, waiting free, release = request time."""
-    from masp.algos.darp.grid import paper_darp, solve_grid_darp
+    from masp.algos.darp.grid import GRID_CONFIG, paper_darp, solve_grid_darp
     from masp.algos.darp.solver import DarpSolverConfig
 
     requests = _requests(passengers, env_clock=False)
-    solver_config = DarpSolverConfig(time_limit_s=options.get("time_limit_s", 0.5), scale=1)
+    # A step budget, so the same demand always gets the same tour (time_limit_s: an optional cap that
+    # breaks that when it binds).
+    solver_config = DarpSolverConfig(lns_iterations=options.get("lns_iterations", GRID_CONFIG.lns_iterations),
+                                     time_limit_s=options.get("time_limit_s"), scale=1)
     starts = [cell for cell, _ in config.shuttle_starts()]
     if config.n_shuttles == 1 and starts[0] == (5, 5) and config.capacity == 6:
         solution = paper_darp(requests, solver_config)
@@ -188,10 +193,11 @@ def offline_darp(passengers: list[Passenger], config: ShuttleConfig, options: di
 
 def offline_service(passengers: list[Passenger], config: ShuttleConfig, options: dict) -> OfflineSchedule:
     """OR-Tools on total passenger service time, open routes, on the env's clock, any fleet size."""
-    from masp.algos.darp.grid import solve_grid_darp
+    from masp.algos.darp.grid import SERVICE_LNS_ITERATIONS, solve_grid_darp
     from masp.algos.darp.solver import DarpSolverConfig
 
-    solver_config = DarpSolverConfig(time_limit_s=options.get("time_limit_s", 1.0), scale=1)
+    solver_config = DarpSolverConfig(lns_iterations=options.get("lns_iterations", SERVICE_LNS_ITERATIONS),
+                                     time_limit_s=options.get("time_limit_s"), scale=1)
     starts = [cell for cell, _ in config.shuttle_starts()]
     solution = solve_grid_darp(_requests(passengers, env_clock=True), starts, config.capacity,
                                objective="service_time", open_routes=True, config=solver_config)

@@ -17,9 +17,14 @@ import numpy as np
 from masp.algos.darp.requests import Cell, GridRequest, manhattan
 from masp.algos.darp.solver import DarpProblem, DarpSolveError, DarpSolverConfig, solve_darp
 
-# Six requests are tiny for OR-Tools: half a second of guided local search reaches the optimum,
-# where the published model spent 30 s. Grid distances are integers, so no scaling is needed.
-GRID_CONFIG = DarpSolverConfig(time_limit_s=0.5, scale=1)
+# Six requests are tiny for OR-Tools: 100 ruin-and-recreate steps (about 0.3 s) reach the distance optimum
+# of each of the paper's logged demands and of 500 seeded paper episodes (checked against the exact solver;
+# 30 steps miss it on 2 of the 500), where the published model spent 30 s. A step budget, not a time limit,
+# so that the same demand always gets the same tour. Grid distances are integers, so no scaling is needed.
+GRID_CONFIG = DarpSolverConfig(lns_iterations=100, scale=1)
+# Steps under the service-time objective are several times slower: 60 take about the second that
+# offline_service had before on a paper-size demand.
+SERVICE_LNS_ITERATIONS = 60
 PAPER_DEPOT: Cell = (5, 5)
 PAPER_CAPACITY = 6
 
@@ -90,8 +95,7 @@ def solve_grid_darp(
     problem = _grid_problem(requests, list(starts), capacity, open_routes, horizon)
     solution = solve_darp(problem, config)
     if not solution.feasible:
-        raise DarpSolveError(f"no solution serving every request within {config.time_limit_s:g} s: "
-                             f"{solution.status}")
+        raise DarpSolveError(f"no solution serving every request: {solution.status}")
     n = len(requests)
     pickup_time, dropoff_time, vehicle = [0] * n, [0] * n, [0] * n
     sequences = []

@@ -18,8 +18,15 @@ removes a handful of related requests (close in space and time to a random seed 
 partial routes back to OR-Tools as its starting solution, and lets a greedy descent tidy the ruined
 routes, re-insert the removed requests (any insertion pays, since a dropped request costs more than
 any route) and improve the whole until it is a local optimum again. A result at least as good as
-the current solution replaces it; the loop runs until the time limit. ``lns=False`` runs the
-configured metaheuristic for the whole time limit instead.
+the current solution replaces it; the loop runs for ``lns_iterations`` steps. ``lns=False`` runs the
+configured metaheuristic instead, for ``solution_limit`` solutions.
+
+Determinism. The budget counts steps, not seconds: greedy descent stops at a local optimum by itself,
+the LNS runs a fixed number of steps drawn from a seeded generator, and a metaheuristic stops after a
+fixed number of solutions, so identical calls give identical routes and schedules on any machine. A
+time limit would cut the search wherever the clock happens to be, and among the many tours of equal
+cost (common on the grid) the one returned would change from run to run. ``time_limit_s`` remains as
+an optional safety net; when it binds, the result depends on machine speed and load.
 """
 
 from __future__ import annotations
@@ -50,19 +57,32 @@ LNS_REMOVED = (3, 12)
 # Shaw's determinism exponent: the i-th most related request is removed with a probability that falls
 # off like a power of its rank; higher values remove more strictly the closest ones.
 LNS_DETERMINISM = 4
+# OR-Tools caps the search that completes each local-search neighbour at 0.1 s of wall time by default,
+# which a loaded machine can hit, rejecting the neighbour by chance. Completions here are far faster;
+# this cap only keeps a pathological one from hanging the solve (and breaks determinism if hit).
+NEIGHBOUR_COMPLETION_LIMIT_S = 10
+# Metaheuristics that end by themselves; the others search until a solution or time limit.
+SELF_ENDING_METAHEURISTICS = ("GREEDY_DESCENT",)
 
 
 @dataclass(frozen=True)
 class DarpSolverConfig:
     first_solution_strategy: str = "PARALLEL_CHEAPEST_INSERTION"
     local_search_metaheuristic: str = "GUIDED_LOCAL_SEARCH"
-    time_limit_s: float = 10.0
+    # Ruin-and-recreate steps after the first local optimum: the search budget (see the module docstring).
+    # 100 steps: 0.24% above the best-known costs on average on the Cordeau 'a' set, 0.88% at worst
+    # (benchmarks/darp_cordeau.py), in 4 s (16 requests) to about 4 min (96 requests) on one core.
+    lns_iterations: int = 100
+    # Stop each OR-Tools search after this many solutions (None: no cap); the budget of a metaheuristic
+    # search without LNS.
+    solution_limit: int | None = None
+    # Wall-clock cap on the whole solve (None: none). A safety net only: when it binds, the result
+    # depends on machine speed and load, so identical calls may differ.
+    time_limit_s: float | None = None
     scale: int = 1000  # times and distances are multiplied by this and rounded to integers
     objective: str = "distance"
     log_search: bool = False
-    # Stop each search after this many improving solutions (None: time limit only); skips the LNS.
-    solution_limit: int | None = None
-    restarts: int = 1  # searches from different first solutions, sharing the time limit; the best is kept
+    restarts: int = 1  # searches from different first solutions; the best is kept
     # Ruin-and-recreate after the first local optimum (see the module docstring); the first solutions
     # are then improved by greedy descent and local_search_metaheuristic is not used.
     lns: bool = True
@@ -77,23 +97,37 @@ class DarpSolverConfig:
         if self.local_search_metaheuristic not in heuristics:
             raise ValueError(f"unknown local_search_metaheuristic {self.local_search_metaheuristic!r}; "
                              f"choose from {sorted(heuristics)}")
-        if not (isinstance(self.time_limit_s, int | float) and math.isfinite(self.time_limit_s)
-                and self.time_limit_s > 0):
-            raise ValueError(f"time_limit_s must be a positive number of seconds, got {self.time_limit_s!r}")
+        if self.time_limit_s is not None and not (
+                _is_number(self.time_limit_s) and math.isfinite(self.time_limit_s) and self.time_limit_s > 0):
+            raise ValueError(f"time_limit_s must be a positive number of seconds or None, got {self.time_limit_s!r}")
+        if not _is_count(self.lns_iterations, minimum=0):
+            raise ValueError(f"lns_iterations must be a non-negative integer, got {self.lns_iterations!r}")
         if not isinstance(self.scale, int) or isinstance(self.scale, bool) or self.scale < 1:
             raise ValueError(f"scale must be a positive integer, got {self.scale!r}")
         if self.objective not in OBJECTIVES:
             raise ValueError(f"unknown objective {self.objective!r}; choose from {OBJECTIVES}")
-        if self.solution_limit is not None and (not isinstance(self.solution_limit, int) or self.solution_limit < 1):
+        if self.solution_limit is not None and not _is_count(self.solution_limit, minimum=1):
             raise ValueError(f"solution_limit must be a positive integer or None, got {self.solution_limit!r}")
-        if not isinstance(self.restarts, int) or not 1 <= self.restarts <= len(self.first_solutions()):
+        if not _is_count(self.restarts, minimum=1) or self.restarts > len(self.first_solutions()):
             raise ValueError(f"restarts must be an integer from 1 to {len(self.first_solutions())}, "
                              f"got {self.restarts!r}")
+        if (not self.lns and self.local_search_metaheuristic not in SELF_ENDING_METAHEURISTICS
+                and self.solution_limit is None and self.time_limit_s is None):
+            raise ValueError(f"lns=False with {self.local_search_metaheuristic} searches forever: set solution_limit "
+                             "(deterministic) or time_limit_s")
 
     def first_solutions(self) -> list[str]:
         """The configured first-solution strategy, then the rest of the portfolio."""
         others = [s for s in FIRST_SOLUTION_PORTFOLIO if s != self.first_solution_strategy]
         return [self.first_solution_strategy, *others]
+
+
+def _is_number(value: object) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool)
+
+
+def _is_count(value: object, minimum: int) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool) and value >= minimum
 
 
 @dataclass(frozen=True, eq=False)
@@ -185,7 +219,7 @@ class DarpSolution:
 
 
 class DarpSolveError(RuntimeError):
-    """The solver returned no solution (infeasible model or time limit too short)."""
+    """The solver returned no solution (infeasible model, or a solution or time limit too tight)."""
 
 
 def problem_from_instance(instance: DarpInstance) -> DarpProblem:
@@ -227,14 +261,13 @@ def solve_darp(problem: DarpProblem, config: DarpSolverConfig | None = None) -> 
         # The global span counts from the earliest departure; with late departures allowed, it is the
         # makespan only if starts are pinned, which would change what a route-duration limit means.
         raise ValueError("the makespan objective does not support a route-duration limit")
-    started = time.perf_counter()
-    deadline = started + config.time_limit_s
+    clock = _Clock(config.time_limit_s)
     model = _RoutingModel(problem, config)
     best, statuses = None, []
     strategies = config.first_solutions()[: config.restarts]
     for run, strategy in enumerate(strategies):
-        share = (deadline - time.perf_counter()) / (len(strategies) - run)
-        if share <= 0:
+        share = clock.share(len(strategies) - run)
+        if share is not None and share <= 0:
             break
         assignment = model.routing.SolveWithParameters(_search_parameters(config, strategy, share))
         statuses.append(model.routing.status())
@@ -244,10 +277,30 @@ def solve_darp(problem: DarpProblem, config: DarpSolverConfig | None = None) -> 
         if routing_enums_pb2.RoutingSearchStatus.ROUTING_INFEASIBLE in statuses:
             raise DarpSolveError("infeasible: OR-Tools proved the model has no solution")
         names = ", ".join(_status_name(s) for s in statuses)
-        raise DarpSolveError(f"no solution found within {config.time_limit_s:g} s (routing status {names})")
-    if config.lns and config.solution_limit is None and problem.n_requests:
-        best = _ruin_and_recreate(model, best, deadline)
-    return dataclasses.replace(best, wall_time_s=time.perf_counter() - started)
+        raise DarpSolveError(f"no solution found{clock.describe()} (routing status {names})")
+    if config.lns and problem.n_requests:
+        best = _ruin_and_recreate(model, best, clock)
+    return dataclasses.replace(best, wall_time_s=clock.elapsed())
+
+
+class _Clock:
+    """The optional wall-clock safety net: the time left to share out, or None for no limit."""
+
+    def __init__(self, limit_s: float | None) -> None:
+        self.limit_s, self.started = limit_s, time.perf_counter()
+
+    def elapsed(self) -> float:
+        return time.perf_counter() - self.started
+
+    def share(self, parts: int = 1) -> float | None:
+        """An equal part of the time left, or None without a time limit."""
+        return None if self.limit_s is None else (self.limit_s - self.elapsed()) / parts
+
+    def expired(self) -> bool:
+        return self.limit_s is not None and self.elapsed() >= self.limit_s - 1e-3
+
+    def describe(self) -> str:
+        return "" if self.limit_s is None else f" within {self.limit_s:g} s"
 
 
 def _better(best: DarpSolution | None, candidate: DarpSolution) -> DarpSolution:
@@ -263,8 +316,9 @@ def _status_name(status: int) -> str:
     return routing_enums_pb2.RoutingSearchStatus.Value.Name(status)
 
 
-def _ruin_and_recreate(model: _RoutingModel, best: DarpSolution, deadline: float) -> DarpSolution:
-    """Improve ``best`` by removing and re-inserting related requests until ``deadline``."""
+def _ruin_and_recreate(model: _RoutingModel, best: DarpSolution, clock: _Clock) -> DarpSolution:
+    """Improve ``best`` by removing and re-inserting related requests, ``lns_iterations`` times (fewer if
+    the safety-net time limit runs out)."""
     problem, routing, config = model.problem, model.routing, model.config
     request_of = {node: r for r, pair in enumerate(zip(problem.pickups, problem.dropoffs, strict=True))
                   for node in pair}
@@ -274,14 +328,18 @@ def _ruin_and_recreate(model: _RoutingModel, best: DarpSolution, deadline: float
     rng = random.Random(config.seed)
     # Search parameters other than limits and the metaheuristic are fixed when the first search
     # closes the model, so each step uses the same operators as the first searches.
-    while (left := deadline - time.perf_counter()) > 1e-3:
+    for _ in range(config.lns_iterations):
+        if clock.expired():
+            break
         removed = _related_requests(related, rng.randint(fewest, most), rng)
         kept = [[model.manager.NodeToIndex(node) for node in route if request_of[node] not in removed]
                 for route in best.routes]
-        partial = routing.ReadAssignmentFromRoutes(kept, True)
-        if partial is None:  # removing visits keeps routes feasible unless transit breaks the triangle inequality
-            continue
-        parameters = _search_parameters(config, config.first_solution_strategy, left)
+        # Only the routes, not ReadAssignmentFromRoutes: that completes the other variables with a CP search
+        # bounded by nothing but the time limit, which took up to 12 s on a six-request makespan problem.
+        partial = routing.solver().Assignment()
+        if not routing.RoutesToAssignment(kept, True, True, partial):
+            raise AssertionError(f"OR-Tools rejected routes taken from its own solution: {kept}")
+        parameters = _search_parameters(config, config.first_solution_strategy, clock.share())
         assignment = routing.SolveFromAssignmentWithParameters(partial, parameters)
         if assignment is not None:
             best = _better(best, model.solution(assignment, _status_name(routing.status())))
@@ -308,12 +366,15 @@ def _related_requests(related: np.ndarray, count: int, rng: random.Random) -> se
     return removed
 
 
-def _search_parameters(config: DarpSolverConfig, strategy: str, time_limit_s: float):
+def _search_parameters(config: DarpSolverConfig, strategy: str, time_limit_s: float | None):
+    """One OR-Tools search; ``time_limit_s`` None leaves it unlimited in time."""
     parameters = pywrapcp.DefaultRoutingSearchParameters()
     parameters.first_solution_strategy = getattr(routing_enums_pb2.FirstSolutionStrategy, strategy)
     metaheuristic = "GREEDY_DESCENT" if config.lns else config.local_search_metaheuristic
     parameters.local_search_metaheuristic = getattr(routing_enums_pb2.LocalSearchMetaheuristic, metaheuristic)
-    parameters.time_limit.FromMilliseconds(max(1, round(time_limit_s * 1000)))
+    if time_limit_s is not None:
+        parameters.time_limit.FromMilliseconds(max(1, round(time_limit_s * 1000)))
+    parameters.lns_time_limit.FromSeconds(NEIGHBOUR_COMPLETION_LIMIT_S)
     if config.solution_limit is not None:
         parameters.solution_limit = config.solution_limit
     parameters.log_search = config.log_search
