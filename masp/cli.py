@@ -121,16 +121,8 @@ def cmd_render(args: argparse.Namespace) -> int:
     factory, overrides = ONLINE[spec.name]
     env = ShuttleParallelEnv(**{**env_kwargs_from_args(args), **overrides, "render_mode": "rgb_array"})
     policy = factory(spec.options)
-    started = []
-
-    def drive(observations, infos):
-        if not started:  # record_episode resets the env itself; the policy follows on its first step
-            policy.reset(env, args.seed)
-            started.append(True)
-        return policy.act(observations, infos)
-
     out.parent.mkdir(parents=True, exist_ok=True)
-    report = record_episode(env, drive, out, seed=args.seed)
+    report = record_episode(env, policy, out, seed=args.seed)
     print(json.dumps(report["metrics"] if report else {}, indent=2, default=str))
     print(f"wrote {args.out}")
     return 0

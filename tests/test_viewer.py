@@ -158,14 +158,18 @@ def test_record_episode_with_random_actions(tmp_path):
 
 def test_record_episode_cut_by_max_steps_returns_none(tmp_path):
     env = shuttle_v0.parallel_env(render_mode="rgb_array")
-    calls = []
 
-    def forward(observations, infos):
-        calls.append(observations)
-        return {agent: 0 for agent in env.agents}
+    class Forward:
+        def reset(self, env, seed=None):
+            self.env, self.calls = env, 0
 
+        def act(self, observations, infos):
+            self.calls += 1
+            return {agent: 0 for agent in self.env.agents}
+
+    forward = Forward()
     assert record_episode(env, forward, tmp_path / "cut.gif", seed=0, max_steps=3) is None
-    assert len(calls) == 3
+    assert forward.calls == 3
     with Image.open(tmp_path / "cut.gif") as gif:
         assert gif.n_frames == 4
 

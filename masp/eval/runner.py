@@ -14,6 +14,7 @@ from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 
+from masp.envs.episode import Policy, play_episode
 from masp.envs.shuttle.env import ShuttleParallelEnv
 
 from .methods import OFFLINE, ONLINE, MethodSpec, OfflineSchedule, check_offline, schedule_metrics
@@ -41,17 +42,16 @@ def _env_for(env_kwargs: dict, spec: MethodSpec, same_env: bool) -> ShuttleParal
     return ShuttleParallelEnv(**{**env_kwargs, **overrides})
 
 
+def _options(episode: Episode) -> dict | None:
+    return {"scenario": list(episode.scenario)} if episode.scenario is not None else None
+
+
 def _reset(env: ShuttleParallelEnv, episode: Episode):
-    options = {"scenario": list(episode.scenario)} if episode.scenario is not None else None
-    return env.reset(seed=episode.seed, options=options)
+    return env.reset(seed=episode.seed, options=_options(episode))
 
 
-def run_online(env: ShuttleParallelEnv, policy, episode: Episode) -> dict:
-    observations, infos = _reset(env, episode)
-    policy.reset(env, episode.seed)
-    while env.agents:
-        observations, _, _, _, infos = env.step(policy.act(observations, infos))
-    report = next(iter(infos.values()))["episode"]
+def run_online(env: ShuttleParallelEnv, policy: Policy, episode: Episode) -> dict:
+    report = play_episode(env, policy, seed=episode.seed, options=_options(episode)).report
     metrics = dict(report["metrics"])
     metrics["return"] = report["r"]
     return metrics

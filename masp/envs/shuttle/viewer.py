@@ -17,12 +17,12 @@ import functools
 import importlib.util
 import math
 from collections import defaultdict
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from ..episode import Policy, RandomPolicy, play_episode
 from .config import ShuttleConfig
 from .types import WAITING, EpisodeState, Passenger, Shuttle
 
@@ -45,8 +45,6 @@ LOAD_FULL = (30, 30, 30)
 TAB10 = ((31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189),
          (140, 86, 75), (227, 119, 194), (127, 127, 127), (188, 189, 34), (23, 190, 207))
 HEADING_GLYPHS = "^>v<"  # north, east, south, west
-
-Policy = Callable[[dict, dict], dict]
 
 # The optional packages each render mode draws with (import name: pip name); "ansi" needs none.
 RENDER_PACKAGES = {"rgb_array": {"PIL": "pillow"}, "human": {"PIL": "pillow", "matplotlib": "matplotlib"},
@@ -340,38 +338,18 @@ def save_gif(frames: list[np.ndarray], path: str | Path, fps: float = 4) -> Path
 
 def record_episode(env: Any, policy: Policy | None, path: str | Path, seed: int | None = None,
                    max_steps: int | None = None) -> dict | None:
-    """Play one episode from ``env.reset(seed=seed)`` and save its frames, the reset one first, as a GIF.
+    """Play one episode with ``policy`` (the contract of ``masp.envs.episode``; None: uniform random
+    actions seeded from ``seed``) and save its frames, the reset one first, as a GIF.
 
-    ``policy(observations, infos)`` returns ``{agent: action}``; None draws uniform random actions
-    (seeded from ``seed``). Returns the first agent's ``infos[agent]["episode"]`` of the last step
-    (the other agents' differ only in "return"), or None if ``max_steps`` cut the episode short.
+    Returns the env's end-of-episode report (``infos[agent]["episode"]`` of the first agent), or None
+    if ``max_steps`` cut the episode short.
     """
     if getattr(env, "render_mode", None) != "rgb_array":
         raise ValueError(f"record_episode needs an env made with render_mode='rgb_array', "
                          f"got render_mode={getattr(env, 'render_mode', None)!r}")
-    if max_steps is not None and (not isinstance(max_steps, int) or max_steps < 0):
-        raise ValueError(f"max_steps must be None or an integer >= 0, got {max_steps!r}")
-    if policy is None:
-        policy = random_policy(env, seed)
-    observations, infos = env.reset(seed=seed)
-    frames = [env.render()]
-    steps = 0
-    while env.agents and (max_steps is None or steps < max_steps):
-        observations, _, _, _, infos = env.step(policy(observations, infos))
-        frames.append(env.render())
-        steps += 1
+    frames: list[np.ndarray] = []
+    result = play_episode(env, policy or RandomPolicy(), seed=seed, max_steps=max_steps,
+                          on_reset=lambda observations, infos: frames.append(env.render()),
+                          on_step=lambda step: frames.append(env.render()))
     save_gif(frames, path, fps=env.metadata.get("render_fps", 4))
-    if env.agents:
-        return None
-    return next(iter(infos.values()))["episode"]
-
-
-def random_policy(env: Any, seed: int | None) -> Policy:
-    """Uniform random actions from each live agent's (Discrete) action space."""
-    rng = np.random.default_rng(seed)
-
-    def policy(observations: dict, infos: dict) -> dict:
-        return {agent: int(env.action_space(agent).start + rng.integers(env.action_space(agent).n))
-                for agent in env.agents}
-
-    return policy
+    return result.report if result.finished else None
