@@ -56,8 +56,9 @@ from masp.algos.baselines import (
     WaitAwarePolicy,
 )
 from masp.algos.checkpoints import load_arrays
-from masp.algos.policy import GuidedPolicy, Policy
+from masp.algos.policy import GuidedPolicy
 from masp.algos.replan import exact_replanner
+from masp.envs.episode import Policy
 from masp.envs.gym import ShuttleGymEnv
 from masp.envs.shuttle.config import build_config
 from masp.envs.shuttle.env import ShuttleParallelEnv

@@ -1,44 +1,13 @@
-"""The interface every method shares, and the simplest policies.
+"""The guided policy: the published env's reference policy, which follows the paper's guidance.
 
-A policy is reset with the env it will drive (planners read the env's world; learned policies only
-need its spaces) and maps the observations of a step to one action per live shuttle:
-
-    policy.reset(env, seed)
-    actions = policy.act(observations, infos)
-
-Planners steer with the env's path follower, ``masp.envs.shuttle.steering.steer``.
+It keeps the contract every method shares (``masp.envs.episode.Policy``): ``reset(env, seed)``, then
+``act(observations, infos)``.
 """
 
 from __future__ import annotations
 
-from typing import Protocol
-
-import numpy as np
-
 from masp.envs.shuttle.dynamics import target_cell
 from masp.envs.shuttle.env import ShuttleParallelEnv
-
-
-class Policy(Protocol):
-    name: str
-
-    def reset(self, env: ShuttleParallelEnv, seed: int | None = None) -> None: ...
-
-    def act(self, observations: dict, infos: dict) -> dict[str, int]: ...
-
-
-class RandomPolicy:
-    """Uniform random actions (seeded)."""
-
-    name = "random"
-
-    def reset(self, env: ShuttleParallelEnv, seed: int | None = None) -> None:
-        self.env = env
-        self.rng = np.random.default_rng(seed)
-
-    def act(self, observations: dict, infos: dict) -> dict[str, int]:
-        n = self.env.config.n_actions
-        return {agent: int(self.rng.integers(n)) for agent in self.env.agents}
 
 
 class GuidedPolicy:

@@ -9,26 +9,17 @@ string ``"policy:runs/x/ppo_final.zip"``.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
-from masp.algos.baselines import (
-    InsertionDispatcher,
-    NearestPolicy,
-    ReinsertionDispatcher,
-    RollingHorizonPolicy,
-    WaitAwarePolicy,
-)
 from masp.algos.darp.requests import GridRequest
-from masp.algos.policy import GuidedPolicy, Policy, RandomPolicy
+from masp.algos.planners import PLANNERS, make_planner
+from masp.envs.episode import Policy
 from masp.envs.shuttle.config import ShuttleConfig
 from masp.envs.shuttle.types import Passenger
-
-# Planners route themselves; the paper's guidance is a learning aid that would overrule them, so by
-# default they drive with it switched off (the demand does not depend on it).
-PLANNER_ENV = {"guidance": "off", "action_mode": "turn"}  # planners steer themselves
 
 
 @dataclass(frozen=True)
@@ -71,16 +62,11 @@ class OfflineSchedule:
     status: str = "ok"
 
 
-def _rolling(solver: str) -> Callable[[dict], Policy]:
-    def make(options: dict) -> Policy:
-        from masp.algos import replan
-
-        # A step budget keeps re-plans reproducible; time_limit_s is an optional cap that breaks that when it binds.
-        solve = replan.exact_replanner() if solver == "exact" else replan.ortools_replanner(
-            lns_iterations=options.get("lns_iterations", replan.REPLAN_LNS_ITERATIONS),
-            time_limit_s=options.get("time_limit_s"))
-        return RollingHorizonPolicy(solve, f"rolling_{solver}")
-    return make
+def _planner(name: str, options: dict) -> Policy:
+    try:
+        return make_planner(name, **options)
+    except TypeError:
+        raise ValueError(f"method {name!r} takes no option(s) {sorted(options)}") from None
 
 
 # methods whose argument is a trained model's file, with an example of it
@@ -148,17 +134,9 @@ def _ippo(options: dict) -> Policy:
     return _SharedSB3(load_ppo(path), options.get("deterministic", True))
 
 
-# name -> (factory, env overrides)
+# name -> (factory, env overrides): every planner of the registry, then the trained models
 ONLINE: dict[str, tuple[Callable[[dict], Policy], dict]] = {
-    "random": (lambda o: RandomPolicy(), {}),
-    "guided": (lambda o: GuidedPolicy(), {}),
-    "nearest": (lambda o: NearestPolicy(), PLANNER_ENV),
-    "wait_aware": (lambda o: WaitAwarePolicy(), PLANNER_ENV),
-    "dispatch": (lambda o: InsertionDispatcher(), PLANNER_ENV),
-    "reinsert": (lambda o: ReinsertionDispatcher(), PLANNER_ENV),
-    "reinsert_6": (lambda o: ReinsertionDispatcher(orders=6), PLANNER_ENV),
-    "rolling_exact": (_rolling("exact"), PLANNER_ENV),
-    "rolling_ortools": (_rolling("ortools"), PLANNER_ENV),
+    **{name: (functools.partial(_planner, name), planner.env) for name, planner in PLANNERS.items()},
     "policy": (_learned, {}),
     "mappo": (_mappo, {}),
     "ippo": (_ippo, {}),

@@ -1,0 +1,63 @@
+"""Every planner by name: the one registry the evaluator, the demonstration recorder and the trainers
+read. A planner is a policy that routes itself from the env's world (see ``masp.algos.baselines``).
+
+``make_planner(name)`` builds one. ``markov=True`` asks for the variant that acts on the present state
+only, as an expert that labels states a learner visited must (DAgger): the rolling-horizon planners then
+re-plan at every step instead of only when a request appears. OR-Tools is imported only by the
+``rolling_ortools`` planner, when it is built.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+from masp.envs.episode import Policy, RandomPolicy
+
+from .baselines import InsertionDispatcher, NearestPolicy, ReinsertionDispatcher, RollingHorizonPolicy, WaitAwarePolicy
+from .policy import GuidedPolicy
+
+# Planners route themselves; the paper's guidance is a learning aid that would overrule them, so by
+# default they drive with it switched off (the demand does not depend on it), and steer by headings.
+PLANNER_ENV = {"guidance": "off", "action_mode": "turn"}
+
+
+@dataclass(frozen=True)
+class Planner:
+    make: Callable[..., Policy]  # (markov: bool, **options) -> a fresh policy
+    env: dict = field(default_factory=dict)  # env options it drives in by default
+
+
+def _fixed(make: Callable[[], Policy]) -> Callable[..., Policy]:
+    """A planner without options whose actions depend on the present state either way."""
+    return lambda markov=False: make()
+
+
+def _rolling(solver: str) -> Callable[..., Policy]:
+    def make(markov: bool = False, lns_iterations: int | None = None, time_limit_s: float | None = None) -> Policy:
+        from . import replan
+
+        # A step budget keeps re-plans reproducible; time_limit_s is an optional cap that breaks that when it binds.
+        solve = replan.exact_replanner() if solver == "exact" else replan.ortools_replanner(
+            lns_iterations=lns_iterations or replan.REPLAN_LNS_ITERATIONS, time_limit_s=time_limit_s)
+        return RollingHorizonPolicy(solve, f"rolling_{solver}", every_step=markov)
+    return make
+
+
+PLANNERS: dict[str, Planner] = {
+    "random": Planner(_fixed(RandomPolicy)),
+    "guided": Planner(_fixed(GuidedPolicy)),  # follows the paper's guidance, so it drives with it on
+    "nearest": Planner(_fixed(NearestPolicy), PLANNER_ENV),
+    "wait_aware": Planner(_fixed(WaitAwarePolicy), PLANNER_ENV),
+    "dispatch": Planner(_fixed(InsertionDispatcher), PLANNER_ENV),  # keeps routes: not markov
+    "reinsert": Planner(_fixed(ReinsertionDispatcher), PLANNER_ENV),
+    "reinsert_6": Planner(_fixed(lambda: ReinsertionDispatcher(orders=6)), PLANNER_ENV),  # best of 6 orders
+    "rolling_exact": Planner(_rolling("exact"), PLANNER_ENV),  # one shuttle only
+    "rolling_ortools": Planner(_rolling("ortools"), PLANNER_ENV),
+}
+
+
+def make_planner(name: str, markov: bool = False, **options) -> Policy:
+    if name not in PLANNERS:
+        raise ValueError(f"unknown planner {name!r}; choose one of {', '.join(PLANNERS)}")
+    return PLANNERS[name].make(markov=markov, **options)
