@@ -1,16 +1,8 @@
-# MAPPO from scratch on the env of configs/mappo_n4.yaml, with the reward that learns from scratch:
-# the paper's event reward paid to the shuttle that makes the pickup / drop-off (0.2 + speed bonus per
-# pickup, 0.15 + bonus per drop-off, 0.01 per step left at the end). The fleet's own objective (the
-# "service" reward shared by the team) gave one shuttle's move a tiny, noisy credit and the fleet
-# collapsed to "stay" (2.7% served). This is the pure-RL comparison with IPPO (configs/ippo_n4.yaml,
-# same reward, same env, same 700k env steps).
-# Measured (200 episodes): 22.7 W+IV with stop actions, 17.3 with turn actions (the same config without
-# action_mode); IPPO 21.6 and 17.1. From scratch, stop actions learn slower: random stop choices
-# flip between targets, and the event reward comes rarely.
-#
-# Probes (150k env steps, 30 eval episodes): gamma 0.99 / lambda 0.95 (a trip is 10-20 steps; 0.97 /
-# 0.8 was too short to tie a move to its drop-off); entropy 0.01; 5 epochs at lr 1e-3 learned as fast
-# per env step as 10 epochs at 5e-4 or 1e-3 and runs ~1.6x faster (updates, not env steps, dominate).
+# MAPPO from scratch (no warm start) for the 4-shuttle fleet of configs/env/fleet_n4.yaml, on the paper's
+# event reward paid to the shuttle that makes the pickup or drop-off: the pure-RL comparison with IPPO
+# (configs/ippo_n4.yaml: same env, reward and 700k env steps); with env.action_mode: turn, the turn-action run.
+# Run: masp train --config configs/mappo_n4_scratch.yaml; not timed here.
+# Results: README.md, "Fleet results (N = 4"; history: docs/experiments.md, "N = 4: from scratch, and IPPO".
 extends: env/fleet_n4.yaml
 trainer: mappo
 env:

@@ -1,12 +1,12 @@
-# MAPPO (shared actor, centralized critic) for a fleet of 4 shuttles on a 10x10 grid, warm-started by
-# cloning the reinsertion dispatcher into the actor, with the paper's turn actions (forward, left,
-# right, stay). configs/mappo_n4.yaml, with stop actions, supersedes it; IPPO: configs/ippo_n4_turn.yaml.
+# MAPPO for the 4-shuttle fleet of configs/env/fleet_n4.yaml with the paper's turn actions (forward, left,
+# right, stay), warm-started by cloning the one-order reinsertion dispatcher (300 episodes + 4 DAgger
+# rounds): the earlier recipe, superseded by configs/mappo_n4.yaml's stop actions.
+# Run: masp train --config configs/mappo_n4_turn.yaml; not timed here.
+# Results: README.md, "Fleet results (N = 4"; history: docs/experiments.md, "N = 4: turn actions".
 extends: env/fleet_n4.yaml
 trainer: mappo
 env:
   action_mode: turn  # forward / left / right / stay
-# Clone the reinsertion dispatcher (cheapest insertion of every open request, re-planned each step: a
-# Markov expert, so DAgger's labels on states the actor reaches are consistent), then DAgger rounds.
 pretrain:
   expert: reinsert
   n_episodes: 300
@@ -17,9 +17,6 @@ pretrain:
   dagger_rounds: 4
   dagger_episodes: 100
   dagger_epochs: 10
-# Fine-tuning. Measured (100 episodes, previous observation layout): the clone alone 15.7 W+IV; plain
-# MAPPO on top drifted away from it (16.7 after 160 updates, 17.1 after 200); with the cloning loss
-# kept in the actor's objective (bc_coef 0.5) it stays at 15.7-15.8 but does not improve either.
 mappo:
   total_timesteps: 300_000
   n_envs: 8

@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import pytest
 
-from masp.yaml_config import load_yaml
+from masp.yaml_config import load_yaml, parse_yaml
 
 
 def write(path: Path, text: str) -> Path:
@@ -53,3 +54,95 @@ def test_the_wide_n4_config_is_mappo_n4_with_a_bigger_actor():
     assert wide["env"] == base["env"]
     assert wide["mappo"] == {**base["mappo"], "hidden_sizes": [512, 512, 512], "actor_agent_id": True}
     assert wide["pretrain"] == {**base["pretrain"], "epochs": 20, "dagger_epochs": 8}
+
+
+# The configs in configs/ and what each extends (None: it starts from nothing). A config that varies another
+# extends it and states only what differs; one that cannot (it would inherit keys it must not have) extends
+# the env it trains in. A new config needs an entry here.
+ROOT = Path(__file__).resolve().parents[1]
+CONFIGS = ROOT / "configs"
+BASES = {
+    "paper.yaml": None,
+    "paper_quick.yaml": "paper.yaml",
+    "corrected_full.yaml": None,
+    "env/fleet_n4.yaml": None,
+    "mappo_n4.yaml": "env/fleet_n4.yaml",
+    "mappo_n2.yaml": "mappo_n4.yaml",
+    "mappo_n8.yaml": "mappo_n4.yaml",
+    "mappo_n4_seed1.yaml": "mappo_n4.yaml",
+    "mappo_n4_wide.yaml": "mappo_n4.yaml",
+    "mappo_n4_turn.yaml": "env/fleet_n4.yaml",
+    "mappo_n4_scratch.yaml": "env/fleet_n4.yaml",
+    "ippo_n4.yaml": "env/fleet_n4.yaml",
+    "ippo_n4_turn.yaml": "ippo_n4.yaml",
+}
+
+
+def config_names() -> list[str]:
+    return sorted(p.relative_to(CONFIGS).as_posix() for p in CONFIGS.rglob("*.yaml"))
+
+
+def raw(name: str) -> dict:
+    return parse_yaml((CONFIGS / name).read_text(encoding="utf-8"))
+
+
+def test_every_config_names_its_base():
+    assert config_names() == sorted(BASES)
+    for name, base in BASES.items():
+        named = raw(name).get("extends")
+        resolved = None if named is None else ((CONFIGS / name).parent / named).resolve()
+        assert resolved == (None if base is None else (CONFIGS / base).resolve()), name
+
+
+def repeated(own: dict, base: dict, prefix: str = "") -> list[str]:
+    """The keys of ``own`` whose value is the one ``base`` already has (mappings compared key by key)."""
+    found = []
+    for key, value in own.items():
+        if key == "extends" or key not in base:
+            continue
+        if isinstance(value, dict) and isinstance(base[key], dict):
+            found += repeated(value, base[key], f"{prefix}{key}.")
+        elif value == base[key] and type(value) is type(base[key]):
+            found.append(prefix + key)
+    return found
+
+
+@pytest.mark.parametrize("name", sorted(n for n, b in BASES.items() if b))
+def test_a_config_does_not_repeat_its_base(name):
+    assert repeated(raw(name), load_yaml(CONFIGS / BASES[name])) == []
+
+
+def header(name: str) -> list[str]:
+    lines = (CONFIGS / name).read_text(encoding="utf-8").splitlines()
+    return lines[:next(i for i, line in enumerate(lines) if not line.startswith("#"))]
+
+
+@pytest.mark.parametrize("name", sorted(BASES))
+def test_a_config_starts_with_a_short_header_and_holds_no_notebook(name):
+    """What it trains and where, how to run it and how long it takes, where its results are: in at most 6
+    lines. The history of experiments lives in docs/experiments.md, not in comments."""
+    lines = header(name)
+    assert 3 <= len(lines) <= 6, f"{name}: a header of {len(lines)} lines"
+    text = " ".join(line.lstrip("# ") for line in lines)
+    if not name.startswith("env/"):
+        assert f"configs/{name}" in text and "Run:" in text, f"{name}: the header says how to run it"
+        assert "minutes" in text or "not timed" in text, f"{name}: the header says how long it takes"
+    sections = re.findall(r'docs/experiments\.md, "([^"]+)"', text)
+    assert sections, f"{name}: the header names its section of docs/experiments.md"
+    headings = {line.lstrip("#").strip() for line in (ROOT / "docs" / "experiments.md").read_text().splitlines()
+                if line.startswith("#")}
+    assert set(sections) <= headings, f"{name}: no such section in docs/experiments.md"
+    body = (CONFIGS / name).read_text(encoding="utf-8").splitlines()[len(lines):]
+    assert [line for line in body if line.lstrip().startswith("#")] == [], f"{name}: comments past the header"
+
+
+def test_the_derived_configs_differ_from_their_base_where_they_say():
+    n4, n2, n8 = (load_yaml(CONFIGS / f"mappo_n{n}.yaml") for n in (4, 2, 8))
+    assert {k: v for k, v in n2["env"].items() if n4["env"][k] != v} == {
+        "n_shuttles": 2, "start_cells": [[2, 5], [7, 5]], "initial_requests": 2, "poisson_rate": 0.2}
+    assert (n2["pretrain"], n2["mappo"]) == (n4["pretrain"], n4["mappo"])
+    assert n8["env"]["grid_size"] == 20 and n8["env"]["n_shuttles"] == 8 and n8["mappo"] == n4["mappo"]
+    paper, quick = load_yaml(CONFIGS / "paper.yaml"), load_yaml(CONFIGS / "paper_quick.yaml")
+    assert {k: v for k, v in quick.items() if k != "stages"} == {k: v for k, v in paper.items() if k != "stages"}
+    assert [s["ent_coef"] for s in quick["stages"]] == [s["ent_coef"] for s in paper["stages"]]
+    assert sum(s["timesteps"] for s in quick["stages"]) == 327_680
