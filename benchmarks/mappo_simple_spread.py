@@ -18,7 +18,8 @@ import time
 import numpy as np
 from pettingzoo.mpe import simple_spread_v3
 
-from masp.algos.mappo import MAPPO, MAPPOConfig, RandomPolicy, evaluate_policy
+from masp.algos.mappo import MAPPO, MAPPOConfig, evaluate_policy
+from masp.envs.episode import RandomPolicy
 
 
 def make_env(max_cycles: int) -> simple_spread_v3.parallel_env:
@@ -53,7 +54,7 @@ def main() -> None:
     )
     trainer = MAPPO(env_fn, config)
     eval_seed = 10_000 + args.seed  # evaluation episodes differ from the training seeds
-    random_return = evaluate_policy(env_fn, RandomPolicy(trainer.spec), args.eval_episodes, seed=eval_seed)
+    random_return = evaluate_policy(env_fn, RandomPolicy(), args.eval_episodes, seed=eval_seed)
 
     start = time.perf_counter()
     history = trainer.train()

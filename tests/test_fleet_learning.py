@@ -9,7 +9,8 @@ import pytest
 import torch
 
 from masp.algos.demonstrations import make_expert, record_fleet
-from masp.algos.mappo import MAPPO, MAPPOConfig, MAPPOPolicy, RandomPolicy, evaluate_policy, inspect_env
+from masp.algos.mappo import MAPPO, MAPPOConfig, MAPPOPolicy, evaluate_policy
+from masp.envs.episode import RandomPolicy
 from masp.envs.shuttle.env import ShuttleParallelEnv
 from masp.train import FleetPretrainConfig, check_config, pretrain_mappo, shuttle_env_factory
 
@@ -33,7 +34,7 @@ def small_config(**overrides) -> MAPPOConfig:
 def test_short_mappo_run_beats_random_policy():
     env_fn = shuttle_env_factory(SMALL_FLEET)
     trainer = MAPPO(env_fn, small_config())
-    random_return = evaluate_policy(env_fn, RandomPolicy(trainer.spec), n_episodes=40, seed=10_000)
+    random_return = evaluate_policy(env_fn, RandomPolicy(), n_episodes=40, seed=10_000)
     trainer.train()
     trainer.close()
     trained_return = evaluate_policy(env_fn, trainer.policy(deterministic=True), n_episodes=40, seed=10_000)
@@ -49,8 +50,7 @@ def test_zero_shuttles_is_rejected():
 
 
 def test_policy_on_an_env_with_another_observation_size_is_rejected():
-    spec = inspect_env(ShuttleParallelEnv(**SMALL_FLEET))
-    policy = RandomPolicy(spec)
+    policy = MAPPO(shuttle_env_factory(SMALL_FLEET), small_config()).policy()
     other = ShuttleParallelEnv(**{**SMALL_FLEET, "max_waiting_observed": 5})
     observations, _ = other.reset(seed=0)
     with pytest.raises(ValueError, match="expected"):

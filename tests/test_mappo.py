@@ -18,12 +18,12 @@ from masp.algos.mappo import (
     EnvSpec,
     MAPPOConfig,
     MAPPOPolicy,
-    RandomPolicy,
     ValueNormalizer,
     compute_gae,
     evaluate_policy,
     inspect_env,
 )
+from masp.envs.episode import RandomPolicy, play_episode
 
 LEFT, STAY, RIGHT = 0, 1, 2
 
@@ -138,7 +138,7 @@ def test_learns_to_beat_random_policy():
     trainer = MAPPO(env_fn, config)
     trainer.train()
     trainer.close()
-    random_return = evaluate_policy(env_fn, RandomPolicy(trainer.spec), n_episodes=100, seed=1000)
+    random_return = evaluate_policy(env_fn, RandomPolicy(), n_episodes=100, seed=1000)
     trained_return = evaluate_policy(env_fn, trainer.policy(deterministic=True), n_episodes=100, seed=1000)
     # Random walkers rarely meet their targets (about -3.3); walking straight there scores about +0.3.
     assert trained_return > random_return + 2.0, (random_return, trained_return)
@@ -151,7 +151,7 @@ def test_learns_with_action_masks_agent_ids_and_agent_specific_critic():
     trainer = MAPPO(env_fn, config)
     trainer.train()
     trainer.close()
-    random_return = evaluate_policy(env_fn, RandomPolicy(trainer.spec), n_episodes=100, seed=1000)
+    random_return = evaluate_policy(env_fn, RandomPolicy(), n_episodes=100, seed=1000)
     trained_return = evaluate_policy(env_fn, trainer.policy(deterministic=False), n_episodes=100, seed=1000)
     assert trained_return > random_return + 1.0, (random_return, trained_return)
 
@@ -266,10 +266,7 @@ def test_masked_actions_are_never_sampled():
     env = LineTargets(masked=True, strict_masks=True)
     policy = trainer.policy(deterministic=False)
     for episode in range(20):
-        observations, infos = env.reset(seed=episode)
-        policy.reset(episode)
-        while env.agents:
-            observations, _, _, _, infos = env.step(policy.act(observations, infos))
+        play_episode(env, policy, seed=episode)
 
 
 def test_mask_that_forbids_every_action_raises_naming_agent_and_step():
@@ -386,9 +383,9 @@ def test_policy_wrapper_and_evaluation_interface():
     actions = greedy.act(observations, infos)
     assert set(actions) == set(env.possible_agents) and all(isinstance(a, int) for a in actions.values())
     sampled = trainer.policy(deterministic=False)
-    sampled.reset(7)
+    sampled.reset(env, 7)
     first = [sampled.act(observations, infos) for _ in range(10)]
-    sampled.reset(7)
+    sampled.reset(env, 7)
     assert first == [sampled.act(observations, infos) for _ in range(10)]
     value = evaluate_policy(LineTargets, greedy, n_episodes=3)
     assert isinstance(value, float) and -10.0 <= value <= 1.0
@@ -493,7 +490,7 @@ def test_learns_pettingzoo_simple_spread():
     trainer = MAPPO(env_fn, MAPPOConfig(total_timesteps=80_000, n_envs=32, n_steps=25, progress_bar=False))
     trainer.train()
     trainer.close()
-    random_return = evaluate_policy(env_fn, RandomPolicy(trainer.spec), n_episodes=50, seed=1000)
+    random_return = evaluate_policy(env_fn, RandomPolicy(), n_episodes=50, seed=1000)
     trained_return = evaluate_policy(env_fn, trainer.policy(deterministic=True), n_episodes=50, seed=1000)
     # About -26.5 for random; the full benchmark (400k steps) reaches about -18.
     assert trained_return > random_return + 3.0, (random_return, trained_return)

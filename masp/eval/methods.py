@@ -87,21 +87,6 @@ def _learned(options: dict) -> Policy:
     return LearnedPolicy.load(path, deterministic=options.get("deterministic", True))
 
 
-class CheckpointedPolicy:
-    """A trained multi-agent policy behind the shared interface (its own reset takes only a seed)."""
-
-    def __init__(self, name: str, policy) -> None:
-        self.name, self.policy = name, policy
-
-    def reset(self, env, seed: int | None = None) -> None:
-        self.env = env
-        if hasattr(self.policy, "reset"):
-            self.policy.reset(seed)
-
-    def act(self, observations: dict, infos: dict) -> dict[str, int]:
-        return self.policy.act(observations, infos)
-
-
 class _SharedSB3:
     """An IPPO model: one SB3 policy applied to every live shuttle's observation."""
 
@@ -123,8 +108,7 @@ def _mappo(options: dict) -> Policy:
     from masp.algos.mappo import MAPPOPolicy
 
     path = _needs_path("mappo", options, "runs/<run>/mappo_final.pt")
-    policy = MAPPOPolicy.from_checkpoint(path, deterministic=options.get("deterministic", True))
-    return CheckpointedPolicy("mappo", policy)
+    return MAPPOPolicy.from_checkpoint(path, deterministic=options.get("deterministic", True))
 
 
 def _ippo(options: dict) -> Policy:

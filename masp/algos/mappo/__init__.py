@@ -13,13 +13,14 @@ Reading order, one file at a time:
   * ``networks``: the actor, the critic and the value normaliser;
   * ``trainer``: ``MAPPO``, top to bottom: rollout, GAE, update, then cloning, the loop, checkpoints;
   * ``checkpoint``: the checkpoint file format, read without unpickling;
-  * ``policy``: ``MAPPOPolicy`` (a trained actor), ``RandomPolicy`` and ``evaluate_policy``.
+  * ``policy``: ``MAPPOPolicy`` (a trained actor behind the ``masp.envs.episode`` policy contract) and
+    ``evaluate_policy``.
 """
 
 from .checkpoint import CHECKPOINT_FORMAT, CHECKPOINT_VERSION, convert_legacy_checkpoint
 from .config import MAPPOConfig
 from .networks import MASKED_LOGIT, Actor, Critic, ValueNormalizer
-from .policy import MAPPOPolicy, RandomPolicy, evaluate_policy
+from .policy import MAPPOPolicy, evaluate_policy
 from .trainer import MAPPO, Rollout, compute_gae
 from .vec_env import EnvFn, EnvSpec, SubprocParallelVecEnv, SyncParallelVecEnv, VecStep, inspect_env, read_observations
 
@@ -34,7 +35,6 @@ __all__ = [
     "EnvSpec",
     "MAPPOConfig",
     "MAPPOPolicy",
-    "RandomPolicy",
     "Rollout",
     "SubprocParallelVecEnv",
     "SyncParallelVecEnv",

@@ -1,5 +1,5 @@
-"""Trained and random policies for a ParallelEnv, loaded from a checkpoint or handed over by the
-trainer, and ``evaluate_policy``: the mean episode return of a policy."""
+"""A trained MAPPO actor as a ``masp.envs.episode.Policy``, loaded from a checkpoint or handed over by
+the trainer, and ``evaluate_policy``: the mean episode return of any such policy."""
 
 from __future__ import annotations
 
@@ -10,6 +10,8 @@ from typing import Any
 import numpy as np
 import torch
 
+from masp.envs.episode import Policy, Step, play_episode
+
 from ..checkpoints import one_line
 from .checkpoint import checkpoint_spec, read_checkpoint
 from .config import MAPPOConfig
@@ -18,7 +20,7 @@ from .vec_env import EnvFn, EnvSpec, read_observations
 
 
 class MAPPOPolicy:
-    """Drives a ParallelEnv with a trained shared actor: ``reset(seed)``, then ``act(obs, infos)``."""
+    """Drives a ParallelEnv with a trained shared actor: ``reset(env, seed)``, then ``act(obs, infos)``."""
 
     def __init__(self, actor: Actor, spec: EnvSpec, agent_id: bool, deterministic: bool = False):
         self.actor = actor.eval()
@@ -44,7 +46,8 @@ class MAPPOPolicy:
             raise ValueError(f"checkpoint {path} is damaged ({one_line(err)})") from None
         return cls(actor, spec, config.actor_agent_id, deterministic)
 
-    def reset(self, seed: int | None = None) -> None:
+    def reset(self, env: Any, seed: int | None = None) -> None:
+        # The actor needs nothing of the env beyond its observations: only the sampling is seeded.
         self.rng.manual_seed(0 if seed is None else seed)
         self.t = 0
 
@@ -63,25 +66,7 @@ class MAPPOPolicy:
         return {agent: int(a) for agent, a in zip(self.spec.agents, actions.tolist())}
 
 
-class RandomPolicy:
-    """Uniform over the allowed actions: the baseline a trained policy has to beat."""
-
-    def __init__(self, spec: EnvSpec):
-        self.spec = spec
-        self.rng = np.random.default_rng(0)
-        self.t = 0
-
-    def reset(self, seed: int | None = None) -> None:
-        self.rng = np.random.default_rng(seed)
-        self.t = 0
-
-    def act(self, observations: dict, infos: dict | None = None) -> dict[str, int]:
-        _, mask = read_observations(self.spec, observations, f"policy step {self.t}")
-        self.t += 1
-        return {agent: int(self.rng.choice(np.flatnonzero(m))) for agent, m in zip(self.spec.agents, mask)}
-
-
-def evaluate_policy(env_fn: EnvFn, policy: Any, n_episodes: int = 10, seed: int = 0) -> float:
+def evaluate_policy(env_fn: EnvFn, policy: Policy, n_episodes: int = 10, seed: int = 0) -> float:
     """Mean episode return (summed over steps, averaged over agents) of ``policy`` over k episodes.
 
     Episode k resets the env and the policy with ``seed + k``, so two policies evaluated with the same
@@ -90,19 +75,19 @@ def evaluate_policy(env_fn: EnvFn, policy: Any, n_episodes: int = 10, seed: int 
     if n_episodes < 1:
         raise ValueError(f"n_episodes must be >= 1, got {n_episodes}")
     env = env_fn()
-    returns = []
     try:
-        for episode in range(n_episodes):
-            observations, infos = env.reset(seed=seed + episode)
-            policy.reset(seed + episode)
-            total = defaultdict(float)
-            while env.agents:
-                observations, rewards, terms, truncs, infos = env.step(policy.act(observations, infos))
-                for agent, reward in rewards.items():
-                    total[agent] += float(reward)
-                if any(terms.values()) or any(truncs.values()):
-                    break
-            returns.append(float(np.mean([total[a] for a in env.possible_agents])))
+        returns = [_episode_return(env, policy, seed + episode) for episode in range(n_episodes)]
     finally:
         env.close()
     return float(np.mean(returns))
+
+
+def _episode_return(env: Any, policy: Policy, seed: int) -> float:
+    totals = defaultdict(float)
+
+    def add_rewards(step: Step) -> None:
+        for agent, reward in step.rewards.items():
+            totals[agent] += float(reward)
+
+    play_episode(env, policy, seed, on_step=add_rewards)
+    return float(np.mean([totals[agent] for agent in env.possible_agents]))
