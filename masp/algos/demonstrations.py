@@ -37,13 +37,12 @@ import dataclasses
 import itertools
 import json
 import math
-import os
-import tempfile
 import warnings
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
+import gymnasium
 import numpy as np
 from imitation.data.types import TrajectoryWithRew
 from tqdm.auto import tqdm
@@ -58,10 +57,11 @@ from masp.algos.baselines import (
 from masp.algos.checkpoints import load_arrays
 from masp.algos.policy import GuidedPolicy
 from masp.algos.replan import exact_replanner
-from masp.envs.episode import Policy
+from masp.envs.episode import Policy, Step, play_episode
 from masp.envs.gym import ShuttleGymEnv
 from masp.envs.shuttle.config import build_config
 from masp.envs.shuttle.env import ShuttleParallelEnv
+from masp.outputs import atomic_write
 
 FORMAT_NAME = "masp-demonstrations"
 FORMAT_VERSION = 1
@@ -86,18 +86,24 @@ def make_expert(name: str) -> Policy:
     return EXPERTS[name]()
 
 
+def observation_part(observation: Any) -> Any:
+    """What a learner without action masking sees of an observation: a masked dict observation's
+    ``"observation"`` entry (the mask is derived from the env state), anything else as it is."""
+    return observation["observation"] if isinstance(observation, dict) else observation
+
+
+def observation_space_part(space: Any) -> Any:
+    """The space of ``observation_part``'s values for observations of ``space``."""
+    return space["observation"] if isinstance(space, gymnasium.spaces.Dict) else space
+
+
 def observation_array(obs: Any) -> np.ndarray:
-    """The flat observation a learner sees: the ``"observation"`` entry of a masked dict observation."""
-    if isinstance(obs, dict):
-        obs = obs["observation"]
-    return np.asarray(obs, dtype=np.float32)
+    """The flat float32 observation a learner sees (``observation_part``)."""
+    return np.asarray(observation_part(obs), dtype=np.float32)
 
 
 def observation_size(env: ShuttleGymEnv) -> int:
-    space = env.observation_space
-    if hasattr(space, "spaces") and "observation" in space.spaces:
-        space = space.spaces["observation"]
-    return int(np.prod(space.shape))
+    return int(np.prod(observation_space_part(env.observation_space).shape))
 
 
 # --------------------------------------------------------------------------------------------------
@@ -105,50 +111,77 @@ def observation_size(env: ShuttleGymEnv) -> int:
 # --------------------------------------------------------------------------------------------------
 
 
+class LabellingPolicy:
+    """Executes one policy's actions and keeps another's as the labels: what DART and DAgger record.
+
+    ``labeller`` (the expert) is asked at every step and its actions are kept in ``labels``; the
+    ``executor``'s actions (the labeller's own when None; DAgger: the learner's, Ross et al. 2011) are
+    executed, each replaced by a uniformly random one with probability ``noise`` (DART, Laskey et al.
+    2017), so the data shows how the expert recovers from states it would never reach itself. The noise
+    draws from ``rng`` across episodes, or with ``rng=None`` from a generator seeded with each episode's
+    seed (so episodes can be recorded in any order, by any worker).
+    """
+
+    def __init__(self, labeller: Policy, executor: Policy | None = None, noise: float = 0.0,
+                 rng: np.random.Generator | None = None) -> None:
+        if not 0.0 <= noise < 1.0:
+            raise ValueError(f"noise must be in [0, 1), got {noise!r}")
+        self.labeller, self.executor, self.noise, self.shared_rng = labeller, executor, noise, rng
+        self.labels: dict[str, int] = {}
+
+    def reset(self, env: Any, seed: int | None = None) -> None:
+        self.env = env
+        for driver in (self.labeller, self.executor):
+            if driver is not None:
+                driver.reset(env, seed)
+        self.rng = self.shared_rng if self.shared_rng is not None else np.random.default_rng(seed)
+
+    def act(self, observations: dict, infos: dict) -> dict[str, int]:
+        self.labels = {agent: int(action) for agent, action in self.labeller.act(observations, infos).items()}
+        executed = self.labels if self.executor is None else self.executor.act(observations, infos)
+        return {agent: self._perturbed(agent, int(executed[agent])) for agent in self.env.agents}
+
+    def _perturbed(self, agent: str, action: int) -> int:
+        if self.noise and self.rng.random() < self.noise:
+            return int(self.rng.integers(self.env.action_space(agent).n))
+        return action
+
+
 def rollout_policy(env_kwargs: dict, policy: Policy, n_episodes: int, seed: int,
                    env: ShuttleGymEnv | None = None, noise: float = 0.0,
                    executor: Policy | None = None) -> list[TrajectoryWithRew]:
-    """Play ``n_episodes`` episodes (seeds ``seed``, ``seed + 1``, ...) with a Policy-protocol policy.
+    """Play ``n_episodes`` episodes (seeds ``seed``, ``seed + 1``, ...) of one shuttle with a policy.
 
     Each action is stored with the observation it was taken in (the published recorder paired it with
-    the next one; spec §8.4). The final info holds the episode report (``info["episode"]["metrics"]``).
-    With ``noise`` > 0, a uniformly random action is *executed* with that probability while the
-    policy's own action is *stored* (DART, Laskey et al. 2017): the data then shows how the expert
-    recovers from states it would never reach itself, which a cloned policy will visit.
-    With an ``executor`` (DAgger, Ross et al. 2011) the executor's action is executed and ``policy``
-    only labels the states the executor visits; rewards are then the executor's.
+    the next one; spec §8.4); infos are ``ShuttleGymEnv``'s (with ``action_mask``), the final one holds
+    the episode report (``info["episode"]["metrics"]``). ``noise`` and ``executor``: see
+    ``LabellingPolicy`` (``policy`` labels); rewards are those of the executed actions. The noise draws
+    from one generator seeded ``seed`` for all the episodes.
     """
-    if not 0.0 <= noise < 1.0:
-        raise ValueError(f"noise must be in [0, 1), got {noise!r}")
-    rng = np.random.default_rng(seed)
     if not isinstance(n_episodes, int) or n_episodes < 1:
         raise ValueError(f"n_episodes must be a positive integer, got {n_episodes!r}")
-    env = env or ShuttleGymEnv(**env_kwargs)
-    agent = env.agent
-    trajectories = []
-    for episode in range(n_episodes):
-        episode_seed = seed + episode
-        obs, info = env.reset(seed=episode_seed)
-        policy.reset(env.parallel, episode_seed)
-        if executor is not None:
-            executor.reset(env.parallel, episode_seed)
-        observations, actions, rewards, infos = [observation_array(obs)], [], [], []
-        terminated = truncated = False
-        while not (terminated or truncated):
-            action = int(policy.act({agent: obs}, {agent: info})[agent])
-            executed = action if executor is None else int(executor.act({agent: obs}, {agent: info})[agent])
-            if noise and rng.random() < noise:
-                executed = int(rng.integers(env.action_space.n))
-            obs, reward, terminated, truncated, info = env.step(executed)
-            observations.append(observation_array(obs))
-            actions.append(action)
-            rewards.append(reward)
-            infos.append(info)
-        trajectories.append(TrajectoryWithRew(
-            obs=np.stack(observations), acts=np.asarray(actions, dtype=np.int64),
-            infos=np.array(infos, dtype=object), terminal=bool(terminated),
-            rews=np.asarray(rewards, dtype=np.float32)))
-    return trajectories
+    driver = LabellingPolicy(policy, executor, noise, np.random.default_rng(seed))
+    parallel = (env or ShuttleGymEnv(**env_kwargs)).parallel
+    return [_trajectory(parallel, driver, seed + episode) for episode in range(n_episodes)]
+
+
+def _trajectory(env: ShuttleParallelEnv, driver: LabellingPolicy, seed: int) -> TrajectoryWithRew:
+    """One episode of ``driver`` in a one-shuttle env, as a trajectory of the labels."""
+    agent = env.possible_agents[0]
+    observations, actions, rewards, infos, terminated = [], [], [], [], [False]
+
+    def on_step(step: Step) -> None:
+        observations.append(observation_array(step.next_observations[agent]))
+        actions.append(driver.labels[agent])
+        rewards.append(step.rewards[agent])
+        infos.append({**step.next_infos[agent], "action_mask": env.action_masks()[agent]})
+        terminated.append(step.terminations[agent])
+
+    play_episode(env, driver, seed, on_step=on_step,
+                 on_reset=lambda first, _: observations.append(observation_array(first[agent])))
+    return TrajectoryWithRew(obs=np.stack(observations), acts=np.asarray(actions, dtype=np.int64),
+                             infos=np.array(infos, dtype=object), terminal=bool(terminated[-1]),
+                             rews=np.asarray(rewards, dtype=np.float32))
 
 
 def record_fleet(env_kwargs: dict, policy: Policy | str, n_episodes: int, seed: int, noise: float = 0.0,
@@ -158,13 +191,10 @@ def record_fleet(env_kwargs: dict, policy: Policy | str, n_episodes: int, seed: 
 
     Returns ``obs`` (steps, shuttles, D), ``masks`` (steps, shuttles, A; all ones without action masks)
     and ``actions`` (steps, shuttles), plus ``mean_service``, the W+IV of each episode. ``noise`` and
-    ``executor`` as in ``rollout_policy``: each shuttle's executed action is randomised with
-    probability ``noise``, and with an ``executor`` its actions are executed instead of ``policy``'s.
-    Episode ``i`` is seeded ``seed + i`` (demand and noise), so ``workers`` processes (a planner named
-    by its ``EXPERTS`` name, no executor) record exactly what one does. ``progress``: a bar over episodes.
+    ``executor``: see ``LabellingPolicy`` (``policy`` labels). Episode ``i`` is seeded ``seed + i``
+    (demand and noise), so ``workers`` processes (a planner named by its ``EXPERTS`` name, no executor)
+    record exactly what one does. ``progress``: a bar over episodes.
     """
-    if not 0.0 <= noise < 1.0:
-        raise ValueError(f"noise must be in [0, 1), got {noise!r}")
     if not isinstance(workers, int) or workers < 1:
         raise ValueError(f"workers must be an integer >= 1, got {workers!r}")
     if workers > 1 and n_episodes > 1 and (not isinstance(policy, str) or executor is not None):
@@ -172,54 +202,50 @@ def record_fleet(env_kwargs: dict, policy: Policy | str, n_episodes: int, seed: 
     bar = tqdm(total=n_episodes, desc=f"record {policy if isinstance(policy, str) else 'episodes'}",
                unit="episode", disable=not progress, leave=False)
     if workers > 1 and n_episodes > 1:
-        from concurrent.futures import ProcessPoolExecutor
-
-        # Small chunks, so the bar moves and the workers finish together.
-        chunk = min(RECORD_CHUNK_EPISODES, math.ceil(n_episodes / workers))
-        bounds = [*range(0, n_episodes, chunk), n_episodes]
-        chunks = list(itertools.pairwise(bounds))
-        sizes = [end - first for first, end in chunks]
-        parts = []
-        with ProcessPoolExecutor(min(workers, len(chunks))) as pool, bar:
-            recorded = pool.map(record_fleet, [env_kwargs] * len(chunks), [policy] * len(chunks), sizes,
-                                [seed + first for first, _ in chunks], [noise] * len(chunks))
-            for size, part in zip(sizes, recorded, strict=True):
-                parts.append(part)
-                bar.update(size)
-        return {key: np.concatenate([part[key] for part in parts]) for key in parts[0]}
-    if isinstance(policy, str):
-        policy = make_expert(policy)
+        return _record_fleet_in_workers(env_kwargs, policy, n_episodes, seed, noise, workers, bar)
+    driver = LabellingPolicy(make_expert(policy) if isinstance(policy, str) else policy, executor, noise)
     env = ShuttleParallelEnv(**env_kwargs)
-    n_actions = env.config.n_actions
+    all_allowed = np.ones(env.config.n_actions, np.int8)
     obs_rows, mask_rows, action_rows, services = [], [], [], []
-    for episode in range(n_episodes):
-        observations, infos = env.reset(seed=seed + episode)
-        rng = np.random.default_rng(seed + episode)
-        for driver in (policy, executor):
-            if driver is not None:
-                driver.reset(env, seed + episode)
-        while env.agents:
-            agents = env.possible_agents
-            labels = policy.act(observations, infos)
-            executed = labels if executor is None else executor.act(observations, infos)
-            executed = {a: int(rng.integers(n_actions)) if noise and rng.random() < noise else int(executed[a])
-                        for a in agents}
-            obs_rows.append(np.stack([observation_array(observations[a]) for a in agents]))
-            mask_rows.append(np.stack([observations[a]["action_mask"] if isinstance(observations[a], dict)
-                                       else np.ones(n_actions, np.int8) for a in agents]))
-            action_rows.append([int(labels[a]) for a in agents])
-            observations, _, _, _, infos = env.step(executed)
-        services.append(infos[env.possible_agents[0]]["episode"]["metrics"]["mean_service"])
-        bar.update()
-    bar.close()
+
+    def on_step(step: Step) -> None:
+        agents = env.possible_agents
+        obs_rows.append(np.stack([observation_array(step.observations[a]) for a in agents]))
+        mask_rows.append(np.stack([step.observations[a]["action_mask"] if isinstance(step.observations[a], dict)
+                                   else all_allowed for a in agents]))
+        action_rows.append([driver.labels[a] for a in agents])
+
+    with bar:
+        for episode in range(n_episodes):
+            result = play_episode(env, driver, seed + episode, on_step=on_step)
+            services.append(result.infos[env.possible_agents[0]]["episode"]["metrics"]["mean_service"])
+            bar.update()
     return {"obs": np.stack(obs_rows).astype(np.float32), "masks": np.stack(mask_rows).astype(np.float32),
             "actions": np.asarray(action_rows, np.int64), "mean_service": np.asarray(services, np.float64)}
+
+
+def _record_fleet_in_workers(env_kwargs: dict, expert: str, n_episodes: int, seed: int, noise: float, workers: int,
+                             bar) -> dict[str, np.ndarray]:
+    from concurrent.futures import ProcessPoolExecutor
+
+    # Small chunks, so the bar moves and the workers finish together.
+    chunk = min(RECORD_CHUNK_EPISODES, math.ceil(n_episodes / workers))
+    chunks = list(itertools.pairwise([*range(0, n_episodes, chunk), n_episodes]))
+    sizes = [end - first for first, end in chunks]
+    parts = []
+    with ProcessPoolExecutor(min(workers, len(chunks))) as pool, bar:
+        recorded = pool.map(record_fleet, [env_kwargs] * len(chunks), [expert] * len(chunks), sizes,
+                            [seed + first for first, _ in chunks], [noise] * len(chunks))
+        for size, part in zip(sizes, recorded, strict=True):
+            parts.append(part)
+            bar.update(size)
+    return {key: np.concatenate([part[key] for part in parts]) for key in parts[0]}
 
 
 def record_expert(env_kwargs: dict, policy: Policy | str, n_episodes: int, seed: int,
                   noise: float = 0.0) -> list[TrajectoryWithRew]:
     """Demonstrations of a planner (a Policy or one of ``EXPERTS``' names) in ``ShuttleGymEnv(**env_kwargs)``;
-    ``noise``: see ``rollout_policy``."""
+    ``noise``: see ``LabellingPolicy``."""
     if isinstance(policy, str):
         policy = make_expert(policy)
     return rollout_policy(env_kwargs, policy, n_episodes, seed, noise=noise)
@@ -252,19 +278,6 @@ def _json_default(value: Any) -> Any:
     if isinstance(value, np.generic):
         return value.item()
     raise TypeError(f"cannot store a {type(value).__name__} in a demonstration's infos")
-
-
-def _atomic_write(path: Path, write: Callable[[Path], None]) -> None:
-    """Write through a temporary file in the same folder, so a failure never leaves a half file."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
-    try:
-        write(Path(tmp))
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def env_spaces(env_kwargs: dict) -> tuple[int, int]:
@@ -316,8 +329,8 @@ def save_demonstrations(path: str | Path, trajs: Sequence[TrajectoryWithRew], me
         with open(tmp, "wb") as f:
             np.savez_compressed(f, **arrays)
 
-    _atomic_write(npz_path, write_npz)
-    _atomic_write(json_path, lambda tmp: tmp.write_text(json.dumps(sidecar, indent=2, default=_json_default)))
+    atomic_write(npz_path, write_npz)
+    atomic_write(json_path, lambda tmp: tmp.write_text(json.dumps(sidecar, indent=2, default=_json_default)))
     return npz_path
 
 

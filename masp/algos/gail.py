@@ -39,8 +39,9 @@ What differs from the published scripts (spec §8), and why:
   made the clone worse (W+IV 28.5 -> 39.3 on 100 episodes).
 
 Reading order: configuration -> environments -> expert data -> model and discriminator -> stage
-hyper-parameters -> per-rollout monitor -> ``train`` (stages, checkpoints, resume) -> curves ->
-``LearnedPolicy`` and evaluation.
+hyper-parameters -> cloning stages (``masp.algos.cloning``) and the per-rollout monitor -> ``train``
+(resume, discriminator, expert data, the stage loop, final save and evaluation) -> ``LearnedPolicy``
+and evaluation.
 
 Outputs of ``train(config, run_dir)``: ``config.yaml``; ``demonstrations.npz/.json``;
 ``stage_{k}_{algo}.zip`` (+ ``stage_{k}_{algo}_discriminator.pt`` once a GAIL stage ran);
@@ -53,11 +54,11 @@ from __future__ import annotations
 import csv
 import json
 import math
-import os
+import operator
 import re
-import tempfile
 import time
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -82,8 +83,10 @@ from tqdm.auto import tqdm
 
 from masp.envs.gym import ShuttleGymEnv
 from masp.envs.shuttle.config import build_config
+from masp.outputs import atomic_write, write_curves
 from masp.yaml_config import load_yaml
 
+from . import cloning
 from . import demonstrations as demos
 from .checkpoints import load_ppo, load_tensors
 
@@ -228,10 +231,10 @@ class ObservationOnly(gymnasium.ObservationWrapper):
 
     def __init__(self, env: gymnasium.Env) -> None:
         super().__init__(env)
-        self.observation_space = env.observation_space["observation"]
+        self.observation_space = demos.observation_space_part(env.observation_space)
 
     def observation(self, observation: dict) -> np.ndarray:
-        return observation["observation"]
+        return demos.observation_part(observation)
 
 
 class EnvClock(gymnasium.Wrapper):
@@ -406,8 +409,21 @@ def probe_observations(config: TrainConfig, n: int = 32) -> np.ndarray:
 
 
 # --------------------------------------------------------------------------------------------------
-# Per-rollout monitor: curves, progress, probes
+# Cloning stages, and the per-rollout monitor: curves, progress, probes
 # --------------------------------------------------------------------------------------------------
+
+class _ClonedSB3Policy:
+    """An SB3 actor-critic policy as ``cloning.Clonable``: its action distribution's log-probabilities."""
+
+    def __init__(self, policy) -> None:
+        self.policy = policy
+
+    def parameters(self):
+        return self.policy.parameters()
+
+    def log_probabilities(self, observations: th.Tensor, masks: th.Tensor | None) -> th.Tensor:
+        return self.policy.get_distribution(observations).distribution.logits
+
 
 def behaviour_clone(model: PPO, trajectories: Sequence[TrajectoryWithRew], stage: StageConfig, seed: int) -> dict:
     """Fit the policy to the demonstrations by maximum likelihood, and its critic to their discounted
@@ -422,43 +438,36 @@ def behaviour_clone(model: PPO, trajectories: Sequence[TrajectoryWithRew], stage
     returns = th.as_tensor(np.concatenate([_discounted(t.rews, stage.gamma) for t in trajectories]),
                            dtype=th.float32)
     policy = model.policy
-    optimizer = th.optim.Adam(policy.parameters(), lr=stage.learning_rate)
-    generator = th.Generator().manual_seed(seed)
+
+    def critic_loss(batch: th.Tensor) -> th.Tensor:
+        return stage.vf_coef * ((policy.predict_values(obs[batch]).flatten() - returns[batch]) ** 2).mean()
+
+    settings = cloning.FitSettings(stage.n_epochs, stage.batch_size, stage.learning_rate, stage.max_grad_norm)
     policy.set_training_mode(True)
-    for _ in range(stage.n_epochs):
-        order = th.randperm(len(obs), generator=generator)
-        for start in range(0, len(obs), stage.batch_size):
-            batch = order[start:start + stage.batch_size]
-            values, log_prob, _ = policy.evaluate_actions(obs[batch], acts[batch])
-            loss = -log_prob.mean() + stage.vf_coef * ((values.flatten() - returns[batch]) ** 2).mean()
-            optimizer.zero_grad()
-            loss.backward()
-            th.nn.utils.clip_grad_norm_(policy.parameters(), stage.max_grad_norm)
-            optimizer.step()
+    agreement = cloning.fit(_ClonedSB3Policy(policy), obs, None, acts, settings, th.Generator().manual_seed(seed),
+                            critic_loss)
     policy.set_training_mode(False)
-    with th.no_grad():
-        agreement = float((policy.get_distribution(obs).distribution.probs.argmax(1) == acts).float().mean())
     return {"transitions": len(obs), "action_agreement": agreement}
 
 
 def dagger(model: PPO, data: list[TrajectoryWithRew], stage: StageConfig, config: TrainConfig, index: int,
            progress: bool) -> tuple[list[TrajectoryWithRew], dict]:
-    """DAgger (Ross et al. 2011): the policy drives, the expert planner labels what it sees, and the
-    policy is cloned again on everything gathered so far. Cloning alone trains on the expert's own
-    states only; a clone's small mistakes lead it to states the expert never showed it, where its
-    mistakes compound. Returns the grown data set and, per round, the clone's fit and the W+IV of
-    the episodes it drove. Stage ``index``'s episodes follow the expert's recorded ones; evaluation
-    seeds (1,000,000 on) are far away."""
+    """DAgger rounds (``cloning.dagger``): cloning alone trains on the expert's own states only; a
+    clone's small mistakes lead it to states the expert never showed it, where its mistakes compound.
+    Returns the grown data set and, per round, the clone's fit and the W+IV of the episodes it drove.
+    Stage ``index``'s episodes follow the expert's recorded ones; evaluation seeds (1,000,000 on) are
+    far away."""
     expert = demos.make_expert(config.expert.policy)
-    learner = LearnedPolicy(model, deterministic=True)
-    rounds = []
-    for k in tqdm(range(stage.dagger_rounds), desc="dagger", unit="round", disable=not progress):
-        episode_seed = config.expert.seed + config.expert.n_episodes + 10_000 * index + k * stage.dagger_episodes
-        visited = demos.rollout_policy(config.env, expert, stage.dagger_episodes, episode_seed,
-                                       noise=config.expert.noise, executor=learner)
-        data = data + visited
-        fit = behaviour_clone(model, data, stage, config.seed + 1000 * index + k)
-        rounds.append({"driven_mean_service": summarize(visited)["mean_service"], **fit})
+
+    def record(learner: LearnedPolicy, episodes: int, seed: int) -> list[TrajectoryWithRew]:
+        return demos.rollout_policy(config.env, expert, episodes, seed, noise=config.expert.noise, executor=learner)
+
+    first_seed = config.expert.seed + config.expert.n_episodes + 10_000 * index
+    data, rounds = cloning.dagger(
+        data, stage.dagger_rounds, stage.dagger_episodes, first_seed,
+        learner=lambda: LearnedPolicy(model, deterministic=True), record=record, aggregate=operator.add,
+        refit=lambda data, k: behaviour_clone(model, data, stage, config.seed + 1000 * index + k),
+        driven_service=lambda visited: summarize(visited)["mean_service"], progress=progress)
     return data, {**rounds[-1], "rounds": rounds}
 
 
@@ -472,18 +481,20 @@ def _discounted(rewards: np.ndarray, gamma: float) -> np.ndarray:
 
 CURVE_FIELDS = ("stage", "algo", "timesteps", "episodes", "ep_reward", "ep_length", "mean_wait",
                 "mean_in_vehicle", "mean_service", "served", "learner_reward")
+# Episode env reward and length, W+IV per passenger, and the reward the learner sees per step.
+CURVE_PANELS = ("ep_reward", "ep_length", "mean_service", "learner_reward")
 
 
 class StageMonitor(BaseCallback):
     """Called by SB3 during one stage (all its GAIL rounds or its PPO learn call).
 
-    At the end of every rollout it appends a row to ``curves.csv``: the env-reward statistics and env
+    At the end of every rollout it appends a row to ``curves``: the env-reward statistics and env
     metrics of the episodes that ended in the rollout, and the mean reward the learner was trained on
     (the discriminator's in GAIL stages). At the end of the stage's first rollout, right before its
     first update, it records the action probabilities on the probe observations.
     """
 
-    def __init__(self, stage_index: int, algo: str, curves: Path, probe: np.ndarray,
+    def __init__(self, stage_index: int, algo: str, curves: list[dict], probe: np.ndarray,
                  on_rollout: Callable[[int], None]) -> None:
         super().__init__()
         self.stage_index, self.algo, self.curves, self.probe = stage_index, algo, curves, probe
@@ -520,12 +531,7 @@ class StageMonitor(BaseCallback):
             **{k: mean([m[k] for m in metrics]) for k in ("mean_wait", "mean_in_vehicle", "mean_service", "served")},
             "learner_reward": float(self.model.rollout_buffer.rewards.mean()),
         }
-        new = not self.curves.exists()
-        with open(self.curves, "a", newline="") as f:
-            writer = csv.DictWriter(f, fieldnames=CURVE_FIELDS)
-            if new:
-                writer.writeheader()
-            writer.writerow(row)
+        self.curves.append(row)
         self.episodes = []
         self.on_rollout(steps)
 
@@ -542,10 +548,7 @@ def stage_name(index: int, stage: StageConfig) -> str:
 
 
 def _write_json(path: Path, data: Any) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    with os.fdopen(fd, "w") as f:
-        json.dump(data, f, indent=2)
-    os.replace(tmp, path)
+    atomic_write(path, lambda tmp: tmp.write_text(json.dumps(data, indent=2)))
 
 
 def _config_dump(config: TrainConfig) -> dict:
@@ -563,8 +566,7 @@ def check_model_spaces(model: PPO, observation_space: gymnasium.Space, action_sp
                        source: str) -> None:
     """Raise ValueError unless ``model`` observes and acts like an env with these spaces (for a dict
     observation, its ``"observation"`` array)."""
-    if isinstance(observation_space, gymnasium.spaces.Dict):
-        observation_space = observation_space["observation"]
+    observation_space = demos.observation_space_part(observation_space)
     size, n_actions = int(np.prod(observation_space.shape)), int(getattr(action_space, "n", -1))
     model_size = int(np.prod(model.observation_space.shape))
     model_actions = int(getattr(model.action_space, "n", -1))
@@ -627,16 +629,30 @@ def _training_data(config: TrainConfig, run_dir: Path, dagger_data: list[Traject
     return expert, pad_to_horizon(expert, config.horizon(), n_actions, np.random.default_rng(config.seed))
 
 
-def _copy_curves(source: Path, target: Path, last_stage: int) -> None:
-    """Keep the curve rows of stages up to ``last_stage`` (drops those of stages about to be re-run)."""
-    rows = []
-    if source.exists():
-        with open(source, newline="") as f:
-            rows = [r for r in csv.DictReader(f) if int(r["stage"]) <= last_stage]
-    with open(target, "w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=CURVE_FIELDS)
-        writer.writeheader()
-        writer.writerows(rows)
+def _previous_curves(source: Path, last_stage: int) -> list[dict]:
+    """The curve rows of stages up to ``last_stage`` (drops those of stages about to be re-run)."""
+    if not source.exists():
+        return []
+    with open(source, newline="") as f:
+        return [r for r in csv.DictReader(f) if int(r["stage"]) <= last_stage]
+
+
+@dataclass
+class _Run:
+    """What the stages of one run share and change."""
+
+    config: TrainConfig
+    run_dir: Path
+    model: PPO
+    probe: np.ndarray  # fixed observations whose action probabilities progress.json records
+    start: int = 0  # the first stage to run
+    completed: list[dict] = field(default_factory=list)  # progress.json's stage records
+    curves: list[dict] = field(default_factory=list)  # curves.csv's rows
+    clock: list[float] = field(default_factory=lambda: [0.0])  # seconds inside the envs
+    reward_net: BasicRewardNet | None = None
+    disc_state: dict | None = None  # the discriminator and its optimiser after the last GAIL stage
+    expert: list[TrajectoryWithRew] | None = None  # what bc and dagger stages fit (grown by DAgger)
+    gail_expert: list[TrajectoryWithRew] | None = None  # what GAIL's discriminator sees
 
 
 def train(config: TrainConfig | str | Path, run_dir: str | Path, resume_from: str | Path | None = None,
@@ -653,160 +669,134 @@ def train(config: TrainConfig | str | Path, run_dir: str | Path, resume_from: st
         raise ValueError(f"{run_dir} already holds a run (progress.json); resume it with resume_from="
                          f"{run_dir}/stage_{{k}}_{{algo}}.zip or choose another run_dir")
     th.set_num_threads(config.torch_threads)
-    clock = [0.0]
-    uses_gail = any(s.algo == "gail" for s in config.stages)
-    uses_demonstrations = any(s.algo in ("bc", "dagger", "gail") for s in config.stages)
-    probe = probe_observations(config)
-
-    completed: list[dict] = []
-    start = 0
-    disc_state = None
-    dagger_data = None
-    if resume_from is not None:  # read and checked in full before anything in run_dir is written
-        resume_from = Path(resume_from)
-        start, completed, model, disc_state, dagger_data = _resume(resume_from, config, clock)
-    run_dir.mkdir(parents=True, exist_ok=True)
-    (run_dir / "config.yaml").write_text(yaml.safe_dump(_config_dump(config), sort_keys=False))
-    curves = run_dir / "curves.csv"
-    if resume_from is not None:
-        _copy_curves(resume_from.parent / "curves.csv", curves, start - 1)
-    else:
-        curves.unlink(missing_ok=True)
-        model = build_model(config, make_venv(config, clock, for_gail=False))
-    reward_net = None
-    if uses_gail:
-        with th.random.fork_rng():  # the same initial discriminator whatever ran before (resume)
-            th.manual_seed(config.seed)
-            reward_net = build_discriminator(config, model.observation_space, model.action_space)
-        if disc_state is not None:
-            reward_net.load_state_dict(disc_state["reward_net"])
-    if uses_demonstrations:
-        expert, gail_expert = _training_data(config, run_dir, dagger_data, int(model.action_space.n))
-
-    for index in range(start, len(config.stages)):
-        stage = config.stages[index]
-        name = stage_name(index, stage)
-        apply_stage(model, stage)
-        if stage.algo in ("bc", "dagger"):
-            expert, record = _cloning_stage(model, expert, config, index, run_dir, probe, progress)
-            completed.append(record)
-            _write_json(run_dir / "progress.json", {"config": _config_dump(config), "stages": completed})
-            continue
-        per_round = stage.n_steps * config.n_envs
-        rounds = math.ceil(stage.timesteps / per_round)
-        # Fresh env copies for every stage: the faithful env keeps state across resets (its stale
-        # guidance), so reusing them would make a stage depend on how the previous one ended.
-        venv = make_venv(config, clock, for_gail=stage.algo == "gail")
-        bar = _progress_bar(progress, name, rounds * per_round)
-        monitor = StageMonitor(index, stage.algo, curves, probe, on_rollout=bar.update)
-        tb_dir = run_dir / "tensorboard" / name
-        env_before, wall_before, steps_before = clock[0], time.perf_counter(), model.num_timesteps
-        if stage.algo == "gail":
-            trainer = GAIL(
-                demonstrations=gail_expert, demo_batch_size=config.gail.demo_batch_size, venv=venv,
-                gen_algo=model, reward_net=reward_net, n_disc_updates_per_round=config.gail.n_disc_updates_per_round,
-                disc_opt_kwargs={"lr": config.gail.disc_learning_rate},
-                allow_variable_horizon=not config.gail.fixed_horizon, log_dir=tb_dir,
-                custom_logger=imitation_logger.configure(tb_dir, ["tensorboard", "csv"]),
-            )
-            if disc_state is not None:
-                # imitation builds a fresh Adam per trainer; carry its moments over from the last GAIL stage.
-                trainer._disc_opt.load_state_dict(disc_state["optimizer"])
-            trainer.gen_callback = CallbackList([trainer.gen_callback, monitor])
-            model.set_random_seed(config.seed + 1000 * index)  # after GAIL set the env, so it seeds that one
-            trainer.train(rounds * per_round)
-            disc_state = {"reward_net": reward_net.state_dict(), "optimizer": trainer._disc_opt.state_dict()}
-        else:
-            model.set_env(venv)
-            model.set_random_seed(config.seed + 1000 * index)
-            model.set_logger(sb3_logger.configure(str(tb_dir), ["tensorboard", "csv"]))
-            model.learn(rounds * per_round, callback=monitor, reset_num_timesteps=False)
-        bar.close()
-        venv.close()
-
-        checkpoint = run_dir / f"{name}.zip"
-        model.save(checkpoint)
-        record = {
-            "index": index, "algo": stage.algo, "checkpoint": checkpoint.name,
-            "timesteps": model.num_timesteps - steps_before, "total_timesteps": model.num_timesteps,
-            "rollouts": monitor.rollouts, "steps_per_rollout": sorted(set(monitor.rollout_steps)),
-            "wall_s": time.perf_counter() - wall_before, "env_s": clock[0] - env_before,
-            "requested": stage.model_dump(), "effective": effective_hyperparameters(model),
-            "probe_before_first_update": monitor.probe_before_first_update.tolist(),
-            "probe_end": action_probabilities(model, probe).tolist(),
-        }
-        if disc_state is not None:
-            th.save(disc_state, run_dir / f"{name}_discriminator.pt")
-            record["discriminator"] = f"{name}_discriminator.pt"
-        completed.append(record)
-        _write_json(run_dir / "progress.json", {"config": _config_dump(config), "stages": completed})
-
+    run = _start_run(config, run_dir, None if resume_from is None else Path(resume_from))
+    _add_discriminator(run)
+    if any(s.algo in ("bc", "dagger", "gail") for s in config.stages):
+        run.expert, run.gail_expert = _training_data(config, run_dir, run.expert, int(run.model.action_space.n))
+    for index in range(run.start, len(config.stages)):
+        stage_run = _cloning_stage if config.stages[index].algo in ("bc", "dagger") else _learning_stage
+        run.completed.append(stage_run(run, index, progress))
+        # After every stage, so that a resume from its checkpoint finds the curves up to it.
+        write_curves(run.curves, run_dir / "curves", "timesteps", CURVE_PANELS, CURVE_FIELDS, phase="algo")
+        _write_json(run_dir / "progress.json", {"config": _config_dump(config), "stages": run.completed})
     final = run_dir / "ppo_final.zip"
-    model.save(final)
-    if curves.exists():  # a schedule of bc stages only never steps an env
-        plot_curves(curves, run_dir / "curves.png")
+    run.model.save(final)
     if config.eval.n_episodes:
         _write_json(run_dir / "eval.json", evaluate(config, final))
     return final
 
 
-def _cloning_stage(model: PPO, expert: list[TrajectoryWithRew], config: TrainConfig, index: int, run_dir: Path,
-                   probe: np.ndarray, progress: bool) -> tuple[list[TrajectoryWithRew], dict]:
-    """Run bc or dagger stage ``index`` and save its checkpoint; returns the data set (grown by DAgger)
-    and the stage's record."""
-    stage = config.stages[index]
+def _start_run(config: TrainConfig, run_dir: Path, resume_from: Path | None) -> _Run:
+    """A fresh run, or one resumed from ``resume_from`` (read and checked in full before anything in
+    ``run_dir`` is written); writes ``config.yaml``."""
+    probe = probe_observations(config)
+    clock = [0.0]
+    if resume_from is not None:
+        start, completed, model, disc_state, dagger_data = _resume(resume_from, config, clock)
+        run = _Run(config, run_dir, model, probe, start, completed, clock=clock, disc_state=disc_state,
+                   expert=dagger_data, curves=_previous_curves(resume_from.parent / "curves.csv", start - 1))
+    else:
+        (run_dir / "curves.csv").unlink(missing_ok=True)
+        run = _Run(config, run_dir, build_model(config, make_venv(config, clock, for_gail=False)), probe, clock=clock)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    (run_dir / "config.yaml").write_text(yaml.safe_dump(_config_dump(config), sort_keys=False))
+    return run
+
+
+def _add_discriminator(run: _Run) -> None:
+    """The run's discriminator, if a stage is GAIL's: the same initial one whatever ran before (resume),
+    then the checkpoint's weights."""
+    if not any(s.algo == "gail" for s in run.config.stages):
+        return
+    with th.random.fork_rng():
+        th.manual_seed(run.config.seed)
+        run.reward_net = build_discriminator(run.config, run.model.observation_space, run.model.action_space)
+    if run.disc_state is not None:
+        run.reward_net.load_state_dict(run.disc_state["reward_net"])
+
+
+def _learning_stage(run: _Run, index: int, progress: bool) -> dict:
+    """Run gail or ppo stage ``index`` and save its checkpoint (and discriminator); returns its record."""
+    config, model, stage = run.config, run.model, run.config.stages[index]
+    name = stage_name(index, stage)
+    per_round = stage.n_steps * config.n_envs
+    rounds = math.ceil(stage.timesteps / per_round)
+    apply_stage(model, stage)
+    # Fresh env copies for every stage: the faithful env keeps state across resets (its stale
+    # guidance), so reusing them would make a stage depend on how the previous one ended.
+    venv = make_venv(config, run.clock, for_gail=stage.algo == "gail")
+    bar = _progress_bar(progress, name, rounds * per_round)
+    monitor = StageMonitor(index, stage.algo, run.curves, run.probe, on_rollout=bar.update)
+    tb_dir = run.run_dir / "tensorboard" / name
+    env_before, wall_before, steps_before = run.clock[0], time.perf_counter(), model.num_timesteps
+    if stage.algo == "gail":
+        _gail_stage(run, index, venv, monitor, tb_dir, rounds * per_round)
+    else:
+        model.set_env(venv)
+        model.set_random_seed(config.seed + 1000 * index)
+        model.set_logger(sb3_logger.configure(str(tb_dir), ["tensorboard", "csv"]))
+        model.learn(rounds * per_round, callback=monitor, reset_num_timesteps=False)
+    bar.close()
+    venv.close()
+    checkpoint = run.run_dir / f"{name}.zip"
+    model.save(checkpoint)
+    record = {
+        "index": index, "algo": stage.algo, "checkpoint": checkpoint.name,
+        "timesteps": model.num_timesteps - steps_before, "total_timesteps": model.num_timesteps,
+        "rollouts": monitor.rollouts, "steps_per_rollout": sorted(set(monitor.rollout_steps)),
+        "wall_s": time.perf_counter() - wall_before, "env_s": run.clock[0] - env_before,
+        "requested": stage.model_dump(), "effective": effective_hyperparameters(model),
+        "probe_before_first_update": monitor.probe_before_first_update.tolist(),
+        "probe_end": action_probabilities(model, run.probe).tolist(),
+    }
+    if run.disc_state is not None:
+        th.save(run.disc_state, run.run_dir / f"{name}_discriminator.pt")
+        record["discriminator"] = f"{name}_discriminator.pt"
+    return record
+
+
+def _gail_stage(run: _Run, index: int, venv: VecEnv, monitor: StageMonitor, tb_dir: Path, timesteps: int) -> None:
+    config = run.config
+    trainer = GAIL(
+        demonstrations=run.gail_expert, demo_batch_size=config.gail.demo_batch_size, venv=venv,
+        gen_algo=run.model, reward_net=run.reward_net, n_disc_updates_per_round=config.gail.n_disc_updates_per_round,
+        disc_opt_kwargs={"lr": config.gail.disc_learning_rate},
+        allow_variable_horizon=not config.gail.fixed_horizon, log_dir=tb_dir,
+        custom_logger=imitation_logger.configure(tb_dir, ["tensorboard", "csv"]),
+    )
+    if run.disc_state is not None:
+        # imitation builds a fresh Adam per trainer; carry its moments over from the last GAIL stage.
+        trainer._disc_opt.load_state_dict(run.disc_state["optimizer"])
+    trainer.gen_callback = CallbackList([trainer.gen_callback, monitor])
+    run.model.set_random_seed(config.seed + 1000 * index)  # after GAIL set the env, so it seeds that one
+    trainer.train(timesteps)
+    run.disc_state = {"reward_net": run.reward_net.state_dict(), "optimizer": trainer._disc_opt.state_dict()}
+
+
+def _cloning_stage(run: _Run, index: int, progress: bool) -> dict:
+    """Run bc or dagger stage ``index`` (DAgger grows ``run.expert``) and save its checkpoint; returns
+    the stage's record."""
+    config, model, stage = run.config, run.model, run.config.stages[index]
     name = stage_name(index, stage)
     wall_before = time.perf_counter()
+    apply_stage(model, stage)
     if stage.algo == "bc":
-        fit = behaviour_clone(model, expert, stage, config.seed + 1000 * index)
+        fit = behaviour_clone(model, run.expert, stage, config.seed + 1000 * index)
     else:
-        expert, fit = dagger(model, expert, stage, config, index, progress)
-        demos.save_demonstrations(run_dir / f"{name}_demonstrations.npz", expert,
+        run.expert, fit = dagger(model, run.expert, stage, config, index, progress)
+        demos.save_demonstrations(run.run_dir / f"{name}_demonstrations.npz", run.expert,
                                   {"env": config.env, "expert": config.expert.policy, "dagger_stage": index})
-    checkpoint = run_dir / f"{name}.zip"
+    checkpoint = run.run_dir / f"{name}.zip"
     model.save(checkpoint)
-    return expert, {"index": index, "algo": stage.algo, "checkpoint": checkpoint.name, **fit,
-                    "wall_s": time.perf_counter() - wall_before, "requested": stage.model_dump(),
-                    "probe_end": action_probabilities(model, probe).tolist()}
+    return {"index": index, "algo": stage.algo, "checkpoint": checkpoint.name, **fit,
+            "wall_s": time.perf_counter() - wall_before, "requested": stage.model_dump(),
+            "probe_end": action_probabilities(model, run.probe).tolist()}
 
 
 def _progress_bar(enabled: bool, name: str, total: int):
     """A bar counting the stage's env steps (a no-op when disabled). In GAIL stages imitation 1.0.1
     also draws its own bar of rounds, which it offers no switch for."""
     return tqdm(total=total, desc=name, unit="step", disable=not enabled)
-
-
-# --------------------------------------------------------------------------------------------------
-# Curves
-# --------------------------------------------------------------------------------------------------
-
-
-def plot_curves(csv_path: Path, png_path: Path) -> None:
-    """Episode reward, length, W+IV and the learner's reward against env steps, stages shaded."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    with open(csv_path, newline="") as f:
-        rows = list(csv.DictReader(f))
-    panels = [("ep_reward", "episode env reward"), ("ep_length", "episode length"),
-              ("mean_service", "mean W+IV per passenger"), ("learner_reward", "reward the learner sees per step")]
-    fig, axes = plt.subplots(2, 2, figsize=(11, 7), sharex=True)
-    x = np.array([float(r["timesteps"]) for r in rows])
-    for ax, (key, title) in zip(axes.flat, panels):
-        y = np.array([float(r[key]) if r[key] != "" else math.nan for r in rows])
-        ax.plot(x, y, lw=1)
-        ax.set_title(title, fontsize=10)
-        for stage in sorted({int(r["stage"]) for r in rows}):
-            xs = [float(r["timesteps"]) for r in rows if int(r["stage"]) == stage]
-            algo = next(r["algo"] for r in rows if int(r["stage"]) == stage)
-            ax.axvspan(min(xs), max(xs), color="C1" if algo == "gail" else "C2", alpha=0.08 + 0.04 * (stage % 2))
-    for ax in axes[1]:
-        ax.set_xlabel("env steps (orange: GAIL stages, green: PPO stages)")
-    fig.tight_layout()
-    fig.savefig(png_path, dpi=100)
-    plt.close(fig)
 
 
 # --------------------------------------------------------------------------------------------------

@@ -13,10 +13,10 @@ import json
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
-import gymnasium
 import numpy as np
 from pettingzoo.utils.wrappers import BaseParallelWrapper
 
+from masp.algos.demonstrations import observation_part, observation_space_part
 from masp.envs.shuttle.env import ShuttleParallelEnv
 
 
@@ -56,16 +56,11 @@ class IPPOConfig:
 class ObservationOnly(BaseParallelWrapper):
     """Drop the action mask from dict observations (SB3's PPO cannot use it)."""
 
-    def __init__(self, env: ShuttleParallelEnv) -> None:
-        super().__init__(env)
-        self._masked = isinstance(env.observation_space(env.possible_agents[0]), gymnasium.spaces.Dict)
-
     def observation_space(self, agent):
-        space = self.env.observation_space(agent)
-        return space["observation"] if self._masked else space
+        return observation_space_part(self.env.observation_space(agent))
 
     def _strip(self, observations: dict) -> dict:
-        return {a: o["observation"] for a, o in observations.items()} if self._masked else observations
+        return {agent: observation_part(observation) for agent, observation in observations.items()}
 
     def reset(self, seed=None, options=None):
         observations, infos = self.env.reset(seed=seed, options=options)
@@ -111,7 +106,6 @@ def train_ippo(config: IPPOConfig, run_dir: str | Path, progress: bool = True) -
 
 def shared_actions(model, observations: dict, agents: list[str], deterministic: bool = True) -> dict[str, int]:
     """One batched forward pass of the shared policy for every live shuttle."""
-    batch = np.stack([observations[a]["observation"] if isinstance(observations[a], dict) else observations[a]
-                      for a in agents])
+    batch = np.stack([observation_part(observations[a]) for a in agents])
     actions, _ = model.predict(batch, deterministic=deterministic)
     return {a: int(x) for a, x in zip(agents, actions)}
