@@ -16,8 +16,9 @@ from pathlib import Path
 
 import numpy as np
 
+from masp.algos.fleet import FleetPretrainConfig, build_section, shuttle_env_factory
 from masp.algos.mappo import MAPPO, MAPPOConfig
-from masp.train import FleetPretrainConfig, _build, load_yaml, shuttle_env_factory
+from masp.yaml_config import load_yaml
 
 
 def sizes_arg(text: str) -> tuple[int, ...]:
@@ -49,7 +50,7 @@ def main() -> None:
         raise SystemExit(f"{path} holds {len(data['actions'])} joint steps; asked for {end}")
     fit = {key: value[:args.train_steps] for key, value in data.items()}
     held_out = {key: value[args.train_steps:end] for key, value in data.items()}
-    pretrain = _build(FleetPretrainConfig, config["pretrain"], "pretrain")
+    pretrain = build_section(FleetPretrainConfig, config["pretrain"], "pretrain")
 
     print(f"{path}: fit on {args.train_steps} joint steps, scored on the next {args.held_out_steps}")
     print("| actor | fitted agreement | held-out agreement | seconds |\n|---|---|---|---|")
@@ -57,7 +58,7 @@ def main() -> None:
         start = time.perf_counter()
         actor = {**config.get("mappo", {}), "n_envs": 1, "hidden_sizes": sizes, "progress_bar": False,
                  "checkpoint_every": 0}
-        trainer = MAPPO(shuttle_env_factory(config["env"]), _build(MAPPOConfig, actor, "mappo"))
+        trainer = MAPPO(shuttle_env_factory(config["env"]), build_section(MAPPOConfig, actor, "mappo"))
         try:
             fitted = trainer.clone(fit["obs"], fit["masks"], fit["actions"], args.epochs, pretrain.batch_size,
                                    pretrain.learning_rate, pretrain.anneal_lr)

@@ -21,8 +21,9 @@ import time
 import numpy as np
 
 from masp.algos.demonstrations import record_fleet
+from masp.algos.fleet import build_section, shuttle_env_factory
 from masp.algos.mappo import MAPPO, MAPPOConfig
-from masp.train import _build, load_yaml, shuttle_env_factory
+from masp.yaml_config import load_yaml
 
 
 def env_only_seconds(env_fn, n_steps: int, seed: int = 0) -> float:
@@ -42,7 +43,8 @@ def env_only_seconds(env_fn, n_steps: int, seed: int = 0) -> float:
 def measure(config_path: str, updates: int) -> dict:
     data = load_yaml(config_path)
     env_fn = shuttle_env_factory(data["env"])
-    config = _build(MAPPOConfig, {**data.get("mappo", {}), "progress_bar": False, "checkpoint_every": 0}, "mappo")
+    config = build_section(MAPPOConfig, {**data.get("mappo", {}), "progress_bar": False, "checkpoint_every": 0},
+                           "mappo")
     trainer = MAPPO(env_fn, config)
     if config.bc_coef:  # the cloning loss needs demonstrations; it samples a batch of them, whatever their number
         data_set = record_fleet(data["env"], "nearest", 2, seed=0)

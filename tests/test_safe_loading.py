@@ -23,12 +23,13 @@ from stable_baselines3 import PPO
 from masp.algos import checkpoints
 from masp.algos.checkpoints import load_ppo
 from masp.algos.demonstrations import load_demonstrations, record_expert, save_demonstrations
+from masp.algos.fleet import shuttle_env_factory
 from masp.algos.gail import TrainConfig, train
 from masp.algos.mappo import MAPPO, MAPPOConfig, MAPPOPolicy
 from masp.cli import main
 from masp.envs.shuttle.env import ShuttleParallelEnv
 from masp.eval import episodes_from_seeds, evaluate
-from masp.train import shuttle_env_factory, train_from_yaml
+from masp.train import train_from_yaml
 
 PAPER = {"preset": "paper", "faithful": True}
 FLEET = dict(n_shuttles=2, grid_size=5, capacity=2, start_cells=[[1, 1], [3, 3]], demand="poisson",

@@ -1,0 +1,139 @@
+"""Training a fleet's shared policy from a config: the sections of MAPPO and IPPO configs, the env
+factory their workers rebuild envs from, and the MAPPO run with its optional warm start (cloning a
+planner into the actor, then DAgger rounds; ``masp.algos.cloning``)."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, fields
+from functools import partial
+from pathlib import Path
+
+import numpy as np
+
+from masp.outputs import write_curves
+
+SAMPLE_KEYS = ("obs", "masks", "actions")  # what a fleet recording holds per joint step
+
+
+def build_section(cls, values: dict, section: str):
+    """The dataclass ``cls`` from a config section's ``values``; an unknown key is a ValueError naming it."""
+    names = {f.name for f in fields(cls)}
+    unknown = sorted(set(values) - names)
+    if unknown:
+        raise ValueError(f"unknown {section} option(s): {', '.join(unknown)}")
+    return cls(**values)
+
+
+def shuttle_env_factory(env_kwargs: dict):
+    """A picklable zero-argument env constructor (subprocess workers rebuild envs from it)."""
+    from masp.envs.shuttle.env import ShuttleParallelEnv
+
+    ShuttleParallelEnv(**env_kwargs)  # fail on a bad env config now, not inside a worker
+    return partial(ShuttleParallelEnv, **env_kwargs)
+
+
+@dataclass
+class FleetPretrainConfig:
+    """Warm start of the MAPPO actor: clone a planner's fleet episodes, then DAgger rounds (the actor
+    drives, the planner labels every shuttle's action, clone again on all data so far)."""
+
+    expert: str = "nearest"
+    n_episodes: int = 300
+    noise: float = 0.2  # DART: executed actions randomised with this probability, labels the expert's
+    seed: int = 10_000  # apart from training (mappo.seed) and evaluation seeds
+    epochs: int = 30
+    batch_size: int = 1024
+    learning_rate: float = 1e-3
+    anneal_lr: bool = False  # each fit's learning rate falls linearly to 0 over its epochs
+    dagger_rounds: int = 0
+    dagger_episodes: int = 100
+    dagger_epochs: int = 10
+    workers: int = 1  # processes recording the expert's own episodes (same data for any number)
+
+    def __post_init__(self) -> None:
+        from masp.algos.demonstrations import EXPERTS
+
+        if self.expert not in EXPERTS:
+            raise ValueError(f"pretrain.expert must be one of {sorted(EXPERTS)}, got {self.expert!r}")
+        for name in ("n_episodes", "epochs", "batch_size", "dagger_episodes", "dagger_epochs", "workers"):
+            value = getattr(self, name)
+            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
+                raise ValueError(f"pretrain.{name} must be an integer >= 1, got {value!r}")
+        for name in ("dagger_rounds", "seed"):
+            value = getattr(self, name)
+            if not isinstance(value, int) or isinstance(value, bool) or value < 0:
+                raise ValueError(f"pretrain.{name} must be an integer >= 0, got {value!r}")
+        if not (isinstance(self.noise, int | float) and 0 <= self.noise < 1):
+            raise ValueError(f"pretrain.noise must be in [0, 1), got {self.noise!r}")
+        if not (isinstance(self.learning_rate, int | float) and self.learning_rate > 0):
+            raise ValueError(f"pretrain.learning_rate must be > 0, got {self.learning_rate!r}")
+        if not isinstance(self.anneal_lr, bool):
+            raise ValueError(f"pretrain.anneal_lr must be true or false, got {self.anneal_lr!r}")
+
+
+def pretrain_mappo(trainer, config: FleetPretrainConfig, env_kwargs: dict, progress: bool) -> tuple[dict, dict]:
+    """Clone ``config.expert`` into ``trainer``'s actor (plus DAgger rounds); returns the record and
+    the data set (``obs``, ``masks``, ``actions``) it was fitted on."""
+    from masp.algos import cloning
+    from masp.algos.demonstrations import record_fleet
+
+    def clone(data: dict, epochs: int) -> float:
+        return trainer.clone(data["obs"], data["masks"], data["actions"], epochs, config.batch_size,
+                             config.learning_rate, config.anneal_lr)
+
+    def record(learner, episodes: int, seed: int) -> dict:
+        return record_fleet(env_kwargs, config.expert, episodes, seed, config.noise, learner, progress=progress)
+
+    data = record_fleet(env_kwargs, config.expert, config.n_episodes, config.seed, config.noise,
+                        workers=config.workers, progress=progress)
+    record_of_run = {"expert": config.expert, "expert_mean_service": float(np.mean(data["mean_service"])),
+                     "agreement": clone(data, config.epochs)}
+    data, record_of_run["rounds"] = cloning.dagger(
+        data, config.dagger_rounds, config.dagger_episodes, config.seed + config.n_episodes,
+        learner=lambda: trainer.policy(deterministic=True), record=record,
+        aggregate=lambda data, visited: {key: np.concatenate([data[key], visited[key]]) for key in SAMPLE_KEYS},
+        refit=lambda data, _: {"agreement": clone(data, config.dagger_epochs), "samples": int(data["actions"].size)},
+        driven_service=lambda visited: float(np.mean(visited["mean_service"])), progress=progress)
+    return record_of_run, {key: data[key] for key in SAMPLE_KEYS}
+
+
+def train_mappo(data: dict, run_dir: Path, resume_from: str | None, progress: bool) -> Path:
+    """The MAPPO run of config ``data`` in ``run_dir``: warm start (or, resuming with ``bc_coef``, the
+    clone's saved data set), training, ``mappo_final.pt``, ``mappo_curves.csv``/``.png``, ``config.json``."""
+    from masp.algos.checkpoints import load_arrays
+    from masp.algos.mappo import MAPPO, MAPPOConfig
+
+    values = {**data.get("mappo", {}), "log_dir": str(run_dir / "tb"), "checkpoint_dir": str(run_dir),
+              "progress_bar": progress}
+    config = build_section(MAPPOConfig, values, "mappo")
+    pretrain = build_section(FleetPretrainConfig, data["pretrain"], "pretrain") if data.get("pretrain") else None
+    trainer = MAPPO(shuttle_env_factory(data.get("env", {})), config)
+    try:
+        if pretrain is not None and resume_from is None:
+            record, clone_data = pretrain_mappo(trainer, pretrain, data.get("env", {}), progress)
+            (run_dir / "pretrain.json").write_text(json.dumps(record, indent=2))
+            np.savez_compressed(run_dir / "pretrain_data.npz", **clone_data)
+        elif pretrain is not None and config.bc_coef:  # the checkpoint holds the cloned actor, not its data
+            saved = Path(resume_from).parent / "pretrain_data.npz"
+            if not saved.exists():
+                raise ValueError(f"bc_coef > 0: resuming needs the clone's data set, {saved} is missing")
+            clone_data = load_arrays(saved, SAMPLE_KEYS, "clone data set")
+            trainer.clone(clone_data["obs"], clone_data["masks"], clone_data["actions"], 0, 1, 1.0)
+        # The records of the whole run: after a resume, the checkpoint's followed by the new ones.
+        history = trainer.train(resume_from=resume_from)
+        final = run_dir / "mappo_final.pt"
+        trainer.save(final)
+    finally:
+        trainer.close()
+    write_mappo_curves(history, run_dir / "mappo_curves")
+    (run_dir / "config.json").write_text(json.dumps(data, indent=2))
+    return final
+
+
+def write_mappo_curves(history: list[dict], stem: Path) -> None:
+    """MAPPO's update records as CSV, and a PNG of episode return (and W+IV when the env reports it)."""
+    keys = {key for record in history for key in record}
+    step = next((key for key in ("global_step", "timesteps", "step") if key in keys), None)
+    panels = sorted(key for key in keys if key.endswith(("return", "mean_service"))) if step else []
+    write_curves(history, stem, step, panels)
