@@ -22,6 +22,7 @@ from masp.algos.mappo import (
     compute_gae,
     evaluate_policy,
     inspect_env,
+    standardize_advantages,
 )
 from masp.envs.episode import RandomPolicy, play_episode
 
@@ -316,6 +317,41 @@ def test_value_normalizer_matches_hand_computation():
     off = ValueNormalizer(enabled=False)
     off.update(x)
     assert torch.equal(off.normalize(x), x) and torch.equal(off.denormalize(x), x)
+
+
+
+def test_standardize_advantages_matches_hand_computation():
+    advantages = torch.tensor([1.0, 2.0, 3.0, 6.0])  # mean 3, sample variance (4 + 1 + 0 + 9) / 3
+    expected = (advantages - 3.0) / (math.sqrt(14 / 3) + 1e-8)
+    assert torch.allclose(standardize_advantages(advantages), expected)
+
+
+@pytest.mark.parametrize("n_minibatches", [1, 2])
+@pytest.mark.parametrize("normalize", [True, False])
+def test_policy_loss_is_the_clipped_surrogate_of_the_advantages_standardized_over_the_rollout(normalize,
+                                                                                              n_minibatches):
+    # One epoch over a rollout whose advantages and policy ratios (new / old probability of the action
+    # taken) are set by hand, so the policy loss the update reports follows from PPO's formula alone.
+    # A critic warm-up update leaves the actor as it is, so every mini-batch sees those ratios.
+    config = small_config(n_envs=1, n_steps=4, n_epochs=1, n_minibatches=n_minibatches, critic_warmup_updates=1,
+                          normalize_advantages=normalize)
+    trainer = MAPPO(LineTargets, config)
+    rollout = trainer.collect_rollout()
+    trainer.close()
+    advantages = torch.tensor([3.0, -1.0, 0.5, 2.0, -4.0, 1.0, 6.0, -2.5])
+    ratios = torch.tensor([0.5, 0.9, 1.0, 1.1, 1.5, 0.7, 1.3, 1.0])  # some outside the clip range [0.8, 1.2]
+    with torch.no_grad():
+        log_probs = torch.log_softmax(trainer.actor(rollout.actor_inputs, rollout.masks), -1)
+    taken = log_probs.gather(-1, rollout.actions.unsqueeze(-1)).squeeze(-1)
+    rollout = rollout._replace(log_probs=taken - ratios.log(), advantages=advantages)
+    # The update's mini-batches: the first permutation its generator draws.
+    order = torch.randperm(len(advantages), generator=torch.Generator().set_state(trainer.rng.get_state()))
+
+    used = (advantages - advantages.mean()) / advantages.std() if normalize else advantages
+    low, high = 1 - config.clip_coef, 1 + config.clip_coef
+    expected = np.mean([-torch.min(ratios[idx] * used[idx], ratios[idx].clamp(low, high) * used[idx]).mean().item()
+                        for idx in torch.tensor_split(order, n_minibatches)])
+    assert trainer.learn(rollout)["policy_loss"] == pytest.approx(expected, rel=1e-5)
 
 
 class ZeroReward(LineTargets):

@@ -21,7 +21,7 @@ from .checkpoint import CHECKPOINT_FORMAT, CHECKPOINT_VERSION, convert_legacy_ch
 from .config import MAPPOConfig
 from .networks import MASKED_LOGIT, Actor, Critic, ValueNormalizer
 from .policy import MAPPOPolicy, evaluate_policy
-from .trainer import MAPPO, Rollout, compute_gae
+from .trainer import MAPPO, Rollout, compute_gae, standardize_advantages
 from .vec_env import EnvFn, EnvSpec, SubprocParallelVecEnv, SyncParallelVecEnv, VecStep, inspect_env, read_observations
 
 __all__ = [
@@ -45,4 +45,5 @@ __all__ = [
     "evaluate_policy",
     "inspect_env",
     "read_observations",
+    "standardize_advantages",
 ]

@@ -47,6 +47,12 @@ def compute_gae(rewards: torch.Tensor, values: torch.Tensor, dones: torch.Tensor
     return advantages
 
 
+def standardize_advantages(advantages: torch.Tensor) -> torch.Tensor:
+    """Zero mean and unit standard deviation over the whole rollout, as in the paper's code (not per
+    mini-batch), so the size of a policy step does not depend on the reward scale."""
+    return (advantages - advantages.mean()) / (advantages.std() + 1e-8)
+
+
 class Rollout(NamedTuple):
     """One rollout, flattened to samples (n_steps * n_envs * n_agents) for the update."""
 
@@ -224,9 +230,7 @@ class MAPPO:
         self.value_normalizer.update(rollout.returns)
         targets = self.value_normalizer.normalize(rollout.returns)
         old_values = self.value_normalizer.normalize(rollout.values)
-        advantages = rollout.advantages
-        if cfg.normalize_advantages:  # over the whole batch, as in the paper's code
-            advantages = (advantages - advantages.mean()) / (advantages.std() + 1e-8)
+        advantages = standardize_advantages(rollout.advantages) if cfg.normalize_advantages else rollout.advantages
 
         sums = defaultdict(float)
         n_batches = 0
