@@ -20,9 +20,9 @@ import time
 
 import numpy as np
 
-from masp.algos.demonstrations import record_fleet
 from masp.algos.fleet import build_section, shuttle_env_factory
 from masp.algos.mappo import MAPPO, MAPPOConfig
+from masp.algos.recording import record_fleet
 from masp.yaml_config import load_yaml
 
 

@@ -17,8 +17,8 @@ from masp.algos.baselines import (
     nearest_score,
     route_cost,
 )
-from masp.algos.demonstrations import make_expert
 from masp.algos.policy import GuidedPolicy
+from masp.algos.recording import make_expert
 from masp.data import REFERENCE_TRACES
 from masp.envs import shuttle_v0
 from masp.envs.shuttle.steering import steps_to_reach

@@ -13,12 +13,12 @@ from imitation.data.types import TrajectoryWithRew
 from masp.algos.demonstrations import (
     import_published,
     load_demonstrations,
-    make_expert,
     play,
     record_expert,
     rollout_policy,
     save_demonstrations,
 )
+from masp.algos.recording import make_expert
 from masp.envs import ShuttleGymEnv
 
 PAPER = {"preset": "paper", "faithful": True}
@@ -49,7 +49,7 @@ def test_record_expert_pairs_each_action_with_the_observation_it_was_taken_in(ne
 def test_record_expert_is_seeded_and_rejects_unknown_experts(nearest_demos):
     again = record_expert(PAPER, "nearest", 4, seed=3)
     assert all(np.array_equal(a.acts, b.acts) for a, b in zip(nearest_demos, again))
-    with pytest.raises(ValueError, match="unknown expert policy 'oracle'"):
+    with pytest.raises(ValueError, match="unknown planner 'oracle'"):
         record_expert(PAPER, "oracle", 1, seed=0)
 
 

@@ -354,7 +354,7 @@ def test_stop_targets_are_the_cells_the_full_observation_lists():
 
 @pytest.mark.parametrize("expert", ["nearest", "dispatch", "reinsert"])
 def test_planners_drive_the_same_episodes_with_stop_actions_as_with_turns(expert):
-    from masp.algos.demonstrations import make_expert
+    from masp.algos.recording import make_expert
 
     kwargs = dict(n_shuttles=3, grid_size=8, demand="poisson", poisson_rate=0.5, poisson_horizon=40, guidance="off",
                   observation="full", stay_action=True, max_waiting_observed=4, max_onboard_observed=4,

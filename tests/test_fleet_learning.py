@@ -9,9 +9,9 @@ import pytest
 import torch
 
 from masp.algos import cloning
-from masp.algos.demonstrations import make_expert, record_fleet
 from masp.algos.fleet import FleetPretrainConfig, pretrain_mappo, shuttle_env_factory
 from masp.algos.mappo import MAPPO, MAPPOConfig, MAPPOPolicy, evaluate_policy
+from masp.algos.recording import make_expert, record_fleet
 from masp.envs.episode import RandomPolicy
 from masp.envs.shuttle.env import ShuttleParallelEnv
 from masp.train import check_config

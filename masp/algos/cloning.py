@@ -8,7 +8,7 @@ The single shuttle's SB3 PPO policy (``gail``'s bc and dagger stages, with its c
 through ``extra_loss``) and the fleet's shared MAPPO actor are both fitted this way.
 
 ``dagger`` is the DAgger loop (Ross et al. 2011): the learner drives, the expert labels the states it
-reaches (``demonstrations.LabellingPolicy``, with DART noise on the executed actions), the labels join
+reaches (``recording.LabellingPolicy``, with DART noise on the executed actions), the labels join
 the data, and the policy is fitted again on all of it.
 """
 

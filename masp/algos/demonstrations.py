@@ -34,29 +34,17 @@ observation is reduced to its ``"observation"`` array (the mask is derived from 
 from __future__ import annotations
 
 import dataclasses
-import itertools
 import json
-import math
 import warnings
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-import gymnasium
 import numpy as np
 from imitation.data.types import TrajectoryWithRew
-from tqdm.auto import tqdm
 
-from masp.algos.baselines import (
-    InsertionDispatcher,
-    NearestPolicy,
-    ReinsertionDispatcher,
-    RollingHorizonPolicy,
-    WaitAwarePolicy,
-)
 from masp.algos.checkpoints import load_arrays
-from masp.algos.policy import GuidedPolicy
-from masp.algos.replan import exact_replanner
+from masp.algos.recording import LabellingPolicy, make_expert, observation_array, observation_space_part
 from masp.envs.episode import Policy, Step, play_episode
 from masp.envs.gym import ShuttleGymEnv
 from masp.envs.shuttle.config import build_config
@@ -65,42 +53,6 @@ from masp.outputs import atomic_write
 
 FORMAT_NAME = "masp-demonstrations"
 FORMAT_VERSION = 1
-RECORD_CHUNK_EPISODES = 25  # record_fleet hands its workers this many episodes at a time
-
-# Planners that can serve as the expert, by the names configs use.
-EXPERTS: dict[str, Callable[[], Policy]] = {
-    "guided": GuidedPolicy,
-    "nearest": NearestPolicy,
-    "wait_aware": WaitAwarePolicy,
-    "dispatch": InsertionDispatcher,
-    "reinsert": ReinsertionDispatcher,
-    "reinsert_6": lambda: ReinsertionDispatcher(orders=6),  # best of 6 insertion orders
-    # one shuttle only; re-planned every step, so its labels on states a learner visits are its own
-    "rolling_exact": lambda: RollingHorizonPolicy(exact_replanner(), "rolling_exact", every_step=True),
-}
-
-
-def make_expert(name: str) -> Policy:
-    if name not in EXPERTS:
-        raise ValueError(f"unknown expert policy {name!r}; choose one of {sorted(EXPERTS)}")
-    return EXPERTS[name]()
-
-
-def observation_part(observation: Any) -> Any:
-    """What a learner without action masking sees of an observation: a masked dict observation's
-    ``"observation"`` entry (the mask is derived from the env state), anything else as it is."""
-    return observation["observation"] if isinstance(observation, dict) else observation
-
-
-def observation_space_part(space: Any) -> Any:
-    """The space of ``observation_part``'s values for observations of ``space``."""
-    return space["observation"] if isinstance(space, gymnasium.spaces.Dict) else space
-
-
-def observation_array(obs: Any) -> np.ndarray:
-    """The flat float32 observation a learner sees (``observation_part``)."""
-    return np.asarray(observation_part(obs), dtype=np.float32)
-
 
 def observation_size(env: ShuttleGymEnv) -> int:
     return int(np.prod(observation_space_part(env.observation_space).shape))
@@ -109,42 +61,6 @@ def observation_size(env: ShuttleGymEnv) -> int:
 # --------------------------------------------------------------------------------------------------
 # Rolling a policy
 # --------------------------------------------------------------------------------------------------
-
-
-class LabellingPolicy:
-    """Executes one policy's actions and keeps another's as the labels: what DART and DAgger record.
-
-    ``labeller`` (the expert) is asked at every step and its actions are kept in ``labels``; the
-    ``executor``'s actions (the labeller's own when None; DAgger: the learner's, Ross et al. 2011) are
-    executed, each replaced by a uniformly random one with probability ``noise`` (DART, Laskey et al.
-    2017), so the data shows how the expert recovers from states it would never reach itself. The noise
-    draws from ``rng`` across episodes, or with ``rng=None`` from a generator seeded with each episode's
-    seed (so episodes can be recorded in any order, by any worker).
-    """
-
-    def __init__(self, labeller: Policy, executor: Policy | None = None, noise: float = 0.0,
-                 rng: np.random.Generator | None = None) -> None:
-        if not 0.0 <= noise < 1.0:
-            raise ValueError(f"noise must be in [0, 1), got {noise!r}")
-        self.labeller, self.executor, self.noise, self.shared_rng = labeller, executor, noise, rng
-        self.labels: dict[str, int] = {}
-
-    def reset(self, env: Any, seed: int | None = None) -> None:
-        self.env = env
-        for driver in (self.labeller, self.executor):
-            if driver is not None:
-                driver.reset(env, seed)
-        self.rng = self.shared_rng if self.shared_rng is not None else np.random.default_rng(seed)
-
-    def act(self, observations: dict, infos: dict) -> dict[str, int]:
-        self.labels = {agent: int(action) for agent, action in self.labeller.act(observations, infos).items()}
-        executed = self.labels if self.executor is None else self.executor.act(observations, infos)
-        return {agent: self._perturbed(agent, int(executed[agent])) for agent in self.env.agents}
-
-    def _perturbed(self, agent: str, action: int) -> int:
-        if self.noise and self.rng.random() < self.noise:
-            return int(self.rng.integers(self.env.action_space(agent).n))
-        return action
 
 
 def rollout_policy(env_kwargs: dict, policy: Policy, n_episodes: int, seed: int,
@@ -184,67 +100,9 @@ def _trajectory(env: ShuttleParallelEnv, driver: LabellingPolicy, seed: int) -> 
                              rews=np.asarray(rewards, dtype=np.float32))
 
 
-def record_fleet(env_kwargs: dict, policy: Policy | str, n_episodes: int, seed: int, noise: float = 0.0,
-                 executor: Policy | None = None, workers: int = 1, progress: bool = False) -> dict[str, np.ndarray]:
-    """Every shuttle's observation, action mask and ``policy``'s action at every step of ``n_episodes``
-    episodes of ``ShuttleParallelEnv(**env_kwargs)`` (any fleet size), for cloning a shared actor.
-
-    Returns ``obs`` (steps, shuttles, D), ``masks`` (steps, shuttles, A; all ones without action masks)
-    and ``actions`` (steps, shuttles), plus ``mean_service``, the W+IV of each episode. ``noise`` and
-    ``executor``: see ``LabellingPolicy`` (``policy`` labels). Episode ``i`` is seeded ``seed + i``
-    (demand and noise), so ``workers`` processes (a planner named by its ``EXPERTS`` name, no executor)
-    record exactly what one does. ``progress``: a bar over episodes.
-    """
-    if not isinstance(workers, int) or workers < 1:
-        raise ValueError(f"workers must be an integer >= 1, got {workers!r}")
-    if workers > 1 and n_episodes > 1 and (not isinstance(policy, str) or executor is not None):
-        raise ValueError("record_fleet with workers > 1 needs the expert by name and no executor")
-    bar = tqdm(total=n_episodes, desc=f"record {policy if isinstance(policy, str) else 'episodes'}",
-               unit="episode", disable=not progress, leave=False)
-    if workers > 1 and n_episodes > 1:
-        return _record_fleet_in_workers(env_kwargs, policy, n_episodes, seed, noise, workers, bar)
-    driver = LabellingPolicy(make_expert(policy) if isinstance(policy, str) else policy, executor, noise)
-    env = ShuttleParallelEnv(**env_kwargs)
-    all_allowed = np.ones(env.config.n_actions, np.int8)
-    obs_rows, mask_rows, action_rows, services = [], [], [], []
-
-    def on_step(step: Step) -> None:
-        agents = env.possible_agents
-        obs_rows.append(np.stack([observation_array(step.observations[a]) for a in agents]))
-        mask_rows.append(np.stack([step.observations[a]["action_mask"] if isinstance(step.observations[a], dict)
-                                   else all_allowed for a in agents]))
-        action_rows.append([driver.labels[a] for a in agents])
-
-    with bar:
-        for episode in range(n_episodes):
-            result = play_episode(env, driver, seed + episode, on_step=on_step)
-            services.append(result.infos[env.possible_agents[0]]["episode"]["metrics"]["mean_service"])
-            bar.update()
-    return {"obs": np.stack(obs_rows).astype(np.float32), "masks": np.stack(mask_rows).astype(np.float32),
-            "actions": np.asarray(action_rows, np.int64), "mean_service": np.asarray(services, np.float64)}
-
-
-def _record_fleet_in_workers(env_kwargs: dict, expert: str, n_episodes: int, seed: int, noise: float, workers: int,
-                             bar) -> dict[str, np.ndarray]:
-    from concurrent.futures import ProcessPoolExecutor
-
-    # Small chunks, so the bar moves and the workers finish together.
-    chunk = min(RECORD_CHUNK_EPISODES, math.ceil(n_episodes / workers))
-    chunks = list(itertools.pairwise([*range(0, n_episodes, chunk), n_episodes]))
-    sizes = [end - first for first, end in chunks]
-    parts = []
-    with ProcessPoolExecutor(min(workers, len(chunks))) as pool, bar:
-        recorded = pool.map(record_fleet, [env_kwargs] * len(chunks), [expert] * len(chunks), sizes,
-                            [seed + first for first, _ in chunks], [noise] * len(chunks))
-        for size, part in zip(sizes, recorded, strict=True):
-            parts.append(part)
-            bar.update(size)
-    return {key: np.concatenate([part[key] for part in parts]) for key in parts[0]}
-
-
 def record_expert(env_kwargs: dict, policy: Policy | str, n_episodes: int, seed: int,
                   noise: float = 0.0) -> list[TrajectoryWithRew]:
-    """Demonstrations of a planner (a Policy or one of ``EXPERTS``' names) in ``ShuttleGymEnv(**env_kwargs)``;
+    """Demonstrations of a planner (a Policy or a planner's name) in ``ShuttleGymEnv(**env_kwargs)``;
     ``noise``: see ``LabellingPolicy``."""
     if isinstance(policy, str):
         policy = make_expert(policy)

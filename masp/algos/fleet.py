@@ -52,10 +52,10 @@ class FleetPretrainConfig:
     workers: int = 1  # processes recording the expert's own episodes (same data for any number)
 
     def __post_init__(self) -> None:
-        from masp.algos.demonstrations import EXPERTS
+        from masp.algos.planners import PLANNERS
 
-        if self.expert not in EXPERTS:
-            raise ValueError(f"pretrain.expert must be one of {sorted(EXPERTS)}, got {self.expert!r}")
+        if self.expert not in PLANNERS:
+            raise ValueError(f"pretrain.expert must be one of {sorted(PLANNERS)}, got {self.expert!r}")
         for name in ("n_episodes", "epochs", "batch_size", "dagger_episodes", "dagger_epochs", "workers"):
             value = getattr(self, name)
             if not isinstance(value, int) or isinstance(value, bool) or value < 1:
@@ -76,7 +76,7 @@ def pretrain_mappo(trainer, config: FleetPretrainConfig, env_kwargs: dict, progr
     """Clone ``config.expert`` into ``trainer``'s actor (plus DAgger rounds); returns the record and
     the data set (``obs``, ``masks``, ``actions``) it was fitted on."""
     from masp.algos import cloning
-    from masp.algos.demonstrations import record_fleet
+    from masp.algos.recording import record_fleet
 
     def clone(data: dict, epochs: int) -> float:
         return trainer.clone(data["obs"], data["masks"], data["actions"], epochs, config.batch_size,

@@ -89,6 +89,7 @@ from masp.yaml_config import load_yaml
 from . import cloning
 from . import demonstrations as demos
 from .checkpoints import load_ppo, load_tensors
+from .recording import make_expert, observation_array, observation_part, observation_space_part
 
 # --------------------------------------------------------------------------------------------------
 # Configuration
@@ -231,10 +232,10 @@ class ObservationOnly(gymnasium.ObservationWrapper):
 
     def __init__(self, env: gymnasium.Env) -> None:
         super().__init__(env)
-        self.observation_space = demos.observation_space_part(env.observation_space)
+        self.observation_space = observation_space_part(env.observation_space)
 
     def observation(self, observation: dict) -> np.ndarray:
-        return demos.observation_part(observation)
+        return observation_part(observation)
 
 
 class EnvClock(gymnasium.Wrapper):
@@ -405,7 +406,7 @@ def action_probabilities(model: PPO, obs: np.ndarray) -> np.ndarray:
 def probe_observations(config: TrainConfig, n: int = 32) -> np.ndarray:
     """Fixed observations (resets with seeds 0..n-1) on which progress.json records action probabilities."""
     env = ShuttleGymEnv(**config.env)
-    return np.stack([demos.observation_array(env.reset(seed=s)[0]) for s in range(n)])
+    return np.stack([observation_array(env.reset(seed=s)[0]) for s in range(n)])
 
 
 # --------------------------------------------------------------------------------------------------
@@ -457,7 +458,7 @@ def dagger(model: PPO, data: list[TrajectoryWithRew], stage: StageConfig, config
     Returns the grown data set and, per round, the clone's fit and the W+IV of the episodes it drove.
     Stage ``index``'s episodes follow the expert's recorded ones; evaluation seeds (1,000,000 on) are
     far away."""
-    expert = demos.make_expert(config.expert.policy)
+    expert = make_expert(config.expert.policy)
 
     def record(learner: LearnedPolicy, episodes: int, seed: int) -> list[TrajectoryWithRew]:
         return demos.rollout_policy(config.env, expert, episodes, seed, noise=config.expert.noise, executor=learner)
@@ -566,7 +567,7 @@ def check_model_spaces(model: PPO, observation_space: gymnasium.Space, action_sp
                        source: str) -> None:
     """Raise ValueError unless ``model`` observes and acts like an env with these spaces (for a dict
     observation, its ``"observation"`` array)."""
-    observation_space = demos.observation_space_part(observation_space)
+    observation_space = observation_space_part(observation_space)
     size, n_actions = int(np.prod(observation_space.shape)), int(getattr(action_space, "n", -1))
     model_size = int(np.prod(model.observation_space.shape))
     model_actions = int(getattr(model.action_space, "n", -1))
@@ -827,7 +828,7 @@ class LearnedPolicy:
 
     def act(self, observations: dict, infos: dict) -> dict[str, int]:
         agents = list(observations)
-        batch = np.stack([demos.observation_array(observations[a]) for a in agents])
+        batch = np.stack([observation_array(observations[a]) for a in agents])
         actions, _ = self.model.predict(batch, deterministic=self.deterministic)
         return {a: int(x) for a, x in zip(agents, actions)}
 
@@ -850,7 +851,7 @@ def evaluate(config: TrainConfig, model_path: str | Path) -> dict:
     result = {"seed": ev.seed, "n_episodes": ev.n_episodes,
               "policy": summarize(demos.rollout_policy(config.env, policy, ev.n_episodes, ev.seed))}
     if config.expert is not None:
-        expert = demos.make_expert(config.expert.policy)
+        expert = make_expert(config.expert.policy)
         result["expert"] = {"name": config.expert.policy,
                             **summarize(demos.rollout_policy(config.env, expert, ev.n_episodes, ev.seed))}
     return result

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 from pettingzoo.utils.wrappers import BaseParallelWrapper
 
-from masp.algos.demonstrations import observation_part, observation_space_part
+from masp.algos.recording import observation_part, observation_space_part
 from masp.envs.shuttle.env import ShuttleParallelEnv
 
 
