@@ -155,3 +155,19 @@ def test_a_method_that_serves_nobody_is_reported_not_a_crash(tmp_path):
     assert random_play["served_rate"] == 0 and random_play["episodes_ended_early"] == 3
     table4 = pd.read_csv(tmp_path / "table4_statistics.csv")
     assert table4["W+IV"].isna().all()
+
+
+def test_a_learned_policy_gives_the_same_rows_on_two_workers(tmp_path):
+    """The methods are built in this process before the workers start (torch's threads running): the
+    workers must still run, and give the rows one process gives."""
+    from stable_baselines3 import PPO
+
+    from masp.envs import ShuttleGymEnv
+
+    path = tmp_path / "untrained.zip"
+    PPO("MlpPolicy", ShuttleGymEnv(preset="paper"), seed=0, device="cpu").save(path)
+    runs = [evaluate([f"policy:{path}", "nearest"], {"preset": "paper"}, episodes_from_seeds(4), workers=workers,
+                     chunk_size=2, progress=False) for workers in (1, 2)]
+    one, two = (pd.DataFrame(rows).drop(columns="seconds") for rows in runs)
+    pd.testing.assert_frame_equal(one, two)
+    assert len(one) == 8

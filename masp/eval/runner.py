@@ -8,6 +8,7 @@ in this process, in a process pool, or on Ray.
 from __future__ import annotations
 
 import math
+import multiprocessing
 import sys
 import time
 from collections.abc import Sequence
@@ -141,7 +142,9 @@ def evaluate(methods: Sequence[str | MethodSpec], env_kwargs: dict, episodes: Se
                 rows += run_chunk(spec, env_kwargs, chunk, same_env)
                 advance(len(chunk))
         else:
-            with ProcessPoolExecutor(max_workers=workers) as pool:
+            # spawn, not fork: checking the methods may have started torch's threads in this process,
+            # and a forked child of a threaded parent can deadlock
+            with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
                 futures = [pool.submit(run_chunk, spec, env_kwargs, chunk, same_env) for spec, chunk in jobs]
                 for future in as_completed(futures):
                     chunk_rows = future.result()
