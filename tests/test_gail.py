@@ -213,14 +213,14 @@ def test_paper_config_is_table_1():
 
 
 def test_config_errors_name_the_problem(tmp_path):
-    unknown = r"stages\.1\.algo: Input should be 'bc', 'dagger', 'gail' or 'ppo' \(got 'sac'\)"
+    unknown = r"stages\.1\.algo must be one of 'bc', 'dagger', 'gail', 'ppo', got 'sac'"
     with pytest.raises(ValueError, match=unknown):
         tiny_config(stages=[{"algo": "gail", "timesteps": 10}, {"algo": "sac", "timesteps": 10}])
-    with pytest.raises(ValueError, match=r"stages\.0\.learning_rat: Extra inputs are not permitted"):
+    with pytest.raises(ValueError, match=r"unknown stages\.0 option\(s\): learning_rat"):
         tiny_config(stages=[{"algo": "ppo", "timesteps": 10, "learning_rat": 1e-3}])
-    with pytest.raises(ValueError, match=r"stages\.0\.timesteps: Input should be greater than 0"):
+    with pytest.raises(ValueError, match=r"stages\.0\.timesteps must be an integer >= 1, got 0"):
         tiny_config(stages=[{"algo": "ppo", "timesteps": 0}])
-    with pytest.raises(ValueError, match=r"env: unknown shuttle env option.*observaton"):
+    with pytest.raises(ValueError, match=r"unknown shuttle env option.*observaton"):
         tiny_config(env={"observaton": "full"})
     with pytest.raises(ValueError, match="exactly one of `expert`"):
         tiny_config(expert=None)
@@ -234,7 +234,7 @@ def test_config_errors_name_the_problem(tmp_path):
     ("policy", "net_arch", ["64"]), ("gail", "reward_hidden_sizes", [32, 0]),
 ])
 def test_layer_widths_must_be_integers_of_at_least_one(section, key, widths):
-    with pytest.raises(ValueError, match=rf"{section}\.{key}\.\d: "):
+    with pytest.raises(ValueError, match=rf"{section}\.{key} must be a non-empty list of integers >= 1, got "):
         tiny_config(**{section: {key: widths}})
 
 

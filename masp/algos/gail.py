@@ -57,10 +57,10 @@ import math
 import operator
 import re
 import time
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from collections.abc import Callable, Collection, Mapping, Sequence
+from dataclasses import InitVar, dataclass, field, fields
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import Any, ClassVar, Literal
 
 import gymnasium
 import numpy as np
@@ -71,7 +71,6 @@ from imitation.data.types import TrajectoryWithRew
 from imitation.rewards.reward_nets import BasicRewardNet
 from imitation.util import logger as imitation_logger
 from imitation.util.networks import RunningNorm
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 from seals.util import AbsorbAfterDoneWrapper
 from stable_baselines3 import PPO
 from stable_baselines3.common import logger as sb3_logger
@@ -81,6 +80,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 from torch import nn
 from tqdm.auto import tqdm
 
+from masp import validation
 from masp.envs.gym import ShuttleGymEnv
 from masp.envs.shuttle.config import build_config
 from masp.outputs import atomic_write, write_curves
@@ -96,15 +96,78 @@ from .recording import make_expert, observation_array, observation_part, observa
 # --------------------------------------------------------------------------------------------------
 
 
-class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+# Every section is a dataclass checked at construction by masp.validation, so a bad value fails with the
+# one error shape, ``<where> must be <what>, got <value>``, naming its place in the config (``stages.1.algo``,
+# ``gail.reward_hidden_sizes``, ``n_envs``). As the YAML gives them, an integral float is read as an integer
+# (``10.0`` -> 10) and an integer as a float (``1`` -> 1.0); strings and bools are never numbers.
 
 
-# A hidden layer's width: an integer >= 1 (not 0, not 64.0 or "64").
-LayerWidth = Annotated[int, Field(gt=0, strict=True)]
+def _integer(minimum: int | None = None, optional: bool = False) -> Callable[[str, Any], Any]:
+    def check(where: str, value: Any) -> Any:
+        if isinstance(value, float) and value.is_integer():
+            value = int(value)
+        validation.integer(where, value, minimum, optional=optional)
+        return value
+    return check
 
 
-class StageConfig(_Strict):
+def _real(low: float | None = None, high: float | None = None, **bounds: bool) -> Callable[[str, Any], float]:
+    def check(where: str, value: Any) -> float:
+        validation.number(where, value, low, high, **bounds)
+        return float(value)
+    return check
+
+
+def _one_of(*choices: str) -> Callable[[str, Any], str]:
+    def check(where: str, value: Any) -> str:
+        validation.choice(where, value, choices)
+        return value
+    return check
+
+
+def _flag(where: str, value: Any) -> bool:
+    validation.flag(where, value)
+    return value
+
+
+def _widths(where: str, value: Any) -> list[int]:  # a hidden layer's width is an integer >= 1, not 64.0 or "64"
+    validation.widths(where, value)
+    return list(value)
+
+
+@dataclass
+class _Section:
+    """A config section: ``_CHECKS`` maps each field to its check, which returns the value to keep.
+    ``section`` names the section in error messages (``stages.0``); it is not a field."""
+
+    _CHECKS: ClassVar[dict[str, Callable[[str, Any], Any]]] = {}
+    section: InitVar[str] = field(default="", kw_only=True)
+
+    def __post_init__(self, section: str) -> None:
+        for name, check in self._CHECKS.items():
+            setattr(self, name, check(f"{section}.{name}" if section else name, getattr(self, name)))
+
+    def model_dump(self, mode: Literal["python", "json"] = "python", exclude: Collection[str] = ()) -> dict:
+        """The fields as a dict, sections nested (``mode="json"``: paths as strings, tuples as lists); the
+        name and arguments are pydantic's, which these sections replaced."""
+        return {f.name: _dump(getattr(self, f.name), mode) for f in fields(self) if f.name not in exclude}
+
+
+def _dump(value: Any, mode: str) -> Any:
+    if isinstance(value, _Section):
+        return value.model_dump(mode)
+    if isinstance(value, dict):
+        return {key: _dump(item, mode) for key, item in value.items()}
+    if isinstance(value, list) or (mode == "json" and isinstance(value, tuple)):
+        return [_dump(item, mode) for item in value]
+    return str(value) if mode == "json" and isinstance(value, Path) else value
+
+
+_UNSET: Any = type("Unset", (), {"__repr__": lambda self: "<unset>"})()  # a stage's timesteps not given
+
+
+@dataclass
+class StageConfig(_Section):
     """One training stage. Defaults are SB3's PPO defaults; configs set theirs in ``stage_defaults``.
 
     ``bc`` (behaviour cloning on the demonstrations) uses ``n_epochs``, ``batch_size``,
@@ -114,105 +177,152 @@ class StageConfig(_Strict):
     again (as ``bc``). It needs ``expert`` (a planner to ask) and ignores ``timesteps``.
     """
 
-    algo: Literal["bc", "dagger", "gail", "ppo"]
-    timesteps: int = Field(1, gt=0)  # rounded up to whole rollouts of n_steps * n_envs
-    learning_rate: float = Field(3e-4, gt=0)
-    n_steps: int = Field(2048, gt=1)
-    batch_size: int = Field(64, gt=1)
-    n_epochs: int = Field(10, gt=0)
-    gamma: float = Field(0.99, gt=0, le=1)
-    gae_lambda: float = Field(0.95, ge=0, le=1)
-    clip_range: float = Field(0.2, gt=0)
-    ent_coef: float = Field(0.0, ge=0)
-    vf_coef: float = Field(0.5, ge=0)
-    max_grad_norm: float = Field(0.5, gt=0)
-    dagger_rounds: int = Field(4, gt=0)
-    dagger_episodes: int = Field(200, gt=0)
+    algo: str  # "bc", "dagger", "gail" or "ppo"
+    timesteps: int = _UNSET  # rounded up to whole rollouts of n_steps * n_envs; 1 for bc and dagger
+    learning_rate: float = 3e-4
+    n_steps: int = 2048
+    batch_size: int = 64
+    n_epochs: int = 10
+    gamma: float = 0.99
+    gae_lambda: float = 0.95
+    clip_range: float = 0.2
+    ent_coef: float = 0.0
+    vf_coef: float = 0.5
+    max_grad_norm: float = 0.5
+    dagger_rounds: int = 4
+    dagger_episodes: int = 200
+    section: InitVar[str] = field(default="stage", kw_only=True)
 
-    @model_validator(mode="after")
-    def _check_timesteps(self) -> StageConfig:
-        if self.algo in ("gail", "ppo") and "timesteps" not in self.model_fields_set:
-            raise ValueError(f"a {self.algo} stage needs `timesteps`")
-        return self
+    _CHECKS: ClassVar = {
+        "algo": _one_of("bc", "dagger", "gail", "ppo"), "timesteps": _integer(1),
+        "learning_rate": _real(0, open_low=True), "n_steps": _integer(2), "batch_size": _integer(2),
+        "n_epochs": _integer(1), "gamma": _real(0, 1, open_low=True), "gae_lambda": _real(0, 1),
+        "clip_range": _real(0, open_low=True), "ent_coef": _real(0), "vf_coef": _real(0),
+        "max_grad_norm": _real(0, open_low=True), "dagger_rounds": _integer(1), "dagger_episodes": _integer(1),
+    }
+
+    def __post_init__(self, section: str) -> None:
+        if self.timesteps is _UNSET:
+            if self.algo in ("gail", "ppo"):
+                raise ValueError(f"{section}: a {self.algo} stage needs `timesteps`")
+            self.timesteps = 1
+        super().__post_init__(section)
 
 
-class ExpertConfig(_Strict):
+@dataclass
+class ExpertConfig(_Section):
     """Record the demonstrations from a planner: ``n_episodes`` seeded ``seed``, ``seed + 1``, ..."""
 
-    policy: Literal["guided", "nearest", "wait_aware", "dispatch", "reinsert", "rolling_exact"]
-    n_episodes: int = Field(125, gt=0)
-    noise: float = Field(0.0, ge=0, lt=1)  # DART: executed actions randomised with this probability
+    policy: str  # "guided", "nearest", "wait_aware", "dispatch", "reinsert" or "rolling_exact"
+    n_episodes: int = 125
+    noise: float = 0.0  # DART: executed actions randomised with this probability
     seed: int = 10_000  # apart from training (config.seed) and evaluation seeds
+    section: InitVar[str] = field(default="expert", kw_only=True)
+
+    _CHECKS: ClassVar = {
+        "policy": _one_of("guided", "nearest", "wait_aware", "dispatch", "reinsert", "rolling_exact"),
+        "n_episodes": _integer(1), "noise": _real(0, 1, open_high=True), "seed": _integer(),
+    }
 
 
-class GailConfig(_Strict):
-    demo_batch_size: int = Field(512, gt=0)  # expert samples per discriminator batch (as many generator ones)
-    n_disc_updates_per_round: int = Field(2, gt=0)
-    disc_learning_rate: float = Field(1e-4, gt=0)  # the published script's value
-    reward_hidden_sizes: list[LayerWidth] = [32, 32]  # imitation's BasicRewardNet default
+@dataclass
+class GailConfig(_Section):
+    demo_batch_size: int = 512  # expert samples per discriminator batch (as many generator ones)
+    n_disc_updates_per_round: int = 2
+    disc_learning_rate: float = 1e-4  # the published script's value
+    reward_hidden_sizes: list[int] = field(default_factory=lambda: [32, 32])  # imitation's BasicRewardNet default
     normalize_input: bool = True  # RunningNorm on the discriminator input, as published
     fixed_horizon: bool = False  # see the module docstring
-    horizon: int | None = Field(None, gt=0)  # fixed-horizon episode length; None: the env's max_cycles
+    horizon: int | None = None  # fixed-horizon episode length; None: the env's max_cycles
+    section: InitVar[str] = field(default="gail", kw_only=True)
+
+    _CHECKS: ClassVar = {
+        "demo_batch_size": _integer(1), "n_disc_updates_per_round": _integer(1),
+        "disc_learning_rate": _real(0, open_low=True), "reward_hidden_sizes": _widths, "normalize_input": _flag,
+        "fixed_horizon": _flag, "horizon": _integer(1, optional=True),
+    }
 
 
-class PolicyConfig(_Strict):
-    net_arch: list[LayerWidth] = [64, 64]  # separate actor and critic MLPs of these sizes (SB3 MlpPolicy)
-    activation: Literal["tanh", "relu"] = "tanh"
+@dataclass
+class PolicyConfig(_Section):
+    net_arch: list[int] = field(default_factory=lambda: [64, 64])  # separate actor and critic MLPs (SB3 MlpPolicy)
+    activation: str = "tanh"  # or "relu"
+    section: InitVar[str] = field(default="policy", kw_only=True)
+
+    _CHECKS: ClassVar = {"net_arch": _widths, "activation": _one_of("tanh", "relu")}
 
 
-class EvalConfig(_Strict):
-    n_episodes: int = Field(100, ge=0)  # 0 skips the evaluation
+@dataclass
+class EvalConfig(_Section):
+    n_episodes: int = 100  # 0 skips the evaluation
     seed: int = 1_000_000
     deterministic: bool = True
+    section: InitVar[str] = field(default="eval", kw_only=True)
+
+    _CHECKS: ClassVar = {"n_episodes": _integer(0), "seed": _integer(), "deterministic": _flag}
 
 
-class TrainConfig(_Strict):
-    env: dict[str, Any] = {}  # ShuttleGymEnv keyword arguments
+def _subsection(cls: type[_Section], value: Any, section: str, optional: bool = False) -> Any:
+    """``value`` as the section ``cls``: built from a mapping (unknown keys refused), kept if it is one."""
+    if isinstance(value, cls) or (optional and value is None):
+        return value
+    if not isinstance(value, Mapping):
+        validation.fail(section, f"{'None or ' if optional else ''}a mapping of options", value)
+    return validation.build_section(cls, value, section, section=section)
+
+
+@dataclass
+class TrainConfig(_Section):
+    env: dict[str, Any] = field(default_factory=dict)  # ShuttleGymEnv keyword arguments
     seed: int = 0
-    n_envs: int = Field(8, gt=0)
+    n_envs: int = 8
     expert: ExpertConfig | None = None
     demonstrations: Path | None = None  # a save_demonstrations file instead of recording an expert
-    stage_defaults: dict[str, Any] = {}  # merged into every stage before validation
-    stages: list[StageConfig] = Field(min_length=1)
-    gail: GailConfig = GailConfig()
-    policy: PolicyConfig = PolicyConfig()
-    eval: EvalConfig = EvalConfig()
+    stage_defaults: dict[str, Any] = field(default_factory=dict)  # merged into every stage before its checks
+    stages: list[StageConfig] = field(default_factory=list)  # at least one
+    gail: GailConfig = field(default_factory=GailConfig)
+    policy: PolicyConfig = field(default_factory=PolicyConfig)
+    eval: EvalConfig = field(default_factory=EvalConfig)
     # Intra-op threads for torch. The networks are tiny, so extra threads only add synchronisation:
     # with 2 threads on a busy 2-core machine one softmax on a 4x3 tensor took 1.8 ms instead of 11 us.
-    torch_threads: int = Field(1, gt=0)
+    torch_threads: int = 1
 
-    @model_validator(mode="before")
-    @classmethod
-    def _apply_stage_defaults(cls, data: Any) -> Any:
-        if isinstance(data, dict) and isinstance(data.get("stages"), list):
-            defaults = data.get("stage_defaults") or {}
-            data = {**data, "stages": [{**defaults, **s} if isinstance(s, dict) else s for s in data["stages"]]}
-        return data
+    _CHECKS: ClassVar = {"seed": _integer(), "n_envs": _integer(1), "torch_threads": _integer(1)}
 
-    @model_validator(mode="after")
-    def _check(self) -> TrainConfig:
-        try:
-            build_config(**self.env)
-        except (ValueError, TypeError) as exc:
-            raise ValueError(f"env: {exc}") from None
+    def __post_init__(self, section: str) -> None:
+        super().__post_init__(section)
+        self._build_sections()
+        build_config(**self.env)  # its errors name the env option (``env.capacity ...``)
         if any(s.algo in ("bc", "gail") for s in self.stages) and (self.expert is None) == (
                 self.demonstrations is None):
             raise ValueError("a BC or GAIL stage needs exactly one of `expert` (record a planner) "
                              "or `demonstrations` (a file)")
         if any(s.algo == "dagger" for s in self.stages) and self.expert is None:
             raise ValueError("a DAgger stage needs `expert`: the planner that labels the visited states")
-        return self
+
+    def _build_sections(self) -> None:
+        """The nested sections from their mappings; ``stage_defaults`` merged under every stage's own keys."""
+        validation.mapping("env", self.env)
+        validation.mapping("stage_defaults", self.stage_defaults)
+        self.env, self.stage_defaults = dict(self.env), dict(self.stage_defaults)
+        if not (isinstance(self.demonstrations, str | Path) or self.demonstrations is None):
+            validation.fail("demonstrations", "None or a file path", self.demonstrations)
+        self.demonstrations = None if self.demonstrations is None else Path(self.demonstrations)
+        if not (isinstance(self.stages, list) and self.stages):
+            validation.fail("stages", "a non-empty list of stages", self.stages)
+        self.stages = [_subsection(StageConfig, {**self.stage_defaults, **s} if isinstance(s, Mapping) else s,
+                                   f"stages.{k}") for k, s in enumerate(self.stages)]
+        self.expert = _subsection(ExpertConfig, self.expert, "expert", optional=True)
+        self.gail = _subsection(GailConfig, self.gail, "gail")
+        self.policy = _subsection(PolicyConfig, self.policy, "policy")
+        self.eval = _subsection(EvalConfig, self.eval, "eval")
 
     @classmethod
     def from_dict(cls, data: dict, source: str = "config") -> TrainConfig:
         try:
-            return cls.model_validate(data)
-        except ValidationError as exc:
-            problems = "; ".join(
-                f"{'.'.join(map(str, e['loc'])) or 'config'}: {e['msg']}"
-                + (f" (got {e['input']!r})" if isinstance(e["input"], str | int | float) else "")
-                for e in exc.errors())
-            raise ValueError(f"{source}: {problems}") from None
+            return validation.build_section(cls, data, "config")
+        except (ValueError, TypeError) as exc:
+            raise ValueError(f"{source}: {exc}") from None
 
     @classmethod
     def from_yaml(cls, path: str | Path) -> TrainConfig:
