@@ -80,10 +80,10 @@ def flag(where: str, value: Any) -> None:
         fail(where, "True or False", value)
 
 
-def widths(where: str, value: Any) -> None:
-    """A non-empty list (or tuple) of integers >= 1: the layer widths of a network."""
-    if not (isinstance(value, list | tuple) and value and all(is_int(w) and w >= 1 for w in value)):
-        fail(where, "a non-empty list of integers >= 1", value)
+def widths(where: str, value: Any, empty_ok: bool = False) -> None:
+    """A list (or tuple) of integers >= 1, non-empty unless ``empty_ok``: the layer widths of a network."""
+    if not (isinstance(value, list | tuple) and (value or empty_ok) and all(is_int(w) and w >= 1 for w in value)):
+        fail(where, f"a {'' if empty_ok else 'non-empty '}list of integers >= 1", value)
 
 
 def mapping(where: str, value: Any) -> None:

@@ -205,9 +205,9 @@ def test_config_with_a_misspelt_section_or_bad_value_names_it(tmp_path):
 
 
 @pytest.mark.parametrize("trainer, widths, field", [
-    ("mappo", "[0]", r"MAPPOConfig\.hidden_sizes"), ("mappo", "64", r"MAPPOConfig\.hidden_sizes"),
-    ("mappo", "[32, 1.5]", r"MAPPOConfig\.hidden_sizes"), ("ippo", "[0]", "IPPO hidden_sizes"),
-    ("ippo", "[64, -1]", "IPPO hidden_sizes"), ("ippo", "64", "IPPO hidden_sizes"),
+    ("mappo", "[0]", r"mappo\.hidden_sizes"), ("mappo", "64", r"mappo\.hidden_sizes"),
+    ("mappo", "[32, 1.5]", r"mappo\.hidden_sizes"), ("ippo", "[0]", r"ippo\.hidden_sizes"),
+    ("ippo", "[64, -1]", r"ippo\.hidden_sizes"), ("ippo", "64", r"ippo\.hidden_sizes"),
 ])
 def test_bad_layer_widths_in_a_config_name_the_field(tmp_path, trainer, widths, field):
     config = f"trainer: {trainer}\nenv: {{n_shuttles: 2}}\n{trainer}: {{hidden_sizes: {widths}}}\n"

@@ -450,7 +450,7 @@ def test_linear_lr_decay():
     ("device", "abacus"), ("anneal_lr", "yes"),
 ])
 def test_bad_config_values_raise_naming_the_field(field, value):
-    with pytest.raises(ValueError, match=rf"MAPPOConfig\.{field}\b"):
+    with pytest.raises(ValueError, match=rf"^mappo\.{field} must be .*, got "):
         MAPPOConfig(**{field: value})
 
 

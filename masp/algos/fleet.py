@@ -5,24 +5,17 @@ planner into the actor, then DAgger rounds; ``masp.algos.cloning``)."""
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from functools import partial
 from pathlib import Path
 
 import numpy as np
 
+from masp import validation
 from masp.outputs import write_curves
+from masp.validation import build_section  # masp.train and the tests import it from here
 
 SAMPLE_KEYS = ("obs", "masks", "actions")  # what a fleet recording holds per joint step
-
-
-def build_section(cls, values: dict, section: str):
-    """The dataclass ``cls`` from a config section's ``values``; an unknown key is a ValueError naming it."""
-    names = {f.name for f in fields(cls)}
-    unknown = sorted(set(values) - names)
-    if unknown:
-        raise ValueError(f"unknown {section} option(s): {', '.join(unknown)}")
-    return cls(**values)
 
 
 def shuttle_env_factory(env_kwargs: dict):
@@ -54,22 +47,14 @@ class FleetPretrainConfig:
     def __post_init__(self) -> None:
         from masp.algos.planners import PLANNERS
 
-        if self.expert not in PLANNERS:
-            raise ValueError(f"pretrain.expert must be one of {sorted(PLANNERS)}, got {self.expert!r}")
+        validation.choice("pretrain.expert", self.expert, sorted(PLANNERS))
         for name in ("n_episodes", "epochs", "batch_size", "dagger_episodes", "dagger_epochs", "workers"):
-            value = getattr(self, name)
-            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
-                raise ValueError(f"pretrain.{name} must be an integer >= 1, got {value!r}")
+            validation.integer(f"pretrain.{name}", getattr(self, name), 1)
         for name in ("dagger_rounds", "seed"):
-            value = getattr(self, name)
-            if not isinstance(value, int) or isinstance(value, bool) or value < 0:
-                raise ValueError(f"pretrain.{name} must be an integer >= 0, got {value!r}")
-        if not (isinstance(self.noise, int | float) and 0 <= self.noise < 1):
-            raise ValueError(f"pretrain.noise must be in [0, 1), got {self.noise!r}")
-        if not (isinstance(self.learning_rate, int | float) and self.learning_rate > 0):
-            raise ValueError(f"pretrain.learning_rate must be > 0, got {self.learning_rate!r}")
-        if not isinstance(self.anneal_lr, bool):
-            raise ValueError(f"pretrain.anneal_lr must be true or false, got {self.anneal_lr!r}")
+            validation.integer(f"pretrain.{name}", getattr(self, name), 0)
+        validation.number("pretrain.noise", self.noise, 0, 1, open_high=True)
+        validation.number("pretrain.learning_rate", self.learning_rate, 0, open_low=True)
+        validation.flag("pretrain.anneal_lr", self.anneal_lr)
 
 
 def pretrain_mappo(trainer, config: FleetPretrainConfig, env_kwargs: dict, progress: bool) -> tuple[dict, dict]:

@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 from pettingzoo.utils.wrappers import BaseParallelWrapper
 
+from masp import validation
 from masp.algos.recording import observation_part, observation_space_part
 from masp.envs.shuttle.env import ShuttleParallelEnv
 
@@ -39,18 +40,13 @@ class IPPOConfig:
     def __post_init__(self) -> None:
         if isinstance(self.hidden_sizes, list):  # YAML gives lists
             self.hidden_sizes = tuple(self.hidden_sizes)
-        if not isinstance(self.hidden_sizes, tuple) or not all(
-                isinstance(h, int) and not isinstance(h, bool) and h >= 1 for h in self.hidden_sizes):
-            raise ValueError(f"IPPO hidden_sizes must be a list of integers >= 1, got {self.hidden_sizes!r}")
+        validation.widths("ippo.hidden_sizes", self.hidden_sizes, empty_ok=True)  # []: a linear policy
         for name in ("total_timesteps", "n_envs", "n_steps", "batch_size", "n_epochs"):
-            value = getattr(self, name)
-            if not isinstance(value, int) or value < 1:
-                raise ValueError(f"IPPO {name} must be a positive integer, got {value!r}")
+            validation.integer(f"ippo.{name}", getattr(self, name), 1)
         for name in ("learning_rate", "clip_range"):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"IPPO {name} must be > 0, got {getattr(self, name)!r}")
-        if not (0 < self.gamma <= 1 and 0 <= self.gae_lambda <= 1):
-            raise ValueError("IPPO gamma must be in (0, 1] and gae_lambda in [0, 1]")
+            validation.number(f"ippo.{name}", getattr(self, name), 0, open_low=True)
+        validation.number("ippo.gamma", self.gamma, 0, 1, open_low=True)
+        validation.number("ippo.gae_lambda", self.gae_lambda, 0, 1)
 
 
 class ObservationOnly(BaseParallelWrapper):

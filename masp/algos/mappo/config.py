@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-import math
 import multiprocessing as mp
 from dataclasses import dataclass
-from typing import Any
 
-import numpy as np
 import torch
+
+from masp import validation
 
 
 @dataclass
@@ -68,52 +67,37 @@ class MAPPOConfig:
         # YAML and JSON give lists; a tuple keeps the config hashable and comparable.
         if isinstance(self.hidden_sizes, list):
             self.hidden_sizes = tuple(self.hidden_sizes)
-        _require("critic_warmup_updates", _is_int(self.critic_warmup_updates) and self.critic_warmup_updates >= 0,
-                 "an integer >= 0")
-        for name in ("total_timesteps", "n_envs", "n_steps", "n_epochs", "n_minibatches"):
-            _require(name, _is_int(getattr(self, name)) and getattr(self, name) >= 1, "an integer >= 1")
-        _require("checkpoint_every", _is_int(self.checkpoint_every) and self.checkpoint_every >= 0,
-                 "an integer >= 0")
-        _require("seed", _is_int(self.seed), "an integer")
-        for name in ("n_workers", "torch_threads"):
-            value = getattr(self, name)
-            _require(name, value is None or (_is_int(value) and value >= 1), "None or an integer >= 1")
-        _require("vectorization", self.vectorization in ("sync", "subproc"), "'sync' or 'subproc'")
-        _require("start_method", self.start_method in mp.get_all_start_methods(),
-                 f"one of {mp.get_all_start_methods()}")
-        _require("activation", self.activation in ("relu", "tanh"), "'relu' or 'tanh'")
-        _require("critic_input", self.critic_input in ("state", "agent_specific"),
-                 "'state' or 'agent_specific'")
-        for name in ("gamma", "gae_lambda"):
-            _require(name, _is_real(getattr(self, name)) and 0.0 <= getattr(self, name) <= 1.0, "in [0, 1]")
-        for name in ("clip_coef", "value_clip_coef", "actor_lr", "critic_lr", "adam_eps", "max_grad_norm"):
-            _require(name, _is_real(getattr(self, name)) and getattr(self, name) > 0.0, "a number > 0")
-        _require("ent_coef", _is_real(self.ent_coef) and self.ent_coef >= 0.0, "a number >= 0")
-        _require("bc_coef", _is_real(self.bc_coef) and self.bc_coef >= 0.0, "a number >= 0")
-        _require("huber_delta", self.huber_delta is None or (_is_real(self.huber_delta) and self.huber_delta > 0),
-                 "None or a number > 0")
-        _require("hidden_sizes", isinstance(self.hidden_sizes, tuple) and len(self.hidden_sizes) >= 1
-                 and all(_is_int(h) and h >= 1 for h in self.hidden_sizes), "a non-empty list of integers >= 1")
-        for name in ("clip_value_loss", "normalize_advantages", "value_normalization", "anneal_lr",
-                     "actor_agent_id", "progress_bar"):
-            _require(name, isinstance(getattr(self, name), bool), "a bool")
-        try:
-            torch.device(self.device)
-        except (RuntimeError, TypeError) as err:
-            raise ValueError(f"MAPPOConfig.device: {self.device!r} is not a torch device ({err})") from None
+        _check(self)
 
 
-def _is_int(x: Any) -> bool:
-    return isinstance(x, (int, np.integer)) and not isinstance(x, bool)
+def _check(config: MAPPOConfig) -> None:
+    """Every field's check; an error names it as ``mappo.<field>`` (masp.validation's one shape)."""
+    def where(name: str) -> str:
+        return f"mappo.{name}"
 
-
-def _is_real(x: Any) -> bool:
-    return isinstance(x, (int, float, np.number)) and not isinstance(x, bool) and math.isfinite(x)
-
-
-def _require(name: str, ok: bool, what: str) -> None:
-    if not ok:
-        raise ValueError(f"MAPPOConfig.{name} must be {what}")
+    for name, minimum in (("total_timesteps", 1), ("n_envs", 1), ("n_steps", 1), ("n_epochs", 1),
+                          ("n_minibatches", 1), ("critic_warmup_updates", 0), ("checkpoint_every", 0), ("seed", None)):
+        validation.integer(where(name), getattr(config, name), minimum, numpy=True)
+    for name in ("n_workers", "torch_threads"):
+        validation.integer(where(name), getattr(config, name), 1, optional=True, numpy=True)
+    for name, choices in (("vectorization", ("sync", "subproc")), ("start_method", mp.get_all_start_methods()),
+                          ("activation", ("relu", "tanh")), ("critic_input", ("state", "agent_specific"))):
+        validation.choice(where(name), getattr(config, name), choices)
+    for name in ("gamma", "gae_lambda"):
+        validation.number(where(name), getattr(config, name), 0.0, 1.0)
+    for name in ("clip_coef", "value_clip_coef", "actor_lr", "critic_lr", "adam_eps", "max_grad_norm"):
+        validation.number(where(name), getattr(config, name), 0.0, open_low=True)
+    for name in ("ent_coef", "bc_coef"):
+        validation.number(where(name), getattr(config, name), 0.0)
+    validation.number(where("huber_delta"), config.huber_delta, 0.0, open_low=True, optional=True)
+    validation.widths(where("hidden_sizes"), config.hidden_sizes)
+    for name in ("clip_value_loss", "normalize_advantages", "value_normalization", "anneal_lr",
+                 "actor_agent_id", "progress_bar"):
+        validation.flag(where(name), getattr(config, name))
+    try:
+        torch.device(config.device)
+    except (RuntimeError, TypeError):
+        validation.fail(where("device"), "a torch device", config.device)
 
 
 # Fields that change how a run is executed or how long it lasts, not what it computes: a checkpoint may
