@@ -2,17 +2,20 @@
 
 Every keyword argument of ``shuttle_v0.parallel_env`` lands here. ``build_config(**kwargs)`` starts
 from a preset, applies the overrides, and checks every field, so a bad value fails at construction
-with a ``ValueError`` that names it, not at the first step.
+with a ``ValueError`` that names it, not at the first step: a bad value reads
+``env.<option> must be <what>, got <value>`` (``masp.validation``'s one shape).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import json
-import math
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
+
+from masp import validation
+from masp.validation import is_int as _is_int
 
 Cell = tuple[int, int]
 
@@ -128,9 +131,9 @@ class ShuttleConfig:
     def _check_fleet(self) -> None:
         _check_int(self, "n_shuttles", 1)
         if not (isinstance(self.grid_size, tuple) and len(self.grid_size) == 2):
-            raise ValueError(f"grid_size must be an int or a (width, height) pair, got {self.grid_size!r}")
+            validation.fail("env.grid_size", "an int or a (width, height) pair", self.grid_size)
         if not all(_is_int(side) and side >= 2 for side in self.grid_size):
-            raise ValueError(f"grid_size sides must be integers >= 2, got {self.grid_size!r}")
+            validation.fail("env.grid_size", "a pair of integers >= 2", self.grid_size)
         _check_int(self, "capacity", 1)
         _check_int(self, "max_cycles", 1)
         self._check_start_cells()
@@ -140,12 +143,12 @@ class ShuttleConfig:
         if self.start_cells is None:
             return
         if not isinstance(self.start_cells, tuple):
-            raise ValueError(f"start_cells must be a list of (x, y) cells, one per shuttle, got {self.start_cells!r}")
+            validation.fail("env.start_cells", "a list of (x, y) cells, one per shuttle", self.start_cells)
         if len(self.start_cells) != self.n_shuttles:
-            raise ValueError(f"start_cells has {len(self.start_cells)} cells for {self.n_shuttles} shuttles")
-        for cell in self.start_cells:
+            validation.fail("env.start_cells", f"{self.n_shuttles} cells, one per shuttle", self.start_cells)
+        for k, cell in enumerate(self.start_cells):
             if not (isinstance(cell, tuple) and len(cell) == 2 and all(_is_int(v) for v in cell)):
-                raise ValueError(f"start cell {cell!r} must be a pair of integers (x, y)")
+                validation.fail(f"env.start_cells[{k}]", "a pair of integers (x, y)", cell)
             if not (0 <= cell[0] < self.width and 0 <= cell[1] < self.height):
                 raise ValueError(f"start cell {cell!r} is outside the {self.width}x{self.height} grid")
 
@@ -153,12 +156,11 @@ class ShuttleConfig:
         if self.start_headings is None:
             return
         if not isinstance(self.start_headings, tuple):
-            raise ValueError(f"start_headings must be a list of headings, one per shuttle, got {self.start_headings!r}")
+            validation.fail("env.start_headings", "a list of headings, one per shuttle", self.start_headings)
         if len(self.start_headings) != self.n_shuttles:
-            raise ValueError(f"start_headings has {len(self.start_headings)} entries for {self.n_shuttles} shuttles")
-        for heading in self.start_headings:
-            if not (isinstance(heading, str) and heading in HEADINGS):
-                raise ValueError(f"start heading {heading!r} is not one of {HEADINGS}")
+            validation.fail("env.start_headings", f"{self.n_shuttles} headings, one per shuttle", self.start_headings)
+        for k, heading in enumerate(self.start_headings):
+            validation.choice(f"env.start_headings[{k}]", heading, HEADINGS)
 
     def _check_demand(self) -> None:
         _check_choice(self, "demand", DEMANDS)
@@ -204,8 +206,7 @@ class ShuttleConfig:
             raise ValueError("action_mode='stop' needs observation='full' (its actions name the listed stops) "
                              "and stay_action=True (holding and arriving both stay)")
         _check_choice(self, "guidance", GUIDANCES)
-        if self.render_mode not in (None, "human", "rgb_array", "ansi"):
-            raise ValueError(f"render_mode must be None, 'human', 'rgb_array' or 'ansi', got {self.render_mode!r}")
+        validation.choice("env.render_mode", self.render_mode, (None, "human", "rgb_array", "ansi"))
 
     def _check_rewards(self) -> None:
         _check_choice(self, "reward", REWARDS)
@@ -213,34 +214,20 @@ class ShuttleConfig:
         _check_number(self, "service_reward_scale", 0.0, strict=True)
 
 
-def _is_int(value: object) -> bool:
-    return isinstance(value, int) and not isinstance(value, bool)
-
-
 def _check_int(cfg: ShuttleConfig, name: str, minimum: int, maximum: int | None = None) -> None:
-    value = getattr(cfg, name)
-    if not _is_int(value) or value < minimum or (maximum is not None and value > maximum):
-        bounds = f">= {minimum}" if maximum is None else f"in [{minimum}, {maximum}]"
-        raise ValueError(f"{name} must be an integer {bounds}, got {value!r}")
+    validation.integer(f"env.{name}", getattr(cfg, name), minimum, maximum)
 
 
 def _check_number(cfg: ShuttleConfig, name: str, minimum: float, strict: bool) -> None:
-    value = getattr(cfg, name)
-    ok = isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
-    if not (ok and (value > minimum if strict else value >= minimum)):
-        raise ValueError(f"{name} must be a finite number {'>' if strict else '>='} {minimum:g}, got {value!r}")
+    validation.number(f"env.{name}", getattr(cfg, name), minimum, open_low=strict)
 
 
 def _check_flag(cfg: ShuttleConfig, name: str) -> None:
-    value = getattr(cfg, name)
-    if not isinstance(value, bool):
-        raise ValueError(f"{name} must be True or False, got {value!r}")
+    validation.flag(f"env.{name}", getattr(cfg, name))
 
 
 def _check_choice(cfg: ShuttleConfig, name: str, choices: tuple[str, ...]) -> None:
-    value = getattr(cfg, name)
-    if value not in choices:
-        raise ValueError(f"{name} must be one of {choices}, got {value!r}")
+    validation.choice(f"env.{name}", getattr(cfg, name), choices)
 
 
 # The paper's setting (preprint §5.3-5.6) is the dataclass default; "default" is kept as an alias
@@ -256,18 +243,13 @@ def build_config(preset: str = "paper", faithful: bool = False, **overrides: Any
     ``faithful=True`` turns every quirk on; single quirks can still be set by name, e.g.
     ``build_config(duplicate_arrivals=True)``.
     """
-    if preset not in _PRESET_OVERRIDES:
-        raise ValueError(f"preset must be one of {tuple(_PRESET_OVERRIDES)}, got {preset!r}")
-    if not isinstance(faithful, bool):
-        raise ValueError(f"faithful must be True or False, got {faithful!r}")
-    unknown = sorted(set(overrides) - set(_CONFIG_NAMES) - set(_QUIRK_NAMES))
-    if unknown:
-        raise ValueError(f"unknown shuttle env option(s): {', '.join(unknown)}")
+    validation.choice("env.preset", preset, tuple(_PRESET_OVERRIDES))
+    validation.flag("env.faithful", faithful)
+    validation.reject_unknown("shuttle env", overrides, _CONFIG_NAMES + _QUIRK_NAMES)
     quirks = Quirks.all_on() if faithful else Quirks()
     quirk_overrides = {k: overrides.pop(k) for k in list(overrides) if k in _QUIRK_NAMES}
     for name, value in quirk_overrides.items():
-        if not isinstance(value, bool):
-            raise ValueError(f"{name} must be True or False, got {value!r}")
+        validation.flag(f"env.{name}", value)
     quirks = dataclasses.replace(quirks, **quirk_overrides)
     values = {**_PRESET_OVERRIDES[preset], **overrides}
     values = _normalise(values)
@@ -296,7 +278,7 @@ def _normalise(values: dict[str, Any]) -> dict[str, Any]:
         if isinstance(scenario, str | Path):
             scenario = load_scenario_file(scenario)
         if not isinstance(scenario, list | tuple):
-            raise ValueError("scenario must be a list of request objects or a path to a JSON file with one")
+            validation.fail("env.scenario", "a list of request objects or a path to a JSON file with one", scenario)
         out["scenario"] = tuple(scenario)
         out.setdefault("demand", "scenario")
     return out
