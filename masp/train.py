@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from masp import validation
 from masp.algos.fleet import FleetPretrainConfig, build_section, shuttle_env_factory, train_mappo
 from masp.yaml_config import load_yaml
 
@@ -28,8 +29,10 @@ def check_config(path: str | Path) -> str:
 
 def _check(data: dict, path: str | Path) -> str:
     trainer = data.get("trainer", "gail")
-    if trainer not in TRAINERS:
-        raise ValueError(f"{path}: trainer must be one of {TRAINERS}, got {trainer!r}")
+    try:
+        validation.choice("trainer", trainer, TRAINERS)
+    except ValueError as exc:
+        raise ValueError(f"{path}: {exc}") from None
     if trainer == "gail":
         from masp.algos.gail import TrainConfig
 

@@ -42,6 +42,7 @@ from dataclasses import dataclass
 import numpy as np
 from ortools.constraint_solver import pywrapcp, routing_enums_pb2
 
+from masp import validation
 from masp.algos.darp.check import check_routes
 from masp.algos.darp.instance import DarpInstance
 
@@ -89,28 +90,16 @@ class DarpSolverConfig:
     seed: int = 0  # of the LNS's random choices
 
     def __post_init__(self) -> None:
-        strategies = routing_enums_pb2.FirstSolutionStrategy.Value.keys()
-        if self.first_solution_strategy not in strategies:
-            raise ValueError(f"unknown first_solution_strategy {self.first_solution_strategy!r}; "
-                             f"choose from {sorted(strategies)}")
-        heuristics = routing_enums_pb2.LocalSearchMetaheuristic.Value.keys()
-        if self.local_search_metaheuristic not in heuristics:
-            raise ValueError(f"unknown local_search_metaheuristic {self.local_search_metaheuristic!r}; "
-                             f"choose from {sorted(heuristics)}")
-        if self.time_limit_s is not None and not (
-                _is_number(self.time_limit_s) and math.isfinite(self.time_limit_s) and self.time_limit_s > 0):
-            raise ValueError(f"time_limit_s must be a positive number of seconds or None, got {self.time_limit_s!r}")
-        if not _is_count(self.lns_iterations, minimum=0):
-            raise ValueError(f"lns_iterations must be a non-negative integer, got {self.lns_iterations!r}")
-        if not isinstance(self.scale, int) or isinstance(self.scale, bool) or self.scale < 1:
-            raise ValueError(f"scale must be a positive integer, got {self.scale!r}")
-        if self.objective not in OBJECTIVES:
-            raise ValueError(f"unknown objective {self.objective!r}; choose from {OBJECTIVES}")
-        if self.solution_limit is not None and not _is_count(self.solution_limit, minimum=1):
-            raise ValueError(f"solution_limit must be a positive integer or None, got {self.solution_limit!r}")
-        if not _is_count(self.restarts, minimum=1) or self.restarts > len(self.first_solutions()):
-            raise ValueError(f"restarts must be an integer from 1 to {len(self.first_solutions())}, "
-                             f"got {self.restarts!r}")
+        validation.choice("darp.first_solution_strategy", self.first_solution_strategy,
+                          sorted(routing_enums_pb2.FirstSolutionStrategy.Value.keys()))
+        validation.choice("darp.local_search_metaheuristic", self.local_search_metaheuristic,
+                          sorted(routing_enums_pb2.LocalSearchMetaheuristic.Value.keys()))
+        validation.number("darp.time_limit_s", self.time_limit_s, 0, open_low=True, optional=True)
+        validation.integer("darp.lns_iterations", self.lns_iterations, 0)
+        validation.integer("darp.scale", self.scale, 1)
+        validation.choice("darp.objective", self.objective, OBJECTIVES)
+        validation.integer("darp.solution_limit", self.solution_limit, 1, optional=True)
+        validation.integer("darp.restarts", self.restarts, 1, len(self.first_solutions()))
         if (not self.lns and self.local_search_metaheuristic not in SELF_ENDING_METAHEURISTICS
                 and self.solution_limit is None and self.time_limit_s is None):
             raise ValueError(f"lns=False with {self.local_search_metaheuristic} searches forever: set solution_limit "
@@ -120,14 +109,6 @@ class DarpSolverConfig:
         """The configured first-solution strategy, then the rest of the portfolio."""
         others = [s for s in FIRST_SOLUTION_PORTFOLIO if s != self.first_solution_strategy]
         return [self.first_solution_strategy, *others]
-
-
-def _is_number(value: object) -> bool:
-    return isinstance(value, int | float) and not isinstance(value, bool)
-
-
-def _is_count(value: object, minimum: int) -> bool:
-    return isinstance(value, int) and not isinstance(value, bool) and value >= minimum
 
 
 @dataclass(frozen=True, eq=False)
