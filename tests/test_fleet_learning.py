@@ -8,7 +8,6 @@ import numpy as np
 import pytest
 import torch
 
-from masp.algos import cloning
 from masp.algos.fleet import FleetPretrainConfig, pretrain_mappo, shuttle_env_factory
 from masp.algos.mappo import MAPPO, MAPPOConfig, MAPPOPolicy, evaluate_policy
 from masp.algos.recording import make_expert, record_fleet
@@ -90,29 +89,6 @@ def test_cloning_a_planner_into_the_shared_actor_then_dagger_rounds(tmp_path):
     first, second = record["rounds"]
     assert first["samples"] < second["samples"]
     trainer.close()
-
-
-def test_the_one_cloning_fit_gives_the_actor_the_weights_of_its_own_clone():
-    data = record_fleet(SMALL_FLEET, "reinsert", 3, seed=0)
-    reference, ours = (MAPPO(shuttle_env_factory(SMALL_FLEET), small_config()) for _ in range(2))
-    expected = reference.clone(data["obs"], data["masks"], data["actions"], 3, 64, 1e-2, anneal_lr=True)
-    ours.clone(data["obs"], data["masks"], data["actions"], 0, 1, 1.0)  # no epochs: only its actor inputs
-    observations, masks, actions = ours.demonstrations
-
-    class SharedActor:
-        def log_probabilities(self, observations, masks):
-            return torch.log_softmax(ours.actor(observations, masks), -1)
-
-        def parameters(self):
-            return ours.actor.parameters()
-
-    settings = cloning.FitSettings(3, 64, 1e-2, ours.config.max_grad_norm, anneal_lr=True,
-                                   adam_eps=ours.config.adam_eps)
-    assert cloning.fit(SharedActor(), observations, masks, actions, settings, ours.rng) == expected
-    for mine, theirs in zip(ours.actor.parameters(), reference.actor.parameters(), strict=True):
-        assert torch.equal(mine, theirs)
-    reference.close()
-    ours.close()
 
 
 def test_fleet_recording_with_worker_processes_equals_one_process():

@@ -44,6 +44,7 @@ class FitSettings:
     max_grad_norm: float
     anneal_lr: bool = False  # the rate falls linearly to 0 over the fit's batches
     adam_eps: float = 1e-8
+    progress: bool = False  # a bar over epochs
 
 
 def fit(model: Clonable, observations: th.Tensor, masks: th.Tensor | None, actions: th.Tensor,
@@ -54,7 +55,7 @@ def fit(model: Clonable, observations: th.Tensor, masks: th.Tensor | None, actio
     loss on the same minibatch's sample indices, is added to the cross-entropy (SB3's critic)."""
     optimizer = th.optim.Adam(model.parameters(), lr=settings.learning_rate, eps=settings.adam_eps)
     batches = math.ceil(len(actions) / settings.batch_size)
-    for epoch in range(settings.epochs):
+    for epoch in tqdm(range(settings.epochs), desc="clone", unit="epoch", disable=not settings.progress, leave=False):
         order = th.randperm(len(actions), generator=generator, device=actions.device)
         for k, batch in enumerate(order.split(settings.batch_size)):
             if settings.anneal_lr:

@@ -19,6 +19,7 @@ from torch import nn
 from torch.nn import functional as F
 from tqdm.auto import tqdm
 
+from .. import cloning
 from ..checkpoints import one_line
 from .checkpoint import checkpoint_spec, read_checkpoint, write_checkpoint
 from .config import RUNTIME_FIELDS, MAPPOConfig
@@ -67,6 +68,19 @@ class Rollout(NamedTuple):
     rewards: torch.Tensor  # [n_steps, n_envs, n_agents], with truncation bootstraps folded in
     dones: torch.Tensor  # [n_steps, n_envs]
     episodes: list[dict]
+
+
+class _MaskedActor:
+    """The shared actor as ``cloning`` sees it: log-probabilities of its masked logits."""
+
+    def __init__(self, actor: Actor) -> None:
+        self.actor = actor
+
+    def log_probabilities(self, observations: torch.Tensor, masks: torch.Tensor) -> torch.Tensor:
+        return torch.log_softmax(self.actor(observations, masks), -1)
+
+    def parameters(self):
+        return self.actor.parameters()
 
 
 class MAPPO:
@@ -301,20 +315,9 @@ class MAPPO:
         if not bool(mask.gather(1, target[:, None]).all()):
             raise ValueError("clone: some expert actions are forbidden by their action mask")
         self.demonstrations = (obs, mask, target)  # for the bc_coef loss
-        optimizer = torch.optim.Adam(self.actor.parameters(), lr=lr, eps=self.config.adam_eps)
-        batches = math.ceil(len(target) / batch_size)
-        for epoch in tqdm(range(epochs), desc="clone", unit="epoch", disable=not self.config.progress_bar,
-                          leave=False):
-            order = torch.randperm(len(target), generator=self.rng, device=self.device)
-            for k, idx in enumerate(order.split(batch_size)):
-                if anneal_lr:
-                    optimizer.param_groups[0]["lr"] = lr * (1 - (epoch * batches + k) / (epochs * batches))
-                loss = F.cross_entropy(self.actor(obs[idx], mask[idx]), target[idx])
-                optimizer.zero_grad()
-                loss.backward()
-                nn.utils.clip_grad_norm_(self.actor.parameters(), self.config.max_grad_norm)
-                optimizer.step()
-        return self._agreement(obs, mask, target)
+        settings = cloning.FitSettings(epochs, batch_size, lr, self.config.max_grad_norm, anneal_lr=anneal_lr,
+                                       adam_eps=self.config.adam_eps, progress=self.config.progress_bar)
+        return cloning.fit(_MaskedActor(self.actor), obs, mask, target, settings, self.rng)
 
     def agreement(self, observations: np.ndarray, masks: np.ndarray, actions: np.ndarray) -> float:
         """The share of ``actions`` (shaped as for ``clone``) that the actor's most likely action matches."""
@@ -326,9 +329,8 @@ class MAPPO:
                 self._tensor(np.asarray(masks, bool)).flatten(0, 1),
                 self._tensor(np.asarray(actions, np.int64)).flatten())
 
-    @torch.no_grad()
     def _agreement(self, obs: torch.Tensor, mask: torch.Tensor, target: torch.Tensor) -> float:
-        return float((self.actor(obs, mask).argmax(-1) == target).float().mean())
+        return cloning.agreement(_MaskedActor(self.actor), obs, mask, target)
 
     # ---- training loop --------------------------------------------------------------------------
 
