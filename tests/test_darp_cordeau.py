@@ -177,21 +177,21 @@ def test_empty_routes_are_not_vehicles_in_use(tmp_path):
 
 
 def test_config_rejects_bad_values():
-    with pytest.raises(ValueError, match="unknown first_solution_strategy 'CHEAPEST'"):
+    with pytest.raises(ValueError, match=r"darp\.first_solution_strategy must be one of .*got 'CHEAPEST'"):
         DarpSolverConfig(first_solution_strategy="CHEAPEST")
-    with pytest.raises(ValueError, match="unknown local_search_metaheuristic"):
+    with pytest.raises(ValueError, match=r"darp\.local_search_metaheuristic must be one of .*got 'ANNEALING'"):
         DarpSolverConfig(local_search_metaheuristic="ANNEALING")
-    with pytest.raises(ValueError, match="time_limit_s must be a positive"):
+    with pytest.raises(ValueError, match=r"darp\.time_limit_s must be None or a finite number > 0, got 0"):
         DarpSolverConfig(time_limit_s=0)
-    with pytest.raises(ValueError, match="lns_iterations must be a non-negative integer"):
+    with pytest.raises(ValueError, match=r"darp\.lns_iterations must be an integer >= 0, got 2\.5"):
         DarpSolverConfig(lns_iterations=2.5)
     with pytest.raises(ValueError, match="lns=False with GUIDED_LOCAL_SEARCH searches forever"):
         DarpSolverConfig(lns=False)
-    with pytest.raises(ValueError, match="scale must be a positive integer"):
+    with pytest.raises(ValueError, match=r"darp\.scale must be an integer >= 1, got 0\.5"):
         DarpSolverConfig(scale=0.5)
-    with pytest.raises(ValueError, match="unknown objective 'time'"):
+    with pytest.raises(ValueError, match=r"darp\.objective must be one of .*got 'time'"):
         DarpSolverConfig(objective="time")
-    with pytest.raises(ValueError, match="restarts must be an integer from 1 to 3"):
+    with pytest.raises(ValueError, match=r"darp\.restarts must be an integer in \[1, 3\], got 4"):
         DarpSolverConfig(restarts=4)
 
 

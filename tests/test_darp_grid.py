@@ -168,3 +168,13 @@ def test_rolling_replanner_is_deterministic():
                              start_headings=["north", "north"], **env_overrides)
     runs = [run_online(env, make({}), Episode(0, seed=3)) for _ in range(2)]
     assert runs[0] == runs[1] and runs[0]["served"] == runs[0]["requests"]
+
+
+def test_solution_limit_bounds_a_large_fleet_solve_deterministically():
+    # Without it, greedy descent alone runs to a local optimum: ~100 s on a 59-request, 4-shuttle demand.
+    requests, starts = random_requests(30, seed=2, horizon=60), [(2, 2), (7, 2), (2, 7), (7, 7)]
+    config = DarpSolverConfig(lns_iterations=3, solution_limit=10, scale=1)
+    solutions = [solve_grid_darp(requests, starts, 4, objective="service_time", open_routes=True, config=config)
+                 for _ in range(2)]
+    assert schedule(solutions[0]) == schedule(solutions[1])
+    assert_consistent(solutions[0], starts, open_routes=True)

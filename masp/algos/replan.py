@@ -58,17 +58,20 @@ def exact_replanner() -> Replanner:
     return solve
 
 
-def ortools_replanner(lns_iterations: int = REPLAN_LNS_ITERATIONS, time_limit_s: float | None = None) -> Replanner:
+def ortools_replanner(lns_iterations: int = REPLAN_LNS_ITERATIONS, time_limit_s: float | None = None,
+                      solution_limit: int | None = None) -> Replanner:
     """Fleet re-planning with the OR-Tools DARP model (open routes, total service time).
 
-    ``lns_iterations`` is each re-plan's search budget, so the same world always gets the same routes;
+    ``lns_iterations`` and ``solution_limit`` (solutions per OR-Tools search, which bounds each search on
+    a large fleet) are each re-plan's search budget, so the same world always gets the same routes;
     ``time_limit_s`` optionally caps each re-plan's wall time, and where it binds the routes depend on
     machine speed and load.
     """
     from .darp.grid import solve_grid_darp
     from .darp.solver import DarpSolverConfig
 
-    config = DarpSolverConfig(lns_iterations=lns_iterations, time_limit_s=time_limit_s, scale=1)
+    config = DarpSolverConfig(lns_iterations=lns_iterations, solution_limit=solution_limit,
+                              time_limit_s=time_limit_s, scale=1)
 
     def solve(world: EpisodeState, capacity: int) -> list[list[Stop]]:
         passengers, requests, carrier = _present(world)

@@ -143,6 +143,7 @@ def offline_darp(passengers: list[Passenger], config: ShuttleConfig, options: di
     # A step budget, so the same demand always gets the same tour (time_limit_s: an optional cap that
     # breaks that when it binds).
     solver_config = DarpSolverConfig(lns_iterations=options.get("lns_iterations", GRID_CONFIG.lns_iterations),
+                                     solution_limit=options.get("solution_limit"),
                                      time_limit_s=options.get("time_limit_s"), scale=1)
     starts = [cell for cell, _ in config.shuttle_starts()]
     if config.n_shuttles == 1 and starts[0] == (5, 5) and config.capacity == 6:
@@ -159,6 +160,7 @@ def offline_service(passengers: list[Passenger], config: ShuttleConfig, options:
     from masp.algos.darp.solver import DarpSolverConfig
 
     solver_config = DarpSolverConfig(lns_iterations=options.get("lns_iterations", SERVICE_LNS_ITERATIONS),
+                                     solution_limit=options.get("solution_limit"),
                                      time_limit_s=options.get("time_limit_s"), scale=1)
     starts = [cell for cell, _ in config.shuttle_starts()]
     solution = solve_grid_darp(_requests(passengers, env_clock=True), starts, config.capacity,
