@@ -43,7 +43,7 @@ def env_steps_per_second(env_kwargs: dict, steps: int = 20_000) -> float:
 
 
 def scaled(config: TrainConfig, fraction: float, episodes: int) -> TrainConfig:
-    data = config.model_dump(mode="json", exclude={"stage_defaults"})
+    data = config.as_dict(for_json=True, exclude={"stage_defaults"})
     for stage in data["stages"]:
         per_round = stage["n_steps"] * config.n_envs
         stage["timesteps"] = max(per_round, int(stage["timesteps"] * fraction))

@@ -60,7 +60,7 @@ import time
 from collections.abc import Callable, Collection, Mapping, Sequence
 from dataclasses import InitVar, dataclass, field, fields
 from pathlib import Path
-from typing import Any, ClassVar, Literal
+from typing import Any, ClassVar
 
 import gymnasium
 import numpy as np
@@ -147,20 +147,19 @@ class _Section:
         for name, check in self._CHECKS.items():
             setattr(self, name, check(f"{section}.{name}" if section else name, getattr(self, name)))
 
-    def model_dump(self, mode: Literal["python", "json"] = "python", exclude: Collection[str] = ()) -> dict:
-        """The fields as a dict, sections nested (``mode="json"``: paths as strings, tuples as lists); the
-        name and arguments are pydantic's, which these sections replaced."""
-        return {f.name: _dump(getattr(self, f.name), mode) for f in fields(self) if f.name not in exclude}
+    def as_dict(self, for_json: bool = False, exclude: Collection[str] = ()) -> dict:
+        """The fields as a dict, sections nested (``for_json``: paths as strings, tuples as lists)."""
+        return {f.name: _dump(getattr(self, f.name), for_json) for f in fields(self) if f.name not in exclude}
 
 
-def _dump(value: Any, mode: str) -> Any:
+def _dump(value: Any, for_json: bool) -> Any:
     if isinstance(value, _Section):
-        return value.model_dump(mode)
+        return value.as_dict(for_json)
     if isinstance(value, dict):
-        return {key: _dump(item, mode) for key, item in value.items()}
-    if isinstance(value, list) or (mode == "json" and isinstance(value, tuple)):
-        return [_dump(item, mode) for item in value]
-    return str(value) if mode == "json" and isinstance(value, Path) else value
+        return {key: _dump(item, for_json) for key, item in value.items()}
+    if isinstance(value, list) or (for_json and isinstance(value, tuple)):
+        return [_dump(item, for_json) for item in value]
+    return str(value) if for_json and isinstance(value, Path) else value
 
 
 _UNSET: Any = type("Unset", (), {"__repr__": lambda self: "<unset>"})()  # a stage's timesteps not given
@@ -663,7 +662,7 @@ def _write_json(path: Path, data: Any) -> None:
 
 
 def _config_dump(config: TrainConfig) -> dict:
-    return config.model_dump(mode="json", exclude={"stage_defaults"})
+    return config.as_dict(for_json=True, exclude={"stage_defaults"})
 
 
 def load_model(path: str | Path, venv: VecEnv | None = None) -> PPO:
@@ -856,7 +855,7 @@ def _learning_stage(run: _Run, index: int, progress: bool) -> dict:
         "timesteps": model.num_timesteps - steps_before, "total_timesteps": model.num_timesteps,
         "rollouts": monitor.rollouts, "steps_per_rollout": sorted(set(monitor.rollout_steps)),
         "wall_s": time.perf_counter() - wall_before, "env_s": run.clock[0] - env_before,
-        "requested": stage.model_dump(), "effective": effective_hyperparameters(model),
+        "requested": stage.as_dict(), "effective": effective_hyperparameters(model),
         "probe_before_first_update": monitor.probe_before_first_update.tolist(),
         "probe_end": action_probabilities(model, run.probe).tolist(),
     }
@@ -900,7 +899,7 @@ def _cloning_stage(run: _Run, index: int, progress: bool) -> dict:
     checkpoint = run.run_dir / f"{name}.zip"
     model.save(checkpoint)
     return {"index": index, "algo": stage.algo, "checkpoint": checkpoint.name, **fit,
-            "wall_s": time.perf_counter() - wall_before, "requested": stage.model_dump(),
+            "wall_s": time.perf_counter() - wall_before, "requested": stage.as_dict(),
             "probe_end": action_probabilities(model, run.probe).tolist()}
 
 
