@@ -48,20 +48,32 @@ def main() -> None:
     end = args.train_steps + args.held_out_steps
     if end > len(data["actions"]):
         raise SystemExit(f"{path} holds {len(data['actions'])} joint steps; asked for {end}")
-    fit = {key: value[:args.train_steps] for key, value in data.items()}
-    held_out = {key: value[args.train_steps:end] for key, value in data.items()}
+    fit = {key: value[: args.train_steps] for key, value in data.items()}
+    held_out = {key: value[args.train_steps : end] for key, value in data.items()}
     pretrain = build_section(FleetPretrainConfig, config["pretrain"], "pretrain")
 
     print(f"{path}: fit on {args.train_steps} joint steps, scored on the next {args.held_out_steps}")
     print("| actor | fitted agreement | held-out agreement | seconds |\n|---|---|---|---|")
     for sizes in args.sizes:
         start = time.perf_counter()
-        actor = {**config.get("mappo", {}), "n_envs": 1, "hidden_sizes": sizes, "progress_bar": False,
-                 "checkpoint_every": 0}
+        actor = {
+            **config.get("mappo", {}),
+            "n_envs": 1,
+            "hidden_sizes": sizes,
+            "progress_bar": False,
+            "checkpoint_every": 0,
+        }
         trainer = MAPPO(shuttle_env_factory(config["env"]), build_section(MAPPOConfig, actor, "mappo"))
         try:
-            fitted = trainer.clone(fit["obs"], fit["masks"], fit["actions"], args.epochs, pretrain.batch_size,
-                                   pretrain.learning_rate, pretrain.anneal_lr)
+            fitted = trainer.clone(
+                fit["obs"],
+                fit["masks"],
+                fit["actions"],
+                args.epochs,
+                pretrain.batch_size,
+                pretrain.learning_rate,
+                pretrain.anneal_lr,
+            )
             scored = trainer.agreement(held_out["obs"], held_out["masks"], held_out["actions"])
         finally:
             trainer.close()

@@ -39,8 +39,9 @@ def table(summary: dict) -> pd.DataFrame:
     result = results_table(summary["methods"])
     paired = summary["paired"]
     result["gap to bound"] = [paired[m]["mean_service"]["mean_diff"] if m in paired else 0.0 for m in result["method"]]
-    result["gap %"] = [100 * paired[m]["mean_service"]["pct_diff"]["mean"] if m in paired else 0.0
-                       for m in result["method"]]
+    result["gap %"] = [
+        100 * paired[m]["mean_service"]["pct_diff"]["mean"] if m in paired else 0.0 for m in result["method"]
+    ]
     return result
 
 
@@ -72,21 +73,33 @@ def main() -> None:
     rows = evaluate(methods, config.env, episodes, workers=args.workers, progress=False)
     eval_wall = time.perf_counter() - start
 
-    meta = {"config": args.config, "model": str(model), "episodes": args.episodes, "seed": args.seed,
-            "train_wall_s": train_wall, "eval_wall_s": eval_wall, "env": config.env}
+    meta = {
+        "config": args.config,
+        "model": str(model),
+        "episodes": args.episodes,
+        "seed": args.seed,
+        "train_wall_s": train_wall,
+        "eval_wall_s": eval_wall,
+        "env": config.env,
+    }
     out = Path(args.results)
     result = table(write_report(rows, out, baseline=BOUND, subject=args.label, meta=meta))
     with pd.option_context("display.float_format", "{:.2f}".format, "display.width", 160):
-        print(f"\n{args.episodes} episodes, seeds {args.seed}..{args.seed + args.episodes - 1} "
-              f"(same demand for every method); evaluation {eval_wall:.0f} s")
+        print(
+            f"\n{args.episodes} episodes, seeds {args.seed}..{args.seed + args.episodes - 1} "
+            f"(same demand for every method); evaluation {eval_wall:.0f} s"
+        )
         print(result.to_string(index=False))
     learned = result.set_index("method").loc[args.label]
     nearest = result.set_index("method").loc["nearest"]
-    print(f"\n{args.label} - nearest: {learned['W+IV'] - nearest['W+IV']:+.2f} W+IV; "
-          f"{args.label} - bound: {learned['gap to bound']:+.2f} ({learned['gap %']:+.1f}%)")
+    print(
+        f"\n{args.label} - nearest: {learned['W+IV'] - nearest['W+IV']:+.2f} W+IV; "
+        f"{args.label} - bound: {learned['gap to bound']:+.2f} ({learned['gap %']:+.1f}%)"
+    )
     result.to_csv(out / "quality.csv", index=False)
-    (out / "quality.json").write_text(json.dumps(
-        {"meta": meta, "table": result.replace({np.nan: None}).to_dict(orient="records")}, indent=2))
+    (out / "quality.json").write_text(
+        json.dumps({"meta": meta, "table": result.replace({np.nan: None}).to_dict(orient="records")}, indent=2)
+    )
     print(f"report written to {out}/")
 
 

@@ -62,7 +62,7 @@ def _natural_key(path: Path) -> tuple:
     """a2-16 < a2-20 < a3-18 < ... < a8-96 < b2-16 < ... < pr01."""
     stem = path.name.removesuffix(".txt")
     prefix = stem.rstrip("0123456789-")
-    numbers = tuple(int(part) for part in stem[len(prefix):].split("-") if part)
+    numbers = tuple(int(part) for part in stem[len(prefix) :].split("-") if part)
     return prefix, numbers
 
 
@@ -72,11 +72,29 @@ def solve_one(job: tuple[Path, DarpSolverConfig, float]) -> Row:
     try:
         solution = solve_instance(instance, config)
     except (DarpSolveError, ValueError, AssertionError) as error:
-        return Row(instance.name, instance.n_vehicles, instance.n_requests, math.nan, bks, math.nan, 0,
-                   math.nan, f"error: {error}")
+        return Row(
+            instance.name,
+            instance.n_vehicles,
+            instance.n_requests,
+            math.nan,
+            bks,
+            math.nan,
+            0,
+            math.nan,
+            f"error: {error}",
+        )
     gap = 100 * (solution.cost / bks - 1) if math.isfinite(bks) and solution.feasible else math.nan
-    return Row(instance.name, instance.n_vehicles, instance.n_requests, solution.cost, bks, gap, solution.served,
-               solution.wall_time_s, "ok" if solution.feasible else solution.status)
+    return Row(
+        instance.name,
+        instance.n_vehicles,
+        instance.n_requests,
+        solution.cost,
+        bks,
+        gap,
+        solution.served,
+        solution.wall_time_s,
+        "ok" if solution.feasible else solution.status,
+    )
 
 
 def report(rows: list[Row], console: Console) -> None:
@@ -84,45 +102,78 @@ def report(rows: list[Row], console: Console) -> None:
     for column in ("instance", "K", "n", "cost", "bks", "gap %", "served", "time s", "status"):
         table.add_column(column, justify="left" if column in ("instance", "status") else "right")
     for r in rows:
-        table.add_row(r.instance, str(r.vehicles), str(r.requests), f"{r.cost:.2f}", f"{r.bks:.2f}",
-                      f"{r.gap_pct:.2f}", f"{r.served}/{r.requests}", f"{r.time_s:.1f}", r.status)
+        table.add_row(
+            r.instance,
+            str(r.vehicles),
+            str(r.requests),
+            f"{r.cost:.2f}",
+            f"{r.bks:.2f}",
+            f"{r.gap_pct:.2f}",
+            f"{r.served}/{r.requests}",
+            f"{r.time_s:.1f}",
+            r.status,
+        )
     console.print(table)
     gaps = [r.gap_pct for r in rows if math.isfinite(r.gap_pct)]
     all_served = sum(r.served == r.requests for r in rows)
-    console.print(f"instances {len(rows)}, all requests served in {all_served}, "
-                  f"total time {sum(r.time_s for r in rows):.0f} s")
+    console.print(
+        f"instances {len(rows)}, all requests served in {all_served}, total time {sum(r.time_s for r in rows):.0f} s"
+    )
     if gaps:
-        console.print(f"gap to best known over {len(gaps)} instances: mean {sum(gaps) / len(gaps):.2f} %, "
-                      f"worst {max(gaps):.2f} %")
+        console.print(
+            f"gap to best known over {len(gaps)} instances: mean {sum(gaps) / len(gaps):.2f} %, worst {max(gaps):.2f} %"
+        )
 
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--set", choices=[*SETS, "all"], default="a", help="instance set (default a)")
     parser.add_argument("--instances", nargs="+", help="instance names, overriding --set")
-    parser.add_argument("--iterations", type=int, default=100,
-                        help="ruin-and-recreate steps per instance, the deterministic search budget (default 100)")
-    parser.add_argument("--time-limit", type=float,
-                        help="optional wall-clock cap in seconds per instance; costs vary between runs where it binds")
+    parser.add_argument(
+        "--iterations",
+        type=int,
+        default=100,
+        help="ruin-and-recreate steps per instance, the deterministic search budget (default 100)",
+    )
+    parser.add_argument(
+        "--time-limit",
+        type=float,
+        help="optional wall-clock cap in seconds per instance; costs vary between runs where it binds",
+    )
     parser.add_argument("--workers", type=int, default=1, help="instances solved in parallel, one core each")
     parser.add_argument("--first-solution", default=DarpSolverConfig.first_solution_strategy)
     parser.add_argument("--metaheuristic", default=DarpSolverConfig.local_search_metaheuristic)
-    parser.add_argument("--restarts", type=int, default=1,
-                        help="searches from different first solutions (default 1: with LNS, the effort is better "
-                             "spent improving one)")
-    parser.add_argument("--no-lns", dest="lns", action="store_false",
-                        help="run --metaheuristic for --solution-limit solutions instead of ruin-and-recreate LNS")
-    parser.add_argument("--solution-limit", type=int, help="solutions per OR-Tools search (needed with --no-lns "
-                                                         "unless --time-limit is given)")
+    parser.add_argument(
+        "--restarts",
+        type=int,
+        default=1,
+        help="searches from different first solutions (default 1: with LNS, the effort is better spent improving one)",
+    )
+    parser.add_argument(
+        "--no-lns",
+        dest="lns",
+        action="store_false",
+        help="run --metaheuristic for --solution-limit solutions instead of ruin-and-recreate LNS",
+    )
+    parser.add_argument(
+        "--solution-limit",
+        type=int,
+        help="solutions per OR-Tools search (needed with --no-lns unless --time-limit is given)",
+    )
     parser.add_argument("--data", type=Path, help="folder with instances/ and bks.csv (default: masp/data/darp)")
     parser.add_argument("--results", type=Path, help="CSV output (default benchmarks/results/darp_<set>.csv)")
     args = parser.parse_args(argv)
 
     try:
-        config = DarpSolverConfig(first_solution_strategy=args.first_solution,
-                                  local_search_metaheuristic=args.metaheuristic, lns_iterations=args.iterations,
-                                  solution_limit=args.solution_limit, time_limit_s=args.time_limit,
-                                  restarts=args.restarts, lns=args.lns)
+        config = DarpSolverConfig(
+            first_solution_strategy=args.first_solution,
+            local_search_metaheuristic=args.metaheuristic,
+            lns_iterations=args.iterations,
+            solution_limit=args.solution_limit,
+            time_limit_s=args.time_limit,
+            restarts=args.restarts,
+            lns=args.lns,
+        )
     except ValueError as error:
         parser.error(str(error))
     data = args.data or data_path("darp")

@@ -20,8 +20,16 @@ from masp.envs import ShuttleGymEnv, shuttle_v0
 
 
 def fleet(n: int, grid: int, rate: float, observation: str = "paper") -> dict:
-    return dict(n_shuttles=n, grid_size=grid, demand="poisson", poisson_rate=rate, poisson_horizon=400,
-                max_cycles=500, stay_action=True, observation=observation)
+    return dict(
+        n_shuttles=n,
+        grid_size=grid,
+        demand="poisson",
+        poisson_rate=rate,
+        poisson_horizon=400,
+        max_cycles=500,
+        stay_action=True,
+        observation=observation,
+    )
 
 
 CONFIGS = {
@@ -77,16 +85,25 @@ def main() -> None:
     parser.add_argument("--json", type=Path, help="also write the figures here")
     args = parser.parse_args()
     rows = []
-    print(f"{'configuration':32} {'env steps/s':>12} {'per CPU-s':>10} {'shuttle-steps/s':>16} {'active req.':>12} "
-          f"{'us/(shuttle*req)':>17}")
+    print(
+        f"{'configuration':32} {'env steps/s':>12} {'per CPU-s':>10} {'shuttle-steps/s':>16} {'active req.':>12} "
+        f"{'us/(shuttle*req)':>17}"
+    )
     for name, kwargs in CONFIGS.items():
         n = kwargs.get("n_shuttles", 1)
         steps = max(2_000, args.steps // n)
         rate, cpu_rate, active = time_parallel(kwargs, steps)
         per_unit = 1e6 / (cpu_rate * n * max(active, 1.0))
-        rows.append({"config": name, "env_steps_per_s": rate, "env_steps_per_cpu_s": cpu_rate,
-                     "shuttle_steps_per_s": rate * n, "mean_active_requests": active,
-                     "cpu_us_per_shuttle_request": per_unit})
+        rows.append(
+            {
+                "config": name,
+                "env_steps_per_s": rate,
+                "env_steps_per_cpu_s": cpu_rate,
+                "shuttle_steps_per_s": rate * n,
+                "mean_active_requests": active,
+                "cpu_us_per_shuttle_request": per_unit,
+            }
+        )
         print(f"{name:32} {rate:12,.0f} {cpu_rate:10,.0f} {rate * n:16,.0f} {active:12.1f} {per_unit:17.2f}")
     gym_rate = time_gym(dict(preset="paper"), args.steps)
     rows.append({"config": "paper fixed (Gymnasium view)", "env_steps_per_s": gym_rate})

@@ -56,9 +56,7 @@ def main() -> None:
     print(f"mean W       {np.mean(waits):7.3f}")
     print(f"mean IV      {np.mean(rides):7.3f}")
     print(f"mean W + IV  {np.mean(service):7.3f}  (std over seeds {np.std(service):.3f})")
-    print(
-        f"solve time   {1e3 * np.mean(elapsed):7.2f} ms mean, {1e3 * np.max(elapsed):.2f} ms max per instance"
-    )
+    print(f"solve time   {1e3 * np.mean(elapsed):7.2f} ms mean, {1e3 * np.max(elapsed):.2f} ms max per instance")
 
 
 if __name__ == "__main__":

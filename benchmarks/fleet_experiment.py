@@ -82,17 +82,19 @@ def fleet_table(df: pd.DataFrame) -> pd.DataFrame:
     rows = []
     for method, g in df.groupby("method", sort=False):
         served, requests = g["served"].sum(), g["requests"].sum()
-        rows.append({
-            "method": method,
-            "W": g["mean_wait"].mean(),
-            "IV": g["mean_in_vehicle"].mean(),
-            "W+IV": g["mean_service"].mean(),
-            "served %": 100 * served / requests,
-            "unserved/ep": (requests - served) / len(g),
-            "distance/pax": g["distance"].sum() / served if served else math.nan,
-            "occupancy": g["mean_occupancy"].mean() if "mean_occupancy" in g else math.nan,
-            "episodes": len(g),
-        })
+        rows.append(
+            {
+                "method": method,
+                "W": g["mean_wait"].mean(),
+                "IV": g["mean_in_vehicle"].mean(),
+                "W+IV": g["mean_service"].mean(),
+                "served %": 100 * served / requests,
+                "unserved/ep": (requests - served) / len(g),
+                "distance/pax": g["distance"].sum() / served if served else math.nan,
+                "occupancy": g["mean_occupancy"].mean() if "mean_occupancy" in g else math.nan,
+                "episodes": len(g),
+            }
+        )
     return pd.DataFrame(rows)
 
 
@@ -103,9 +105,11 @@ def paired_line(df: pd.DataFrame, method: str, reference: str) -> str:
     entry = result[method]["mean_service"]
     low, high = entry["diff_ci95"]
     means = df.groupby("method")["mean_service"].mean()
-    return (f"{method} - {reference} on W+IV: {entry['mean_diff']:+.2f} (95% CI {low:+.2f} .. {high:+.2f}; "
-            f"{100 * (means[method] / means[reference] - 1):+.1f}% of the mean), "
-            f"Wilcoxon p = {entry['wilcoxon_p']:.2g}, better in {100 * entry['win_rate']:.0f}% of episodes")
+    return (
+        f"{method} - {reference} on W+IV: {entry['mean_diff']:+.2f} (95% CI {low:+.2f} .. {high:+.2f}; "
+        f"{100 * (means[method] / means[reference] - 1):+.1f}% of the mean), "
+        f"Wilcoxon p = {entry['wilcoxon_p']:.2g}, better in {100 * entry['win_rate']:.0f}% of episodes"
+    )
 
 
 def play(args: argparse.Namespace, config: dict, out: Path) -> tuple[list[dict], list[str]]:
@@ -146,9 +150,16 @@ def play(args: argparse.Namespace, config: dict, out: Path) -> tuple[list[dict],
         if failure is not None:
             notes.append(f"rolling_ortools left out, it failed: {failure}")
     eval_wall = time.perf_counter() - start
-    meta = {"config": str(args.config), "ippo_config": str(ippo_config), "episodes": args.episodes,
-            "eval_base_seed": EVAL_BASE_SEED, "notes": notes, "eval_wall_s": eval_wall,
-            "mappo_train_wall_s": mappo_wall, "ippo_train_wall_s": ippo_wall}
+    meta = {
+        "config": str(args.config),
+        "ippo_config": str(ippo_config),
+        "episodes": args.episodes,
+        "eval_base_seed": EVAL_BASE_SEED,
+        "notes": notes,
+        "eval_wall_s": eval_wall,
+        "mappo_train_wall_s": mappo_wall,
+        "ippo_train_wall_s": ippo_wall,
+    }
     write_report(rows, out, baseline="dispatch", subject="mappo", meta=meta)
     curves = mappo_path.parent / "mappo_curves.png"
     if curves.exists():  # masp.train draws them at the end of training
@@ -171,16 +182,33 @@ def main() -> None:
     parser.add_argument("--ippo-config", type=Path, default=None, help="default: the config with mappo -> ippo")
     parser.add_argument("--episodes", type=int, default=200)
     parser.add_argument("--train", action="store_true", help="train MAPPO and IPPO first (else load runs/)")
-    parser.add_argument("--reuse", action="store_true",
-                        help="rebuild the fleet table from <out>/episodes.csv instead of playing the episodes")
+    parser.add_argument(
+        "--reuse",
+        action="store_true",
+        help="rebuild the fleet table from <out>/episodes.csv instead of playing the episodes",
+    )
     parser.add_argument("--out", type=Path, default=None, help="default: results/fleet_n<N>")
     parser.add_argument("--workers", type=int, default=2)
-    parser.add_argument("--also", action="append", default=[], metavar="LABEL=PATH",
-                        help="another MAPPO checkpoint to evaluate alongside (repeatable)")
-    parser.add_argument("--baselines", nargs="+", choices=BASELINES, default=list(BASELINES),
-                        help="the planners to play beside MAPPO and IPPO (default: all; dispatch is the reference)")
-    parser.add_argument("--ortools-time-limit", type=float, default=0.1,
-                        help="seconds per rolling_ortools re-plan (one per new request)")
+    parser.add_argument(
+        "--also",
+        action="append",
+        default=[],
+        metavar="LABEL=PATH",
+        help="another MAPPO checkpoint to evaluate alongside (repeatable)",
+    )
+    parser.add_argument(
+        "--baselines",
+        nargs="+",
+        choices=BASELINES,
+        default=list(BASELINES),
+        help="the planners to play beside MAPPO and IPPO (default: all; dispatch is the reference)",
+    )
+    parser.add_argument(
+        "--ortools-time-limit",
+        type=float,
+        default=0.1,
+        help="seconds per rolling_ortools re-plan (one per new request)",
+    )
     args = parser.parse_args()
     if "dispatch" not in args.baselines:
         parser.error("--baselines must include dispatch: the report compares every method with it")
@@ -195,8 +223,14 @@ def main() -> None:
     df = pd.DataFrame(rows)
     table = fleet_table(df)
     episodes = df["episode"].nunique()
-    lines = [f"### Fleet of {n}: mean over {episodes} seeded episodes (W, IV, W+IV over served passengers)",
-             "", markdown_table(table), "", "Paired per episode (negative: MAPPO is faster):", ""]
+    lines = [
+        f"### Fleet of {n}: mean over {episodes} seeded episodes (W, IV, W+IV over served passengers)",
+        "",
+        markdown_table(table),
+        "",
+        "Paired per episode (negative: MAPPO is faster):",
+        "",
+    ]
     lines += [f"- {paired_line(df, 'mappo', ref)}" for ref in table["method"] if ref not in ("mappo", "offline_darp")]
     lines += [f"note: {note}" for note in notes]
     text = "\n".join(lines) + "\n"

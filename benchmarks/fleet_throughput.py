@@ -43,8 +43,9 @@ def env_only_seconds(env_fn, n_steps: int, seed: int = 0) -> float:
 def measure(config_path: str, updates: int) -> dict:
     data = load_yaml(config_path)
     env_fn = shuttle_env_factory(data["env"])
-    config = build_section(MAPPOConfig, {**data.get("mappo", {}), "progress_bar": False, "checkpoint_every": 0},
-                           "mappo")
+    config = build_section(
+        MAPPOConfig, {**data.get("mappo", {}), "progress_bar": False, "checkpoint_every": 0}, "mappo"
+    )
     trainer = MAPPO(env_fn, config)
     if config.bc_coef:  # the cloning loss needs demonstrations; it samples a batch of them, whatever their number
         data_set = record_fleet(data["env"], "nearest", 2, seed=0)
@@ -58,7 +59,9 @@ def measure(config_path: str, updates: int) -> dict:
     total = np.mean([samples / h["charts/samples_per_s"] for h in history])
     env = env_only_seconds(env_fn, steps_per_update)
     return {
-        "config": config_path, "shuttles": trainer.spec.n_agents, "steps/update": steps_per_update,
+        "config": config_path,
+        "shuttles": trainer.spec.n_agents,
+        "steps/update": steps_per_update,
         "env steps/s (env alone)": steps_per_update / env,
         "env steps/s (rollout)": steps_per_update / rollout,
         "samples/s (training)": samples / total,

@@ -67,9 +67,11 @@ def main() -> None:
     if run_dir.exists():
         shutil.rmtree(run_dir)  # a benchmark directory, rewritten on every run
 
-    print(f"config {args.config}: {sum(s.timesteps for s in full_config.stages):,} steps in "
-          f"{len(full_config.stages)} stages; running {sum(s.timesteps for s in config.stages):,} "
-          f"(before rounding to whole rounds), {config.n_envs} envs")
+    print(
+        f"config {args.config}: {sum(s.timesteps for s in full_config.stages):,} steps in "
+        f"{len(full_config.stages)} stages; running {sum(s.timesteps for s in config.stages):,} "
+        f"(before rounding to whole rounds), {config.n_envs} envs"
+    )
     print(f"raw env speed (random actions, one process): {env_steps_per_second(config.env):,.0f} steps/s")
 
     profiler = cProfile.Profile() if args.profile else None
@@ -85,29 +87,45 @@ def main() -> None:
     print(f"\n{'stage':<14}{'steps':>9}{'wall s':>9}{'steps/s':>9}{'env share':>11}")
     rate: dict[str, list[float]] = {"gail": [0, 0], "ppo": [0, 0]}
     for s in stages:
-        print(f"{s['checkpoint'][:-4]:<14}{s['timesteps']:>9,}{s['wall_s']:>9.1f}"
-              f"{s['timesteps'] / s['wall_s']:>9,.0f}{s['env_s'] / s['wall_s']:>11.1%}")
+        print(
+            f"{s['checkpoint'][:-4]:<14}{s['timesteps']:>9,}{s['wall_s']:>9.1f}"
+            f"{s['timesteps'] / s['wall_s']:>9,.0f}{s['env_s'] / s['wall_s']:>11.1%}"
+        )
         rate[s["algo"]][0] += s["timesteps"]
         rate[s["algo"]][1] += s["wall_s"]
     env_s, stage_s = sum(s["env_s"] for s in stages), sum(s["wall_s"] for s in stages)
-    print(f"training {stage_s:.1f} s, of which env {env_s:.1f} s ({env_s / stage_s:.1%}), learner and "
-          f"overhead {stage_s - env_s:.1f} s; whole script incl. recording and evaluation {total_wall:.1f} s")
+    print(
+        f"training {stage_s:.1f} s, of which env {env_s:.1f} s ({env_s / stage_s:.1%}), learner and "
+        f"overhead {stage_s - env_s:.1f} s; whole script incl. recording and evaluation {total_wall:.1f} s"
+    )
     if not args.full:
         estimate = sum(
-            math.ceil(s.timesteps / (s.n_steps * full_config.n_envs)) * s.n_steps * full_config.n_envs
-            * rate[s.algo][1] / rate[s.algo][0] for s in full_config.stages)
+            math.ceil(s.timesteps / (s.n_steps * full_config.n_envs))
+            * s.n_steps
+            * full_config.n_envs
+            * rate[s.algo][1]
+            / rate[s.algo][0]
+            for s in full_config.stages
+        )
         gail_rate, ppo_rate = (rate[a][0] / rate[a][1] for a in ("gail", "ppo"))
-        print(f"extrapolated full schedule: {estimate / 60:.1f} min "
-              f"(GAIL {gail_rate:,.0f} steps/s, PPO {ppo_rate:,.0f} steps/s)")
+        print(
+            f"extrapolated full schedule: {estimate / 60:.1f} min "
+            f"(GAIL {gail_rate:,.0f} steps/s, PPO {ppo_rate:,.0f} steps/s)"
+        )
 
     evaluation = json.loads((run_dir / "eval.json").read_text())
-    stochastic = summarize(demos.rollout_policy(config.env, LearnedPolicy.load(final, deterministic=False),
-                                                args.episodes, config.eval.seed))
+    stochastic = summarize(
+        demos.rollout_policy(
+            config.env, LearnedPolicy.load(final, deterministic=False), args.episodes, config.eval.seed
+        )
+    )
 
     def line(name: str, m: dict) -> str:
-        return (f"{name:<26} W+IV {m['mean_service']:6.2f}  W {m['mean_wait']:6.2f}"
-                f"  IV {m['mean_in_vehicle']:6.2f}  served {m['served']:.2f}/6"
-                f"  all served {m['all_served_share']:.0%}  length {m['episode_length']:.0f}")
+        return (
+            f"{name:<26} W+IV {m['mean_service']:6.2f}  W {m['mean_wait']:6.2f}"
+            f"  IV {m['mean_in_vehicle']:6.2f}  served {m['served']:.2f}/6"
+            f"  all served {m['all_served_share']:.0%}  length {m['episode_length']:.0f}"
+        )
 
     print(f"\n{args.episodes} episodes, seeds {config.eval.seed}..; W+IV = mean per served passenger")
     print(line("policy (deterministic)", evaluation["policy"]))

@@ -1,10 +1,10 @@
 """``masp`` command line: each subcommand is a thin call into the library.
 
-    masp evaluate   run methods on the same seeded demand; write CSV/JSON, paper tables and figures
-    masp render     play one episode with a method and write it as a GIF
-    masp train      train from a YAML config (GAIL->PPO or MAPPO)
-    masp reproduce  the paper end to end: demonstrations, training, evaluation, tables and figures
-    masp play       drive the shuttle from the keyboard and record demonstrations
+masp evaluate   run methods on the same seeded demand; write CSV/JSON, paper tables and figures
+masp render     play one episode with a method and write it as a GIF
+masp train      train from a YAML config (GAIL->PPO or MAPPO)
+masp reproduce  the paper end to end: demonstrations, training, evaluation, tables and figures
+masp play       drive the shuttle from the keyboard and record demonstrations
 """
 
 from __future__ import annotations
@@ -53,14 +53,19 @@ def _at_least(minimum: int):
         if value < minimum:
             raise argparse.ArgumentTypeError(f"must be at least {minimum}, got {value}")
         return value
+
     parse.__name__ = f"integer >= {minimum}"
     return parse
 
 
 def _add_env_args(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--env-config", help="YAML file with env options (top level or under 'env:')")
-    parser.add_argument("--env", action="append", metavar="KEY=VALUE",
-                        help="env option, e.g. --env faithful=true --env n_shuttles=4 (repeatable)")
+    parser.add_argument(
+        "--env",
+        action="append",
+        metavar="KEY=VALUE",
+        help="env option, e.g. --env faithful=true --env n_shuttles=4 (repeatable)",
+    )
 
 
 def _evaluation_plan(args: argparse.Namespace) -> tuple[list[str], list]:
@@ -92,10 +97,23 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     env_kwargs = env_kwargs_from_args(args)
     methods, episodes = _evaluation_plan(args)
     with replacing_folder(args.out) as staging:
-        rows = evaluate(methods, env_kwargs, episodes, workers=args.workers, backend=args.backend,
-                        same_env=args.same_env, progress=not args.quiet)
-        meta = {"env": env_kwargs, "methods": methods, "episodes": len(episodes), "base_seed": args.seed,
-                "scenarios": args.scenarios, "same_env": args.same_env}
+        rows = evaluate(
+            methods,
+            env_kwargs,
+            episodes,
+            workers=args.workers,
+            backend=args.backend,
+            same_env=args.same_env,
+            progress=not args.quiet,
+        )
+        meta = {
+            "env": env_kwargs,
+            "methods": methods,
+            "episodes": len(episodes),
+            "base_seed": args.seed,
+            "scenarios": args.scenarios,
+            "same_env": args.same_env,
+        }
         summary = write_report(rows, staging, baseline=args.baseline, subject=args.subject, meta=meta)
         side_by_side = paper_side_by_side(rows, staging) if args.scenarios == "paper" else ""
     print((Path(args.out) / "results.md").read_text())
@@ -153,25 +171,37 @@ def cmd_play(args: argparse.Namespace) -> int:
 def build_parser() -> argparse.ArgumentParser:
     from masp.eval.methods import available_methods
 
-    parser = argparse.ArgumentParser(prog="masp", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        prog="masp", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     sub = parser.add_subparsers(dest="command", required=True)
 
     ev = sub.add_parser("evaluate", help="run methods on common seeded demand and write the report")
     _add_env_args(ev)
-    ev.add_argument("--methods", default="rolling_exact,dispatch,nearest,wait_aware,guided,exact_bound,offline_darp",
-                    help=f"comma-separated; available: {', '.join(available_methods())}; "
-                         "'policy:PATH' or 'label=policy:PATH' for a trained model")
+    ev.add_argument(
+        "--methods",
+        default="rolling_exact,dispatch,nearest,wait_aware,guided,exact_bound,offline_darp",
+        help=f"comma-separated; available: {', '.join(available_methods())}; "
+        "'policy:PATH' or 'label=policy:PATH' for a trained model",
+    )
     ev.add_argument("--policy", help="a trained SB3 model (.zip) to evaluate first, labelled 'learned'")
     ev.add_argument("--episodes", type=_at_least(1), help="seeded episodes (default 1000)")
     ev.add_argument("--seed", type=_at_least(0), default=0, help="episode i uses seed SEED + i")
-    ev.add_argument("--scenarios", choices=["seeded", "paper"], default="seeded",
-                    help="'paper': the logged demands of the paper's Table 2 rows 11-20")
-    ev.add_argument("--baseline", help="method the paired comparisons and paper tables are against "
-                                       "(default: the last one)")
+    ev.add_argument(
+        "--scenarios",
+        choices=["seeded", "paper"],
+        default="seeded",
+        help="'paper': the logged demands of the paper's Table 2 rows 11-20",
+    )
+    ev.add_argument(
+        "--baseline", help="method the paired comparisons and paper tables are against (default: the last one)"
+    )
     ev.add_argument("--subject", help="method in the paper tables' DRL columns (default: the first)")
-    ev.add_argument("--same-env", action="store_true",
-                    help="run planners in exactly the given env (default: with the paper's guidance off)")
+    ev.add_argument(
+        "--same-env",
+        action="store_true",
+        help="run planners in exactly the given env (default: with the paper's guidance off)",
+    )
     ev.add_argument("--workers", type=_at_least(1), default=1)
     ev.add_argument("--backend", choices=["process", "ray"], default="process")
     ev.add_argument("--out", default="results/evaluate")
@@ -189,18 +219,29 @@ def build_parser() -> argparse.ArgumentParser:
     tr = sub.add_parser("train", help="train from a YAML config")
     tr.add_argument("--config", required=True)
     tr.add_argument("--run-dir", help="default: runs/<config name>")
-    tr.add_argument("--resume", help="a checkpoint of this run to resume from: a GAIL/PPO stage .zip or a MAPPO "
-                                     "update .pt (MAPPO resumes with fresh episodes, seeded by the update)")
+    tr.add_argument(
+        "--resume",
+        help="a checkpoint of this run to resume from: a GAIL/PPO stage .zip or a MAPPO "
+        "update .pt (MAPPO resumes with fresh episodes, seeded by the update)",
+    )
     tr.add_argument("--quiet", action="store_true")
     tr.set_defaults(func=cmd_train)
 
     rp = sub.add_parser("reproduce", help="demonstrations -> GAIL -> PPO -> evaluation -> tables and figures")
     rp.add_argument("--quick", action="store_true", help="small step counts (about 5 minutes)")
-    rp.add_argument("--out", default=None, help="one folder for everything it writes: the training run under "
-                                                 "training/, the tables and figures beside it "
-                                                 "(default: results/reproduce_paper or results/reproduce_paper_quick)")
-    rp.add_argument("--episodes", type=_at_least(1), default=None,
-                    help="seeded evaluation episodes (default 1000; 100 with --quick)")
+    rp.add_argument(
+        "--out",
+        default=None,
+        help="one folder for everything it writes: the training run under "
+        "training/, the tables and figures beside it "
+        "(default: results/reproduce_paper or results/reproduce_paper_quick)",
+    )
+    rp.add_argument(
+        "--episodes",
+        type=_at_least(1),
+        default=None,
+        help="seeded evaluation episodes (default 1000; 100 with --quick)",
+    )
     rp.add_argument("--workers", type=_at_least(1), default=2)
     rp.set_defaults(func=cmd_reproduce)
 

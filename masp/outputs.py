@@ -76,8 +76,14 @@ def atomic_write(path: str | Path, write: Callable[[Path], None]) -> Path:
     return path
 
 
-def write_curves(rows: Sequence[dict], stem: str | Path, x: str, panels: Sequence[str],
-                 fields: Sequence[str] | None = None, phase: str | None = None) -> None:
+def write_curves(
+    rows: Sequence[dict],
+    stem: str | Path,
+    x: str,
+    panels: Sequence[str],
+    fields: Sequence[str] | None = None,
+    phase: str | None = None,
+) -> None:
     """Training records as ``stem.csv`` (columns ``fields``; by default every numeric key, sorted) and
     ``stem.png``: one panel per key of ``panels`` against ``x``, with a moving mean where the points are
     many, and the runs of equal ``phase`` values (e.g. a stage's algorithm) shaded and named."""
@@ -111,8 +117,12 @@ def _plot_curves(rows: Sequence[dict], png: Path, x: str, panels: Sequence[str],
     import matplotlib.pyplot as plt
 
     columns = min(len(panels), 2)
-    fig, axes = plt.subplots(math.ceil(len(panels) / columns), columns, figsize=(5.5 * columns, 3.6 * math.ceil(
-        len(panels) / columns)), squeeze=False)
+    fig, axes = plt.subplots(
+        math.ceil(len(panels) / columns),
+        columns,
+        figsize=(5.5 * columns, 3.6 * math.ceil(len(panels) / columns)),
+        squeeze=False,
+    )
     xs = np.array([_number(row.get(x)) for row in rows])
     for ax, key in zip(axes.flat, panels):
         ys = np.array([_number(row.get(key)) for row in rows])
@@ -120,15 +130,19 @@ def _plot_curves(rows: Sequence[dict], png: Path, x: str, panels: Sequence[str],
         ax.plot(xs[known], ys[known], lw=1, alpha=0.35)
         window = max(1, int(known.sum()) // 20)  # per-update means are noisy: show the trend too
         if window > 1:
-            ax.plot(xs[known][window - 1:], np.convolve(ys[known], np.ones(window) / window, mode="valid"), lw=2,
-                    label=f"mean of {window} records")
+            ax.plot(
+                xs[known][window - 1 :],
+                np.convolve(ys[known], np.ones(window) / window, mode="valid"),
+                lw=2,
+                label=f"mean of {window} records",
+            )
             ax.legend(fontsize=8)
         if phase is not None:
             _shade_phases(ax, xs, [row[phase] for row in rows])
         ax.set_xlabel(x)
         ax.set_title(key, fontsize=10)
         ax.grid(alpha=0.3)
-    for ax in axes.flat[len(panels):]:
+    for ax in axes.flat[len(panels) :]:
         ax.set_visible(False)
     fig.tight_layout()
     fig.savefig(png, dpi=100, format="png")

@@ -25,8 +25,9 @@ def _config_path(name: str) -> Path:
     raise ValueError(f"cannot find configs/{name} (run from the masp repository)")
 
 
-def reproduce(quick: bool = False, out: str | Path | None = None, episodes: int | None = None,
-              workers: int = 2) -> dict:
+def reproduce(
+    quick: bool = False, out: str | Path | None = None, episodes: int | None = None, workers: int = 2
+) -> dict:
     """Everything goes under ``out``: the training run in ``training/``, the curves, and the evaluations in
     ``paper_episodes/`` and ``seeded/``. The folder is built under a temporary name and replaces ``out`` only
     once complete, so an earlier reproduction there stays whole until a new one has finished."""
@@ -54,17 +55,25 @@ def reproduce(quick: bool = False, out: str | Path | None = None, episodes: int 
         methods = [f"learned=policy:{final}", *COMPARED]
         console.rule("[bold]3a. the paper's logged validation episodes (Table 2 rows 11-20)")
         rows = evaluate(methods, env_kwargs, paper_validation_episodes(), workers=workers)
-        write_report(rows, results / "paper_episodes", subject="learned", baseline="offline_darp",
-                     meta={"env": env_kwargs, "episodes": "paper rows 11-20", "model": model})
+        write_report(
+            rows,
+            results / "paper_episodes",
+            subject="learned",
+            baseline="offline_darp",
+            meta={"env": env_kwargs, "episodes": "paper rows 11-20", "model": model},
+        )
         paired = [r for r in rows if r["method"] in ("learned", "offline_darp", "exact_bound")]
         console.print(paper_side_by_side(paired, results / "paper_episodes"))
 
         console.rule(f"[bold]3b. {episodes} seeded episodes")
-        rows = evaluate(methods, env_kwargs, episodes_from_seeds(episodes, base_seed=config.eval.seed),
-                        workers=workers)
-        summary = write_report(rows, results / "seeded", subject="learned", baseline="offline_darp",
-                               meta={"env": env_kwargs, "episodes": episodes, "base_seed": config.eval.seed,
-                                     "model": model})
+        rows = evaluate(methods, env_kwargs, episodes_from_seeds(episodes, base_seed=config.eval.seed), workers=workers)
+        summary = write_report(
+            rows,
+            results / "seeded",
+            subject="learned",
+            baseline="offline_darp",
+            meta={"env": env_kwargs, "episodes": episodes, "base_seed": config.eval.seed, "model": model},
+        )
         console.print((results / "seeded" / "results.md").read_text())
     console.print(f"[bold green]done[/]: model {model}; tables, figures and curves in {out}/")
     return summary

@@ -40,8 +40,9 @@ def _check(data: dict, path: str | Path) -> str:
         return trainer
     unknown = sorted(set(data) - set(SECTIONS[trainer]))
     if unknown:
-        raise ValueError(f"{path}: unknown section(s) {', '.join(unknown)} (a {trainer} config has "
-                         f"{', '.join(SECTIONS[trainer])})")
+        raise ValueError(
+            f"{path}: unknown section(s) {', '.join(unknown)} (a {trainer} config has {', '.join(SECTIONS[trainer])})"
+        )
     try:
         shuttle_env_factory(data.get("env", {}))
         if trainer == "mappo":
@@ -59,8 +60,9 @@ def _check(data: dict, path: str | Path) -> str:
     return trainer
 
 
-def train_from_yaml(path: str | Path, run_dir: str | Path | None = None, resume_from: str | None = None,
-                    progress: bool = True) -> Path:
+def train_from_yaml(
+    path: str | Path, run_dir: str | Path | None = None, resume_from: str | None = None, progress: bool = True
+) -> Path:
     data = load_yaml(path)
     trainer = _check(data, path)
     run_dir = Path(run_dir or Path("runs") / Path(path).stem)
@@ -75,13 +77,18 @@ def train_from_yaml(path: str | Path, run_dir: str | Path | None = None, resume_
         return train_mappo(data, run_dir, resume_from, progress)
     from masp.algos.ippo import IPPOConfig, train_ippo
 
-    return train_ippo(build_section(IPPOConfig, {**data.get("ippo", {}), "env": data.get("env", {})}, "ippo"), run_dir,
-                      progress=progress)
+    return train_ippo(
+        build_section(IPPOConfig, {**data.get("ippo", {}), "env": data.get("env", {})}, "ippo"),
+        run_dir,
+        progress=progress,
+    )
 
 
 # What a MAPPO or IPPO run writes into its folder, which a new run there would overwrite.
-RUN_OUTPUTS = {"mappo": ("update_*.pt", "last.pt", "mappo_final.pt", "pretrain.json", "mappo_curves.csv"),
-               "ippo": ("ippo_final.zip",)}
+RUN_OUTPUTS = {
+    "mappo": ("update_*.pt", "last.pt", "mappo_final.pt", "pretrain.json", "mappo_curves.csv"),
+    "ippo": ("ippo_final.zip",),
+}
 RUN_NAMES = {"mappo": "a MAPPO", "ippo": "an IPPO"}
 
 
@@ -95,5 +102,7 @@ def _check_run_dir(trainer: str, run_dir: Path, resume_from: str | None) -> None
     if found:
         latest = (["last.pt"] if "last.pt" in found else [n for n in found if n.startswith("update_")])[-1:]
         advice = f"pass --resume {run_dir / latest[0]} to continue it, or " if trainer == "mappo" and latest else ""
-        raise ValueError(f"{run_dir} already holds {RUN_NAMES[trainer]} run ({', '.join(found[:3])}"
-                         f"{', ...' if len(found) > 3 else ''}); {advice}choose another run dir")
+        raise ValueError(
+            f"{run_dir} already holds {RUN_NAMES[trainer]} run ({', '.join(found[:3])}"
+            f"{', ...' if len(found) > 3 else ''}); {advice}choose another run dir"
+        )

@@ -50,8 +50,15 @@ def _within(value: float, low: float | None, high: float | None, open_low: bool,
     return above and below
 
 
-def integer(where: str, value: Any, minimum: int | None = None, maximum: int | None = None, *,
-            optional: bool = False, numpy: bool = False) -> None:
+def integer(
+    where: str,
+    value: Any,
+    minimum: int | None = None,
+    maximum: int | None = None,
+    *,
+    optional: bool = False,
+    numpy: bool = False,
+) -> None:
     """An integer in ``[minimum, maximum]`` (either bound may be None); ``optional``: None too."""
     if optional and value is None:
         return
@@ -59,14 +66,21 @@ def integer(where: str, value: Any, minimum: int | None = None, maximum: int | N
         fail(where, f"{'None or ' if optional else ''}an integer{_bounds(minimum, maximum, False, False)}", value)
 
 
-def number(where: str, value: Any, low: float | None = None, high: float | None = None, *,
-           open_low: bool = False, open_high: bool = False, optional: bool = False) -> None:
+def number(
+    where: str,
+    value: Any,
+    low: float | None = None,
+    high: float | None = None,
+    *,
+    open_low: bool = False,
+    open_high: bool = False,
+    optional: bool = False,
+) -> None:
     """A finite number between ``low`` and ``high`` (closed bounds unless ``open_low``/``open_high``)."""
     if optional and value is None:
         return
     if not (is_number(value) and _within(value, low, high, open_low, open_high)):
-        fail(where, f"{'None or ' if optional else ''}a finite number{_bounds(low, high, open_low, open_high)}",
-             value)
+        fail(where, f"{'None or ' if optional else ''}a finite number{_bounds(low, high, open_low, open_high)}", value)
 
 
 def choice(where: str, value: Any, choices: Iterable[Any]) -> None:

@@ -50,8 +50,9 @@ def test_guided_policy_chooses_the_recorded_actions_of_the_reference_traces():
             obs, _, _, _, infos = env.step({"shuttle_0": rec["a"]})
 
 
-@pytest.mark.parametrize("env_kwargs", [dict(faithful=True), dict(), dict(guidance="off"),
-                                        dict(guidance="off", stay_action=True)])
+@pytest.mark.parametrize(
+    "env_kwargs", [dict(faithful=True), dict(), dict(guidance="off"), dict(guidance="off", stay_action=True)]
+)
 @pytest.mark.parametrize("make", PLANNERS + [GuidedPolicy])
 def test_every_online_policy_serves_all_six_passengers(env_kwargs, make):
     if make is GuidedPolicy and env_kwargs.get("guidance") == "off":
@@ -100,8 +101,17 @@ def test_steps_to_reach_matches_search_away_from_the_edges():
 
 
 def test_fleet_planners_serve_every_request():
-    kwargs = dict(n_shuttles=4, grid_size=15, demand="poisson", poisson_rate=0.3, poisson_horizon=100,
-                  guidance="off", stay_action=True, capacity=3, max_cycles=400)
+    kwargs = dict(
+        n_shuttles=4,
+        grid_size=15,
+        demand="poisson",
+        poisson_rate=0.3,
+        poisson_horizon=100,
+        guidance="off",
+        stay_action=True,
+        capacity=3,
+        max_cycles=400,
+    )
     for method in ("dispatch", "reinsert", "reinsert_6", "nearest", "wait_aware"):
         rows = evaluate([method], kwargs, episodes_from_seeds(5), progress=False)
         for r in rows:
@@ -111,12 +121,15 @@ def test_fleet_planners_serve_every_request():
 BUSY_PAIR = dict(n_shuttles=2, grid_size=10, demand="poisson", poisson_rate=0.5, poisson_horizon=40)
 
 
-@pytest.mark.parametrize("expert, kwargs, markov", [
-    ("reinsert", BUSY_PAIR, True),
-    ("reinsert_6", BUSY_PAIR, True),
-    ("rolling_exact", dict(preset="paper"), True),
-    ("dispatch", BUSY_PAIR, False),  # keeps the routes it made: a fresh one plans differently
-])
+@pytest.mark.parametrize(
+    "expert, kwargs, markov",
+    [
+        ("reinsert", BUSY_PAIR, True),
+        ("reinsert_6", BUSY_PAIR, True),
+        ("rolling_exact", dict(preset="paper"), True),
+        ("dispatch", BUSY_PAIR, False),  # keeps the routes it made: a fresh one plans differently
+    ],
+)
 def test_markov_experts_act_on_the_present_state_only(expert, kwargs, markov):
     """A planner started fresh in the middle of an episode picks the actions the one that drove all
     along picks: what DAgger needs from an expert that labels states a learner visited."""
@@ -148,8 +161,10 @@ def test_more_insertion_orders_never_make_a_costlier_plan():
         actions = several.act(obs, infos)
         single.act(obs, infos)
         world, cap = env.world, env.config.capacity
-        costs = [sum(route_cost(s.cell, world.t, r, len(s.onboard), cap) for s, r in zip(world.shuttles, p.routes))
-                 for p in (single, several)]
+        costs = [
+            sum(route_cost(s.cell, world.t, r, len(s.onboard), cap) for s, r in zip(world.shuttles, p.routes))
+            for p in (single, several)
+        ]
         assert costs[1] <= costs[0]
         cheaper += costs[1] < costs[0]
         obs, _, _, _, infos = env.step(actions)
@@ -180,8 +195,15 @@ def test_route_cost_is_the_sum_of_drop_off_times_and_respects_capacity_exactly()
 def test_dispatchers_plan_within_capacity_at_two_seats():
     """Every plan the insertion planners make, step by step, keeps the load within 2 seats, and the env
     (which boards only into free seats) never sees a load over 2."""
-    env = shuttle_v0.parallel_env(n_shuttles=1, capacity=2, guidance="off", demand="poisson", poisson_rate=0.3,
-                                  poisson_horizon=60, initial_requests=4)
+    env = shuttle_v0.parallel_env(
+        n_shuttles=1,
+        capacity=2,
+        guidance="off",
+        demand="poisson",
+        poisson_rate=0.3,
+        poisson_horizon=60,
+        initial_requests=4,
+    )
     for make in (InsertionDispatcher, ReinsertionDispatcher):
         policy = make()
         obs, infos = env.reset(seed=3)
@@ -199,12 +221,16 @@ def test_dispatchers_plan_within_capacity_at_two_seats():
 
 
 def test_nearest_heads_for_the_nearest_stop_ties_to_drop_offs_then_to_the_older_request():
-    env = shuttle_v0.parallel_env(guidance="off", demand="scenario", scenario=[
-        {"origin": [5, 8], "destination": [9, 9], "request_time": 0},  # P1: 3 steps north of (5, 5)
-        {"origin": [8, 5], "destination": [0, 0], "request_time": 0},  # P2: 3 steps east, the same distance
-        {"origin": [2, 5], "destination": [0, 9], "request_time": 0},  # P3: 3 steps west, the same distance
-        {"origin": [5, 7], "destination": [9, 0], "request_time": 30},  # P4: nearer, but not yet made
-    ])
+    env = shuttle_v0.parallel_env(
+        guidance="off",
+        demand="scenario",
+        scenario=[
+            {"origin": [5, 8], "destination": [9, 9], "request_time": 0},  # P1: 3 steps north of (5, 5)
+            {"origin": [8, 5], "destination": [0, 0], "request_time": 0},  # P2: 3 steps east, the same distance
+            {"origin": [2, 5], "destination": [0, 9], "request_time": 0},  # P3: 3 steps west, the same distance
+            {"origin": [5, 7], "destination": [9, 0], "request_time": 30},  # P4: nearer, but not yet made
+        ],
+    )
     policy = NearestPolicy()
     env.reset(seed=0)
     policy.reset(env, 0)
@@ -215,6 +241,7 @@ def test_nearest_heads_for_the_nearest_stop_ties_to_drop_offs_then_to_the_older_
     scores = sorted([nearest_score(0, (5, 5), Stop(p2, PICKUP)), nearest_score(0, (5, 5), Stop(p1, PICKUP))])
     assert scores[0][-1] == 0  # the generation order breaks the tie
     aboard = passenger(7, (5, 5), (5, 2))  # its drop-off is 3 away too
-    assert min([nearest_score(0, (5, 5), Stop(p1, PICKUP)), nearest_score(0, (5, 5), Stop(aboard, DROPOFF))]) == \
-        nearest_score(0, (5, 5), Stop(aboard, DROPOFF))  # a drop-off wins a tie with a pickup
+    assert min(
+        [nearest_score(0, (5, 5), Stop(p1, PICKUP)), nearest_score(0, (5, 5), Stop(aboard, DROPOFF))]
+    ) == nearest_score(0, (5, 5), Stop(aboard, DROPOFF))  # a drop-off wins a tie with a pickup
     assert nearest_score(0, (5, 5), Stop(p1, PICKUP)) < nearest_score(0, (5, 5), Stop(p2, DROPOFF))  # nearer wins

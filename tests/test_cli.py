@@ -28,10 +28,10 @@ def error_of(capsys, argv: list[str]) -> str:
 
 
 def test_command_line_values_are_read_as_typed():
-    kwargs = env_kwargs_from_args(env_args("grid_size=010", "poisson_rate=1e-1", "faithful=true", "demand=on",
-                                           "start_cells=[[1, 2]]"))
-    assert kwargs == {"grid_size": 10, "poisson_rate": 0.1, "faithful": True, "demand": "on",
-                      "start_cells": [[1, 2]]}
+    kwargs = env_kwargs_from_args(
+        env_args("grid_size=010", "poisson_rate=1e-1", "faithful=true", "demand=on", "start_cells=[[1, 2]]")
+    )
+    assert kwargs == {"grid_size": 10, "poisson_rate": 0.1, "faithful": True, "demand": "on", "start_cells": [[1, 2]]}
 
 
 def test_env_config_takes_a_training_configs_env_section_through_extends(tmp_path):
@@ -47,13 +47,16 @@ def test_shipped_training_config_works_as_env_config():
     assert kwargs["n_shuttles"] == 4 and "mappo" not in kwargs
 
 
-@pytest.mark.parametrize(("content", "message"), [
-    (None, "does not exist"),
-    ("- 1\n- 2\n", "expected a mapping"),
-    ("env: [1, 2]\n", "env section must be a mapping"),
-    (b"\x89PNG\r\n\x1a\n\xff\xfe", "not a text file"),
-    ("env: {grid_size: [1,\n", "not valid YAML"),
-])
+@pytest.mark.parametrize(
+    ("content", "message"),
+    [
+        (None, "does not exist"),
+        ("- 1\n- 2\n", "expected a mapping"),
+        ("env: [1, 2]\n", "env section must be a mapping"),
+        (b"\x89PNG\r\n\x1a\n\xff\xfe", "not a text file"),
+        ("env: {grid_size: [1,\n", "not valid YAML"),
+    ],
+)
 def test_bad_env_config_files_are_named(tmp_path, capsys, content, message):
     path = tmp_path / "env.yaml"
     if isinstance(content, bytes):
@@ -64,25 +67,28 @@ def test_bad_env_config_files_are_named(tmp_path, capsys, content, message):
     assert message in line and str(path) in line
 
 
-@pytest.mark.parametrize(("argv", "message"), [
-    (["--episodes", "0"], "--episodes: must be at least 1"),
-    (["--episodes", "-1"], "--episodes: must be at least 1"),
-    (["--workers", "0"], "--workers: must be at least 1"),
-    (["--workers", "-2"], "--workers: must be at least 1"),
-    (["--seed", "-5"], "--seed: must be at least 0"),
-    (["--methods", ""], "--methods names no method"),
-    (["--methods", " , "], "--methods names no method"),
-    (["--methods", "nearest:foo=bar"], "method 'nearest' takes no argument"),
-    (["--methods", "nearest,magic"], "unknown method 'magic'"),
-    (["--methods", "mappo"], "needs a model path"),
-    (["--methods", "nearest", "--baseline", "dispatch"], "--baseline 'dispatch' is not among"),
-    (["--methods", "nearest", "--subject", "guided"], "--subject 'guided' is not among"),
-    (["--scenarios", "paper", "--episodes", "5"], "--episodes does not apply to --scenarios paper"),
-    (["--methods", "guided", "--env", "guidance=off"], "guidance='off'"),
-    (["--methods", "exact_bound", "--env", "n_shuttles=2"], "exact_bound solves single-shuttle"),
-    (["--env", "grid_size"], "--env takes KEY=VALUE"),
-    (["--env", "grid_size=[1,"], "--env grid_size=[1,: cannot read the value"),
-])
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--episodes", "0"], "--episodes: must be at least 1"),
+        (["--episodes", "-1"], "--episodes: must be at least 1"),
+        (["--workers", "0"], "--workers: must be at least 1"),
+        (["--workers", "-2"], "--workers: must be at least 1"),
+        (["--seed", "-5"], "--seed: must be at least 0"),
+        (["--methods", ""], "--methods names no method"),
+        (["--methods", " , "], "--methods names no method"),
+        (["--methods", "nearest:foo=bar"], "method 'nearest' takes no argument"),
+        (["--methods", "nearest,magic"], "unknown method 'magic'"),
+        (["--methods", "mappo"], "needs a model path"),
+        (["--methods", "nearest", "--baseline", "dispatch"], "--baseline 'dispatch' is not among"),
+        (["--methods", "nearest", "--subject", "guided"], "--subject 'guided' is not among"),
+        (["--scenarios", "paper", "--episodes", "5"], "--episodes does not apply to --scenarios paper"),
+        (["--methods", "guided", "--env", "guidance=off"], "guidance='off'"),
+        (["--methods", "exact_bound", "--env", "n_shuttles=2"], "exact_bound solves single-shuttle"),
+        (["--env", "grid_size"], "--env takes KEY=VALUE"),
+        (["--env", "grid_size=[1,"], "--env grid_size=[1,: cannot read the value"),
+    ],
+)
 def test_bad_evaluate_arguments_fail_before_any_episode(tmp_path, capsys, monkeypatch, argv, message):
     played = []
     monkeypatch.setattr("masp.eval.runner.run_chunk", lambda *a, **k: played.append(a) or [])
@@ -98,15 +104,29 @@ def test_an_output_that_cannot_be_written_is_refused_before_any_episode(tmp_path
     a_file.write_text("not a folder")
     line = error_of(capsys, ["evaluate", "--methods", "nearest", "--episodes", "1", "--quiet", "--out", str(a_file)])
     assert "is a file" in line
-    line = error_of(capsys, ["evaluate", "--methods", "nearest", "--episodes", "1", "--quiet",
-                             "--out", str(a_file / "sub")])
+    line = error_of(
+        capsys, ["evaluate", "--methods", "nearest", "--episodes", "1", "--quiet", "--out", str(a_file / "sub")]
+    )
     assert "is a file" in line
     assert not played and a_file.read_text() == "not a folder"
 
 
 def run_evaluate(out, *extra: str) -> int:
-    return main(["evaluate", "--methods", "nearest,dispatch", "--episodes", "3", "--seed", "7", "--quiet",
-                 "--out", str(out), *extra])
+    return main(
+        [
+            "evaluate",
+            "--methods",
+            "nearest,dispatch",
+            "--episodes",
+            "3",
+            "--seed",
+            "7",
+            "--quiet",
+            "--out",
+            str(out),
+            *extra,
+        ]
+    )
 
 
 def test_a_failure_while_writing_leaves_the_previous_results_whole(tmp_path, monkeypatch):
@@ -138,5 +158,5 @@ def test_render_creates_the_folder_it_writes_into(tmp_path, capsys):
     assert main(["render", "--method", "nearest", "--seed", "1", "--out", str(target)]) == 0
     assert target.read_bytes()[:6] in (b"GIF87a", b"GIF89a")
     assert error_of(capsys, ["render", "--method", "nearest", "--out", str(tmp_path)]).endswith(
-        "is a folder; name the GIF file to write")
-
+        "is a folder; name the GIF file to write"
+    )

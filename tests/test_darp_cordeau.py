@@ -228,8 +228,14 @@ def test_infeasible_window_is_reported(tmp_path):
 
 def test_unservable_request_is_reported_not_hidden(tmp_path):
     # One vehicle, both pickups due at exactly t = 10 five units apart: only one can be served.
-    nodes = ["0 0 0 0 0 0 480", "1 1 0 0 1 10 10", "2 0 5 0 1 10 10",
-             "3 2 0 0 -1 0 1440", "4 0 6 0 -1 0 1440", "5 0 0 0 0 0 480"]
+    nodes = [
+        "0 0 0 0 0 0 480",
+        "1 1 0 0 1 10 10",
+        "2 0 5 0 1 10 10",
+        "3 2 0 0 -1 0 1440",
+        "4 0 6 0 -1 0 1440",
+        "5 0 0 0 0 0 480",
+    ]
     instance = toy(tmp_path, vehicles=1, nodes=nodes)
     solution = solve_darp(problem_from_instance(instance), DarpSolverConfig(lns_iterations=10))
     assert not solution.feasible and len(solution.dropped) == 1 and "dropped 1 request" in solution.status

@@ -46,11 +46,7 @@ def _least_schedule(sequence, requests, start, start_time):
         for j, r in enumerate(requests):
             if r.max_wait is not None and pickup[j] > r.release_time + r.max_wait:
                 return None  # times only grow from here on
-        late = [
-            j
-            for j, r in enumerate(requests)
-            if r.max_ride is not None and dropoff[j] - pickup[j] > r.max_ride
-        ]
+        late = [j for j, r in enumerate(requests) if r.max_ride is not None and dropoff[j] - pickup[j] > r.max_ride]
         if not late:
             return pickup, dropoff
         for j in late:
@@ -108,16 +104,12 @@ def brute_force(requests, start, capacity, objective, return_to_start=False, sta
 def assert_valid(sol: ExactSolution, requests, start, capacity, return_to_start=False, start_time=0):
     """The schedule is drivable, honours every constraint, and its reported numbers add up."""
     n = len(requests)
-    assert sorted(sol.sequence) == sorted(
-        [(j, "pickup") for j in range(n)] + [(j, "dropoff") for j in range(n)]
-    )
+    assert sorted(sol.sequence) == sorted([(j, "pickup") for j in range(n)] + [(j, "dropoff") for j in range(n)])
     onboard, time, here = set(), start_time, start
     for j, kind in sol.sequence:
         request = requests[j]
         cell, event_time = (
-            (request.origin, sol.pickup_times[j])
-            if kind == "pickup"
-            else (request.destination, sol.dropoff_times[j])
+            (request.origin, sol.pickup_times[j]) if kind == "pickup" else (request.destination, sol.dropoff_times[j])
         )
         assert event_time >= time + manhattan(here, cell), "faster than one cell per step"
         time, here = event_time, cell
@@ -185,9 +177,7 @@ def _compare(rng, n, objective, family, max_capacity=3):
     start, capacity = _random_cell(rng), rng.randint(1, max_capacity)
     return_to_start, start_time = rng.random() < 0.3, rng.randrange(0, 4)
     expected = brute_force(requests, start, capacity, objective, return_to_start, start_time)
-    kwargs = dict(
-        capacity=capacity, objective=objective, return_to_start=return_to_start, start_time=start_time
-    )
+    kwargs = dict(capacity=capacity, objective=objective, return_to_start=return_to_start, start_time=start_time)
     if expected is None:
         with pytest.raises(InfeasibleError):
             solve_exact(requests, start, **kwargs)

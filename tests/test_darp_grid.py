@@ -31,8 +31,11 @@ def assert_consistent(solution, starts, open_routes=False):
         cell, clock, distance = starts[v], 0, 0
         for request, kind in sequence:
             r = solution.requests[request]
-            target, at = (r.origin, solution.pickup_time[request]) if kind == "pickup" else (
-                r.destination, solution.dropoff_time[request])
+            target, at = (
+                (r.origin, solution.pickup_time[request])
+                if kind == "pickup"
+                else (r.destination, solution.dropoff_time[request])
+            )
             assert at >= clock + manhattan(cell, target)
             assert solution.vehicle[request] == v
             distance += manhattan(cell, target)
@@ -143,8 +146,10 @@ def test_paper_darp_is_deterministic():
 def test_fleet_solve_is_deterministic(objective, open_routes):
     requests, starts = random_requests(12, seed=5), [(0, 0), (9, 9), (5, 5)]
     config = DarpSolverConfig(lns_iterations=20, scale=1)
-    solutions = [solve_grid_darp(requests, starts, 3, objective=objective, open_routes=open_routes, config=config)
-                 for _ in range(2)]
+    solutions = [
+        solve_grid_darp(requests, starts, 3, objective=objective, open_routes=open_routes, config=config)
+        for _ in range(2)
+    ]
     assert schedule(solutions[0]) == schedule(solutions[1])
     assert_consistent(solutions[0], starts, open_routes=open_routes)
     if objective == "service_time":  # passengers are served sooner by several shuttles at once
@@ -164,8 +169,9 @@ def test_rolling_replanner_is_deterministic():
     from masp.eval.runner import Episode, run_online
 
     make, env_overrides = ONLINE["rolling_ortools"]
-    env = ShuttleParallelEnv(preset="paper", n_shuttles=2, start_cells=[(2, 2), (7, 7)],
-                             start_headings=["north", "north"], **env_overrides)
+    env = ShuttleParallelEnv(
+        preset="paper", n_shuttles=2, start_cells=[(2, 2), (7, 7)], start_headings=["north", "north"], **env_overrides
+    )
     runs = [run_online(env, make({}), Episode(0, seed=3)) for _ in range(2)]
     assert runs[0] == runs[1] and runs[0]["served"] == runs[0]["requests"]
 
@@ -174,7 +180,9 @@ def test_solution_limit_bounds_a_large_fleet_solve_deterministically():
     # Without it, greedy descent alone runs to a local optimum: ~100 s on a 59-request, 4-shuttle demand.
     requests, starts = random_requests(30, seed=2, horizon=60), [(2, 2), (7, 2), (2, 7), (7, 7)]
     config = DarpSolverConfig(lns_iterations=3, solution_limit=10, scale=1)
-    solutions = [solve_grid_darp(requests, starts, 4, objective="service_time", open_routes=True, config=config)
-                 for _ in range(2)]
+    solutions = [
+        solve_grid_darp(requests, starts, 4, objective="service_time", open_routes=True, config=config)
+        for _ in range(2)
+    ]
     assert schedule(solutions[0]) == schedule(solutions[1])
     assert_consistent(solutions[0], starts, open_routes=True)

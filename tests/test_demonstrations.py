@@ -115,8 +115,13 @@ def test_load_rejects_corrupt_truncated_or_incomplete_files(tmp_path, nearest_de
 
 def test_a_failed_save_keeps_the_file_already_written(tmp_path, nearest_demos):
     save_demonstrations(tmp_path / "demo", nearest_demos, {"env": PAPER})
-    bad = TrajectoryWithRew(obs=nearest_demos[0].obs, acts=nearest_demos[0].acts, terminal=True,
-                            rews=nearest_demos[0].rews, infos=np.array([{"x": object()}] * len(nearest_demos[0].acts)))
+    bad = TrajectoryWithRew(
+        obs=nearest_demos[0].obs,
+        acts=nearest_demos[0].acts,
+        terminal=True,
+        rews=nearest_demos[0].rews,
+        infos=np.array([{"x": object()}] * len(nearest_demos[0].acts)),
+    )
     with pytest.raises(TypeError):
         save_demonstrations(tmp_path / "demo", [bad], {"env": PAPER})
     loaded, _ = load_demonstrations(tmp_path / "demo", PAPER)
@@ -135,8 +140,13 @@ def published_episode(rng: np.random.Generator, steps: int) -> dict:
     states[:, 9:11] = states[:, 4:6]
     dones = np.zeros(steps, bool)
     dones[-1] = True
-    return {"states": states, "actions": rng.integers(0, 3, steps).astype(np.int32),
-            "rewards": np.full(steps, -0.3, np.float32), "next_states": states.copy(), "dones": dones}
+    return {
+        "states": states,
+        "actions": rng.integers(0, 3, steps).astype(np.int32),
+        "rewards": np.full(steps, -0.3, np.float32),
+        "next_states": states.copy(),
+        "dones": dones,
+    }
 
 
 def test_import_published_hdf5_folder_warns_and_realigns(tmp_path):
@@ -170,9 +180,16 @@ def test_import_published_hdf5_folder_warns_and_realigns(tmp_path):
 def test_import_published_npz_splits_episodes_at_dones(tmp_path):
     rng = np.random.default_rng(1)
     episodes = [published_episode(rng, n) for n in (4, 6, 3)]
-    arrays = {new: np.concatenate([ep[old] for ep in episodes]) for new, old in
-              [("observations", "states"), ("actions", "actions"), ("rewards", "rewards"),
-               ("next_observations", "next_states"), ("dones", "dones")]}
+    arrays = {
+        new: np.concatenate([ep[old] for ep in episodes])
+        for new, old in [
+            ("observations", "states"),
+            ("actions", "actions"),
+            ("rewards", "rewards"),
+            ("next_observations", "next_states"),
+            ("dones", "dones"),
+        ]
+    }
     np.savez(tmp_path / "expert_demonstration.npz", **arrays)
     with pytest.warns(UserWarning) as caught:
         trajs = import_published(tmp_path / "expert_demonstration.npz")
@@ -195,8 +212,14 @@ def test_play_records_keystrokes_in_the_demonstration_format(tmp_path):
     letters = {0: "w", 1: "a", 2: "d", 3: "s"}
     keys = ["x"] + [letters[int(a)] for a in expert.acts] + ["d", "q"]  # a bad key, episode 1, then quit
     screens: list[str] = []
-    trajs = play(STAY, tmp_path / "human", n_episodes=3, seed=7, read_key=iter(keys).__next__,
-                 write=lambda text: screens.append(str(text)))
+    trajs = play(
+        STAY,
+        tmp_path / "human",
+        n_episodes=3,
+        seed=7,
+        read_key=iter(keys).__next__,
+        write=lambda text: screens.append(str(text)),
+    )
     assert len(trajs) == 1
     np.testing.assert_array_equal(trajs[0].acts, expert.acts)
     np.testing.assert_array_equal(trajs[0].obs, expert.obs)

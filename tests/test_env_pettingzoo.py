@@ -16,16 +16,48 @@ matplotlib.use("Agg")
 CONFIGS = {
     "paper-faithful": dict(preset="paper", faithful=True),
     "paper-fixed": dict(preset="paper"),
-    "fleet-4x20-poisson": dict(n_shuttles=4, grid_size=20, demand="poisson", poisson_rate=0.4,
-                               poisson_horizon=200, observation="full", stay_action=True, reward="service",
-                               start_cells=[(2, 2), (17, 2), (2, 17), (17, 17)]),
-    "fleet-masked-heading": dict(n_shuttles=3, grid_size=12, demand="poisson", action_masks=True, stay_action=True,
-                                 observation="full", observation_frame="heading"),
-    "fleet-stop-actions": dict(n_shuttles=2, grid_size=8, demand="poisson", action_masks=True, stay_action=True,
-                               observation="full", observation_frame="heading", action_mode="stop", guidance="off"),
-    "fleet-stop-targets-future": dict(n_shuttles=3, grid_size=8, demand="poisson", action_masks=True,
-                                      stay_action=True, observation="full", action_mode="stop",
-                                      other_targets_observed=True, state_future_requests=5),
+    "fleet-4x20-poisson": dict(
+        n_shuttles=4,
+        grid_size=20,
+        demand="poisson",
+        poisson_rate=0.4,
+        poisson_horizon=200,
+        observation="full",
+        stay_action=True,
+        reward="service",
+        start_cells=[(2, 2), (17, 2), (2, 17), (17, 17)],
+    ),
+    "fleet-masked-heading": dict(
+        n_shuttles=3,
+        grid_size=12,
+        demand="poisson",
+        action_masks=True,
+        stay_action=True,
+        observation="full",
+        observation_frame="heading",
+    ),
+    "fleet-stop-actions": dict(
+        n_shuttles=2,
+        grid_size=8,
+        demand="poisson",
+        action_masks=True,
+        stay_action=True,
+        observation="full",
+        observation_frame="heading",
+        action_mode="stop",
+        guidance="off",
+    ),
+    "fleet-stop-targets-future": dict(
+        n_shuttles=3,
+        grid_size=8,
+        demand="poisson",
+        action_masks=True,
+        stay_action=True,
+        observation="full",
+        action_mode="stop",
+        other_targets_observed=True,
+        state_future_requests=5,
+    ),
 }
 
 
@@ -93,8 +125,15 @@ def test_supersuit_vector_env_trains_sb3_ppo():
     from stable_baselines3 import PPO
     from stable_baselines3.common.utils import set_random_seed
 
-    env = shuttle_v0.parallel_env(n_shuttles=2, grid_size=8, demand="poisson", poisson_rate=0.2,
-                                  poisson_horizon=60, observation="full", max_cycles=120)
+    env = shuttle_v0.parallel_env(
+        n_shuttles=2,
+        grid_size=8,
+        demand="poisson",
+        poisson_rate=0.2,
+        poisson_horizon=60,
+        observation="full",
+        max_cycles=120,
+    )
     vec = ss.pettingzoo_env_to_vec_env_v1(env)
     vec = ss.concat_vec_envs_v1(vec, 2, num_cpus=0, base_class="stable_baselines3")
     # SuperSuit's ConcatVecEnv has no seed(), which PPO(seed=...) calls, so seed torch/numpy directly.

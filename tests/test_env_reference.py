@@ -26,8 +26,14 @@ def replay(env, step_fn):
             }
             obs, reward, term, trunc = step_fn(env, rec["a"])
             shuttle = env_world(env).shuttles[0]
-            got = {"obs": obs, "r": reward, "term": term, "pos": [shuttle.x, shuttle.y],
-                   "ori": HEADINGS[shuttle.heading], "allowed": allowed}
+            got = {
+                "obs": obs,
+                "r": reward,
+                "term": term,
+                "pos": [shuttle.x, shuttle.y],
+                "ori": HEADINGS[shuttle.heading],
+                "allowed": allowed,
+            }
             assert np.allclose(got["obs"], rec["obs"], atol=1e-6), (ep["seed"], rec["t"], got, rec)
             assert abs(reward - rec["r"]) <= 1e-9, (ep["seed"], rec["t"], reward, rec["r"])
             assert term == rec["term"] and not trunc, (ep["seed"], rec["t"])
@@ -72,11 +78,18 @@ def test_returns_and_passenger_times_match_traces():
             *_, infos = env.step({"shuttle_0": rec["a"]})
         report = infos["shuttle_0"]["episode"]
         assert report["r"] == pytest.approx(ep["return"], abs=1e-9)
-        got = {p["name"]: (p["origin"], p["destination"], p["request_time"], p["pickup_time"], p["dropoff_time"])
-               for p in report["passengers"]}
+        got = {
+            p["name"]: (p["origin"], p["destination"], p["request_time"], p["pickup_time"], p["dropoff_time"])
+            for p in report["passengers"]
+        }
         for p in ep["passengers"]:
-            assert got[p["name"]] == (p["origin"], p["destination"], p["request_time"], p["pickup_time"],
-                                      p["dropoff_time"])
+            assert got[p["name"]] == (
+                p["origin"],
+                p["destination"],
+                p["request_time"],
+                p["pickup_time"],
+                p["dropoff_time"],
+            )
 
 
 def test_a_fresh_instance_starts_unrestricted_and_later_episodes_inherit_the_blocked_set():

@@ -18,8 +18,15 @@ def req(origin, destination, t=0, **extra):
 
 
 def fleet(**kwargs):
-    base = dict(n_shuttles=2, grid_size=6, guidance="off", stay_action=True, demand="scenario",
-                start_cells=[(0, 0), (2, 0)], start_headings=["east", "west"])
+    base = dict(
+        n_shuttles=2,
+        grid_size=6,
+        guidance="off",
+        stay_action=True,
+        demand="scenario",
+        start_cells=[(0, 0), (2, 0)],
+        start_headings=["east", "west"],
+    )
     return shuttle_v0.parallel_env(**{**base, **kwargs})
 
 
@@ -48,8 +55,13 @@ def test_stay_action_keeps_cell_and_heading():
 
 
 def test_heading_actions_turn_then_move_and_blocked_turns_still_rotate():
-    env = shuttle_v0.parallel_env(guidance="off", demand="scenario", scenario=[req((9, 9), (0, 9))],
-                                  start_cells=[(0, 0)], start_headings=["north"])
+    env = shuttle_v0.parallel_env(
+        guidance="off",
+        demand="scenario",
+        scenario=[req((9, 9), (0, 9))],
+        start_cells=[(0, 0)],
+        start_headings=["north"],
+    )
     env.reset(seed=0)
     env.step({A: 1})  # left from north = west, off the grid: rotate in place
     s = env.world.shuttles[0]
@@ -62,6 +74,7 @@ def test_heading_actions_turn_then_move_and_blocked_turns_still_rotate():
 
 def shortest_path_cells(a, b, width, height):
     """Union of all cells on shortest 4-neighbour paths from a to b, by BFS from both ends."""
+
     def bfs(src):
         dist = {src: 0}
         queue = deque([src])
@@ -72,6 +85,7 @@ def shortest_path_cells(a, b, width, height):
                     dist[(nx, ny)] = dist[(x, y)] + 1
                     queue.append((nx, ny))
         return dist
+
     da, db = bfs(a), bfs(b)
     return {c for c in da if da[c] + db[c] == da[b]}
 
@@ -165,8 +179,9 @@ def test_a_time_limit_before_the_last_request_ends_the_episode_early():
 
 
 def test_waiting_requests_leave_after_max_wait():
-    env = shuttle_v0.parallel_env(demand="scenario", guidance="off", stay_action=True,
-                                  scenario=[req((0, 0), (1, 1), max_wait=3)])
+    env = shuttle_v0.parallel_env(
+        demand="scenario", guidance="off", stay_action=True, scenario=[req((0, 0), (1, 1), max_wait=3)]
+    )
     env.reset(seed=0)
     for _ in range(3):
         _, _, terms, _, infos = env.step({A: 3})
@@ -188,8 +203,12 @@ def test_team_reward_is_shared_and_individual_is_not():
 
 
 def test_service_reward_charges_each_passenger_step():
-    env = fleet(reward="service", reward_sharing="team", service_reward_scale=1.0,
-                scenario=[req((5, 5), (5, 4)), req((4, 4), (5, 5))])
+    env = fleet(
+        reward="service",
+        reward_sharing="team",
+        service_reward_scale=1.0,
+        scenario=[req((5, 5), (5, 4)), req((4, 4), (5, 5))],
+    )
     env.reset(seed=0)
     _, rewards, *_ = env.step({A: 3, B: 3})
     assert rewards[A] == rewards[B] == -2.0
@@ -200,10 +219,23 @@ def test_individual_service_reward_charges_own_riders_and_a_share_of_the_waiting
     # throughout; at t = 2, A drops P1 at (1, 1) and P5 is made. Each shuttle pays 0.3 per own rider
     # and a third of 0.3 per waiting request, after the step's events.
     env = shuttle_v0.parallel_env(
-        n_shuttles=3, grid_size=6, guidance="off", stay_action=True, reward="service", reward_sharing="individual",
-        service_reward_scale=0.3, start_cells=[(0, 0), (2, 0), (5, 0)], start_headings=["east", "east", "north"],
-        scenario=[req((1, 0), (1, 1)), req((3, 0), (3, 5)), req((3, 0), (4, 5)), req((5, 5), (4, 4)),
-                  req((0, 5), (0, 4), t=2)])
+        n_shuttles=3,
+        grid_size=6,
+        guidance="off",
+        stay_action=True,
+        reward="service",
+        reward_sharing="individual",
+        service_reward_scale=0.3,
+        start_cells=[(0, 0), (2, 0), (5, 0)],
+        start_headings=["east", "east", "north"],
+        scenario=[
+            req((1, 0), (1, 1)),
+            req((3, 0), (3, 5)),
+            req((3, 0), (4, 5)),
+            req((5, 5), (4, 4)),
+            req((0, 5), (0, 4), t=2),
+        ],
+    )
     C = "shuttle_2"
     env.reset(seed=0)
     _, rewards, *_ = env.step({A: 0, B: 0, C: 3})  # riders A 1, B 2, C 0; waiting: P4
@@ -231,10 +263,16 @@ def test_heading_frame_observation_is_the_same_in_a_rotated_world():
     def run(turns):
         rot = lambda c: c if turns == 0 else _rotated(c)  # noqa: E731
         env = shuttle_v0.parallel_env(
-            n_shuttles=2, grid_size=8, guidance="off", demand="scenario", observation="full",
-            observation_frame="heading", start_cells=[rot(c) for c in cells],
+            n_shuttles=2,
+            grid_size=8,
+            guidance="off",
+            demand="scenario",
+            observation="full",
+            observation_frame="heading",
+            start_cells=[rot(c) for c in cells],
             start_headings=[HEADING_NAMES[(h + turns) % 4] for h in headings],
-            scenario=[req(rot(r["origin"]), rot(r["destination"]), r["request_time"]) for r in requests])
+            scenario=[req(rot(r["origin"]), rot(r["destination"]), r["request_time"]) for r in requests],
+        )
         obs, _ = env.reset(seed=0)
         seen = [obs]
         for step in actions:
@@ -244,18 +282,27 @@ def test_heading_frame_observation_is_the_same_in_a_rotated_world():
 
     for plain, turned in zip(run(0), run(1)):
         for agent in (A, B):
-            same = np.r_[0:4, 6:len(plain[agent])]
+            same = np.r_[0:4, 6 : len(plain[agent])]
             np.testing.assert_allclose(plain[agent][same], turned[agent][same], atol=1e-6)
     first = run(0)[0][A]
     assert first[:4].tolist() == pytest.approx([5 / 7, 6 / 7, 2 / 7, 1 / 7])  # free cells ahead, right, behind, left
-    assert first[8 + 4 * 6 + 1: 8 + 4 * 6 + 3].tolist() == pytest.approx([4 / 8, 0.0])  # nearest origin (1, 6): 4 ahead
+    assert first[8 + 4 * 6 + 1 : 8 + 4 * 6 + 3].tolist() == pytest.approx(
+        [4 / 8, 0.0]
+    )  # nearest origin (1, 6): 4 ahead
 
 
 def test_heading_frame_lists_onboard_passengers_nearest_destination_first():
     # Both board at (0, 1) on the first step; the one boarded first rides farther.
-    env = shuttle_v0.parallel_env(guidance="off", demand="scenario", observation="full", observation_frame="heading",
-                                  max_onboard_observed=1, start_cells=[(0, 0)], start_headings=["north"],
-                                  scenario=[req((0, 1), (0, 9)), req((0, 1), (3, 1))])
+    env = shuttle_v0.parallel_env(
+        guidance="off",
+        demand="scenario",
+        observation="full",
+        observation_frame="heading",
+        max_onboard_observed=1,
+        start_cells=[(0, 0)],
+        start_headings=["north"],
+        scenario=[req((0, 1), (0, 9)), req((0, 1), (3, 1))],
+    )
     env.reset(seed=0)
     obs, *_ = env.step({A: 0})
     assert [p.destination for p in env.world.shuttles[0].onboard] == [(0, 9), (3, 1)]
@@ -265,9 +312,14 @@ def test_heading_frame_lists_onboard_passengers_nearest_destination_first():
 
 def test_other_shuttles_next_drop_offs_are_observed_when_asked():
     # B boards at (2, 1) and rides to (2, 5); A, at (0, 1) facing east, sees that stop 2 ahead, 4 left.
-    env = fleet(observation="full", observation_frame="heading", other_onboard_observed=2,
-                start_cells=[(0, 1), (2, 0)], start_headings=["east", "north"],
-                scenario=[req((2, 1), (2, 5)), req((5, 5), (4, 4), t=9)])
+    env = fleet(
+        observation="full",
+        observation_frame="heading",
+        other_onboard_observed=2,
+        start_cells=[(0, 1), (2, 0)],
+        start_headings=["east", "north"],
+        scenario=[req((2, 1), (2, 5)), req((5, 5), (4, 4), t=9)],
+    )
     env.reset(seed=0)
     obs, *_ = env.step({A: 3, B: 0})
     assert env.world.shuttles[1].onboard[0].destination == (2, 5)
@@ -278,14 +330,21 @@ def test_other_shuttles_next_drop_offs_are_observed_when_asked():
 
 
 def stop_fleet(**kwargs):
-    return fleet(observation="full", action_mode="stop", action_masks=True, max_onboard_observed=2,
-                 max_waiting_observed=2, **kwargs)
+    return fleet(
+        observation="full",
+        action_mode="stop",
+        action_masks=True,
+        max_onboard_observed=2,
+        max_waiting_observed=2,
+        **kwargs,
+    )
 
 
 def test_other_shuttles_last_stops_are_observed_when_asked():
     # A (0, 0) east sends itself to (3, 3), B (2, 0) west to (0, 2); both then stand at (1, 0).
-    env = stop_fleet(other_targets_observed=True, observation_frame="heading",
-                     scenario=[req((3, 3), (5, 5)), req((0, 2), (4, 0))])
+    env = stop_fleet(
+        other_targets_observed=True, observation_frame="heading", scenario=[req((3, 3), (5, 5)), req((0, 2), (4, 0))]
+    )
     obs, _ = env.reset(seed=0)
     assert len(obs[A]["observation"]) == 8 + 4 * 2 + 6 * 2 + 3 + 3
     assert not obs[A]["observation"][-3:].any()  # nobody has been sent anywhere yet
@@ -302,14 +361,30 @@ def test_other_shuttles_last_stops_are_observed_when_asked():
 def test_state_lists_the_requests_still_to_come_when_asked():
     # 6x6 grid, horizon 500: requests at t = 0, 3 and 4; state() shows the next two still to come.
     plain = fleet(scenario=[req((1, 1), (2, 2)), req((3, 0), (0, 5), t=3), req((5, 5), (4, 4), t=4)])
-    env = fleet(state_future_requests=2,
-                scenario=[req((1, 1), (2, 2)), req((3, 0), (0, 5), t=3), req((5, 5), (4, 4), t=4)])
+    env = fleet(
+        state_future_requests=2, scenario=[req((1, 1), (2, 2)), req((3, 0), (0, 5), t=3), req((5, 5), (4, 4), t=4)]
+    )
     plain.reset(seed=0)
     env.reset(seed=0)
     assert env.state_space.shape[0] == plain.state_space.shape[0] + 2 * 6
     np.testing.assert_array_equal(env.state()[:-12], plain.state())
-    np.testing.assert_allclose(env.state()[-12:], [1, 3 / 500, 3 / 6, 0, 0, 5 / 6,  # present, in 3 steps, from, to
-                                                   1, 4 / 500, 5 / 6, 5 / 6, 4 / 6, 4 / 6])
+    np.testing.assert_allclose(
+        env.state()[-12:],
+        [
+            1,
+            3 / 500,
+            3 / 6,
+            0,
+            0,
+            5 / 6,  # present, in 3 steps, from, to
+            1,
+            4 / 500,
+            5 / 6,
+            5 / 6,
+            4 / 6,
+            4 / 6,
+        ],
+    )
     for _ in range(3):  # the second request is made at t = 3: the last one moves up, an empty slot follows
         env.step({A: 3, B: 3})
     np.testing.assert_allclose(env.state()[-12:], [1, 1 / 500, 5 / 6, 5 / 6, 4 / 6, 4 / 6, 0, 0, 0, 0, 0, 0])
@@ -333,9 +408,19 @@ def test_stop_actions_drive_to_the_listed_stops_and_the_mask_marks_the_filled_sl
 
 
 def test_stop_targets_are_the_cells_the_full_observation_lists():
-    env = shuttle_v0.parallel_env(n_shuttles=3, grid_size=8, demand="poisson", poisson_rate=0.8, guidance="off",
-                                  observation="full", stay_action=True, action_mode="stop", max_waiting_observed=3,
-                                  max_onboard_observed=3, capacity=3)
+    env = shuttle_v0.parallel_env(
+        n_shuttles=3,
+        grid_size=8,
+        demand="poisson",
+        poisson_rate=0.8,
+        guidance="off",
+        observation="full",
+        stay_action=True,
+        action_mode="stop",
+        max_waiting_observed=3,
+        max_onboard_observed=3,
+        capacity=3,
+    )
     obs, _ = env.reset(seed=3)
     rng = np.random.default_rng(0)
     for _ in range(40):
@@ -343,11 +428,12 @@ def test_stop_targets_are_the_cells_the_full_observation_lists():
             shuttle, o, targets = env.world.shuttles[i], obs[agent], env.stop_targets(agent)
             listed = []
             for slot in range(3):  # onboard slots: present, dx, dy, ride; then waiting: present, dx, dy, ...
-                on, wait = o[8 + 4 * slot: 12 + 4 * slot], o[20 + 6 * slot: 26 + 6 * slot]
+                on, wait = o[8 + 4 * slot : 12 + 4 * slot], o[20 + 6 * slot : 26 + 6 * slot]
                 listed.append(tuple(np.rint(on[1:3] * 8).astype(int) + shuttle.cell) if on[0] else None)
                 full = len(shuttle.onboard) == 3
-                listed.append(tuple(np.rint(wait[1:3] * 8).astype(int) + shuttle.cell) if wait[0] and not full
-                              else None)
+                listed.append(
+                    tuple(np.rint(wait[1:3] * 8).astype(int) + shuttle.cell) if wait[0] and not full else None
+                )
             assert targets[2:] == listed[0::2] + listed[1::2]
         obs, *_ = env.step({a: int(rng.integers(8)) for a in env.agents})
 
@@ -356,9 +442,19 @@ def test_stop_targets_are_the_cells_the_full_observation_lists():
 def test_planners_drive_the_same_episodes_with_stop_actions_as_with_turns(expert):
     from masp.algos.recording import make_expert
 
-    kwargs = dict(n_shuttles=3, grid_size=8, demand="poisson", poisson_rate=0.5, poisson_horizon=40, guidance="off",
-                  observation="full", stay_action=True, max_waiting_observed=4, max_onboard_observed=4,
-                  start_cells=[(1, 1), (6, 1), (4, 6)])
+    kwargs = dict(
+        n_shuttles=3,
+        grid_size=8,
+        demand="poisson",
+        poisson_rate=0.5,
+        poisson_horizon=40,
+        guidance="off",
+        observation="full",
+        stay_action=True,
+        max_waiting_observed=4,
+        max_onboard_observed=4,
+        start_cells=[(1, 1), (6, 1), (4, 6)],
+    )
     for seed in range(3):
         episodes = []
         for mode in ("turn", "stop"):
@@ -399,48 +495,55 @@ def test_reset_options_scenario_overrides_demand_for_one_episode():
 
 # -- bad input ------------------------------------------------------------------------------
 
-@pytest.mark.parametrize("kwargs, message", [
-    ({"colour": "red"}, "unknown shuttle env option"),
-    ({"grid_size": 1}, "grid_size"),
-    ({"grid_size": (4, 5, 6)}, "grid_size"),
-    ({"n_shuttles": 0}, "n_shuttles"),
-    ({"capacity": 0}, "capacity"),
-    ({"max_cycles": 0}, "max_cycles"),
-    ({"observation": "pixels"}, "observation"),
-    ({"reward": "money"}, "reward"),
-    ({"guidance": "gps"}, "guidance"),
-    ({"preset": "moon"}, "preset"),
-    ({"faithful": "yes"}, "faithful"),
-    ({"poisson_rate": -1.0}, "poisson_rate"),
-    ({"n_shuttles": 2, "start_cells": [(1, 1)]}, "start_cells"),
-    ({"start_cells": [(10, 1)]}, "outside"),
-    ({"start_headings": ["up"]}, "heading"),
-    ({"demand": "scenario"}, "scenario"),
-    ({"render_mode": "vr"}, "render_mode"),
-    ({"observation_frame": "polar"}, "observation_frame"),
-    ({"other_onboard_observed": -1}, "other_onboard_observed"),
-    ({"n_shuttles": 2, "other_onboard_observed": 1}, "observation='full'"),
-    ({"observation_frame": "heading"}, "observation='full'"),
-    ({"action_mode": "goto"}, "action_mode"),
-    ({"other_targets_observed": True}, "action_mode='stop'"),
-    ({"other_targets_observed": 1}, "True or False"),
-    ({"state_future_requests": -1}, "state_future_requests"),
-    ({"action_mode": "stop", "stay_action": True}, "observation='full'"),
-    ({"action_mode": "stop", "observation": "full"}, "stay_action=True"),
-])
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"colour": "red"}, "unknown shuttle env option"),
+        ({"grid_size": 1}, "grid_size"),
+        ({"grid_size": (4, 5, 6)}, "grid_size"),
+        ({"n_shuttles": 0}, "n_shuttles"),
+        ({"capacity": 0}, "capacity"),
+        ({"max_cycles": 0}, "max_cycles"),
+        ({"observation": "pixels"}, "observation"),
+        ({"reward": "money"}, "reward"),
+        ({"guidance": "gps"}, "guidance"),
+        ({"preset": "moon"}, "preset"),
+        ({"faithful": "yes"}, "faithful"),
+        ({"poisson_rate": -1.0}, "poisson_rate"),
+        ({"n_shuttles": 2, "start_cells": [(1, 1)]}, "start_cells"),
+        ({"start_cells": [(10, 1)]}, "outside"),
+        ({"start_headings": ["up"]}, "heading"),
+        ({"demand": "scenario"}, "scenario"),
+        ({"render_mode": "vr"}, "render_mode"),
+        ({"observation_frame": "polar"}, "observation_frame"),
+        ({"other_onboard_observed": -1}, "other_onboard_observed"),
+        ({"n_shuttles": 2, "other_onboard_observed": 1}, "observation='full'"),
+        ({"observation_frame": "heading"}, "observation='full'"),
+        ({"action_mode": "goto"}, "action_mode"),
+        ({"other_targets_observed": True}, "action_mode='stop'"),
+        ({"other_targets_observed": 1}, "True or False"),
+        ({"state_future_requests": -1}, "state_future_requests"),
+        ({"action_mode": "stop", "stay_action": True}, "observation='full'"),
+        ({"action_mode": "stop", "observation": "full"}, "stay_action=True"),
+    ],
+)
 def test_bad_config_values_name_the_problem(kwargs, message):
     with pytest.raises(ValueError, match=message):
         shuttle_v0.parallel_env(**kwargs)
 
 
-@pytest.mark.parametrize("actions, message", [
-    ({A: 3}, r"must be in \[0, 3\)"),
-    ({A: -1}, r"must be in \[0, 3\)"),
-    ({A: 1.5}, "must be an integer"),
-    ({A: 0, "shuttle_9": 0}, "unknown agent"),
-    ({}, "missing action"),
-    ([0], "must be a dict"),
-])
+@pytest.mark.parametrize(
+    "actions, message",
+    [
+        ({A: 3}, r"must be in \[0, 3\)"),
+        ({A: -1}, r"must be in \[0, 3\)"),
+        ({A: 1.5}, "must be an integer"),
+        ({A: 0, "shuttle_9": 0}, "unknown agent"),
+        ({}, "missing action"),
+        ([0], "must be a dict"),
+    ],
+)
 def test_bad_actions_name_the_problem(actions, message):
     env = shuttle_v0.parallel_env()
     env.reset(seed=0)
@@ -470,16 +573,19 @@ def test_unknown_agent_space_is_an_error():
         shuttle_v0.parallel_env().observation_space("bus_0")
 
 
-@pytest.mark.parametrize("content, message", [
-    ("not json", "not valid JSON"),
-    ('{"a": 1}', "must hold a list"),
-    ('[{"origin": [0, 0], "destination": [1, 1]}]', "lacks request_time"),
-    ('[{"origin": [0, 0], "destination": [0, 0], "request_time": 0}]', "origin == destination"),
-    ('[{"origin": [0, 20], "destination": [1, 1], "request_time": 0}]', "outside"),
-    ('[{"origin": [0, 1], "destination": [1, 1], "request_time": -2}]', "request_time"),
-    ('[{"origin": "a", "destination": [1, 1], "request_time": 0}]', "pair of integers"),
-    ('[{"origin": [0, 1], "destination": [1, 1], "request_time": 0, "vip": true}]', "unknown field"),
-])
+@pytest.mark.parametrize(
+    "content, message",
+    [
+        ("not json", "not valid JSON"),
+        ('{"a": 1}', "must hold a list"),
+        ('[{"origin": [0, 0], "destination": [1, 1]}]', "lacks request_time"),
+        ('[{"origin": [0, 0], "destination": [0, 0], "request_time": 0}]', "origin == destination"),
+        ('[{"origin": [0, 20], "destination": [1, 1], "request_time": 0}]', "outside"),
+        ('[{"origin": [0, 1], "destination": [1, 1], "request_time": -2}]', "request_time"),
+        ('[{"origin": "a", "destination": [1, 1], "request_time": 0}]', "pair of integers"),
+        ('[{"origin": [0, 1], "destination": [1, 1], "request_time": 0, "vip": true}]', "unknown field"),
+    ],
+)
 def test_malformed_scenario_files_name_the_problem(tmp_path, content, message):
     path = tmp_path / "scenario.json"
     path.write_text(content)
@@ -498,5 +604,4 @@ def test_scenario_file_round_trip(tmp_path):
     path.write_text(json.dumps([req((1, 2), (3, 4), t=5), req((0, 0), (9, 9))]))
     env = shuttle_v0.parallel_env(scenario=path)
     env.reset(seed=0)
-    assert [(p.name, p.origin, p.request_time) for p in env.world.passengers] == [("P1", (0, 0), 0),
-                                                                                  ("P2", (1, 2), 5)]
+    assert [(p.name, p.origin, p.request_time) for p in env.world.passengers] == [("P1", (0, 0), 0), ("P2", (1, 2), 5)]

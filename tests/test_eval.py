@@ -28,8 +28,9 @@ def test_every_method_faces_the_same_demand(rows):
 
 
 def test_same_seeds_same_numbers_in_one_process_or_a_pool(rows):
-    again = evaluate(METHODS, {"preset": "paper"}, episodes_from_seeds(12, base_seed=100), workers=2,
-                     chunk_size=5, progress=False)
+    again = evaluate(
+        METHODS, {"preset": "paper"}, episodes_from_seeds(12, base_seed=100), workers=2, chunk_size=5, progress=False
+    )
     strip = lambda rs: [{k: v for k, v in r.items() if k != "seconds"} for r in rs]  # noqa: E731
     assert strip(rows) == strip(again)
 
@@ -51,9 +52,18 @@ def test_paired_differences_follow_the_papers_formula(rows):
 
 def test_report_files_and_tables_agree_with_the_rows(rows, tmp_path):
     summary = write_report(rows, tmp_path, subject="guided", baseline="exact_bound")
-    for name in ("episodes.csv", "summary.json", "results.md", "table2_episodes.csv", "table3_pct_difference.md",
-                 "table4_statistics.csv", "table5_pct_difference_statistics.csv", "boxplots.png",
-                 "figure3_mean_wait_vs_trip_distance.png", "figure5_end_time_vs_trip_distance.png"):
+    for name in (
+        "episodes.csv",
+        "summary.json",
+        "results.md",
+        "table2_episodes.csv",
+        "table3_pct_difference.md",
+        "table4_statistics.csv",
+        "table5_pct_difference_statistics.csv",
+        "boxplots.png",
+        "figure3_mean_wait_vs_trip_distance.png",
+        "figure5_end_time_vs_trip_distance.png",
+    ):
         assert (tmp_path / name).exists(), name
     table4 = pd.read_csv(tmp_path / "table4_statistics.csv")
     guided_mean = table4[(table4.method == "guided") & (table4.statistic == "mean")]["W+IV"].item()
@@ -93,8 +103,14 @@ def test_cli_reports_bad_input_without_a_traceback(capsys, tmp_path):
 
 def test_ray_backend_gives_the_same_rows(rows):
     pytest.importorskip("ray")  # the optional `ray` extra
-    on_ray = evaluate(METHODS, {"preset": "paper"}, episodes_from_seeds(12, base_seed=100), backend="ray",
-                      chunk_size=4, progress=False)
+    on_ray = evaluate(
+        METHODS,
+        {"preset": "paper"},
+        episodes_from_seeds(12, base_seed=100),
+        backend="ray",
+        chunk_size=4,
+        progress=False,
+    )
     strip = lambda rs: [{k: v for k, v in r.items() if k != "seconds"} for r in rs]  # noqa: E731
     assert strip(rows) == strip(on_ray)
 
@@ -116,8 +132,29 @@ def test_identical_runs_give_identical_episode_files_with_every_method(tmp_path)
     files = []
     for name, workers in (("first", "1"), ("again", "1"), ("two_workers", "2")):
         out = tmp_path / name
-        assert main(["evaluate", "--env", "preset=paper", "--env", "faithful=true", "--methods", methods,
-                     "--episodes", "4", "--seed", "31", "--workers", workers, "--quiet", "--out", str(out)]) == 0
+        assert (
+            main(
+                [
+                    "evaluate",
+                    "--env",
+                    "preset=paper",
+                    "--env",
+                    "faithful=true",
+                    "--methods",
+                    methods,
+                    "--episodes",
+                    "4",
+                    "--seed",
+                    "31",
+                    "--workers",
+                    workers,
+                    "--quiet",
+                    "--out",
+                    str(out),
+                ]
+            )
+            == 0
+        )
         files.append(without_seconds(out / "episodes.csv"))
     assert len(files[0]) == 4 * len(methods.split(","))
     pd.testing.assert_frame_equal(files[0], files[1])
@@ -147,8 +184,7 @@ def test_early_ended_episodes_count_every_request_and_are_never_paired_with_othe
 
 
 def test_a_method_that_serves_nobody_is_reported_not_a_crash(tmp_path):
-    rows = evaluate(["random", "nearest"], {"preset": "paper", "max_cycles": 6}, episodes_from_seeds(3),
-                    progress=False)
+    rows = evaluate(["random", "nearest"], {"preset": "paper", "max_cycles": 6}, episodes_from_seeds(3), progress=False)
     assert all(r["served"] == 0 and r["ended_early"] for r in rows)  # cut off at t = 6, before t = 10's request
     summary = write_report(rows, tmp_path)
     random_play = summary["methods"]["random"]
@@ -166,8 +202,17 @@ def test_a_learned_policy_gives_the_same_rows_on_two_workers(tmp_path):
 
     path = tmp_path / "untrained.zip"
     PPO("MlpPolicy", ShuttleGymEnv(preset="paper"), seed=0, device="cpu").save(path)
-    runs = [evaluate([f"policy:{path}", "nearest"], {"preset": "paper"}, episodes_from_seeds(4), workers=workers,
-                     chunk_size=2, progress=False) for workers in (1, 2)]
+    runs = [
+        evaluate(
+            [f"policy:{path}", "nearest"],
+            {"preset": "paper"},
+            episodes_from_seeds(4),
+            workers=workers,
+            chunk_size=2,
+            progress=False,
+        )
+        for workers in (1, 2)
+    ]
     one, two = (pd.DataFrame(rows).drop(columns="seconds") for rows in runs)
     pd.testing.assert_frame_equal(one, two)
     assert len(one) == 8

@@ -17,18 +17,45 @@ from masp.train import check_config
 
 # Two shuttles, three requests at t = 0 on a 5x5 grid: a random fleet serves most of them late
 # within the 30-step limit, a trained one drives to them.
-SMALL_FLEET = dict(n_shuttles=2, grid_size=5, capacity=2, start_cells=[[1, 1], [3, 3]], demand="poisson",
-                   initial_requests=3, poisson_rate=0.0, max_cycles=30, observation="full",
-                   max_waiting_observed=3, max_onboard_observed=2, action_masks=True, stay_action=True,
-                   guidance="off", reward="service", reward_sharing="team")
+SMALL_FLEET = dict(
+    n_shuttles=2,
+    grid_size=5,
+    capacity=2,
+    start_cells=[[1, 1], [3, 3]],
+    demand="poisson",
+    initial_requests=3,
+    poisson_rate=0.0,
+    max_cycles=30,
+    observation="full",
+    max_waiting_observed=3,
+    max_onboard_observed=2,
+    action_masks=True,
+    stay_action=True,
+    guidance="off",
+    reward="service",
+    reward_sharing="team",
+)
 
 
 def small_config(**overrides) -> MAPPOConfig:
     # The fleet configs' settings (short credit horizon, agent-specific critic, several mini-batches),
     # sized so the run takes seconds.
-    values = dict(total_timesteps=16_000, n_envs=8, n_steps=30, n_epochs=10, n_minibatches=4, actor_lr=1e-3,
-                  critic_lr=1e-3, gamma=0.95, gae_lambda=0.8, critic_input="agent_specific", hidden_sizes=(64, 64),
-                  seed=0, torch_threads=1, progress_bar=False)
+    values = dict(
+        total_timesteps=16_000,
+        n_envs=8,
+        n_steps=30,
+        n_epochs=10,
+        n_minibatches=4,
+        actor_lr=1e-3,
+        critic_lr=1e-3,
+        gamma=0.95,
+        gae_lambda=0.8,
+        critic_input="agent_specific",
+        hidden_sizes=(64, 64),
+        seed=0,
+        torch_threads=1,
+        progress_bar=False,
+    )
     return MAPPOConfig(**{**values, **overrides})
 
 
@@ -77,8 +104,16 @@ def test_checkpoint_for_another_env_is_rejected(tmp_path):
 def test_cloning_a_planner_into_the_shared_actor_then_dagger_rounds(tmp_path):
     env = {**SMALL_FLEET, "observation_frame": "heading"}
     trainer = MAPPO(shuttle_env_factory(env), small_config(total_timesteps=240))
-    config = FleetPretrainConfig(expert="nearest", n_episodes=40, noise=0.1, epochs=40, batch_size=256,
-                                 dagger_rounds=2, dagger_episodes=10, dagger_epochs=5)
+    config = FleetPretrainConfig(
+        expert="nearest",
+        n_episodes=40,
+        noise=0.1,
+        epochs=40,
+        batch_size=256,
+        dagger_rounds=2,
+        dagger_episodes=10,
+        dagger_epochs=5,
+    )
     record, _ = pretrain_mappo(trainer, config, env, progress=False)
     data = record_fleet(env, "nearest", 20, seed=777)  # episodes the clone was not fitted on
     with torch.no_grad():
@@ -151,8 +186,9 @@ def test_bc_loss_keeps_a_cloned_actor_closer_to_its_expert_and_needs_data():
     data = record_fleet(SMALL_FLEET, "reinsert", 30, seed=0)
 
     def drift(bc_coef):
-        trainer = MAPPO(shuttle_env_factory(SMALL_FLEET), small_config(total_timesteps=2400, actor_lr=3e-3,
-                                                                        bc_coef=bc_coef))
+        trainer = MAPPO(
+            shuttle_env_factory(SMALL_FLEET), small_config(total_timesteps=2400, actor_lr=3e-3, bc_coef=bc_coef)
+        )
         before = trainer.clone(data["obs"], data["masks"], data["actions"], 30, 256, 1e-3)
         trainer.train()
         trainer.close()
@@ -180,11 +216,17 @@ def test_config_with_a_misspelt_section_or_bad_value_names_it(tmp_path):
         check_config(tmp_path / "bad.yaml")
 
 
-@pytest.mark.parametrize("trainer, widths, field", [
-    ("mappo", "[0]", r"mappo\.hidden_sizes"), ("mappo", "64", r"mappo\.hidden_sizes"),
-    ("mappo", "[32, 1.5]", r"mappo\.hidden_sizes"), ("ippo", "[0]", r"ippo\.hidden_sizes"),
-    ("ippo", "[64, -1]", r"ippo\.hidden_sizes"), ("ippo", "64", r"ippo\.hidden_sizes"),
-])
+@pytest.mark.parametrize(
+    "trainer, widths, field",
+    [
+        ("mappo", "[0]", r"mappo\.hidden_sizes"),
+        ("mappo", "64", r"mappo\.hidden_sizes"),
+        ("mappo", "[32, 1.5]", r"mappo\.hidden_sizes"),
+        ("ippo", "[0]", r"ippo\.hidden_sizes"),
+        ("ippo", "[64, -1]", r"ippo\.hidden_sizes"),
+        ("ippo", "64", r"ippo\.hidden_sizes"),
+    ],
+)
 def test_bad_layer_widths_in_a_config_name_the_field(tmp_path, trainer, widths, field):
     config = f"trainer: {trainer}\nenv: {{n_shuttles: 2}}\n{trainer}: {{hidden_sizes: {widths}}}\n"
     (tmp_path / "widths.yaml").write_text(config)

@@ -34,10 +34,14 @@ PAPER = {"preset": "paper", "faithful": True}
 
 def tiny_config(**overrides) -> TrainConfig:
     data = {
-        "env": PAPER, "seed": 0, "n_envs": 2, "expert": {"policy": "nearest", "n_episodes": 8},
+        "env": PAPER,
+        "seed": 0,
+        "n_envs": 2,
+        "expert": {"policy": "nearest", "n_episodes": 8},
         "stage_defaults": {"learning_rate": 1e-3, "n_steps": 128, "batch_size": 128, "n_epochs": 4},
         "stages": [{"algo": "gail", "timesteps": 512}, {"algo": "ppo", "timesteps": 512}],
-        "gail": {"demo_batch_size": 128, "disc_learning_rate": 1e-3}, "eval": {"n_episodes": 0},
+        "gail": {"demo_batch_size": 128, "disc_learning_rate": 1e-3},
+        "eval": {"n_episodes": 0},
     }
     data.update(overrides)
     return TrainConfig.from_dict(data)
@@ -50,12 +54,24 @@ def weights(path: Path) -> list[th.Tensor]:
 # -- one GAIL -> PPO run, shared by several tests ---------------------------------------------
 
 MAIN = {
-    "env": PAPER, "seed": 0, "n_envs": 4, "expert": {"policy": "nearest", "n_episodes": 30},
+    "env": PAPER,
+    "seed": 0,
+    "n_envs": 4,
+    "expert": {"policy": "nearest", "n_episodes": 30},
     "stage_defaults": {"n_steps": 256, "batch_size": 256, "n_epochs": 10, "gamma": 0.99},
     "stages": [
         {"algo": "gail", "timesteps": 16384, "learning_rate": 1e-3, "ent_coef": 0.0},
-        {"algo": "ppo", "timesteps": 2048, "learning_rate": 2e-4, "ent_coef": 0.05, "n_steps": 128,
-         "batch_size": 64, "n_epochs": 3, "clip_range": 0.1, "gamma": 0.95},
+        {
+            "algo": "ppo",
+            "timesteps": 2048,
+            "learning_rate": 2e-4,
+            "ent_coef": 0.05,
+            "n_steps": 128,
+            "batch_size": 64,
+            "n_epochs": 3,
+            "clip_range": 0.1,
+            "gamma": 0.95,
+        },
     ],
     "gail": {"demo_batch_size": 256, "disc_learning_rate": 1e-3},
     "eval": {"n_episodes": 2},
@@ -123,8 +139,15 @@ def test_stage_hyperparameters_take_effect(main_run):
 def test_run_writes_checkpoints_logs_curves_and_evaluation(main_run):
     _, run_dir, final = main_run
     assert final == run_dir / "ppo_final.zip" and final.exists()
-    for name in ("stage_0_gail.zip", "stage_0_gail_discriminator.pt", "stage_1_ppo.zip", "curves.png",
-                 "config.yaml", "demonstrations.npz", "demonstrations.json"):
+    for name in (
+        "stage_0_gail.zip",
+        "stage_0_gail_discriminator.pt",
+        "stage_1_ppo.zip",
+        "curves.png",
+        "config.yaml",
+        "demonstrations.npz",
+        "demonstrations.json",
+    ):
         assert (run_dir / name).exists(), name
     assert list((run_dir / "tensorboard" / "stage_0_gail").rglob("events.out.tfevents.*"))
     assert list((run_dir / "tensorboard" / "stage_1_ppo").glob("events.out.tfevents.*"))
@@ -160,8 +183,11 @@ def test_same_config_and_seed_give_the_same_weights(tmp_path):
 
 
 def test_resume_from_a_stage_checkpoint_matches_an_uninterrupted_run(tmp_path):
-    stages = [{"algo": "gail", "timesteps": 512}, {"algo": "gail", "timesteps": 256, "ent_coef": 0.01},
-              {"algo": "ppo", "timesteps": 512, "n_steps": 64}]
+    stages = [
+        {"algo": "gail", "timesteps": 512},
+        {"algo": "gail", "timesteps": 256, "ent_coef": 0.01},
+        {"algo": "ppo", "timesteps": 512, "n_steps": 64},
+    ]
     config = tiny_config(stages=stages)
     full = train(config, tmp_path / "full", progress=False)
     resumed = train(config, tmp_path / "resumed", resume_from=tmp_path / "full" / "stage_0_gail.zip", progress=False)
@@ -184,8 +210,10 @@ def test_fixed_horizon_gail_pads_the_expert_and_runs(tmp_path):
     cut = pad_to_horizon(trajs, 10, 3, np.random.default_rng(0))
     np.testing.assert_array_equal(cut[0].acts, trajs[0].acts[:10])
     # imitation raises if generator episodes had different lengths; with the absorbing state they do not.
-    config = tiny_config(gail={"demo_batch_size": 128, "fixed_horizon": True, "horizon": 100},
-                         stages=[{"algo": "gail", "timesteps": 512}])
+    config = tiny_config(
+        gail={"demo_batch_size": 128, "fixed_horizon": True, "horizon": 100},
+        stages=[{"algo": "gail", "timesteps": 512}],
+    )
     assert train(config, tmp_path / "fixed", progress=False).exists()
 
 
@@ -194,21 +222,34 @@ def test_fixed_horizon_gail_pads_the_expert_and_runs(tmp_path):
 
 def test_paper_config_is_table_1():
     config = TrainConfig.from_yaml(CONFIGS / "paper.yaml")
-    table_1 = [("gail", 200_000, 0.02), ("gail", 200_000, 0.01), ("gail", 400_000, 0.001),
-               ("ppo", 200_000, 0.02), ("ppo", 200_000, 0.01), ("ppo", 400_000, 0.001)]
+    table_1 = [
+        ("gail", 200_000, 0.02),
+        ("gail", 200_000, 0.01),
+        ("gail", 400_000, 0.001),
+        ("ppo", 200_000, 0.02),
+        ("ppo", 200_000, 0.01),
+        ("ppo", 400_000, 0.001),
+    ]
     assert [(s.algo, s.timesteps, s.ent_coef) for s in config.stages] == table_1
-    assert all((s.learning_rate, s.n_steps, s.batch_size, s.clip_range) == (1e-4, 1024, 4096, 0.2)
-               for s in config.stages)
+    assert all(
+        (s.learning_rate, s.n_steps, s.batch_size, s.clip_range) == (1e-4, 1024, 4096, 0.2) for s in config.stages
+    )
     assert config.n_envs == 8 and config.expert.n_episodes == 125 and config.env == PAPER
     quick = TrainConfig.from_yaml(CONFIGS / "paper_quick.yaml")
     assert [s.ent_coef for s in quick.stages] == [s.ent_coef for s in config.stages]
     assert [s.algo for s in quick.stages] == [s.algo for s in config.stages]
-    assert all((s.learning_rate, s.n_steps, s.batch_size, s.clip_range) == (1e-4, 1024, 4096, 0.2)
-               for s in quick.stages)
+    assert all(
+        (s.learning_rate, s.n_steps, s.batch_size, s.clip_range) == (1e-4, 1024, 4096, 0.2) for s in quick.stages
+    )
     assert sum(s.timesteps for s in quick.stages) <= 400_000  # the README's few-minute main job
     corrected = TrainConfig.from_yaml(CONFIGS / "corrected_full.yaml")
-    assert corrected.env == {"observation": "full", "observation_frame": "heading", "guidance": "off",
-                             "stay_action": True, "reward": "service"}
+    assert corrected.env == {
+        "observation": "full",
+        "observation_frame": "heading",
+        "guidance": "off",
+        "stay_action": True,
+        "reward": "service",
+    }
     assert corrected.expert.policy == "reinsert" and [s.algo for s in corrected.stages] == ["bc", "dagger"]
 
 
@@ -229,10 +270,16 @@ def test_config_errors_name_the_problem(tmp_path):
         TrainConfig.from_yaml(tmp_path / "bad.yaml")
 
 
-@pytest.mark.parametrize("section, key, widths", [
-    ("policy", "net_arch", [0]), ("policy", "net_arch", [64, -1]), ("policy", "net_arch", [64.0]),
-    ("policy", "net_arch", ["64"]), ("gail", "reward_hidden_sizes", [32, 0]),
-])
+@pytest.mark.parametrize(
+    "section, key, widths",
+    [
+        ("policy", "net_arch", [0]),
+        ("policy", "net_arch", [64, -1]),
+        ("policy", "net_arch", [64.0]),
+        ("policy", "net_arch", ["64"]),
+        ("gail", "reward_hidden_sizes", [32, 0]),
+    ],
+)
 def test_layer_widths_must_be_integers_of_at_least_one(section, key, widths):
     with pytest.raises(ValueError, match=rf"{section}\.{key} must be a non-empty list of integers >= 1, got "):
         tiny_config(**{section: {key: widths}})
@@ -249,8 +296,10 @@ def test_demonstrations_with_the_wrong_observation_size_are_refused(tmp_path):
 def test_resume_refuses_a_checkpoint_from_another_env_or_config(tmp_path):
     train(tiny_config(), tmp_path / "paper", progress=False)
     checkpoint = tmp_path / "paper" / "stage_0_gail.zip"
-    other_env = tiny_config(env={"observation": "full", "guidance": "off", "stay_action": True},
-                            expert={"policy": "dispatch", "n_episodes": 2})
+    other_env = tiny_config(
+        env={"observation": "full", "guidance": "off", "stay_action": True},
+        expert={"policy": "dispatch", "n_episodes": 2},
+    )
     with pytest.raises(ValueError, match="another `env`"):
         train(other_env, tmp_path / "other", resume_from=checkpoint, progress=False)
     changed = tiny_config(stages=[{"algo": "gail", "timesteps": 1024}, {"algo": "ppo", "timesteps": 512}])
@@ -267,8 +316,10 @@ def test_resume_refuses_a_checkpoint_from_another_env_or_config(tmp_path):
 def test_behaviour_cloning_stage_fits_the_expert_then_ppo_continues_from_it(tmp_path):
     config = tiny_config(
         expert={"policy": "nearest", "n_episodes": 20, "noise": 0.2},
-        stages=[{"algo": "bc", "timesteps": 1, "n_epochs": 30, "batch_size": 256, "learning_rate": 3e-3},
-                {"algo": "ppo", "timesteps": 256}],
+        stages=[
+            {"algo": "bc", "timesteps": 1, "n_epochs": 30, "batch_size": 256, "learning_rate": 3e-3},
+            {"algo": "ppo", "timesteps": 256},
+        ],
     )
     train(config, tmp_path, progress=False)
     progress = json.loads((tmp_path / "progress.json").read_text())
@@ -281,8 +332,14 @@ def test_behaviour_cloning_stage_fits_the_expert_then_ppo_continues_from_it(tmp_
 
 
 def test_dagger_stage_grows_the_data_with_expert_labels_and_resumes_from_its_own_data(tmp_path):
-    dagger = {"algo": "dagger", "n_epochs": 5, "batch_size": 256, "learning_rate": 3e-3,
-              "dagger_rounds": 2, "dagger_episodes": 3}
+    dagger = {
+        "algo": "dagger",
+        "n_epochs": 5,
+        "batch_size": 256,
+        "learning_rate": 3e-3,
+        "dagger_rounds": 2,
+        "dagger_episodes": 3,
+    }
     stages = [{"algo": "bc", "n_epochs": 20, "batch_size": 256, "learning_rate": 3e-3}, dagger]
     config = tiny_config(expert={"policy": "nearest", "n_episodes": 10}, stages=stages)
     train(config, tmp_path / "run", progress=False)

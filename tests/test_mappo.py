@@ -47,8 +47,9 @@ class LineTargets(ParallelEnv):
         self.forbid_all = forbid_all  # (agent, episode step) whose mask forbids everything
         self.np_random, _ = seeding.np_random(None)
         obs_box = spaces.Box(0.0, 1.0, (2 * size,), np.float32)
-        self._obs_space = spaces.Dict({"observation": obs_box, "action_mask": spaces.MultiBinary(3)}) \
-            if masked else obs_box
+        self._obs_space = (
+            spaces.Dict({"observation": obs_box, "action_mask": spaces.MultiBinary(3)}) if masked else obs_box
+        )
         self.state_space = spaces.Box(0.0, 1.0, (2 * size * n_agents,), np.float32)
         self.agents = []
 
@@ -105,17 +106,22 @@ class LineTargets(ParallelEnv):
         infos = {a: {} for a in self.agents}
         if success or truncated:
             for k, agent in enumerate(self.agents):
-                infos[agent]["episode"] = {"metrics": {"on_target": float(self.pos[k] == self.target[k]),
-                                                       "note": "not numeric, not logged"}}
+                infos[agent]["episode"] = {
+                    "metrics": {"on_target": float(self.pos[k] == self.target[k]), "note": "not numeric, not logged"}
+                }
             self.agents = []
         names = self.possible_agents
-        return (obs, dict.fromkeys(names, reward), dict.fromkeys(names, success),
-                dict.fromkeys(names, truncated), infos)
+        return (
+            obs,
+            dict.fromkeys(names, reward),
+            dict.fromkeys(names, success),
+            dict.fromkeys(names, truncated),
+            infos,
+        )
 
 
 def small_config(**overrides):
-    base = {"total_timesteps": 4 * 8 * 16, "n_envs": 4, "n_steps": 16, "n_epochs": 4, "seed": 3,
-            "progress_bar": False}
+    base = {"total_timesteps": 4 * 8 * 16, "n_envs": 4, "n_steps": 16, "n_epochs": 4, "seed": 3, "progress_bar": False}
     return MAPPOConfig(**{**base, **overrides})
 
 
@@ -147,8 +153,17 @@ def test_learns_to_beat_random_policy():
 
 def test_learns_with_action_masks_agent_ids_and_agent_specific_critic():
     env_fn = functools.partial(LineTargets, masked=True, strict_masks=True)
-    config = MAPPOConfig(total_timesteps=8_000, n_envs=8, n_steps=25, n_epochs=10, seed=1, progress_bar=False,
-                         critic_input="agent_specific", actor_agent_id=True, activation="tanh")
+    config = MAPPOConfig(
+        total_timesteps=8_000,
+        n_envs=8,
+        n_steps=25,
+        n_epochs=10,
+        seed=1,
+        progress_bar=False,
+        critic_input="agent_specific",
+        actor_agent_id=True,
+        activation="tanh",
+    )
     trainer = MAPPO(env_fn, config)
     trainer.train()
     trainer.close()
@@ -210,15 +225,20 @@ def test_save_load_round_trip_restores_everything(tmp_path):
     restored = MAPPO(LineTargets, small_config())
     restored.load(tmp_path / "ckpt.pt")
     assert all(torch.equal(p, q) for p, q in zip(params(trainer), params(restored)))
-    for opt_a, opt_b in ((trainer.actor_optimizer, restored.actor_optimizer),
-                         (trainer.critic_optimizer, restored.critic_optimizer)):
+    for opt_a, opt_b in (
+        (trainer.actor_optimizer, restored.actor_optimizer),
+        (trainer.critic_optimizer, restored.critic_optimizer),
+    ):
         state_a, state_b = opt_a.state_dict()["state"], opt_b.state_dict()["state"]
         assert state_a.keys() == state_b.keys()
         for key in state_a:
             assert all(torch.equal(state_a[key][k], state_b[key][k]) for k in state_a[key])
     assert restored.value_normalizer.state_dict() == trainer.value_normalizer.state_dict()
-    assert (restored.global_step, restored.n_updates, restored.n_episodes) == \
-        (trainer.global_step, trainer.n_updates, trainer.n_episodes)
+    assert (restored.global_step, restored.n_updates, restored.n_episodes) == (
+        trainer.global_step,
+        trainer.n_updates,
+        trainer.n_episodes,
+    )
     assert torch.equal(restored.rng.get_state(), trainer.rng.get_state())
 
     # The checkpoint alone (no env, no trainer) gives the same greedy actions.
@@ -241,8 +261,7 @@ def test_load_rejects_a_checkpoint_from_another_config(tmp_path):
 def test_sync_and_subprocess_vectorization_give_identical_results():
     histories = []
     for vectorization in ("sync", "subproc"):
-        trainer = MAPPO(LineTargets, small_config(vectorization=vectorization, n_workers=2,
-                                                  total_timesteps=2 * 4 * 16))
+        trainer = MAPPO(LineTargets, small_config(vectorization=vectorization, n_workers=2, total_timesteps=2 * 4 * 16))
         try:
             histories.append(([h["losses/value_loss"] for h in trainer.train()], params(trainer)))
         finally:
@@ -319,7 +338,6 @@ def test_value_normalizer_matches_hand_computation():
     assert torch.equal(off.normalize(x), x) and torch.equal(off.denormalize(x), x)
 
 
-
 def test_standardize_advantages_matches_hand_computation():
     advantages = torch.tensor([1.0, 2.0, 3.0, 6.0])  # mean 3, sample variance (4 + 1 + 0 + 9) / 3
     expected = (advantages - 3.0) / (math.sqrt(14 / 3) + 1e-8)
@@ -328,13 +346,18 @@ def test_standardize_advantages_matches_hand_computation():
 
 @pytest.mark.parametrize("n_minibatches", [1, 2])
 @pytest.mark.parametrize("normalize", [True, False])
-def test_policy_loss_is_the_clipped_surrogate_of_the_advantages_standardized_over_the_rollout(normalize,
-                                                                                              n_minibatches):
+def test_policy_loss_is_the_clipped_surrogate_of_the_advantages_standardized_over_the_rollout(normalize, n_minibatches):
     # One epoch over a rollout whose advantages and policy ratios (new / old probability of the action
     # taken) are set by hand, so the policy loss the update reports follows from PPO's formula alone.
     # A critic warm-up update leaves the actor as it is, so every mini-batch sees those ratios.
-    config = small_config(n_envs=1, n_steps=4, n_epochs=1, n_minibatches=n_minibatches, critic_warmup_updates=1,
-                          normalize_advantages=normalize)
+    config = small_config(
+        n_envs=1,
+        n_steps=4,
+        n_epochs=1,
+        n_minibatches=n_minibatches,
+        critic_warmup_updates=1,
+        normalize_advantages=normalize,
+    )
     trainer = MAPPO(LineTargets, config)
     rollout = trainer.collect_rollout()
     trainer.close()
@@ -349,8 +372,12 @@ def test_policy_loss_is_the_clipped_surrogate_of_the_advantages_standardized_ove
 
     used = (advantages - advantages.mean()) / advantages.std() if normalize else advantages
     low, high = 1 - config.clip_coef, 1 + config.clip_coef
-    expected = np.mean([-torch.min(ratios[idx] * used[idx], ratios[idx].clamp(low, high) * used[idx]).mean().item()
-                        for idx in torch.tensor_split(order, n_minibatches)])
+    expected = np.mean(
+        [
+            -torch.min(ratios[idx] * used[idx], ratios[idx].clamp(low, high) * used[idx]).mean().item()
+            for idx in torch.tensor_split(order, n_minibatches)
+        ]
+    )
     assert trainer.learn(rollout)["policy_loss"] == pytest.approx(expected, rel=1e-5)
 
 
@@ -369,8 +396,13 @@ class ZeroReward(LineTargets):
         end = self.t >= self.max_steps
         self.agents = [] if end else self.agents
         names = self.possible_agents
-        return (obs, dict.fromkeys(names, 0.0), dict.fromkeys(names, end and self.end_by == "termination"),
-                dict.fromkeys(names, end and self.end_by == "truncation"), infos)
+        return (
+            obs,
+            dict.fromkeys(names, 0.0),
+            dict.fromkeys(names, end and self.end_by == "termination"),
+            dict.fromkeys(names, end and self.end_by == "truncation"),
+            infos,
+        )
 
 
 @pytest.mark.parametrize("end_by", ["truncation", "termination"])
@@ -404,9 +436,18 @@ def test_tensorboard_logs_losses_episodes_and_numeric_info_metrics(tmp_path):
     trainer.train()
     trainer.close()
     tags = set(EventAccumulator(str(tmp_path / "tb")).Reload().Tags()["scalars"])
-    for tag in ("episode/return", "episode/length", "losses/policy_loss", "losses/value_loss", "losses/entropy",
-                "losses/approx_kl", "losses/clip_fraction", "losses/explained_variance",
-                "episode_metrics/on_target", "charts/env_steps_per_s"):
+    for tag in (
+        "episode/return",
+        "episode/length",
+        "losses/policy_loss",
+        "losses/value_loss",
+        "losses/entropy",
+        "losses/approx_kl",
+        "losses/clip_fraction",
+        "losses/explained_variance",
+        "episode_metrics/on_target",
+        "charts/env_steps_per_s",
+    ):
         assert tag in tags, tag
     assert "episode_metrics/note" not in tags
 
@@ -440,15 +481,39 @@ def test_linear_lr_decay():
 # --------------------------------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("field, value", [
-    ("total_timesteps", 0), ("n_envs", 0), ("n_steps", -1), ("n_epochs", 1.5), ("n_minibatches", 0),
-    ("vectorization", "threads"), ("n_workers", 0), ("torch_threads", 0), ("start_method", "teleport"), ("gamma", 1.5),
-    ("gae_lambda", -0.1), ("clip_coef", 0.0), ("value_clip_coef", -1.0), ("huber_delta", 0.0),
-    ("ent_coef", -0.01), ("max_grad_norm", 0.0), ("actor_lr", float("nan")), ("critic_lr", 0.0),
-    ("adam_eps", 0.0), ("hidden_sizes", ()), ("hidden_sizes", (64, 0)), ("activation", "gelu"),
-    ("critic_input", "obs"), ("actor_agent_id", 1), ("seed", "zero"), ("checkpoint_every", -1),
-    ("device", "abacus"), ("anneal_lr", "yes"),
-])
+@pytest.mark.parametrize(
+    "field, value",
+    [
+        ("total_timesteps", 0),
+        ("n_envs", 0),
+        ("n_steps", -1),
+        ("n_epochs", 1.5),
+        ("n_minibatches", 0),
+        ("vectorization", "threads"),
+        ("n_workers", 0),
+        ("torch_threads", 0),
+        ("start_method", "teleport"),
+        ("gamma", 1.5),
+        ("gae_lambda", -0.1),
+        ("clip_coef", 0.0),
+        ("value_clip_coef", -1.0),
+        ("huber_delta", 0.0),
+        ("ent_coef", -0.01),
+        ("max_grad_norm", 0.0),
+        ("actor_lr", float("nan")),
+        ("critic_lr", 0.0),
+        ("adam_eps", 0.0),
+        ("hidden_sizes", ()),
+        ("hidden_sizes", (64, 0)),
+        ("activation", "gelu"),
+        ("critic_input", "obs"),
+        ("actor_agent_id", 1),
+        ("seed", "zero"),
+        ("checkpoint_every", -1),
+        ("device", "abacus"),
+        ("anneal_lr", "yes"),
+    ],
+)
 def test_bad_config_values_raise_naming_the_field(field, value):
     with pytest.raises(ValueError, match=rf"^mappo\.{field} must be .*, got "):
         MAPPOConfig(**{field: value})
@@ -492,21 +557,27 @@ class SomeAgentsTerminate(LineTargets):
         return obs, rewards, {**terms, "agent_0": True}, truncs, infos
 
 
-@pytest.mark.parametrize("env_cls, message", [
-    (NoAgents, "zero agents"),
-    (MismatchedObservations, r"observation size mismatch.*agent_1.: 3"),
-    (HeterogeneousActions, "heterogeneous action spaces"),
-    (ContinuousActions, "Discrete action spaces; agent 'agent_0'"),
-])
+@pytest.mark.parametrize(
+    "env_cls, message",
+    [
+        (NoAgents, "zero agents"),
+        (MismatchedObservations, r"observation size mismatch.*agent_1.: 3"),
+        (HeterogeneousActions, "heterogeneous action spaces"),
+        (ContinuousActions, "Discrete action spaces; agent 'agent_0'"),
+    ],
+)
 def test_unsupported_env_raises_at_construction(env_cls, message):
     with pytest.raises(ValueError, match=message):
         MAPPO(env_cls, small_config())
 
 
-@pytest.mark.parametrize("env_cls, message", [
-    (WrongObservationSizeAtRuntime, "observation of agent 'agent_1' has 4 values, expected 10"),
-    (SomeAgentsTerminate, "only some agents have terminated"),
-])
+@pytest.mark.parametrize(
+    "env_cls, message",
+    [
+        (WrongObservationSizeAtRuntime, "observation of agent 'agent_1' has 4 values, expected 10"),
+        (SomeAgentsTerminate, "only some agents have terminated"),
+    ],
+)
 def test_env_breaking_the_contract_at_runtime_raises(env_cls, message):
     trainer = MAPPO(env_cls, small_config())
     with pytest.raises(ValueError, match=message):
@@ -516,7 +587,8 @@ def test_env_breaking_the_contract_at_runtime_raises(env_cls, message):
 
 def test_inspect_env_reads_sizes():
     assert inspect_env(LineTargets(n_agents=3, size=4, masked=True)) == EnvSpec(
-        agents=("agent_0", "agent_1", "agent_2"), obs_dim=8, n_actions=3, state_dim=24, has_action_mask=True)
+        agents=("agent_0", "agent_1", "agent_2"), obs_dim=8, n_actions=3, state_dim=24, has_action_mask=True
+    )
 
 
 @pytest.mark.slow

@@ -32,14 +32,33 @@ from masp.eval import episodes_from_seeds, evaluate
 from masp.train import train_from_yaml
 
 PAPER = {"preset": "paper", "faithful": True}
-FLEET = dict(n_shuttles=2, grid_size=5, capacity=2, start_cells=[[1, 1], [3, 3]], demand="poisson",
-             initial_requests=3, poisson_rate=0.0, max_cycles=30, observation="full", max_waiting_observed=3,
-             max_onboard_observed=2, action_masks=True, stay_action=True, guidance="off", reward="service")
+FLEET = dict(
+    n_shuttles=2,
+    grid_size=5,
+    capacity=2,
+    start_cells=[[1, 1], [3, 3]],
+    demand="poisson",
+    initial_requests=3,
+    poisson_rate=0.0,
+    max_cycles=30,
+    observation="full",
+    max_waiting_observed=3,
+    max_onboard_observed=2,
+    action_masks=True,
+    stay_action=True,
+    guidance="off",
+    reward="service",
+)
 GAIL_RUN = {
-    "env": PAPER, "seed": 0, "n_envs": 2, "expert": {"policy": "nearest", "n_episodes": 4},
+    "env": PAPER,
+    "seed": 0,
+    "n_envs": 2,
+    "expert": {"policy": "nearest", "n_episodes": 4},
     "stage_defaults": {"learning_rate": 1e-3, "n_steps": 64, "batch_size": 64, "n_epochs": 2},
     "stages": [{"algo": "gail", "timesteps": 128}, {"algo": "ppo", "timesteps": 128}],
-    "gail": {"demo_batch_size": 64}, "policy": {"net_arch": [16]}, "eval": {"n_episodes": 0},
+    "gail": {"demo_batch_size": 64},
+    "policy": {"net_arch": [16]},
+    "eval": {"n_episodes": 0},
 }
 MAPPO_UPDATE = 2 * 10  # env steps per update of the tiny MAPPO config below
 
@@ -74,8 +93,11 @@ def sb3_data_with(source: Path, **entries) -> bytes:
         data = json.loads(archive.read("data"))
     for key, obj in entries.items():
         blob = base64.b64encode(cloudpickle.dumps(obj)).decode()
-        data[key] = {**data.get(key, {}), ":type:": "<class 'object'>" if key not in data else data[key][":type:"],
-                     ":serialized:": blob}
+        data[key] = {
+            **data.get(key, {}),
+            ":type:": "<class 'object'>" if key not in data else data[key][":type:"],
+            ":serialized:": blob,
+        }
     return json.dumps(data).encode()
 
 
@@ -102,8 +124,15 @@ def gail_run(tmp_path_factory) -> Path:
 
 
 def tiny_mappo_config(**overrides) -> MAPPOConfig:
-    values = dict(total_timesteps=2 * MAPPO_UPDATE, n_envs=2, n_steps=10, n_epochs=1, hidden_sizes=(16,),
-                  critic_input="agent_specific", progress_bar=False)
+    values = dict(
+        total_timesteps=2 * MAPPO_UPDATE,
+        n_envs=2,
+        n_steps=10,
+        n_epochs=1,
+        hidden_sizes=(16,),
+        critic_input="agent_specific",
+        progress_bar=False,
+    )
     return MAPPOConfig(**{**values, **overrides})
 
 
@@ -139,10 +168,14 @@ def test_the_payload_runs_when_unpickled(marker):
 
 
 def test_crafted_policy_zip_with_a_pickled_data_entry_is_refused(gail_run, tmp_path, marker, capsys):
-    crafted = rewrite_zip(gail_run / "ppo_final.zip", tmp_path / "crafted.zip",
-                          {"data": sb3_data_with(gail_run / "ppo_final.zip", extra=WritesMarker(marker))})
-    assert evaluate_cli("--policy", str(crafted), "--env", "preset=paper", "--methods", "nearest",
-                        tmp_path=tmp_path) == 2
+    crafted = rewrite_zip(
+        gail_run / "ppo_final.zip",
+        tmp_path / "crafted.zip",
+        {"data": sb3_data_with(gail_run / "ppo_final.zip", extra=WritesMarker(marker))},
+    )
+    assert (
+        evaluate_cli("--policy", str(crafted), "--env", "preset=paper", "--methods", "nearest", tmp_path=tmp_path) == 2
+    )
     assert not marker.exists()
     assert_one_line_cli_error(capsys, str(crafted), "extra", "pickled")
     assert evaluate_cli("--methods", f"ippo:{crafted}", "--env", "preset=paper", tmp_path=tmp_path) == 2
@@ -152,21 +185,28 @@ def test_crafted_policy_zip_with_a_pickled_data_entry_is_refused(gail_run, tmp_p
 
 def test_payload_in_an_entry_masp_rebuilds_is_never_decoded(gail_run, tmp_path, marker):
     source = gail_run / "ppo_final.zip"
-    crafted = rewrite_zip(source, tmp_path / "crafted.zip",
-                          {"data": sb3_data_with(source, observation_space=WritesMarker(marker),
-                                                 policy_class=WritesMarker(marker))})
+    crafted = rewrite_zip(
+        source,
+        tmp_path / "crafted.zip",
+        {"data": sb3_data_with(source, observation_space=WritesMarker(marker), policy_class=WritesMarker(marker))},
+    )
     model = load_ppo(crafted)
     assert not marker.exists()
     obs = np.random.default_rng(0).random((20, 11)).astype(np.float32)
-    np.testing.assert_array_equal(model.predict(obs, deterministic=True)[0],
-                                  load_ppo(source).predict(obs, deterministic=True)[0])
+    np.testing.assert_array_equal(
+        model.predict(obs, deterministic=True)[0], load_ppo(source).predict(obs, deterministic=True)[0]
+    )
 
 
 def test_crafted_policy_zip_with_a_pickled_state_dict_is_refused(gail_run, tmp_path, marker, capsys):
-    crafted = rewrite_zip(gail_run / "ppo_final.zip", tmp_path / "crafted.zip",
-                          {"policy.pth": pickled_torch({"weights": WritesMarker(marker)})})
-    assert evaluate_cli("--policy", str(crafted), "--env", "preset=paper", "--methods", "nearest",
-                        tmp_path=tmp_path) == 2
+    crafted = rewrite_zip(
+        gail_run / "ppo_final.zip",
+        tmp_path / "crafted.zip",
+        {"policy.pth": pickled_torch({"weights": WritesMarker(marker)})},
+    )
+    assert (
+        evaluate_cli("--policy", str(crafted), "--env", "preset=paper", "--methods", "nearest", tmp_path=tmp_path) == 2
+    )
     assert not marker.exists()
     assert_one_line_cli_error(capsys, "policy.pth", "pickled objects")
 
@@ -181,8 +221,10 @@ def test_legit_policy_zips_load_and_act_as_sb3_loads_them(gail_run):
             assert torch.equal(a, b)
         with torch.no_grad():
             obs = torch.as_tensor(batch)
-            assert torch.allclose(ours.policy.get_distribution(obs).distribution.probs,
-                                  sb3.policy.get_distribution(obs).distribution.probs)
+            assert torch.allclose(
+                ours.policy.get_distribution(obs).distribution.probs,
+                sb3.policy.get_distribution(obs).distribution.probs,
+            )
     final = gail_run / "ppo_final.zip"
     rows = evaluate([f"policy:{final}", f"ippo:{final}"], PAPER, episodes_from_seeds(1, 0), progress=False)
     assert [r["status"] for r in rows] == ["ok", "ok"]
@@ -216,15 +258,25 @@ def test_crafted_mappo_checkpoint_is_refused(tmp_path, marker, env_config, capsy
     assert_one_line_cli_error(capsys, str(crafted), "pickled objects", "convert-mappo")
 
 
-@pytest.mark.parametrize("damage, problem", [
-    ("truncated", "corrupt or truncated"), ("garbage", "corrupt or truncated"), ("empty", "corrupt or truncated"),
-    ("missing", "does not exist"), ("not_a_dict", "not a MAPPO checkpoint"),
-])
+@pytest.mark.parametrize(
+    "damage, problem",
+    [
+        ("truncated", "corrupt or truncated"),
+        ("garbage", "corrupt or truncated"),
+        ("empty", "corrupt or truncated"),
+        ("missing", "does not exist"),
+        ("not_a_dict", "not a MAPPO checkpoint"),
+    ],
+)
 def test_corrupt_mappo_checkpoints_get_one_line_errors(mappo_trainer, tmp_path, env_config, damage, problem, capsys):
     _, good = mappo_trainer
     path = tmp_path / f"{damage}.pt"
-    content = {"truncated": good.read_bytes()[:3000], "garbage": b"not a checkpoint", "empty": b"",
-               "not_a_dict": pickled_torch([1, 2, 3])}
+    content = {
+        "truncated": good.read_bytes()[:3000],
+        "garbage": b"not a checkpoint",
+        "empty": b"",
+        "not_a_dict": pickled_torch([1, 2, 3]),
+    }
     if damage in content:
         path.write_bytes(content[damage])
     with pytest.raises(ValueError, match=problem) as info:
@@ -247,16 +299,26 @@ def test_legit_mappo_checkpoint_loads_and_acts_like_the_trainer(mappo_trainer):
 
 def legacy_checkpoint(trainer: MAPPO, path: Path, marker: Path) -> Path:
     """A checkpoint as masp wrote them before: numpy arrays and cloudpickled env snapshots."""
-    torch.save({
-        "config": dataclasses.asdict(trainer.config), "spec": dataclasses.asdict(trainer.spec),
-        "actor": trainer.actor.state_dict(), "critic": trainer.critic.state_dict(),
-        "actor_optimizer": trainer.actor_optimizer.state_dict(),
-        "critic_optimizer": trainer.critic_optimizer.state_dict(),
-        "value_normalizer": trainer.value_normalizer.state_dict(), "rng": trainer.rng.get_state(),
-        "counters": {"global_step": trainer.global_step, "n_updates": trainer.n_updates,
-                     "n_episodes": trainer.n_episodes},
-        "envs": [cloudpickle.dumps(WritesMarker(marker))], "next": (np.zeros((2, 3)), np.ones((2, 3), bool)),
-    }, path)
+    torch.save(
+        {
+            "config": dataclasses.asdict(trainer.config),
+            "spec": dataclasses.asdict(trainer.spec),
+            "actor": trainer.actor.state_dict(),
+            "critic": trainer.critic.state_dict(),
+            "actor_optimizer": trainer.actor_optimizer.state_dict(),
+            "critic_optimizer": trainer.critic_optimizer.state_dict(),
+            "value_normalizer": trainer.value_normalizer.state_dict(),
+            "rng": trainer.rng.get_state(),
+            "counters": {
+                "global_step": trainer.global_step,
+                "n_updates": trainer.n_updates,
+                "n_episodes": trainer.n_episodes,
+            },
+            "envs": [cloudpickle.dumps(WritesMarker(marker))],
+            "next": (np.zeros((2, 3)), np.ones((2, 3), bool)),
+        },
+        path,
+    )
     return path
 
 
@@ -295,8 +357,11 @@ def test_gail_resume_refuses_a_crafted_checkpoint_or_discriminator(gail_run, tmp
     config_before = (run_dir / "config.yaml").read_bytes()
     stage = run_dir / "stage_0_gail.zip"
     original = stage.read_bytes()
-    rewrite_zip(gail_run / "stage_0_gail.zip", stage, {"data": sb3_data_with(gail_run / "stage_0_gail.zip",
-                                                                             extra=WritesMarker(marker))})
+    rewrite_zip(
+        gail_run / "stage_0_gail.zip",
+        stage,
+        {"data": sb3_data_with(gail_run / "stage_0_gail.zip", extra=WritesMarker(marker))},
+    )
     with pytest.raises(ValueError, match="pickled entries"):
         train(TrainConfig.from_dict(GAIL_RUN), run_dir, resume_from=stage, progress=False)
     stage.write_bytes(original)
@@ -332,9 +397,16 @@ def test_a_crafted_demonstration_file_is_refused(tmp_path, marker):
 
 def mappo_yaml(tmp_path: Path, updates: int) -> Path:
     path = tmp_path / f"mappo_{updates}.yaml"
-    mappo = {**{k: v for k, v in dataclasses.asdict(tiny_mappo_config()).items()
-                if k in ("n_envs", "n_steps", "n_epochs", "critic_input")},
-             "hidden_sizes": [16], "total_timesteps": updates * MAPPO_UPDATE, "checkpoint_every": 1}
+    mappo = {
+        **{
+            k: v
+            for k, v in dataclasses.asdict(tiny_mappo_config()).items()
+            if k in ("n_envs", "n_steps", "n_epochs", "critic_input")
+        },
+        "hidden_sizes": [16],
+        "total_timesteps": updates * MAPPO_UPDATE,
+        "checkpoint_every": 1,
+    }
     path.write_text(yaml.safe_dump({"trainer": "mappo", "env": FLEET, "mappo": mappo}))
     return path
 

@@ -17,18 +17,29 @@ from masp.envs import shuttle_v0
 GAIL = {"expert": {"policy": "nearest"}, "stages": [{"algo": "ppo", "timesteps": 10}]}
 
 
-@pytest.mark.parametrize("make, where, what, got", [
-    (lambda: shuttle_v0.parallel_env(capacity=0), "env.capacity", "an integer >= 1", "0"),
-    (lambda: TrainConfig.from_dict({**GAIL, "n_envs": 0}), "n_envs", "an integer >= 1", "0"),
-    (lambda: TrainConfig.from_dict({**GAIL, "stages": [{"algo": "ppo", "timesteps": 10, "gamma": 0}]}),
-     "stages.0.gamma", "a finite number in (0, 1]", "0"),
-    (lambda: TrainConfig.from_dict({**GAIL, "policy": {"net_arch": [64.0]}}), "policy.net_arch",
-     "a non-empty list of integers >= 1", "[64.0]"),
-    (lambda: MAPPOConfig(actor_lr=-1), "mappo.actor_lr", "a finite number > 0", "-1"),
-    (lambda: IPPOConfig(n_envs=0), "ippo.n_envs", "an integer >= 1", "0"),
-    (lambda: FleetPretrainConfig(noise=1.0), "pretrain.noise", "a finite number in [0, 1)", "1.0"),
-    (lambda: DarpSolverConfig(scale=0.5), "darp.scale", "an integer >= 1", "0.5"),
-])
+@pytest.mark.parametrize(
+    "make, where, what, got",
+    [
+        (lambda: shuttle_v0.parallel_env(capacity=0), "env.capacity", "an integer >= 1", "0"),
+        (lambda: TrainConfig.from_dict({**GAIL, "n_envs": 0}), "n_envs", "an integer >= 1", "0"),
+        (
+            lambda: TrainConfig.from_dict({**GAIL, "stages": [{"algo": "ppo", "timesteps": 10, "gamma": 0}]}),
+            "stages.0.gamma",
+            "a finite number in (0, 1]",
+            "0",
+        ),
+        (
+            lambda: TrainConfig.from_dict({**GAIL, "policy": {"net_arch": [64.0]}}),
+            "policy.net_arch",
+            "a non-empty list of integers >= 1",
+            "[64.0]",
+        ),
+        (lambda: MAPPOConfig(actor_lr=-1), "mappo.actor_lr", "a finite number > 0", "-1"),
+        (lambda: IPPOConfig(n_envs=0), "ippo.n_envs", "an integer >= 1", "0"),
+        (lambda: FleetPretrainConfig(noise=1.0), "pretrain.noise", "a finite number in [0, 1)", "1.0"),
+        (lambda: DarpSolverConfig(scale=0.5), "darp.scale", "an integer >= 1", "0.5"),
+    ],
+)
 def test_every_config_reports_a_bad_value_in_one_shape(make, where, what, got):
     with pytest.raises(ValueError) as error:
         make()
@@ -37,12 +48,17 @@ def test_every_config_reports_a_bad_value_in_one_shape(make, where, what, got):
     assert re.search(rf"(^|: ){re.escape(where)} must be {re.escape(what)}, got {re.escape(got)}$", message), message
 
 
-@pytest.mark.parametrize("make, message", [
-    (lambda: shuttle_v0.parallel_env(colour="red"), "unknown shuttle env option(s): colour"),
-    (lambda: TrainConfig.from_dict({**GAIL, "gail": {"horizn": 5}}), "config: unknown gail option(s): horizn"),
-    (lambda: validation.build_section(MAPPOConfig, {"lr": 1, "actor_lr": 1e-3}, "mappo"),
-     "unknown mappo option(s): lr"),
-])
+@pytest.mark.parametrize(
+    "make, message",
+    [
+        (lambda: shuttle_v0.parallel_env(colour="red"), "unknown shuttle env option(s): colour"),
+        (lambda: TrainConfig.from_dict({**GAIL, "gail": {"horizn": 5}}), "config: unknown gail option(s): horizn"),
+        (
+            lambda: validation.build_section(MAPPOConfig, {"lr": 1, "actor_lr": 1e-3}, "mappo"),
+            "unknown mappo option(s): lr",
+        ),
+    ],
+)
 def test_an_unknown_key_is_named_in_one_shape(make, message):
     with pytest.raises(ValueError) as error:
         make()

@@ -26,7 +26,7 @@ def cell_pixels(env, frame, cell):
     viewer = env._viewer
     row, col = viewer._cell_origin(*cell)
     row += frame.shape[0] - viewer.height * viewer.cell - 1
-    return frame[row:row + viewer.cell - 1, col:col + viewer.cell - 1]
+    return frame[row : row + viewer.cell - 1, col : col + viewer.cell - 1]
 
 
 def test_rgb_array_is_a_uint8_image_of_a_sensible_size():
@@ -137,12 +137,15 @@ def test_gif_round_trip(tmp_path):
         assert gif.info["duration"] == 200
 
 
-@pytest.mark.parametrize("frames, message", [
-    ([], "at least one frame"),
-    ([np.zeros((4, 4, 3), np.uint8), np.zeros((4, 5, 3), np.uint8)], "frame 1 has shape"),
-    ([np.zeros((4, 4), np.uint8)], "H x W x 3"),
-    ([np.zeros((4, 4, 3), np.float32)], "uint8"),
-])
+@pytest.mark.parametrize(
+    "frames, message",
+    [
+        ([], "at least one frame"),
+        ([np.zeros((4, 4, 3), np.uint8), np.zeros((4, 5, 3), np.uint8)], "frame 1 has shape"),
+        ([np.zeros((4, 4), np.uint8)], "H x W x 3"),
+        ([np.zeros((4, 4, 3), np.float32)], "uint8"),
+    ],
+)
 def test_save_gif_refuses_bad_frames(tmp_path, frames, message):
     with pytest.raises(ValueError, match=message):
         save_gif(frames, tmp_path / "bad.gif")
@@ -194,11 +197,14 @@ def test_record_episode_refuses_a_bad_max_steps(tmp_path):
         record_episode(env, None, tmp_path / "x.gif", max_steps=-1)
 
 
-@pytest.mark.parametrize("mode, hidden, package", [
-    ("rgb_array", "PIL", "pillow"),
-    ("human", "PIL", "pillow"),
-    ("human", "matplotlib", "matplotlib"),
-])
+@pytest.mark.parametrize(
+    "mode, hidden, package",
+    [
+        ("rgb_array", "PIL", "pillow"),
+        ("human", "PIL", "pillow"),
+        ("human", "matplotlib", "matplotlib"),
+    ],
+)
 def test_a_missing_render_package_names_the_extra_at_construction(monkeypatch, mode, hidden, package):
     monkeypatch.setitem(sys.modules, hidden, None)  # what an install without the extra looks like to import
     message = rf"render_mode='{mode}' needs {package}.*pip install 'masp\[render\]'"

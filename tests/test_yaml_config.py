@@ -17,12 +17,16 @@ def write(path: Path, text: str) -> Path:
 
 
 def test_extends_merges_mappings_and_replaces_everything_else(tmp_path):
-    write(tmp_path / "base.yaml", "trainer: mappo\nenv: {n_shuttles: 4, grid_size: 10}\n"
-                                  "mappo: {hidden_sizes: [256, 256], seed: 0}\n")
-    child = write(tmp_path / "child.yaml", "extends: base.yaml\nenv: {grid_size: 15}\n"
-                                           "mappo: {hidden_sizes: [512]}\n")
-    assert load_yaml(child) == {"trainer": "mappo", "env": {"n_shuttles": 4, "grid_size": 15},
-                                "mappo": {"hidden_sizes": [512], "seed": 0}}
+    write(
+        tmp_path / "base.yaml",
+        "trainer: mappo\nenv: {n_shuttles: 4, grid_size: 10}\nmappo: {hidden_sizes: [256, 256], seed: 0}\n",
+    )
+    child = write(tmp_path / "child.yaml", "extends: base.yaml\nenv: {grid_size: 15}\nmappo: {hidden_sizes: [512]}\n")
+    assert load_yaml(child) == {
+        "trainer": "mappo",
+        "env": {"n_shuttles": 4, "grid_size": 15},
+        "mappo": {"hidden_sizes": [512], "seed": 0},
+    }
 
 
 def test_extends_chains_relative_to_each_file(tmp_path):
@@ -114,7 +118,7 @@ def test_a_config_does_not_repeat_its_base(name):
 
 def header(name: str) -> list[str]:
     lines = (CONFIGS / name).read_text(encoding="utf-8").splitlines()
-    return lines[:next(i for i, line in enumerate(lines) if not line.startswith("#"))]
+    return lines[: next(i for i, line in enumerate(lines) if not line.startswith("#"))]
 
 
 @pytest.mark.parametrize("name", sorted(BASES))
@@ -129,17 +133,24 @@ def test_a_config_starts_with_a_short_header_and_holds_no_notebook(name):
         assert "minutes" in text or "not timed" in text, f"{name}: the header says how long it takes"
     sections = re.findall(r'docs/experiments\.md, "([^"]+)"', text)
     assert sections, f"{name}: the header names its section of docs/experiments.md"
-    headings = {line.lstrip("#").strip() for line in (ROOT / "docs" / "experiments.md").read_text().splitlines()
-                if line.startswith("#")}
+    headings = {
+        line.lstrip("#").strip()
+        for line in (ROOT / "docs" / "experiments.md").read_text().splitlines()
+        if line.startswith("#")
+    }
     assert set(sections) <= headings, f"{name}: no such section in docs/experiments.md"
-    body = (CONFIGS / name).read_text(encoding="utf-8").splitlines()[len(lines):]
+    body = (CONFIGS / name).read_text(encoding="utf-8").splitlines()[len(lines) :]
     assert [line for line in body if line.lstrip().startswith("#")] == [], f"{name}: comments past the header"
 
 
 def test_the_derived_configs_differ_from_their_base_where_they_say():
     n4, n2, n8 = (load_yaml(CONFIGS / f"mappo_n{n}.yaml") for n in (4, 2, 8))
     assert {k: v for k, v in n2["env"].items() if n4["env"][k] != v} == {
-        "n_shuttles": 2, "start_cells": [[2, 5], [7, 5]], "initial_requests": 2, "poisson_rate": 0.2}
+        "n_shuttles": 2,
+        "start_cells": [[2, 5], [7, 5]],
+        "initial_requests": 2,
+        "poisson_rate": 0.2,
+    }
     assert (n2["pretrain"], n2["mappo"]) == (n4["pretrain"], n4["mappo"])
     assert n8["env"]["grid_size"] == 20 and n8["env"]["n_shuttles"] == 8 and n8["mappo"] == n4["mappo"]
     paper, quick = load_yaml(CONFIGS / "paper.yaml"), load_yaml(CONFIGS / "paper_quick.yaml")

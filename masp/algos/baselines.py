@@ -71,8 +71,9 @@ class _PlannerBase:
         for agent, shuttle, target in zip(env.possible_agents, env.world.shuttles, targets):
             if agent in env.agents:
                 target = target if target is not None else idle_cell(env, shuttle)
-                actions[agent] = stop_action(env.stop_targets(agent), target) if stops else \
-                    steer(shuttle, target, env.config)
+                actions[agent] = (
+                    stop_action(env.stop_targets(agent), target) if stops else steer(shuttle, target, env.config)
+                )
         return actions
 
 
@@ -84,6 +85,7 @@ def stop_action(stops: list[Cell | None], target: Cell) -> int:
 
 
 # -- greedy heuristics -----------------------------------------------------------------------
+
 
 def nearest_score(t: int, cell: Cell, stop: Stop) -> tuple:
     """Distance; ties to drop-offs, then to the passenger's generation order (the published rule)."""
@@ -138,6 +140,7 @@ def WaitAwarePolicy() -> GreedyPolicy:
 
 # -- route-based planners --------------------------------------------------------------------
 
+
 def route_cost(start: Cell, t: int, stops: list[Stop], onboard: int, capacity: int) -> float | None:
     """Total completion time (sum of drop-off ETAs) of ``stops`` from ``start`` at ``t``, or None
     if the load would exceed capacity on the way."""
@@ -181,13 +184,19 @@ class RoutePolicy(_PlannerBase):
         a request that no longer fits is forgotten, so the next plan places it anew."""
         world, capacity = self.env.world, self.env.config.capacity
         for s, route in zip(world.shuttles, self.routes):
-            route[:] = [stop for stop in route if not stop.done() and stop.passenger.status != "abandoned"
-                        and not (stop.passenger.status != WAITING and stop.passenger.shuttle != s.index)]
+            route[:] = [
+                stop
+                for stop in route
+                if not stop.done()
+                and stop.passenger.status != "abandoned"
+                and not (stop.passenger.status != WAITING and stop.passenger.shuttle != s.index)
+            ]
             planned = {id(stop.passenger) for stop in route if stop.kind == DROPOFF}
             for p in s.onboard:
                 if id(p) not in planned:
                     route[:] = cheapest_insertion(s, world.t, route, [Stop(p, DROPOFF)], capacity) or route + [
-                        Stop(p, DROPOFF)]
+                        Stop(p, DROPOFF)
+                    ]
             if route_cost(s.cell, world.t, route, len(s.onboard), capacity) is None:
                 route[:] = self._rebuilt(s, route)
 
@@ -265,29 +274,35 @@ class ReinsertionDispatcher(RoutePolicy):
         orders = [waiting]
         if len(waiting) > 1:  # with fewer, every order is the same
             rng = np.random.default_rng(world.t)
-            orders += [waiting[::-1], *([waiting[i] for i in rng.permutation(len(waiting))]
-                                        for _ in range(self.orders - 2))]
+            orders += [
+                waiting[::-1],
+                *([waiting[i] for i in rng.permutation(len(waiting))] for _ in range(self.orders - 2)),
+            ]
             orders = orders[: self.orders]
         best = None
         for order in orders:
             self.routes = [[] for _ in world.shuttles]
             self._reconcile()  # puts every onboard drop-off back, by cheapest insertion
             insert_requests(self.routes, world, capacity, order)
-            cost = sum(route_cost(s.cell, world.t, route, len(s.onboard), capacity)
-                       for s, route in zip(world.shuttles, self.routes))
+            cost = sum(
+                route_cost(s.cell, world.t, route, len(s.onboard), capacity)
+                for s, route in zip(world.shuttles, self.routes)
+            )
             if best is None or cost < best[0]:
                 best = (cost, self.routes)
         self.routes = best[1]
 
 
-def cheapest_insertion(shuttle: Shuttle, t: int, route: list[Stop], stops: list[Stop],
-                       capacity: int) -> list[Stop] | None:
+def cheapest_insertion(
+    shuttle: Shuttle, t: int, route: list[Stop], stops: list[Stop], capacity: int
+) -> list[Stop] | None:
     """``route`` with ``stops`` (one stop, or a pickup and its drop-off in order) inserted where the
     total completion time grows least; None if no position respects capacity."""
     best, best_cost = None, None
     n = len(route)
-    pairs = [(i, i) for i in range(n + 1)] if len(stops) == 1 else [
-        (i, j) for i in range(n + 1) for j in range(i, n + 1)]
+    pairs = (
+        [(i, i) for i in range(n + 1)] if len(stops) == 1 else [(i, j) for i in range(n + 1) for j in range(i, n + 1)]
+    )
     for i, j in pairs:
         if len(stops) == 1:
             trial = route[:i] + stops + route[i:]

@@ -40,8 +40,15 @@ CONVERT_HINT = "python -m masp.algos.checkpoints convert-mappo OLD.pt NEW.pt"
 # Entries SB3 itself recreates (schedules, rollout buffer class, last observations, episode buffers)
 # become None or a constant: evaluation never reads them, and training resets them (masp's stages
 # set lr and clip range, set_env resets the observations).
-_REBUILT_AS_NONE = ("lr_schedule", "rollout_buffer_class", "_last_obs", "_last_episode_starts",
-                    "_last_original_obs", "ep_info_buffer", "ep_success_buffer")
+_REBUILT_AS_NONE = (
+    "lr_schedule",
+    "rollout_buffer_class",
+    "_last_obs",
+    "_last_episode_starts",
+    "_last_original_obs",
+    "ep_info_buffer",
+    "ep_success_buffer",
+)
 _REBUILT = {*_REBUILT_AS_NONE, "clip_range", "policy_kwargs", "observation_space", "action_space", "policy_class"}
 _ACTIVATIONS = {str(cls): cls for cls in (nn.Tanh, nn.ReLU)}
 _PPO_STATE_DICTS = ("policy", "policy.optimizer")
@@ -74,8 +81,10 @@ def load_tensors(source: str | Path | bytes, name: str | None = None) -> Any:
     except pickle.UnpicklingError as exc:
         if "Unsupported global" not in str(exc):  # an opcode torch does not expect: not a torch file
             raise ValueError(f"{name}: corrupt or truncated (not a torch file torch.load can read)") from None
-        raise PickledObjectsError(f"{name} holds pickled objects other than tensors and plain containers; masp "
-                                  "does not unpickle them, since loading them could run code") from None
+        raise PickledObjectsError(
+            f"{name} holds pickled objects other than tensors and plain containers; masp "
+            "does not unpickle them, since loading them could run code"
+        ) from None
     except (EOFError, RuntimeError, OSError, ValueError, TypeError, IndexError) as exc:
         raise ValueError(f"{name}: corrupt or truncated ({one_line(exc)})") from None
 
@@ -99,8 +108,11 @@ def load_arrays(path: str | Path, keys: tuple[str, ...], what: str) -> dict[str,
 # --------------------------------------------------------------------------------------------------
 
 
-def load_ppo(path: str | Path, observation_space: gymnasium.spaces.Box | None = None,
-             action_space: gymnasium.spaces.Discrete | None = None):
+def load_ppo(
+    path: str | Path,
+    observation_space: gymnasium.spaces.Box | None = None,
+    action_space: gymnasium.spaces.Discrete | None = None,
+):
     """An SB3 PPO model (``MlpPolicy``, Box observations, Discrete actions) read without unpickling.
 
     ``observation_space``/``action_space``: the env's, to train on (SB3 compares spaces exactly); they
@@ -141,8 +153,10 @@ def _plain_ppo_data(data: dict, path: Path, observation_space, action_space) -> 
     plain["action_space"] = _action_space(data.get("action_space"), path, action_space)
     unknown = sorted(k for k, v in data.items() if _serialized(v) and k not in _REBUILT)
     if unknown:
-        raise ValueError(f"{path}: holds pickled entries masp does not rebuild ({', '.join(unknown)}); "
-                         "masp does not unpickle them, since loading them could run code")
+        raise ValueError(
+            f"{path}: holds pickled entries masp does not rebuild ({', '.join(unknown)}); "
+            "masp does not unpickle them, since loading them could run code"
+        )
     return plain
 
 
@@ -155,8 +169,9 @@ def _policy_kwargs(stored: Any, path: Path) -> dict:
         raise ValueError(f"{path}: policy option(s) {', '.join(unsupported)} are not supported by masp's loader")
     if "activation_fn" in kwargs:
         if kwargs["activation_fn"] not in _ACTIVATIONS:
-            raise ValueError(f"{path}: unsupported activation {kwargs['activation_fn']!r} (masp loads "
-                             f"{', '.join(_ACTIVATIONS)})")
+            raise ValueError(
+                f"{path}: unsupported activation {kwargs['activation_fn']!r} (masp loads {', '.join(_ACTIVATIONS)})"
+            )
         kwargs["activation_fn"] = _ACTIVATIONS[kwargs["activation_fn"]]
     return kwargs
 
@@ -167,8 +182,9 @@ def _stored_type(stored: Any) -> str:
 
 def _observation_space(stored: Any, path: Path, given: gymnasium.spaces.Box | None) -> gymnasium.spaces.Box:
     if _stored_type(stored) != str(gymnasium.spaces.Box) or not isinstance(stored.get("_shape"), list):
-        raise ValueError(f"{path}: observation space {_stored_type(stored)} is not a Box (masp loads Box "
-                         "observations only)")
+        raise ValueError(
+            f"{path}: observation space {_stored_type(stored)} is not a Box (masp loads Box observations only)"
+        )
     if stored.get("dtype") not in ("float32", "float64"):
         raise ValueError(f"{path}: observations of dtype {stored.get('dtype')!r} (masp loads float32 or float64)")
     shape, dtype = tuple(stored["_shape"]), np.dtype(stored["dtype"])
@@ -181,8 +197,9 @@ def _observation_space(stored: Any, path: Path, given: gymnasium.spaces.Box | No
 
 def _action_space(stored: Any, path: Path, given: gymnasium.spaces.Discrete | None) -> gymnasium.spaces.Discrete:
     if _stored_type(stored) != str(gymnasium.spaces.Discrete):
-        raise ValueError(f"{path}: action space {_stored_type(stored)} is not Discrete (masp loads Discrete "
-                         "actions only)")
+        raise ValueError(
+            f"{path}: action space {_stored_type(stored)} is not Discrete (masp loads Discrete actions only)"
+        )
     try:
         n, start = int(stored["n"]), int(stored.get("start", 0))
     except (KeyError, TypeError, ValueError):
@@ -216,11 +233,17 @@ def _build_ppo(data: dict, params: dict, path: Path):
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m masp.algos.checkpoints", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        prog="python -m masp.algos.checkpoints",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     sub = parser.add_subparsers(dest="command", required=True)
-    convert = sub.add_parser("convert-mappo", help="rewrite a trusted MAPPO checkpoint of an older masp "
-                                                   "(this unpickles it) as one masp loads without unpickling")
+    convert = sub.add_parser(
+        "convert-mappo",
+        help="rewrite a trusted MAPPO checkpoint of an older masp "
+        "(this unpickles it) as one masp loads without unpickling",
+    )
     convert.add_argument("old")
     convert.add_argument("new")
     args = parser.parse_args(argv)

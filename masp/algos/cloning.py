@@ -47,9 +47,15 @@ class FitSettings:
     progress: bool = False  # a bar over epochs
 
 
-def fit(model: Clonable, observations: th.Tensor, masks: th.Tensor | None, actions: th.Tensor,
-        settings: FitSettings, generator: th.Generator,
-        extra_loss: Callable[[th.Tensor], th.Tensor] | None = None) -> float:
+def fit(
+    model: Clonable,
+    observations: th.Tensor,
+    masks: th.Tensor | None,
+    actions: th.Tensor,
+    settings: FitSettings,
+    generator: th.Generator,
+    extra_loss: Callable[[th.Tensor], th.Tensor] | None = None,
+) -> float:
     """Fit ``model`` to the expert's ``actions`` by maximum likelihood (a fresh Adam; ``generator``
     shuffles the samples every epoch) and return the agreement afterwards. ``extra_loss(batch)``, a
     loss on the same minibatch's sample indices, is added to the cross-entropy (SB3's critic)."""
@@ -78,10 +84,18 @@ def agreement(model: Clonable, observations: th.Tensor, masks: th.Tensor | None,
     return float((model.log_probabilities(observations, masks).argmax(-1) == actions).float().mean())
 
 
-def dagger(data: Data, rounds: int, episodes: int, first_seed: int, learner: Callable[[], Policy],
-           record: Callable[[Policy, int, int], Data], aggregate: Callable[[Data, Data], Data],
-           refit: Callable[[Data, int], dict], driven_service: Callable[[Data], float],
-           progress: bool) -> tuple[Data, list[dict]]:
+def dagger(
+    data: Data,
+    rounds: int,
+    episodes: int,
+    first_seed: int,
+    learner: Callable[[], Policy],
+    record: Callable[[Policy, int, int], Data],
+    aggregate: Callable[[Data, Data], Data],
+    refit: Callable[[Data, int], dict],
+    driven_service: Callable[[Data], float],
+    progress: bool,
+) -> tuple[Data, list[dict]]:
     """``rounds`` DAgger rounds from ``data``; returns the grown data and a record per round.
 
     Round ``k``: ``record(learner(), episodes, first_seed + k * episodes)`` plays that many episodes

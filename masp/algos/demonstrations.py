@@ -54,6 +54,7 @@ from masp.outputs import atomic_write
 FORMAT_NAME = "masp-demonstrations"
 FORMAT_VERSION = 1
 
+
 def observation_size(env: ShuttleGymEnv) -> int:
     return int(np.prod(observation_space_part(env.observation_space).shape))
 
@@ -63,9 +64,15 @@ def observation_size(env: ShuttleGymEnv) -> int:
 # --------------------------------------------------------------------------------------------------
 
 
-def rollout_policy(env_kwargs: dict, policy: Policy, n_episodes: int, seed: int,
-                   env: ShuttleGymEnv | None = None, noise: float = 0.0,
-                   executor: Policy | None = None) -> list[TrajectoryWithRew]:
+def rollout_policy(
+    env_kwargs: dict,
+    policy: Policy,
+    n_episodes: int,
+    seed: int,
+    env: ShuttleGymEnv | None = None,
+    noise: float = 0.0,
+    executor: Policy | None = None,
+) -> list[TrajectoryWithRew]:
     """Play ``n_episodes`` episodes (seeds ``seed``, ``seed + 1``, ...) of one shuttle with a policy.
 
     Each action is stored with the observation it was taken in (the published recorder paired it with
@@ -93,15 +100,25 @@ def _trajectory(env: ShuttleParallelEnv, driver: LabellingPolicy, seed: int) -> 
         infos.append({**step.next_infos[agent], "action_mask": env.action_masks()[agent]})
         terminated.append(step.terminations[agent])
 
-    play_episode(env, driver, seed, on_step=on_step,
-                 on_reset=lambda first, _: observations.append(observation_array(first[agent])))
-    return TrajectoryWithRew(obs=np.stack(observations), acts=np.asarray(actions, dtype=np.int64),
-                             infos=np.array(infos, dtype=object), terminal=bool(terminated[-1]),
-                             rews=np.asarray(rewards, dtype=np.float32))
+    play_episode(
+        env,
+        driver,
+        seed,
+        on_step=on_step,
+        on_reset=lambda first, _: observations.append(observation_array(first[agent])),
+    )
+    return TrajectoryWithRew(
+        obs=np.stack(observations),
+        acts=np.asarray(actions, dtype=np.int64),
+        infos=np.array(infos, dtype=object),
+        terminal=bool(terminated[-1]),
+        rews=np.asarray(rewards, dtype=np.float32),
+    )
 
 
-def record_expert(env_kwargs: dict, policy: Policy | str, n_episodes: int, seed: int,
-                  noise: float = 0.0) -> list[TrajectoryWithRew]:
+def record_expert(
+    env_kwargs: dict, policy: Policy | str, n_episodes: int, seed: int, noise: float = 0.0
+) -> list[TrajectoryWithRew]:
     """Demonstrations of a planner (a Policy or a planner's name) in ``ShuttleGymEnv(**env_kwargs)``;
     ``noise``: see ``LabellingPolicy``."""
     if isinstance(policy, str):
@@ -173,15 +190,25 @@ def save_demonstrations(path: str | Path, trajs: Sequence[TrajectoryWithRew], me
         "rews": np.concatenate([np.asarray(t.rews, np.float32) for t in trajs]),
         "lengths": np.array([len(t.acts) for t in trajs], dtype=np.int64),
         "terminal": np.array([bool(t.terminal) for t in trajs]),
-        "infos": np.array([json.dumps(list(t.infos) if t.infos is not None else [{}] * len(t.acts),
-                                      default=_json_default) for t in trajs]),
+        "infos": np.array(
+            [
+                json.dumps(list(t.infos) if t.infos is not None else [{}] * len(t.acts), default=_json_default)
+                for t in trajs
+            ]
+        ),
     }
     sidecar = {
-        "format": FORMAT_NAME, "version": FORMAT_VERSION, "observation_size": int(obs_size),
-        "n_actions": n_actions, "n_trajectories": len(trajs), "n_transitions": int(arrays["lengths"].sum()),
-        **metadata, "env": env,
+        "format": FORMAT_NAME,
+        "version": FORMAT_VERSION,
+        "observation_size": int(obs_size),
+        "n_actions": n_actions,
+        "n_trajectories": len(trajs),
+        "n_transitions": int(arrays["lengths"].sum()),
+        **metadata,
+        "env": env,
     }
     npz_path, json_path = _paths(path)
+
     # np.savez appends ".npz" to names without it, so give it an open file instead of the temp name.
     def write_npz(tmp: Path) -> None:
         with open(tmp, "wb") as f:
@@ -202,11 +229,14 @@ def check_env_match(metadata: dict, env_kwargs: dict, source: str) -> None:
     """Raise ValueError if demonstrations described by ``metadata`` do not fit ``ShuttleGymEnv(**env_kwargs)``."""
     obs_size, n_actions = env_spaces(env_kwargs)
     if metadata["observation_size"] != obs_size:
-        raise ValueError(f"{source}: demonstrations have observations of size {metadata['observation_size']}, "
-                         f"but the target env observes {obs_size} values (env {env_kwargs})")
+        raise ValueError(
+            f"{source}: demonstrations have observations of size {metadata['observation_size']}, "
+            f"but the target env observes {obs_size} values (env {env_kwargs})"
+        )
     if metadata["n_actions"] > n_actions:
-        raise ValueError(f"{source}: demonstrations use {metadata['n_actions']} actions, "
-                         f"the target env has {n_actions}")
+        raise ValueError(
+            f"{source}: demonstrations use {metadata['n_actions']} actions, the target env has {n_actions}"
+        )
     if metadata.get("env") is not None:
         recorded, target = _comparable_config(metadata["env"]), _comparable_config(env_kwargs)
         diff = sorted(k for k in recorded if recorded[k] != target[k])
@@ -238,9 +268,14 @@ def load_demonstrations(path: str | Path, env_kwargs: dict | None = None) -> tup
     lengths = arrays["lengths"]
     n, total = len(lengths), int(lengths.sum())
     consistent = (
-        arrays["obs"].ndim == 2 and len(arrays["obs"]) == total + n and len(arrays["acts"]) == total
-        and len(arrays["rews"]) == total and len(arrays["terminal"]) == n and len(arrays["infos"]) == n
-        and n == metadata.get("n_trajectories") and arrays["obs"].shape[1] == metadata.get("observation_size")
+        arrays["obs"].ndim == 2
+        and len(arrays["obs"]) == total + n
+        and len(arrays["acts"]) == total
+        and len(arrays["rews"]) == total
+        and len(arrays["terminal"]) == n
+        and len(arrays["infos"]) == n
+        and n == metadata.get("n_trajectories")
+        and arrays["obs"].shape[1] == metadata.get("observation_size")
     )
     if not consistent:
         raise ValueError(f"{npz_path}: arrays do not match each other or the sidecar (truncated or mixed files?)")
@@ -254,8 +289,13 @@ def load_demonstrations(path: str | Path, env_kwargs: dict | None = None) -> tup
         raise ValueError(f"{npz_path}: corrupt info records ({exc})") from None
     trajectories = [
         TrajectoryWithRew(obs=o, acts=a, infos=i, terminal=bool(term), rews=r)
-        for o, a, r, term, i in zip(obs_split, np.split(arrays["acts"], step_split),
-                                    np.split(arrays["rews"], step_split), arrays["terminal"], infos)
+        for o, a, r, term, i in zip(
+            obs_split,
+            np.split(arrays["acts"], step_split),
+            np.split(arrays["rews"], step_split),
+            arrays["terminal"],
+            infos,
+        )
     ]
     return trajectories, metadata
 
@@ -276,8 +316,9 @@ OLD_OBSERVATION_WARNING = (
 )
 
 
-def _published_episode(states: np.ndarray, actions: np.ndarray, rewards: np.ndarray,
-                       realign: bool) -> TrajectoryWithRew:
+def _published_episode(
+    states: np.ndarray, actions: np.ndarray, rewards: np.ndarray, realign: bool
+) -> TrajectoryWithRew:
     states = np.asarray(states, np.float32)
     actions = np.asarray(actions, np.int64).reshape(-1)
     rewards = np.asarray(rewards, np.float32).reshape(-1)
@@ -393,8 +434,14 @@ class KeyboardPolicy:
             self.write(f"unknown key {key!r}; {self.help()}")
 
 
-def play(env_kwargs: dict, out_path: str | Path, n_episodes: int, seed: int,
-         read_key: Callable[[], str] | None = None, write: Callable[[str], None] = print) -> list[TrajectoryWithRew]:
+def play(
+    env_kwargs: dict,
+    out_path: str | Path,
+    n_episodes: int,
+    seed: int,
+    read_key: Callable[[], str] | None = None,
+    write: Callable[[str], None] = print,
+) -> list[TrajectoryWithRew]:
     """Drive the shuttle from the keyboard and record the episodes in the demonstration format.
 
     Each step shows the ansi rendering and reads one command (``read_key``, by default ``input()``).
@@ -415,6 +462,8 @@ def play(env_kwargs: dict, out_path: str | Path, n_episodes: int, seed: int,
         recorded.append(trajectory)
         save_demonstrations(out_path, recorded, metadata)
         metrics = trajectory.infos[-1]["episode"]["metrics"]
-        write(f"episode {episode + 1} done: served {metrics['served']}, W {metrics['mean_wait']:.2f}, "
-              f"IV {metrics['mean_in_vehicle']:.2f}; {len(recorded)} saved to {_paths(out_path)[0]}")
+        write(
+            f"episode {episode + 1} done: served {metrics['served']}, W {metrics['mean_wait']:.2f}, "
+            f"IV {metrics['mean_in_vehicle']:.2f}; {len(recorded)} saved to {_paths(out_path)[0]}"
+        )
     return recorded

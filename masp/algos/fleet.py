@@ -64,22 +64,45 @@ def pretrain_mappo(trainer, config: FleetPretrainConfig, env_kwargs: dict, progr
     from masp.algos.recording import record_fleet
 
     def clone(data: dict, epochs: int) -> float:
-        return trainer.clone(data["obs"], data["masks"], data["actions"], epochs, config.batch_size,
-                             config.learning_rate, config.anneal_lr)
+        return trainer.clone(
+            data["obs"],
+            data["masks"],
+            data["actions"],
+            epochs,
+            config.batch_size,
+            config.learning_rate,
+            config.anneal_lr,
+        )
 
     def record(learner, episodes: int, seed: int) -> dict:
         return record_fleet(env_kwargs, config.expert, episodes, seed, config.noise, learner, progress=progress)
 
-    data = record_fleet(env_kwargs, config.expert, config.n_episodes, config.seed, config.noise,
-                        workers=config.workers, progress=progress)
-    record_of_run = {"expert": config.expert, "expert_mean_service": float(np.mean(data["mean_service"])),
-                     "agreement": clone(data, config.epochs)}
+    data = record_fleet(
+        env_kwargs,
+        config.expert,
+        config.n_episodes,
+        config.seed,
+        config.noise,
+        workers=config.workers,
+        progress=progress,
+    )
+    record_of_run = {
+        "expert": config.expert,
+        "expert_mean_service": float(np.mean(data["mean_service"])),
+        "agreement": clone(data, config.epochs),
+    }
     data, record_of_run["rounds"] = cloning.dagger(
-        data, config.dagger_rounds, config.dagger_episodes, config.seed + config.n_episodes,
-        learner=lambda: trainer.policy(deterministic=True), record=record,
+        data,
+        config.dagger_rounds,
+        config.dagger_episodes,
+        config.seed + config.n_episodes,
+        learner=lambda: trainer.policy(deterministic=True),
+        record=record,
         aggregate=lambda data, visited: {key: np.concatenate([data[key], visited[key]]) for key in SAMPLE_KEYS},
         refit=lambda data, _: {"agreement": clone(data, config.dagger_epochs), "samples": int(data["actions"].size)},
-        driven_service=lambda visited: float(np.mean(visited["mean_service"])), progress=progress)
+        driven_service=lambda visited: float(np.mean(visited["mean_service"])),
+        progress=progress,
+    )
     return record_of_run, {key: data[key] for key in SAMPLE_KEYS}
 
 
@@ -89,8 +112,12 @@ def train_mappo(data: dict, run_dir: Path, resume_from: str | None, progress: bo
     from masp.algos.checkpoints import load_arrays
     from masp.algos.mappo import MAPPO, MAPPOConfig
 
-    values = {**data.get("mappo", {}), "log_dir": str(run_dir / "tb"), "checkpoint_dir": str(run_dir),
-              "progress_bar": progress}
+    values = {
+        **data.get("mappo", {}),
+        "log_dir": str(run_dir / "tb"),
+        "checkpoint_dir": str(run_dir),
+        "progress_bar": progress,
+    }
     config = build_section(MAPPOConfig, values, "mappo")
     pretrain = build_section(FleetPretrainConfig, data["pretrain"], "pretrain") if data.get("pretrain") else None
     trainer = MAPPO(shuttle_env_factory(data.get("env", {})), config)

@@ -108,6 +108,7 @@ def _integer(minimum: int | None = None, optional: bool = False) -> Callable[[st
             value = int(value)
         validation.integer(where, value, minimum, optional=optional)
         return value
+
     return check
 
 
@@ -115,6 +116,7 @@ def _real(low: float | None = None, high: float | None = None, **bounds: bool) -
     def check(where: str, value: Any) -> float:
         validation.number(where, value, low, high, **bounds)
         return float(value)
+
     return check
 
 
@@ -122,6 +124,7 @@ def _one_of(*choices: str) -> Callable[[str, Any], str]:
     def check(where: str, value: Any) -> str:
         validation.choice(where, value, choices)
         return value
+
     return check
 
 
@@ -193,11 +196,20 @@ class StageConfig(_Section):
     section: InitVar[str] = field(default="stage", kw_only=True)
 
     _CHECKS: ClassVar = {
-        "algo": _one_of("bc", "dagger", "gail", "ppo"), "timesteps": _integer(1),
-        "learning_rate": _real(0, open_low=True), "n_steps": _integer(2), "batch_size": _integer(2),
-        "n_epochs": _integer(1), "gamma": _real(0, 1, open_low=True), "gae_lambda": _real(0, 1),
-        "clip_range": _real(0, open_low=True), "ent_coef": _real(0), "vf_coef": _real(0),
-        "max_grad_norm": _real(0, open_low=True), "dagger_rounds": _integer(1), "dagger_episodes": _integer(1),
+        "algo": _one_of("bc", "dagger", "gail", "ppo"),
+        "timesteps": _integer(1),
+        "learning_rate": _real(0, open_low=True),
+        "n_steps": _integer(2),
+        "batch_size": _integer(2),
+        "n_epochs": _integer(1),
+        "gamma": _real(0, 1, open_low=True),
+        "gae_lambda": _real(0, 1),
+        "clip_range": _real(0, open_low=True),
+        "ent_coef": _real(0),
+        "vf_coef": _real(0),
+        "max_grad_norm": _real(0, open_low=True),
+        "dagger_rounds": _integer(1),
+        "dagger_episodes": _integer(1),
     }
 
     def __post_init__(self, section: str) -> None:
@@ -220,7 +232,9 @@ class ExpertConfig(_Section):
 
     _CHECKS: ClassVar = {
         "policy": _one_of("guided", "nearest", "wait_aware", "dispatch", "reinsert", "rolling_exact"),
-        "n_episodes": _integer(1), "noise": _real(0, 1, open_high=True), "seed": _integer(),
+        "n_episodes": _integer(1),
+        "noise": _real(0, 1, open_high=True),
+        "seed": _integer(),
     }
 
 
@@ -236,9 +250,13 @@ class GailConfig(_Section):
     section: InitVar[str] = field(default="gail", kw_only=True)
 
     _CHECKS: ClassVar = {
-        "demo_batch_size": _integer(1), "n_disc_updates_per_round": _integer(1),
-        "disc_learning_rate": _real(0, open_low=True), "reward_hidden_sizes": _widths, "normalize_input": _flag,
-        "fixed_horizon": _flag, "horizon": _integer(1, optional=True),
+        "demo_batch_size": _integer(1),
+        "n_disc_updates_per_round": _integer(1),
+        "disc_learning_rate": _real(0, open_low=True),
+        "reward_hidden_sizes": _widths,
+        "normalize_input": _flag,
+        "fixed_horizon": _flag,
+        "horizon": _integer(1, optional=True),
     }
 
 
@@ -293,9 +311,11 @@ class TrainConfig(_Section):
         self._build_sections()
         build_config(**self.env)  # its errors name the env option (``env.capacity ...``)
         if any(s.algo in ("bc", "gail") for s in self.stages) and (self.expert is None) == (
-                self.demonstrations is None):
-            raise ValueError("a BC or GAIL stage needs exactly one of `expert` (record a planner) "
-                             "or `demonstrations` (a file)")
+            self.demonstrations is None
+        ):
+            raise ValueError(
+                "a BC or GAIL stage needs exactly one of `expert` (record a planner) or `demonstrations` (a file)"
+            )
         if any(s.algo == "dagger" for s in self.stages) and self.expert is None:
             raise ValueError("a DAgger stage needs `expert`: the planner that labels the visited states")
 
@@ -309,8 +329,10 @@ class TrainConfig(_Section):
         self.demonstrations = None if self.demonstrations is None else Path(self.demonstrations)
         if not (isinstance(self.stages, list) and self.stages):
             validation.fail("stages", "a non-empty list of stages", self.stages)
-        self.stages = [_subsection(StageConfig, {**self.stage_defaults, **s} if isinstance(s, Mapping) else s,
-                                   f"stages.{k}") for k, s in enumerate(self.stages)]
+        self.stages = [
+            _subsection(StageConfig, {**self.stage_defaults, **s} if isinstance(s, Mapping) else s, f"stages.{k}")
+            for k, s in enumerate(self.stages)
+        ]
         self.expert = _subsection(ExpertConfig, self.expert, "expert", optional=True)
         self.gail = _subsection(GailConfig, self.gail, "gail")
         self.policy = _subsection(PolicyConfig, self.policy, "policy")
@@ -401,15 +423,16 @@ def expert_demonstrations(config: TrainConfig, run_dir: Path) -> list[Trajectory
     return trajs
 
 
-def pad_to_horizon(trajs: Sequence[TrajectoryWithRew], horizon: int, n_actions: int,
-                   rng: np.random.Generator) -> list[TrajectoryWithRew]:
+def pad_to_horizon(
+    trajs: Sequence[TrajectoryWithRew], horizon: int, n_actions: int, rng: np.random.Generator
+) -> list[TrajectoryWithRew]:
     """Expert trajectories as the fixed-horizon env would show them: cut at ``horizon`` steps, or
     continued in the absorbing state (last observation, random action, reward 0) up to it."""
     out = []
     for t in trajs:
         steps = min(len(t.acts), horizon)
         pad = horizon - steps
-        obs = np.concatenate([t.obs[:steps + 1], np.repeat(t.obs[steps:steps + 1], pad, axis=0)])
+        obs = np.concatenate([t.obs[: steps + 1], np.repeat(t.obs[steps : steps + 1], pad, axis=0)])
         acts = np.concatenate([t.acts[:steps], rng.integers(n_actions, size=pad)])
         rews = np.concatenate([t.rews[:steps], np.zeros(pad, np.float32)])
         infos = None if t.infos is None else np.array(list(t.infos[:steps]) + [{}] * pad, dtype=object)
@@ -429,19 +452,33 @@ def build_model(config: TrainConfig, venv: VecEnv) -> PPO:
     first = config.stages[0]
     arch = list(config.policy.net_arch)
     return PPO(
-        "MlpPolicy", venv, learning_rate=first.learning_rate, n_steps=first.n_steps, batch_size=first.batch_size,
-        n_epochs=first.n_epochs, gamma=first.gamma, gae_lambda=first.gae_lambda, clip_range=first.clip_range,
-        ent_coef=first.ent_coef, vf_coef=first.vf_coef, max_grad_norm=first.max_grad_norm,
+        "MlpPolicy",
+        venv,
+        learning_rate=first.learning_rate,
+        n_steps=first.n_steps,
+        batch_size=first.batch_size,
+        n_epochs=first.n_epochs,
+        gamma=first.gamma,
+        gae_lambda=first.gae_lambda,
+        clip_range=first.clip_range,
+        ent_coef=first.ent_coef,
+        vf_coef=first.vf_coef,
+        max_grad_norm=first.max_grad_norm,
         policy_kwargs={"net_arch": {"pi": arch, "vf": arch}, "activation_fn": ACTIVATIONS[config.policy.activation]},
-        seed=config.seed, device="cpu", verbose=0,
+        seed=config.seed,
+        device="cpu",
+        verbose=0,
     )
 
 
-def build_discriminator(config: TrainConfig, observation_space: gymnasium.Space,
-                        action_space: gymnasium.Space) -> BasicRewardNet:
+def build_discriminator(
+    config: TrainConfig, observation_space: gymnasium.Space, action_space: gymnasium.Space
+) -> BasicRewardNet:
     """D(s, a) logits; GAIL pays the generator ``-log(1 - D)`` (preprint Eq. 8)."""
     return BasicRewardNet(
-        observation_space, action_space, hid_sizes=tuple(config.gail.reward_hidden_sizes),
+        observation_space,
+        action_space,
+        hid_sizes=tuple(config.gail.reward_hidden_sizes),
         normalize_input_layer=RunningNorm if config.gail.normalize_input else None,
     )
 
@@ -485,8 +522,14 @@ def apply_stage(model: PPO, stage: StageConfig) -> None:
     model.gae_lambda = stage.gae_lambda
     model.n_steps = stage.n_steps
     model.rollout_buffer = model.rollout_buffer_class(
-        stage.n_steps, model.observation_space, model.action_space, device=model.device,
-        gamma=stage.gamma, gae_lambda=stage.gae_lambda, n_envs=model.n_envs, **model.rollout_buffer_kwargs,
+        stage.n_steps,
+        model.observation_space,
+        model.action_space,
+        device=model.device,
+        gamma=stage.gamma,
+        gae_lambda=stage.gae_lambda,
+        n_envs=model.n_envs,
+        **model.rollout_buffer_kwargs,
     )
 
 
@@ -522,6 +565,7 @@ def probe_observations(config: TrainConfig, n: int = 32) -> np.ndarray:
 # Cloning stages, and the per-rollout monitor: curves, progress, probes
 # --------------------------------------------------------------------------------------------------
 
+
 class _ClonedSB3Policy:
     """An SB3 actor-critic policy as ``cloning.Clonable``: its action distribution's log-probabilities."""
 
@@ -545,8 +589,7 @@ def behaviour_clone(model: PPO, trajectories: Sequence[TrajectoryWithRew], stage
     """
     obs = th.as_tensor(np.concatenate([t.obs[:-1] for t in trajectories]), dtype=th.float32)
     acts = th.as_tensor(np.concatenate([t.acts for t in trajectories]), dtype=th.int64)
-    returns = th.as_tensor(np.concatenate([_discounted(t.rews, stage.gamma) for t in trajectories]),
-                           dtype=th.float32)
+    returns = th.as_tensor(np.concatenate([_discounted(t.rews, stage.gamma) for t in trajectories]), dtype=th.float32)
     policy = model.policy
 
     def critic_loss(batch: th.Tensor) -> th.Tensor:
@@ -554,14 +597,16 @@ def behaviour_clone(model: PPO, trajectories: Sequence[TrajectoryWithRew], stage
 
     settings = cloning.FitSettings(stage.n_epochs, stage.batch_size, stage.learning_rate, stage.max_grad_norm)
     policy.set_training_mode(True)
-    agreement = cloning.fit(_ClonedSB3Policy(policy), obs, None, acts, settings, th.Generator().manual_seed(seed),
-                            critic_loss)
+    agreement = cloning.fit(
+        _ClonedSB3Policy(policy), obs, None, acts, settings, th.Generator().manual_seed(seed), critic_loss
+    )
     policy.set_training_mode(False)
     return {"transitions": len(obs), "action_agreement": agreement}
 
 
-def dagger(model: PPO, data: list[TrajectoryWithRew], stage: StageConfig, config: TrainConfig, index: int,
-           progress: bool) -> tuple[list[TrajectoryWithRew], dict]:
+def dagger(
+    model: PPO, data: list[TrajectoryWithRew], stage: StageConfig, config: TrainConfig, index: int, progress: bool
+) -> tuple[list[TrajectoryWithRew], dict]:
     """DAgger rounds (``cloning.dagger``): cloning alone trains on the expert's own states only; a
     clone's small mistakes lead it to states the expert never showed it, where its mistakes compound.
     Returns the grown data set and, per round, the clone's fit and the W+IV of the episodes it drove.
@@ -574,10 +619,17 @@ def dagger(model: PPO, data: list[TrajectoryWithRew], stage: StageConfig, config
 
     first_seed = config.expert.seed + config.expert.n_episodes + 10_000 * index
     data, rounds = cloning.dagger(
-        data, stage.dagger_rounds, stage.dagger_episodes, first_seed,
-        learner=lambda: LearnedPolicy(model, deterministic=True), record=record, aggregate=operator.add,
+        data,
+        stage.dagger_rounds,
+        stage.dagger_episodes,
+        first_seed,
+        learner=lambda: LearnedPolicy(model, deterministic=True),
+        record=record,
+        aggregate=operator.add,
         refit=lambda data, k: behaviour_clone(model, data, stage, config.seed + 1000 * index + k),
-        driven_service=lambda visited: summarize(visited)["mean_service"], progress=progress)
+        driven_service=lambda visited: summarize(visited)["mean_service"],
+        progress=progress,
+    )
     return data, {**rounds[-1], "rounds": rounds}
 
 
@@ -589,8 +641,19 @@ def _discounted(rewards: np.ndarray, gamma: float) -> np.ndarray:
     return out
 
 
-CURVE_FIELDS = ("stage", "algo", "timesteps", "episodes", "ep_reward", "ep_length", "mean_wait",
-                "mean_in_vehicle", "mean_service", "served", "learner_reward")
+CURVE_FIELDS = (
+    "stage",
+    "algo",
+    "timesteps",
+    "episodes",
+    "ep_reward",
+    "ep_length",
+    "mean_wait",
+    "mean_in_vehicle",
+    "mean_service",
+    "served",
+    "learner_reward",
+)
 # Episode env reward and length, W+IV per passenger, and the reward the learner sees per step.
 CURVE_PANELS = ("ep_reward", "ep_length", "mean_service", "learner_reward")
 
@@ -604,8 +667,9 @@ class StageMonitor(BaseCallback):
     first update, it records the action probabilities on the probe observations.
     """
 
-    def __init__(self, stage_index: int, algo: str, curves: list[dict], probe: np.ndarray,
-                 on_rollout: Callable[[int], None]) -> None:
+    def __init__(
+        self, stage_index: int, algo: str, curves: list[dict], probe: np.ndarray, on_rollout: Callable[[int], None]
+    ) -> None:
         super().__init__()
         self.stage_index, self.algo, self.curves, self.probe = stage_index, algo, curves, probe
         self.on_rollout = on_rollout
@@ -635,8 +699,11 @@ class StageMonitor(BaseCallback):
             return float(np.mean(values)) if values else math.nan
 
         row = {
-            "stage": self.stage_index, "algo": self.algo, "timesteps": self.model.num_timesteps,
-            "episodes": len(self.episodes), "ep_reward": mean([e["r"] for e in self.episodes]),
+            "stage": self.stage_index,
+            "algo": self.algo,
+            "timesteps": self.model.num_timesteps,
+            "episodes": len(self.episodes),
+            "ep_reward": mean([e["r"] for e in self.episodes]),
             "ep_length": mean([e["l"] for e in self.episodes]),
             **{k: mean([m[k] for m in metrics]) for k in ("mean_wait", "mean_in_vehicle", "mean_service", "served")},
             "learner_reward": float(self.model.rollout_buffer.rewards.mean()),
@@ -672,8 +739,9 @@ def load_model(path: str | Path, venv: VecEnv | None = None) -> PPO:
     return load_ppo(path, venv.observation_space, venv.action_space)
 
 
-def check_model_spaces(model: PPO, observation_space: gymnasium.Space, action_space: gymnasium.Space,
-                       source: str) -> None:
+def check_model_spaces(
+    model: PPO, observation_space: gymnasium.Space, action_space: gymnasium.Space, source: str
+) -> None:
     """Raise ValueError unless ``model`` observes and acts like an env with these spaces (for a dict
     observation, its ``"observation"`` array)."""
     observation_space = observation_space_part(observation_space)
@@ -681,8 +749,10 @@ def check_model_spaces(model: PPO, observation_space: gymnasium.Space, action_sp
     model_size = int(np.prod(model.observation_space.shape))
     model_actions = int(getattr(model.action_space, "n", -1))
     if (model_size, model_actions) != (size, n_actions):
-        raise ValueError(f"{source} was trained for observations of size {model_size} and {model_actions} "
-                         f"actions, but this env has observations of size {size} and {n_actions} actions")
+        raise ValueError(
+            f"{source} was trained for observations of size {model_size} and {model_actions} "
+            f"actions, but this env has observations of size {size} and {n_actions} actions"
+        )
 
 
 def _resume_state(resume_from: Path, config: TrainConfig) -> tuple[int, list[dict]]:
@@ -706,31 +776,39 @@ def _resume_state(resume_from: Path, config: TrainConfig) -> tuple[int, list[dic
             raise ValueError(f"{resume_from} was trained with another `{key}`: {old[key]!r} != {new[key]!r}")
     for k in range(index + 1):
         if old["stages"][k] != new["stages"][k]:
-            raise ValueError(f"{resume_from}: stage {k} differs from this config's: {old['stages'][k]} "
-                             f"!= {new['stages'][k]}")
+            raise ValueError(
+                f"{resume_from}: stage {k} differs from this config's: {old['stages'][k]} != {new['stages'][k]}"
+            )
     return index, done
 
 
-def _resume(resume_from: Path, config: TrainConfig, clock: list[float]) -> tuple[int, list[dict], PPO, dict | None,
-                                                                              list[TrajectoryWithRew] | None]:
+def _resume(
+    resume_from: Path, config: TrainConfig, clock: list[float]
+) -> tuple[int, list[dict], PPO, dict | None, list[TrajectoryWithRew] | None]:
     """(first stage to run, completed-stage records, model, discriminator state, DAgger data set) of a
     resume from ``resume_from``; refuses one that would silently lose what the checkpoint carries."""
     last, completed = _resume_state(resume_from, config)
     model = load_model(resume_from, make_venv(config, clock, for_gail=False))
     disc_file = resume_from.with_name(resume_from.stem + "_discriminator.pt")
     if "discriminator" in completed[-1] and not disc_file.exists():
-        raise ValueError(f"{disc_file} is missing: {resume_from.name} was saved with a GAIL discriminator, and "
-                         "resuming without it would start a fresh one")
+        raise ValueError(
+            f"{disc_file} is missing: {resume_from.name} was saved with a GAIL discriminator, and "
+            "resuming without it would start a fresh one"
+        )
     disc_state = load_tensors(disc_file) if disc_file.exists() else None
-    aggregated = [resume_from.parent / f"{stage_name(k, config.stages[k])}_demonstrations.npz"
-                  for k in range(last + 1) if config.stages[k].algo == "dagger"]
+    aggregated = [
+        resume_from.parent / f"{stage_name(k, config.stages[k])}_demonstrations.npz"
+        for k in range(last + 1)
+        if config.stages[k].algo == "dagger"
+    ]
     # Resuming after a DAgger stage: its data set, not the first recording.
     dagger_data = demos.load_demonstrations(aggregated[-1], config.env)[0] if aggregated else None
     return last + 1, completed, model, disc_state, dagger_data
 
 
-def _training_data(config: TrainConfig, run_dir: Path, dagger_data: list[TrajectoryWithRew] | None,
-                   n_actions: int) -> tuple[list[TrajectoryWithRew], list[TrajectoryWithRew]]:
+def _training_data(
+    config: TrainConfig, run_dir: Path, dagger_data: list[TrajectoryWithRew] | None, n_actions: int
+) -> tuple[list[TrajectoryWithRew], list[TrajectoryWithRew]]:
     """(the demonstrations BC and DAgger stages fit, those GAIL's discriminator sees: padded to the
     horizon with ``gail.fixed_horizon``)."""
     expert = expert_demonstrations(config, run_dir) if dagger_data is None else dagger_data
@@ -765,8 +843,9 @@ class _Run:
     gail_expert: list[TrajectoryWithRew] | None = None  # what GAIL's discriminator sees
 
 
-def train(config: TrainConfig | str | Path, run_dir: str | Path, resume_from: str | Path | None = None,
-          progress: bool = True) -> Path:
+def train(
+    config: TrainConfig | str | Path, run_dir: str | Path, resume_from: str | Path | None = None, progress: bool = True
+) -> Path:
     """Run the stages of ``config`` in order; returns the path of ``run_dir/ppo_final.zip``.
 
     ``resume_from``: a ``stage_{k}_{algo}.zip`` of an earlier run of the same config (possibly in
@@ -776,8 +855,10 @@ def train(config: TrainConfig | str | Path, run_dir: str | Path, resume_from: st
         config = TrainConfig.from_yaml(config)
     run_dir = Path(run_dir)
     if resume_from is None and (run_dir / "progress.json").exists():
-        raise ValueError(f"{run_dir} already holds a run (progress.json); resume it with resume_from="
-                         f"{run_dir}/stage_{{k}}_{{algo}}.zip or choose another run_dir")
+        raise ValueError(
+            f"{run_dir} already holds a run (progress.json); resume it with resume_from="
+            f"{run_dir}/stage_{{k}}_{{algo}}.zip or choose another run_dir"
+        )
     th.set_num_threads(config.torch_threads)
     run = _start_run(config, run_dir, None if resume_from is None else Path(resume_from))
     _add_discriminator(run)
@@ -803,8 +884,18 @@ def _start_run(config: TrainConfig, run_dir: Path, resume_from: Path | None) -> 
     clock = [0.0]
     if resume_from is not None:
         start, completed, model, disc_state, dagger_data = _resume(resume_from, config, clock)
-        run = _Run(config, run_dir, model, probe, start, completed, clock=clock, disc_state=disc_state,
-                   expert=dagger_data, curves=_previous_curves(resume_from.parent / "curves.csv", start - 1))
+        run = _Run(
+            config,
+            run_dir,
+            model,
+            probe,
+            start,
+            completed,
+            clock=clock,
+            disc_state=disc_state,
+            expert=dagger_data,
+            curves=_previous_curves(resume_from.parent / "curves.csv", start - 1),
+        )
     else:
         (run_dir / "curves.csv").unlink(missing_ok=True)
         run = _Run(config, run_dir, build_model(config, make_venv(config, clock, for_gail=False)), probe, clock=clock)
@@ -851,11 +942,17 @@ def _learning_stage(run: _Run, index: int, progress: bool) -> dict:
     checkpoint = run.run_dir / f"{name}.zip"
     model.save(checkpoint)
     record = {
-        "index": index, "algo": stage.algo, "checkpoint": checkpoint.name,
-        "timesteps": model.num_timesteps - steps_before, "total_timesteps": model.num_timesteps,
-        "rollouts": monitor.rollouts, "steps_per_rollout": sorted(set(monitor.rollout_steps)),
-        "wall_s": time.perf_counter() - wall_before, "env_s": run.clock[0] - env_before,
-        "requested": stage.as_dict(), "effective": effective_hyperparameters(model),
+        "index": index,
+        "algo": stage.algo,
+        "checkpoint": checkpoint.name,
+        "timesteps": model.num_timesteps - steps_before,
+        "total_timesteps": model.num_timesteps,
+        "rollouts": monitor.rollouts,
+        "steps_per_rollout": sorted(set(monitor.rollout_steps)),
+        "wall_s": time.perf_counter() - wall_before,
+        "env_s": run.clock[0] - env_before,
+        "requested": stage.as_dict(),
+        "effective": effective_hyperparameters(model),
         "probe_before_first_update": monitor.probe_before_first_update.tolist(),
         "probe_end": action_probabilities(model, run.probe).tolist(),
     }
@@ -868,10 +965,15 @@ def _learning_stage(run: _Run, index: int, progress: bool) -> dict:
 def _gail_stage(run: _Run, index: int, venv: VecEnv, monitor: StageMonitor, tb_dir: Path, timesteps: int) -> None:
     config = run.config
     trainer = GAIL(
-        demonstrations=run.gail_expert, demo_batch_size=config.gail.demo_batch_size, venv=venv,
-        gen_algo=run.model, reward_net=run.reward_net, n_disc_updates_per_round=config.gail.n_disc_updates_per_round,
+        demonstrations=run.gail_expert,
+        demo_batch_size=config.gail.demo_batch_size,
+        venv=venv,
+        gen_algo=run.model,
+        reward_net=run.reward_net,
+        n_disc_updates_per_round=config.gail.n_disc_updates_per_round,
         disc_opt_kwargs={"lr": config.gail.disc_learning_rate},
-        allow_variable_horizon=not config.gail.fixed_horizon, log_dir=tb_dir,
+        allow_variable_horizon=not config.gail.fixed_horizon,
+        log_dir=tb_dir,
         custom_logger=imitation_logger.configure(tb_dir, ["tensorboard", "csv"]),
     )
     if run.disc_state is not None:
@@ -894,13 +996,22 @@ def _cloning_stage(run: _Run, index: int, progress: bool) -> dict:
         fit = behaviour_clone(model, run.expert, stage, config.seed + 1000 * index)
     else:
         run.expert, fit = dagger(model, run.expert, stage, config, index, progress)
-        demos.save_demonstrations(run.run_dir / f"{name}_demonstrations.npz", run.expert,
-                                  {"env": config.env, "expert": config.expert.policy, "dagger_stage": index})
+        demos.save_demonstrations(
+            run.run_dir / f"{name}_demonstrations.npz",
+            run.expert,
+            {"env": config.env, "expert": config.expert.policy, "dagger_stage": index},
+        )
     checkpoint = run.run_dir / f"{name}.zip"
     model.save(checkpoint)
-    return {"index": index, "algo": stage.algo, "checkpoint": checkpoint.name, **fit,
-            "wall_s": time.perf_counter() - wall_before, "requested": stage.as_dict(),
-            "probe_end": action_probabilities(model, run.probe).tolist()}
+    return {
+        "index": index,
+        "algo": stage.algo,
+        "checkpoint": checkpoint.name,
+        **fit,
+        "wall_s": time.perf_counter() - wall_before,
+        "requested": stage.as_dict(),
+        "probe_end": action_probabilities(model, run.probe).tolist(),
+    }
 
 
 def _progress_bar(enabled: bool, name: str, total: int):
@@ -957,10 +1068,15 @@ def evaluate(config: TrainConfig, model_path: str | Path) -> dict:
     """The trained policy, and the expert planner if there is one, on the same seeded episodes."""
     ev = config.eval
     policy = LearnedPolicy.load(model_path, deterministic=ev.deterministic)
-    result = {"seed": ev.seed, "n_episodes": ev.n_episodes,
-              "policy": summarize(demos.rollout_policy(config.env, policy, ev.n_episodes, ev.seed))}
+    result = {
+        "seed": ev.seed,
+        "n_episodes": ev.n_episodes,
+        "policy": summarize(demos.rollout_policy(config.env, policy, ev.n_episodes, ev.seed)),
+    }
     if config.expert is not None:
         expert = make_expert(config.expert.policy)
-        result["expert"] = {"name": config.expert.policy,
-                            **summarize(demos.rollout_policy(config.env, expert, ev.n_episodes, ev.seed))}
+        result["expert"] = {
+            "name": config.expert.policy,
+            **summarize(demos.rollout_policy(config.env, expert, ev.n_episodes, ev.seed)),
+        }
     return result

@@ -87,11 +87,21 @@ def train_ippo(config: IPPOConfig, run_dir: str | Path, progress: bool = True) -
     # env copies directly.
     set_random_seed(config.seed)
     vec.venv.reset(seed=config.seed)
-    model = PPO("MlpPolicy", vec, learning_rate=config.learning_rate, n_steps=config.n_steps,
-                batch_size=config.batch_size, n_epochs=config.n_epochs, gamma=config.gamma,
-                gae_lambda=config.gae_lambda, clip_range=config.clip_range, ent_coef=config.ent_coef,
-                policy_kwargs={"net_arch": list(config.hidden_sizes)}, tensorboard_log=str(run_dir / "tb"),
-                verbose=0)
+    model = PPO(
+        "MlpPolicy",
+        vec,
+        learning_rate=config.learning_rate,
+        n_steps=config.n_steps,
+        batch_size=config.batch_size,
+        n_epochs=config.n_epochs,
+        gamma=config.gamma,
+        gae_lambda=config.gae_lambda,
+        clip_range=config.clip_range,
+        ent_coef=config.ent_coef,
+        policy_kwargs={"net_arch": list(config.hidden_sizes)},
+        tensorboard_log=str(run_dir / "tb"),
+        verbose=0,
+    )
     model.learn(total_timesteps=config.total_timesteps, progress_bar=progress, tb_log_name="ippo")
     path = run_dir / "ippo_final.zip"
     model.save(path)

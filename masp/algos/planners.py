@@ -38,9 +38,15 @@ def _rolling(solver: str) -> Callable[..., Policy]:
         from . import replan
 
         # A step budget keeps re-plans reproducible; time_limit_s is an optional cap that breaks that when it binds.
-        solve = replan.exact_replanner() if solver == "exact" else replan.ortools_replanner(
-            lns_iterations=lns_iterations or replan.REPLAN_LNS_ITERATIONS, time_limit_s=time_limit_s)
+        solve = (
+            replan.exact_replanner()
+            if solver == "exact"
+            else replan.ortools_replanner(
+                lns_iterations=lns_iterations or replan.REPLAN_LNS_ITERATIONS, time_limit_s=time_limit_s
+            )
+        )
         return RollingHorizonPolicy(solve, f"rolling_{solver}", every_step=markov)
+
     return make
 
 

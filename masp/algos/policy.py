@@ -20,8 +20,10 @@ class GuidedPolicy:
 
     def reset(self, env: ShuttleParallelEnv, seed: int | None = None) -> None:
         if env.config.guidance == "off":
-            raise ValueError("the guided policy follows the env's guidance, which this env switches off "
-                             "(guidance='off'); give it an env with guidance='paper'")
+            raise ValueError(
+                "the guided policy follows the env's guidance, which this env switches off "
+                "(guidance='off'); give it an env with guidance='paper'"
+            )
         self.env = env
 
     def act(self, observations: dict, infos: dict) -> dict[str, int]:

@@ -57,8 +57,13 @@ class LabellingPolicy:
     seed (so episodes can be recorded in any order, by any worker).
     """
 
-    def __init__(self, labeller: Policy, executor: Policy | None = None, noise: float = 0.0,
-                 rng: np.random.Generator | None = None) -> None:
+    def __init__(
+        self,
+        labeller: Policy,
+        executor: Policy | None = None,
+        noise: float = 0.0,
+        rng: np.random.Generator | None = None,
+    ) -> None:
         if not 0.0 <= noise < 1.0:
             raise ValueError(f"noise must be in [0, 1), got {noise!r}")
         self.labeller, self.executor, self.noise, self.shared_rng = labeller, executor, noise, rng
@@ -82,8 +87,16 @@ class LabellingPolicy:
         return action
 
 
-def record_fleet(env_kwargs: dict, policy: Policy | str, n_episodes: int, seed: int, noise: float = 0.0,
-                 executor: Policy | None = None, workers: int = 1, progress: bool = False) -> dict[str, np.ndarray]:
+def record_fleet(
+    env_kwargs: dict,
+    policy: Policy | str,
+    n_episodes: int,
+    seed: int,
+    noise: float = 0.0,
+    executor: Policy | None = None,
+    workers: int = 1,
+    progress: bool = False,
+) -> dict[str, np.ndarray]:
     """Every shuttle's observation, action mask and ``policy``'s action at every step of ``n_episodes``
     episodes of ``ShuttleParallelEnv(**env_kwargs)`` (any fleet size), for cloning a shared actor.
 
@@ -97,8 +110,13 @@ def record_fleet(env_kwargs: dict, policy: Policy | str, n_episodes: int, seed: 
         raise ValueError(f"workers must be an integer >= 1, got {workers!r}")
     if workers > 1 and n_episodes > 1 and (not isinstance(policy, str) or executor is not None):
         raise ValueError("record_fleet with workers > 1 needs the expert by name and no executor")
-    bar = tqdm(total=n_episodes, desc=f"record {policy if isinstance(policy, str) else 'episodes'}",
-               unit="episode", disable=not progress, leave=False)
+    bar = tqdm(
+        total=n_episodes,
+        desc=f"record {policy if isinstance(policy, str) else 'episodes'}",
+        unit="episode",
+        disable=not progress,
+        leave=False,
+    )
     if workers > 1 and n_episodes > 1:
         return _record_fleet_in_workers(env_kwargs, policy, n_episodes, seed, noise, workers, bar)
     driver = LabellingPolicy(make_expert(policy) if isinstance(policy, str) else policy, executor, noise)
@@ -109,8 +127,14 @@ def record_fleet(env_kwargs: dict, policy: Policy | str, n_episodes: int, seed: 
     def on_step(step: Step) -> None:
         agents = env.possible_agents
         obs_rows.append(np.stack([observation_array(step.observations[a]) for a in agents]))
-        mask_rows.append(np.stack([step.observations[a]["action_mask"] if isinstance(step.observations[a], dict)
-                                   else all_allowed for a in agents]))
+        mask_rows.append(
+            np.stack(
+                [
+                    step.observations[a]["action_mask"] if isinstance(step.observations[a], dict) else all_allowed
+                    for a in agents
+                ]
+            )
+        )
         action_rows.append([driver.labels[a] for a in agents])
 
     with bar:
@@ -118,12 +142,17 @@ def record_fleet(env_kwargs: dict, policy: Policy | str, n_episodes: int, seed: 
             result = play_episode(env, driver, seed + episode, on_step=on_step)
             services.append(result.infos[env.possible_agents[0]]["episode"]["metrics"]["mean_service"])
             bar.update()
-    return {"obs": np.stack(obs_rows).astype(np.float32), "masks": np.stack(mask_rows).astype(np.float32),
-            "actions": np.asarray(action_rows, np.int64), "mean_service": np.asarray(services, np.float64)}
+    return {
+        "obs": np.stack(obs_rows).astype(np.float32),
+        "masks": np.stack(mask_rows).astype(np.float32),
+        "actions": np.asarray(action_rows, np.int64),
+        "mean_service": np.asarray(services, np.float64),
+    }
 
 
-def _record_fleet_in_workers(env_kwargs: dict, expert: str, n_episodes: int, seed: int, noise: float, workers: int,
-                             bar) -> dict[str, np.ndarray]:
+def _record_fleet_in_workers(
+    env_kwargs: dict, expert: str, n_episodes: int, seed: int, noise: float, workers: int, bar
+) -> dict[str, np.ndarray]:
     from concurrent.futures import ProcessPoolExecutor
 
     # Small chunks, so the bar moves and the workers finish together.
@@ -132,8 +161,14 @@ def _record_fleet_in_workers(env_kwargs: dict, expert: str, n_episodes: int, see
     sizes = [end - first for first, end in chunks]
     parts = []
     with ProcessPoolExecutor(min(workers, len(chunks))) as pool, bar:
-        recorded = pool.map(record_fleet, [env_kwargs] * len(chunks), [expert] * len(chunks), sizes,
-                            [seed + first for first, _ in chunks], [noise] * len(chunks))
+        recorded = pool.map(
+            record_fleet,
+            [env_kwargs] * len(chunks),
+            [expert] * len(chunks),
+            sizes,
+            [seed + first for first, _ in chunks],
+            [noise] * len(chunks),
+        )
         for size, part in zip(sizes, recorded, strict=True):
             parts.append(part)
             bar.update(size)

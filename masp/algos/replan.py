@@ -38,8 +38,11 @@ def _present(world: EpisodeState) -> tuple[list[Passenger], list[GridRequest], l
 
 
 def _stops(passengers: list[Passenger], carrier: list[int | None], sequence) -> list[Stop]:
-    return [Stop(passengers[i], PICKUP if kind == "pickup" else DROPOFF) for i, kind in sequence
-            if not (kind == "pickup" and carrier[i] is not None)]
+    return [
+        Stop(passengers[i], PICKUP if kind == "pickup" else DROPOFF)
+        for i, kind in sequence
+        if not (kind == "pickup" and carrier[i] is not None)
+    ]
 
 
 def exact_replanner() -> Replanner:
@@ -58,8 +61,9 @@ def exact_replanner() -> Replanner:
     return solve
 
 
-def ortools_replanner(lns_iterations: int = REPLAN_LNS_ITERATIONS, time_limit_s: float | None = None,
-                      solution_limit: int | None = None) -> Replanner:
+def ortools_replanner(
+    lns_iterations: int = REPLAN_LNS_ITERATIONS, time_limit_s: float | None = None, solution_limit: int | None = None
+) -> Replanner:
     """Fleet re-planning with the OR-Tools DARP model (open routes, total service time).
 
     ``lns_iterations`` and ``solution_limit`` (solutions per OR-Tools search, which bounds each search on
@@ -70,15 +74,22 @@ def ortools_replanner(lns_iterations: int = REPLAN_LNS_ITERATIONS, time_limit_s:
     from .darp.grid import solve_grid_darp
     from .darp.solver import DarpSolverConfig
 
-    config = DarpSolverConfig(lns_iterations=lns_iterations, solution_limit=solution_limit,
-                              time_limit_s=time_limit_s, scale=1)
+    config = DarpSolverConfig(
+        lns_iterations=lns_iterations, solution_limit=solution_limit, time_limit_s=time_limit_s, scale=1
+    )
 
     def solve(world: EpisodeState, capacity: int) -> list[list[Stop]]:
         passengers, requests, carrier = _present(world)
         if not requests:
             return [[] for _ in world.shuttles]
-        solution = solve_grid_darp(requests, [s.cell for s in world.shuttles], capacity,
-                                   objective="service_time", open_routes=True, config=config)
+        solution = solve_grid_darp(
+            requests,
+            [s.cell for s in world.shuttles],
+            capacity,
+            objective="service_time",
+            open_routes=True,
+            config=config,
+        )
         return [_stops(passengers, carrier, sequence) for sequence in solution.sequences]
 
     return solve

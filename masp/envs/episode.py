@@ -53,9 +53,15 @@ class EpisodeResult:
         return next((info["episode"] for info in self.infos.values() if "episode" in info), None)
 
 
-def play_episode(env: Any, policy: Policy, seed: int | None = None, options: dict | None = None,
-                 on_step: Callable[[Step], None] | None = None, on_reset: Callable[[dict, dict], None] | None = None,
-                 max_steps: int | None = None) -> EpisodeResult:
+def play_episode(
+    env: Any,
+    policy: Policy,
+    seed: int | None = None,
+    options: dict | None = None,
+    on_step: Callable[[Step], None] | None = None,
+    on_reset: Callable[[dict, dict], None] | None = None,
+    max_steps: int | None = None,
+) -> EpisodeResult:
     """Reset ``env`` (``seed``, ``options``) and ``policy``, then step until every agent is done or
     ``max_steps`` steps were taken."""
     if max_steps is not None and (not isinstance(max_steps, int) or max_steps < 0):
@@ -69,8 +75,9 @@ def play_episode(env: Any, policy: Policy, seed: int | None = None, options: dic
         actions = policy.act(observations, infos)
         next_observations, rewards, terminations, truncations, next_infos = env.step(actions)
         if on_step is not None:
-            on_step(Step(t, observations, infos, actions, rewards, terminations, truncations, next_observations,
-                         next_infos))
+            on_step(
+                Step(t, observations, infos, actions, rewards, terminations, truncations, next_observations, next_infos)
+            )
         observations, infos = next_observations, next_infos
         t += 1
     return EpisodeResult(t, not env.agents, infos)

@@ -17,8 +17,10 @@ class ShuttleGymEnv(gymnasium.Env):
     the same array. The last step's info also carries ``episode`` (see ``metrics.episode_report``).
     """
 
-    metadata = {"render_modes": ShuttleParallelEnv.metadata["render_modes"],
-                "render_fps": ShuttleParallelEnv.metadata["render_fps"]}
+    metadata = {
+        "render_modes": ShuttleParallelEnv.metadata["render_modes"],
+        "render_fps": ShuttleParallelEnv.metadata["render_fps"],
+    }
 
     def __init__(self, render_mode: str | None = None, **kwargs: Any) -> None:
         if kwargs.get("n_shuttles", 1) != 1:

@@ -70,8 +70,11 @@ def _planner(name: str, options: dict) -> Policy:
 
 
 # methods whose argument is a trained model's file, with an example of it
-TAKES_PATH = {"policy": "runs/<run>/ppo_final.zip", "mappo": "runs/<run>/mappo_final.pt",
-              "ippo": "runs/<run>/ippo_final.zip"}
+TAKES_PATH = {
+    "policy": "runs/<run>/ppo_final.zip",
+    "mappo": "runs/<run>/mappo_final.pt",
+    "ippo": "runs/<run>/ippo_final.zip",
+}
 
 
 def _needs_path(name: str, options: dict, example: str) -> str:
@@ -130,8 +133,7 @@ ONLINE: dict[str, tuple[Callable[[dict], Policy], dict]] = {
 def _requests(passengers: list[Passenger], env_clock: bool) -> list[GridRequest]:
     # In the env a request made at t can board from t + 1; the published DARP lets it board at t.
     shift = 1 if env_clock else 0
-    return [GridRequest(p.origin, p.destination, p.request_time + shift, p.max_wait, p.max_ride)
-            for p in passengers]
+    return [GridRequest(p.origin, p.destination, p.request_time + shift, p.max_wait, p.max_ride) for p in passengers]
 
 
 def offline_darp(passengers: list[Passenger], config: ShuttleConfig, options: dict) -> OfflineSchedule:
@@ -142,15 +144,17 @@ def offline_darp(passengers: list[Passenger], config: ShuttleConfig, options: di
     requests = _requests(passengers, env_clock=False)
     # A step budget, so the same demand always gets the same tour (time_limit_s: an optional cap that
     # breaks that when it binds).
-    solver_config = DarpSolverConfig(lns_iterations=options.get("lns_iterations", GRID_CONFIG.lns_iterations),
-                                     solution_limit=options.get("solution_limit"),
-                                     time_limit_s=options.get("time_limit_s"), scale=1)
+    solver_config = DarpSolverConfig(
+        lns_iterations=options.get("lns_iterations", GRID_CONFIG.lns_iterations),
+        solution_limit=options.get("solution_limit"),
+        time_limit_s=options.get("time_limit_s"),
+        scale=1,
+    )
     starts = [cell for cell, _ in config.shuttle_starts()]
     if config.n_shuttles == 1 and starts[0] == (5, 5) and config.capacity == 6:
         solution = paper_darp(requests, solver_config)
     else:
-        solution = solve_grid_darp(requests, starts, config.capacity, objective="distance",
-                                   config=solver_config)
+        solution = solve_grid_darp(requests, starts, config.capacity, objective="distance", config=solver_config)
     return OfflineSchedule(solution.pickup_time, solution.dropoff_time, solution.route_distance)
 
 
@@ -159,12 +163,21 @@ def offline_service(passengers: list[Passenger], config: ShuttleConfig, options:
     from masp.algos.darp.grid import SERVICE_LNS_ITERATIONS, solve_grid_darp
     from masp.algos.darp.solver import DarpSolverConfig
 
-    solver_config = DarpSolverConfig(lns_iterations=options.get("lns_iterations", SERVICE_LNS_ITERATIONS),
-                                     solution_limit=options.get("solution_limit"),
-                                     time_limit_s=options.get("time_limit_s"), scale=1)
+    solver_config = DarpSolverConfig(
+        lns_iterations=options.get("lns_iterations", SERVICE_LNS_ITERATIONS),
+        solution_limit=options.get("solution_limit"),
+        time_limit_s=options.get("time_limit_s"),
+        scale=1,
+    )
     starts = [cell for cell, _ in config.shuttle_starts()]
-    solution = solve_grid_darp(_requests(passengers, env_clock=True), starts, config.capacity,
-                               objective="service_time", open_routes=True, config=solver_config)
+    solution = solve_grid_darp(
+        _requests(passengers, env_clock=True),
+        starts,
+        config.capacity,
+        objective="service_time",
+        open_routes=True,
+        config=solver_config,
+    )
     return OfflineSchedule(solution.pickup_time, solution.dropoff_time, solution.route_distance)
 
 
@@ -176,8 +189,12 @@ def exact_bound(passengers: list[Passenger], config: ShuttleConfig, options: dic
     if config.n_shuttles != 1:
         raise ValueError("exact_bound solves single-shuttle instances only")
     start = config.shuttle_starts()[0][0]
-    solution = solve_exact(_requests(passengers, env_clock=True), start, config.capacity,
-                           objective=options.get("objective", "service_time"))
+    solution = solve_exact(
+        _requests(passengers, env_clock=True),
+        start,
+        config.capacity,
+        objective=options.get("objective", "service_time"),
+    )
     return OfflineSchedule(list(solution.pickup_times), list(solution.dropoff_times), solution.distance)
 
 
@@ -205,15 +222,25 @@ def schedule_metrics(passengers: list[Passenger], schedule: OfflineSchedule) -> 
     known = {"requests": n, "released": n, "ended_early": False}
     if schedule.pickup is None:
         nan = math.nan
-        return {**known, "served": 0, "mean_wait": nan, "mean_in_vehicle": nan, "mean_service": nan,
-                "end_time": nan, "distance": nan,
-                "cumulative_trip_distance": sum(p.trip_distance for p in passengers)}
+        return {
+            **known,
+            "served": 0,
+            "mean_wait": nan,
+            "mean_in_vehicle": nan,
+            "mean_service": nan,
+            "end_time": nan,
+            "distance": nan,
+            "cumulative_trip_distance": sum(p.trip_distance for p in passengers),
+        }
     waits = [pick - p.request_time for p, pick in zip(passengers, schedule.pickup)]
     rides = [drop - pick for pick, drop in zip(schedule.pickup, schedule.dropoff)]
     return {
-        **known, "served": n,
-        "mean_wait": sum(waits) / n, "mean_in_vehicle": sum(rides) / n,
+        **known,
+        "served": n,
+        "mean_wait": sum(waits) / n,
+        "mean_in_vehicle": sum(rides) / n,
         "mean_service": (sum(waits) + sum(rides)) / n,
-        "end_time": max(schedule.dropoff), "distance": schedule.distance,
+        "end_time": max(schedule.dropoff),
+        "distance": schedule.distance,
         "cumulative_trip_distance": sum(p.trip_distance for p in passengers),
     }

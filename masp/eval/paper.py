@@ -23,8 +23,10 @@ def paper_validation_episodes() -> list[Episode]:
     out = []
     for i, ep in enumerate(_logged()):
         passengers = sorted(ep["passengers"], key=lambda p: int(p["name"][1:]))  # P1..P6 generation order
-        scenario = tuple({"origin": p["origin"], "destination": p["destination"], "request_time": p["generate_step"]}
-                         for p in passengers)
+        scenario = tuple(
+            {"origin": p["origin"], "destination": p["destination"], "request_time": p["generate_step"]}
+            for p in passengers
+        )
         out.append(Episode(i, ep["table2_row"], scenario))
     return out
 
@@ -34,14 +36,18 @@ def paper_reference_table() -> pd.DataFrame:
     rows = []
     for ep in _logged():
         drl, darp, rerun = ep["paper_table2_DRL"], ep["paper_table2_DARP"], ep["rerun_offline_darp_committed_code"]
-        rows.append({
-            "row": ep["table2_row"],
-            "paper DRL W": drl["avg_wait"], "paper DRL IV": drl["avg_in_vehicle"],
-            "paper DRL end": drl["episode_end_time"],
-            "paper DARP W": darp["avg_wait"], "paper DARP IV": darp["avg_in_vehicle"],
-            "paper DARP end": darp["episode_end_time"],
-            "published DARP distance": rerun["route_distance"],
-        })
+        rows.append(
+            {
+                "row": ep["table2_row"],
+                "paper DRL W": drl["avg_wait"],
+                "paper DRL IV": drl["avg_in_vehicle"],
+                "paper DRL end": drl["episode_end_time"],
+                "paper DARP W": darp["avg_wait"],
+                "paper DARP IV": darp["avg_in_vehicle"],
+                "paper DARP end": darp["episode_end_time"],
+                "published DARP distance": rerun["route_distance"],
+            }
+        )
     return pd.DataFrame(rows)
 
 

@@ -22,6 +22,7 @@ def markdown_table(df: pd.DataFrame, floatfmt: str = ".2f") -> str:
         if isinstance(value, float):
             return "" if math.isnan(value) else format(value, floatfmt)
         return str(value)
+
     header = "| " + " | ".join(str(c) for c in df.columns) + " |"
     rule = "|" + "|".join("---" for _ in df.columns) + "|"
     body = ["| " + " | ".join(cell(v) for v in row) + " |" for row in df.itertuples(index=False)]
@@ -37,8 +38,9 @@ def _write_table(df: pd.DataFrame, out: Path, name: str, title: str, floatfmt: s
 
 def trip_distance(df: pd.DataFrame) -> pd.DataFrame:
     """Cumulative and mean passenger trip distance per episode (the same demand for every method)."""
-    per_episode = df.groupby("episode").agg(cumulative=("cumulative_trip_distance", "max"),
-                                            requests=("requests", "max"))
+    per_episode = df.groupby("episode").agg(
+        cumulative=("cumulative_trip_distance", "max"), requests=("requests", "max")
+    )
     per_episode["average"] = per_episode["cumulative"] / per_episode["requests"]
     return per_episode
 
@@ -60,30 +62,51 @@ def paper_tables(df: pd.DataFrame, method: str, baseline: str, out: Path) -> str
     table2 = table2.reset_index()
     table2["episode"] += 1
 
-    pct = pd.DataFrame({f"% diff {LABELS[m]}": 100 * paired_differences(df, method, baseline, m)["pct_diff"]
-                        for m in TIME_METRICS})
-    table3 = pct.join(trips[["cumulative", "average"]].rename(
-        columns={"cumulative": "cumulative trip distance", "average": "avg trip distance"})).reset_index()
+    pct = pd.DataFrame(
+        {f"% diff {LABELS[m]}": 100 * paired_differences(df, method, baseline, m)["pct_diff"] for m in TIME_METRICS}
+    )
+    table3 = pct.join(
+        trips[["cumulative", "average"]].rename(
+            columns={"cumulative": "cumulative trip distance", "average": "avg trip distance"}
+        )
+    ).reset_index()
     table3["episode"] += 1
 
     complete = df[~ended_early(df)]
-    table4 = pd.DataFrame([
-        {"method": name, "statistic": statistic, **values}
-        for name in df["method"].unique()
-        for statistic, values in _statistics({LABELS[m]: complete[complete["method"] == name][m].to_numpy(float)
-                                              for m in TIME_METRICS}).items()
-    ])
+    table4 = pd.DataFrame(
+        [
+            {"method": name, "statistic": statistic, **values}
+            for name in df["method"].unique()
+            for statistic, values in _statistics(
+                {LABELS[m]: complete[complete["method"] == name][m].to_numpy(float) for m in TIME_METRICS}
+            ).items()
+        ]
+    )
     numeric = table3.drop(columns=["episode", "avg trip distance"])
-    table5 = pd.DataFrame([{"statistic": statistic, **values} for statistic, values in
-                           _statistics({c: numeric[c].to_numpy(float) for c in numeric}).items()])
+    table5 = pd.DataFrame(
+        [
+            {"statistic": statistic, **values}
+            for statistic, values in _statistics({c: numeric[c].to_numpy(float) for c in numeric}).items()
+        ]
+    )
 
     texts = [
         _write_table(table2, out, "table2_episodes", f"Table 2: per-episode metrics, {method} vs {baseline}"),
-        _write_table(table3, out, "table3_pct_difference",
-                     f"Table 3: % difference ({method} - {baseline}) / {baseline}, and trip distance", ".1f"),
+        _write_table(
+            table3,
+            out,
+            "table3_pct_difference",
+            f"Table 3: % difference ({method} - {baseline}) / {baseline}, and trip distance",
+            ".1f",
+        ),
         _write_table(table4, out, "table4_statistics", "Table 4: mean, median, min and max per method"),
-        _write_table(table5, out, "table5_pct_difference_statistics",
-                     f"Table 5: statistics of the % differences against {baseline}", ".1f"),
+        _write_table(
+            table5,
+            out,
+            "table5_pct_difference_statistics",
+            f"Table 5: statistics of the % differences against {baseline}",
+            ".1f",
+        ),
     ]
     return "\n".join(texts)
 
@@ -160,8 +183,14 @@ def results_table(summary: dict) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def write_report(rows: list[dict], out: str | Path, *, baseline: str | None = None, subject: str | None = None,
-                 meta: dict | None = None) -> dict:
+def write_report(
+    rows: list[dict],
+    out: str | Path,
+    *,
+    baseline: str | None = None,
+    subject: str | None = None,
+    meta: dict | None = None,
+) -> dict:
     """Write everything into ``out``; returns the JSON summary. ``subject`` vs ``baseline`` fill the paper
     tables (defaults: the first method against the last). Writing into ``masp.outputs.replacing_folder``
     keeps a folder from ever holding parts of two runs."""
@@ -177,11 +206,20 @@ def write_report(rows: list[dict], out: str | Path, *, baseline: str | None = No
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     df.to_csv(out / "episodes.csv", index=False)
-    summary = {"meta": meta or {}, "methods": summarize(df), "baseline": baseline,
-               "paired": compare(df, baseline) if len(methods) > 1 else {}}
+    summary = {
+        "meta": meta or {},
+        "methods": summarize(df),
+        "baseline": baseline,
+        "paired": compare(df, baseline) if len(methods) > 1 else {},
+    }
     table = results_table(summary["methods"])
-    _write_table(table, out, "results", f"Mean over {df['episode'].nunique()} episodes (± = 95% CI half-width; "
-                 "episodes that ended before all their requests were released are counted apart)")
+    _write_table(
+        table,
+        out,
+        "results",
+        f"Mean over {df['episode'].nunique()} episodes (± = 95% CI half-width; "
+        "episodes that ended before all their requests were released are counted apart)",
+    )
     if subject != baseline:
         tables_md = paper_tables(df, subject, baseline, out)
         summary["figures"] = paper_figures(df, subject, baseline, out)

@@ -103,14 +103,29 @@ def run_chunk(spec: MethodSpec, env_kwargs: dict, episodes: list[Episode], same_
                 metrics["replan_fallbacks"], policy.fallbacks = policy.fallbacks, 0
         else:
             metrics = run_offline(env, OFFLINE[spec.name], spec.options, episode)
-        rows.append({"method": spec.title, "episode": episode.index, "seed": episode.seed, **metrics,
-                     "seconds": time.perf_counter() - start})
+        rows.append(
+            {
+                "method": spec.title,
+                "episode": episode.index,
+                "seed": episode.seed,
+                **metrics,
+                "seconds": time.perf_counter() - start,
+            }
+        )
     return rows
 
 
-def evaluate(methods: Sequence[str | MethodSpec], env_kwargs: dict, episodes: Sequence[Episode], *,
-             workers: int = 1, backend: str = "process", chunk_size: int = 25, same_env: bool = False,
-             progress: bool = True) -> list[dict]:
+def evaluate(
+    methods: Sequence[str | MethodSpec],
+    env_kwargs: dict,
+    episodes: Sequence[Episode],
+    *,
+    workers: int = 1,
+    backend: str = "process",
+    chunk_size: int = 25,
+    same_env: bool = False,
+    progress: bool = True,
+) -> list[dict]:
     """Rows of per-episode metrics for every method on every episode, ordered by method then episode.
 
     ``backend`` is "process" (a local process pool when ``workers > 1``) or "ray" (needs the
@@ -130,7 +145,7 @@ def evaluate(methods: Sequence[str | MethodSpec], env_kwargs: dict, episodes: Se
         raise ValueError(f"workers and chunk_size must be at least 1, got {workers} and {chunk_size}")
     for spec in specs:  # a bad env config, model file or method/env mismatch fails here, before any work
         check_method(spec, env_kwargs, episodes[0], same_env)
-    jobs = [(spec, episodes[i:i + chunk_size]) for spec in specs for i in range(0, len(episodes), chunk_size)]
+    jobs = [(spec, episodes[i : i + chunk_size]) for spec in specs for i in range(0, len(episodes), chunk_size)]
     rows: list[dict] = []
     with _progress(progress, total=len(specs) * len(episodes)) as advance:
         if backend == "ray":
@@ -184,8 +199,9 @@ class _progress:
             return lambda n: None
         from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn
 
-        self.bar = Progress("[progress.description]{task.description}", BarColumn(), MofNCompleteColumn(),
-                            TimeRemainingColumn())
+        self.bar = Progress(
+            "[progress.description]{task.description}", BarColumn(), MofNCompleteColumn(), TimeRemainingColumn()
+        )
         self.bar.start()
         task = self.bar.add_task("episodes", total=self.total)
         return lambda n: self.bar.advance(task, n)

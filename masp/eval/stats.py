@@ -9,8 +9,14 @@ import pandas as pd
 from scipy import stats
 
 TIME_METRICS = ("mean_wait", "mean_in_vehicle", "end_time", "mean_service")
-LABELS = {"mean_wait": "W", "mean_in_vehicle": "IV", "end_time": "end time", "mean_service": "W+IV",
-          "distance": "distance", "served": "served"}
+LABELS = {
+    "mean_wait": "W",
+    "mean_in_vehicle": "IV",
+    "end_time": "end time",
+    "mean_service": "W+IV",
+    "distance": "distance",
+    "served": "served",
+}
 
 
 def frame(rows: list[dict]) -> pd.DataFrame:
@@ -34,13 +40,27 @@ def describe(values: np.ndarray) -> dict:
     values = values[~np.isnan(values)]
     n = len(values)
     if n == 0:
-        return {"n": 0, "mean": math.nan, "median": math.nan, "min": math.nan, "max": math.nan,
-                "std": math.nan, "ci95": [math.nan, math.nan]}
+        return {
+            "n": 0,
+            "mean": math.nan,
+            "median": math.nan,
+            "min": math.nan,
+            "max": math.nan,
+            "std": math.nan,
+            "ci95": [math.nan, math.nan],
+        }
     mean = float(values.mean())
     std = float(values.std(ddof=1)) if n > 1 else 0.0
     half = float(stats.t.ppf(0.975, n - 1) * std / math.sqrt(n)) if n > 1 else 0.0
-    return {"n": n, "mean": mean, "median": float(np.median(values)), "min": float(values.min()),
-            "max": float(values.max()), "std": std, "ci95": [mean - half, mean + half]}
+    return {
+        "n": n,
+        "mean": mean,
+        "median": float(np.median(values)),
+        "min": float(values.min()),
+        "max": float(values.max()),
+        "std": std,
+        "ci95": [mean - half, mean + half],
+    }
 
 
 def summarize(df: pd.DataFrame, metrics=(*TIME_METRICS, "distance")) -> dict:

@@ -11,12 +11,24 @@ import importlib
 
 _HOME = {
     "check_routes": "check",
-    "ExactSolution": "exact", "InfeasibleError": "exact", "solve_exact": "exact",
-    "GridDarpSolution": "grid", "paper_darp": "grid", "solve_grid_darp": "grid",
-    "DarpInstance": "instance", "read_instance": "instance",
-    "Cell": "requests", "GridRequest": "requests", "manhattan": "requests",
-    "DarpProblem": "solver", "DarpSolution": "solver", "DarpSolveError": "solver", "DarpSolverConfig": "solver",
-    "problem_from_instance": "solver", "solve_darp": "solver", "solve_instance": "solver",
+    "ExactSolution": "exact",
+    "InfeasibleError": "exact",
+    "solve_exact": "exact",
+    "GridDarpSolution": "grid",
+    "paper_darp": "grid",
+    "solve_grid_darp": "grid",
+    "DarpInstance": "instance",
+    "read_instance": "instance",
+    "Cell": "requests",
+    "GridRequest": "requests",
+    "manhattan": "requests",
+    "DarpProblem": "solver",
+    "DarpSolution": "solver",
+    "DarpSolveError": "solver",
+    "DarpSolverConfig": "solver",
+    "problem_from_instance": "solver",
+    "solve_darp": "solver",
+    "solve_instance": "solver",
 }
 __all__ = sorted(_HOME)
 

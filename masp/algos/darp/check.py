@@ -99,17 +99,21 @@ def _forward_slack(instance: DarpInstance, path: Sequence[int], begin: np.ndarra
 def _as_routes(routes: object) -> list[list[int]]:
     """``routes`` as lists of int node ids, or a ValueError saying what shape or id is wrong."""
     if not _is_sequence(routes):
-        raise ValueError(f"routes must be a list of routes (one list of node ids per vehicle), "
-                         f"got {type(routes).__name__}")
+        raise ValueError(
+            f"routes must be a list of routes (one list of node ids per vehicle), got {type(routes).__name__}"
+        )
     checked = []
     for vehicle, route in enumerate(routes):
         if not _is_sequence(route):
-            raise ValueError(f"routes must be a list of routes (one list of node ids per vehicle), but entry "
-                             f"{vehicle} is {route!r} ({type(route).__name__}); wrap a single route as [route]")
+            raise ValueError(
+                f"routes must be a list of routes (one list of node ids per vehicle), but entry "
+                f"{vehicle} is {route!r} ({type(route).__name__}); wrap a single route as [route]"
+            )
         for node in route:
             if isinstance(node, bool) or not isinstance(node, int | np.integer):
-                raise ValueError(f"node id {node!r} on vehicle {vehicle} is a {type(node).__name__}, "
-                                 "expected an integer")
+                raise ValueError(
+                    f"node id {node!r} on vehicle {vehicle} is a {type(node).__name__}, expected an integer"
+                )
         checked.append([int(node) for node in route])
     return checked
 
@@ -126,8 +130,9 @@ def _check_assignment(instance: DarpInstance, routes: list[list[int]]) -> None:
     for vehicle, route in enumerate(routes):
         for position, node in enumerate(route):
             if not (instance.is_pickup(node) or instance.is_dropoff(node)):
-                raise ValueError(f"unknown node {node} on vehicle {vehicle} (pickups and drop-offs are "
-                                 f"1..{2 * instance.n_requests})")
+                raise ValueError(
+                    f"unknown node {node} on vehicle {vehicle} (pickups and drop-offs are 1..{2 * instance.n_requests})"
+                )
             if node in where:
                 raise ValueError(f"node {node} served twice (vehicles {where[node][0]} and {vehicle})")
             where[node] = (vehicle, position)
@@ -148,24 +153,30 @@ def _check_capacity(instance: DarpInstance, vehicle: int, path: list[int]) -> No
     over = np.flatnonzero(on_board > instance.capacity)
     if over.size:
         k = int(over[0])
-        raise ValueError(f"capacity exceeded on vehicle {vehicle} at node {path[k]}: load {on_board[k]} > "
-                         f"{instance.capacity}")
+        raise ValueError(
+            f"capacity exceeded on vehicle {vehicle} at node {path[k]}: load {on_board[k]} > {instance.capacity}"
+        )
 
 
 def _check_times(instance: DarpInstance, vehicle: int, path: list[int], begin: np.ndarray) -> None:
     for k, node in enumerate(path):
         if not instance.tw_start[node] - EPS <= begin[k] <= instance.tw_end[node] + EPS:
-            raise ValueError(f"time window violated on vehicle {vehicle} at node {node}: service starts at "
-                             f"{begin[k]:.6f}, window [{instance.tw_start[node]:g}, {instance.tw_end[node]:g}]")
+            raise ValueError(
+                f"time window violated on vehicle {vehicle} at node {node}: service starts at "
+                f"{begin[k]:.6f}, window [{instance.tw_start[node]:g}, {instance.tw_end[node]:g}]"
+            )
     position = {node: k for k, node in enumerate(path)}
     for node in path[1:-1]:
         if instance.is_pickup(node):
             dropoff = instance.dropoff(instance.request_of(node))
             ride = begin[position[dropoff]] - begin[position[node]] - instance.service_time[node]
             if ride > instance.max_ride_time + EPS:
-                raise ValueError(f"ride time exceeded on vehicle {vehicle} for request "
-                                 f"{instance.request_of(node) + 1}: {ride:.6f} > {instance.max_ride_time:g}")
+                raise ValueError(
+                    f"ride time exceeded on vehicle {vehicle} for request "
+                    f"{instance.request_of(node) + 1}: {ride:.6f} > {instance.max_ride_time:g}"
+                )
     duration = begin[-1] - begin[0]
     if duration > instance.max_route_duration + EPS:
-        raise ValueError(f"route duration exceeded on vehicle {vehicle}: {duration:.6f} > "
-                         f"{instance.max_route_duration:g}")
+        raise ValueError(
+            f"route duration exceeded on vehicle {vehicle}: {duration:.6f} > {instance.max_route_duration:g}"
+        )

@@ -140,8 +140,7 @@ def _validate(requests, start, capacity, objective, start_time) -> None:
         raise ValueError(f"start must be an (x, y) cell, got {start!r}")
     if len(requests) > MAX_REQUESTS:
         raise ValueError(
-            f"solve_exact handles at most {MAX_REQUESTS} requests (the state space grows like 3^n), "
-            f"got {len(requests)}"
+            f"solve_exact handles at most {MAX_REQUESTS} requests (the state space grows like 3^n), got {len(requests)}"
         )
     for i, request in enumerate(requests):
         if not isinstance(request, GridRequest):
@@ -168,9 +167,7 @@ class _Search:
         cells = [start] + [r.origin for r in requests] + [r.destination for r in requests]
         self.dist = [[manhattan(a, b) for b in cells] for a in cells]
         self.release = [r.release_time for r in requests]
-        self.latest_pickup = [
-            _UNBOUNDED if r.max_wait is None else r.release_time + r.max_wait for r in requests
-        ]
+        self.latest_pickup = [_UNBOUNDED if r.max_wait is None else r.release_time + r.max_wait for r in requests]
         self.max_ride = [r.max_ride for r in requests]
         self.track_deadlines = any(ride is not None for ride in self.max_ride)
         self.wait_limited = sum(1 << j for j, r in enumerate(requests) if r.max_wait is not None)
@@ -202,9 +199,7 @@ class _Search:
         for _ in range(2 * self.n):
             layer = self._extend(layer, bound)
             if not layer:
-                raise InfeasibleError(
-                    "no single-vehicle schedule meets all max_wait / max_ride constraints together"
-                )
+                raise InfeasibleError("no single-vehicle schedule meets all max_wait / max_ride constraints together")
         return self._best(layer)
 
     def _root(self) -> _Label:
@@ -236,9 +231,7 @@ class _Search:
             children = self._extend(layer, _UNBOUNDED)
             labels = ((state, label) for state, front in children.items() for label in front)
             layer = {}
-            for state, label in heapq.nsmallest(
-                BEAM_WIDTH, labels, key=lambda item: self._lower_bound(*item)
-            ):
+            for state, label in heapq.nsmallest(BEAM_WIDTH, labels, key=lambda item: self._lower_bound(*item)):
                 layer.setdefault(state, []).append(label)
         return min(
             (self._final_key(node, label)[0] for (_, _, node), front in layer.items() for label in front),
@@ -344,9 +337,7 @@ class _Search:
 
     def _best(self, layer: dict) -> ExactSolution:
         candidates = (
-            (self._final_key(node, label), label, node)
-            for (_, _, node), front in layer.items()
-            for label in front
+            (self._final_key(node, label), label, node) for (_, _, node), front in layer.items() for label in front
         )
         (value, _), label, node = min(candidates, key=lambda candidate: candidate[0])
         home = self._home_leg(node)

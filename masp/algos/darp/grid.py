@@ -127,8 +127,9 @@ def paper_darp(requests: Sequence[GridRequest], config: DarpSolverConfig | None 
     return solve_grid_darp(plain, [PAPER_DEPOT], PAPER_CAPACITY, horizon=horizon, config=config)
 
 
-def _grid_problem(requests: tuple[GridRequest, ...], starts: list[Cell], capacity: int, open_routes: bool,
-                  horizon: int | None) -> DarpProblem:
+def _grid_problem(
+    requests: tuple[GridRequest, ...], starts: list[Cell], capacity: int, open_routes: bool, horizon: int | None
+) -> DarpProblem:
     """Nodes: pickups 0..n-1, drop-offs n..2n-1, then one start node per vehicle."""
     n = len(requests)
     cells = [r.origin for r in requests] + [r.destination for r in requests] + starts
@@ -154,8 +155,7 @@ def _grid_problem(requests: tuple[GridRequest, ...], starts: list[Cell], capacit
     )
 
 
-def _distance(requests: tuple[GridRequest, ...], start: Cell, sequence: list[tuple[int, str]],
-              open_route: bool) -> int:
+def _distance(requests: tuple[GridRequest, ...], start: Cell, sequence: list[tuple[int, str]], open_route: bool) -> int:
     cells = [start] + [requests[r].origin if kind == "pickup" else requests[r].destination for r, kind in sequence]
     if not open_route and sequence:
         cells.append(start)

@@ -18,10 +18,22 @@ import numpy as np
 
 # What each field must hold; every value must also be finite (a nan ride limit would read as "no limit").
 _POSITIVE_INTEGER, _INTEGER, _NON_NEGATIVE, _NUMBER = "positive integer", "integer", "non-negative number", "number"
-_HEADER_FIELDS = {"vehicles": _POSITIVE_INTEGER, "requests": _POSITIVE_INTEGER, "max_route_duration": _NON_NEGATIVE,
-                  "capacity": _POSITIVE_INTEGER, "max_ride_time": _NON_NEGATIVE}
-_NODE_FIELDS = {"id": _INTEGER, "x": _NUMBER, "y": _NUMBER, "service_time": _NON_NEGATIVE, "load": _INTEGER,
-                "tw_start": _NUMBER, "tw_end": _NUMBER}
+_HEADER_FIELDS = {
+    "vehicles": _POSITIVE_INTEGER,
+    "requests": _POSITIVE_INTEGER,
+    "max_route_duration": _NON_NEGATIVE,
+    "capacity": _POSITIVE_INTEGER,
+    "max_ride_time": _NON_NEGATIVE,
+}
+_NODE_FIELDS = {
+    "id": _INTEGER,
+    "x": _NUMBER,
+    "y": _NUMBER,
+    "service_time": _NON_NEGATIVE,
+    "load": _INTEGER,
+    "tw_start": _NUMBER,
+    "tw_end": _NUMBER,
+}
 
 
 @dataclass(frozen=True, eq=False)
@@ -86,8 +98,10 @@ def read_instance(path: str | Path) -> DarpInstance:
         if rows[position, 0] != position:
             raise ValueError(f"{path}, line {number}: node id {rows[position, 0]:g}, expected {position}")
         if rows[position, 5] > rows[position, 6]:
-            raise ValueError(f"{path}, line {number}: time window [{rows[position, 5]:g}, {rows[position, 6]:g}] "
-                             "closes before it opens")
+            raise ValueError(
+                f"{path}, line {number}: time window [{rows[position, 5]:g}, {rows[position, 6]:g}] "
+                "closes before it opens"
+            )
     _check_loads(path, rows, n_requests, [number for number, _ in node_lines])
     coords = rows[:, 1:3].copy()
     return DarpInstance(
@@ -123,8 +137,9 @@ def _layout(path: Path, second_field: int, n_node_lines: int) -> tuple[int, bool
 def _parse_fields(path: Path, number: int, fields: list[str], kinds: dict[str, str]) -> list[float]:
     if len(fields) != len(kinds):
         raise ValueError(f"{path}, line {number}: {len(fields)} fields, expected {len(kinds)} ({' '.join(kinds)})")
-    return [_parse_value(path, number, name, kind, text) for (name, kind), text in zip(kinds.items(), fields,
-                                                                                       strict=True)]
+    return [
+        _parse_value(path, number, name, kind, text) for (name, kind), text in zip(kinds.items(), fields, strict=True)
+    ]
 
 
 def _parse_value(path: Path, number: int, name: str, kind: str, text: str) -> float:

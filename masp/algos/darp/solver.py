@@ -90,20 +90,32 @@ class DarpSolverConfig:
     seed: int = 0  # of the LNS's random choices
 
     def __post_init__(self) -> None:
-        validation.choice("darp.first_solution_strategy", self.first_solution_strategy,
-                          sorted(routing_enums_pb2.FirstSolutionStrategy.Value.keys()))
-        validation.choice("darp.local_search_metaheuristic", self.local_search_metaheuristic,
-                          sorted(routing_enums_pb2.LocalSearchMetaheuristic.Value.keys()))
+        validation.choice(
+            "darp.first_solution_strategy",
+            self.first_solution_strategy,
+            sorted(routing_enums_pb2.FirstSolutionStrategy.Value.keys()),
+        )
+        validation.choice(
+            "darp.local_search_metaheuristic",
+            self.local_search_metaheuristic,
+            sorted(routing_enums_pb2.LocalSearchMetaheuristic.Value.keys()),
+        )
         validation.number("darp.time_limit_s", self.time_limit_s, 0, open_low=True, optional=True)
         validation.integer("darp.lns_iterations", self.lns_iterations, 0)
         validation.integer("darp.scale", self.scale, 1)
         validation.choice("darp.objective", self.objective, OBJECTIVES)
         validation.integer("darp.solution_limit", self.solution_limit, 1, optional=True)
         validation.integer("darp.restarts", self.restarts, 1, len(self.first_solutions()))
-        if (not self.lns and self.local_search_metaheuristic not in SELF_ENDING_METAHEURISTICS
-                and self.solution_limit is None and self.time_limit_s is None):
-            raise ValueError(f"lns=False with {self.local_search_metaheuristic} searches forever: set solution_limit "
-                             "(deterministic) or time_limit_s")
+        if (
+            not self.lns
+            and self.local_search_metaheuristic not in SELF_ENDING_METAHEURISTICS
+            and self.solution_limit is None
+            and self.time_limit_s is None
+        ):
+            raise ValueError(
+                f"lns=False with {self.local_search_metaheuristic} searches forever: set solution_limit "
+                "(deterministic) or time_limit_s"
+            )
 
     def first_solutions(self) -> list[str]:
         """The configured first-solution strategy, then the rest of the portfolio."""
@@ -287,8 +299,7 @@ class _Clock:
 def _better(best: DarpSolution | None, candidate: DarpSolution) -> DarpSolution:
     """The better of two solutions: fewer dropped requests first, then the lower objective; ties go
     to the candidate, so that LNS may move across plateaus."""
-    if best is None or (len(candidate.dropped), candidate.objective_value) <= (
-            len(best.dropped), best.objective_value):
+    if best is None or (len(candidate.dropped), candidate.objective_value) <= (len(best.dropped), best.objective_value):
         return candidate
     return best
 
@@ -301,8 +312,9 @@ def _ruin_and_recreate(model: _RoutingModel, best: DarpSolution, clock: _Clock) 
     """Improve ``best`` by removing and re-inserting related requests, ``lns_iterations`` times (fewer if
     the safety-net time limit runs out)."""
     problem, routing, config = model.problem, model.routing, model.config
-    request_of = {node: r for r, pair in enumerate(zip(problem.pickups, problem.dropoffs, strict=True))
-                  for node in pair}
+    request_of = {
+        node: r for r, pair in enumerate(zip(problem.pickups, problem.dropoffs, strict=True)) for node in pair
+    }
     related = _relatedness(problem, model.bounds)
     fewest, most = min(LNS_REMOVED[0], problem.n_requests), LNS_REMOVED[1]
     most = max(fewest, min(most, problem.n_requests // 3))
@@ -313,8 +325,10 @@ def _ruin_and_recreate(model: _RoutingModel, best: DarpSolution, clock: _Clock) 
         if clock.expired():
             break
         removed = _related_requests(related, rng.randint(fewest, most), rng)
-        kept = [[model.manager.NodeToIndex(node) for node in route if request_of[node] not in removed]
-                for route in best.routes]
+        kept = [
+            [model.manager.NodeToIndex(node) for node in route if request_of[node] not in removed]
+            for route in best.routes
+        ]
         # Only the routes, not ReadAssignmentFromRoutes: that completes the other variables with a CP search
         # bounded by nothing but the time limit, which took up to 12 s on a six-request makespan problem.
         partial = routing.solver().Assignment()
@@ -332,9 +346,12 @@ def _relatedness(problem: DarpProblem, bounds: _Bounds) -> np.ndarray:
     pickups and between their drop-offs, plus how far apart their windows open and close."""
     pickups, dropoffs = np.array(problem.pickups), np.array(problem.dropoffs)
     transit, earliest, latest = bounds.transit, bounds.earliest, bounds.latest
-    return (transit[np.ix_(pickups, pickups)] + transit[np.ix_(dropoffs, dropoffs)]
-            + np.abs(earliest[pickups][:, None] - earliest[pickups][None, :])
-            + np.abs(latest[dropoffs][:, None] - latest[dropoffs][None, :]))
+    return (
+        transit[np.ix_(pickups, pickups)]
+        + transit[np.ix_(dropoffs, dropoffs)]
+        + np.abs(earliest[pickups][:, None] - earliest[pickups][None, :])
+        + np.abs(latest[dropoffs][:, None] - latest[dropoffs][None, :])
+    )
 
 
 def _related_requests(related: np.ndarray, count: int, rng: random.Random) -> set[int]:
@@ -421,7 +438,8 @@ class _RoutingModel:
         load = np.append(self.problem.load, 0) if self.sink is not None else self.problem.load
         demand = self.routing.RegisterUnaryTransitVector([int(q) for q in load])
         self.routing.AddDimensionWithVehicleCapacity(
-            demand, 0, [self.problem.capacity] * self.problem.n_vehicles, True, "load")
+            demand, 0, [self.problem.capacity] * self.problem.n_vehicles, True, "load"
+        )
 
     def _add_time(self) -> None:
         bounds, problem = self.bounds, self.problem
@@ -464,8 +482,11 @@ class _RoutingModel:
         # Dropping a request costs more than any complete solution, so drops only ever mean the
         # search found no way to insert it; they are reported, never hidden.
         time_terms = {"distance": 0, "service_time": problem.n_requests, "makespan": 1}[self.config.objective]
-        penalty = 1 + (self.n_nodes + problem.n_vehicles) * self.max_arc + (
-            time_terms * TIME_WEIGHT * int(self.bounds.latest.max()))
+        penalty = (
+            1
+            + (self.n_nodes + problem.n_vehicles) * self.max_arc
+            + (time_terms * TIME_WEIGHT * int(self.bounds.latest.max()))
+        )
         for pair, (pickup, dropoff) in enumerate(zip(problem.pickups, problem.dropoffs, strict=True)):
             p, d = self.manager.NodeToIndex(pickup), self.manager.NodeToIndex(dropoff)
             self.routing.AddPickupAndDelivery(p, d)
@@ -599,7 +620,8 @@ def _scaled_limit(values: np.ndarray, scale: int, cap: int) -> np.ndarray:
     """floor(values * scale), with infinity (no limit) mapped to ``cap``."""
     values = np.asarray(values, dtype=float)
     return np.where(np.isfinite(values), np.floor(np.where(np.isfinite(values), values, 0) * scale), cap).astype(
-        np.int64)
+        np.int64
+    )
 
 
 def _horizon(problem: DarpProblem) -> float:

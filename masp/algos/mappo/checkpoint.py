@@ -19,8 +19,18 @@ from ..checkpoints import CONVERT_HINT, PickledObjectsError, existing_file, load
 from .vec_env import EnvSpec
 
 CHECKPOINT_FORMAT, CHECKPOINT_VERSION = "masp-mappo", 2
-CHECKPOINT_KEYS = ("config", "spec", "actor", "critic", "actor_optimizer", "critic_optimizer", "value_normalizer",
-                    "rng", "counters", "history")
+CHECKPOINT_KEYS = (
+    "config",
+    "spec",
+    "actor",
+    "critic",
+    "actor_optimizer",
+    "critic_optimizer",
+    "value_normalizer",
+    "rng",
+    "counters",
+    "history",
+)
 
 
 def _plain(value: Any) -> Any:
@@ -30,9 +40,13 @@ def _plain(value: Any) -> Any:
 
 
 def write_checkpoint(path: str | Path, checkpoint: dict) -> None:
-    checkpoint = {**checkpoint, "format": CHECKPOINT_FORMAT, "version": CHECKPOINT_VERSION,
-                  "config": json.dumps(checkpoint["config"], default=_plain),
-                  "history": json.dumps(checkpoint["history"], default=_plain)}
+    checkpoint = {
+        **checkpoint,
+        "format": CHECKPOINT_FORMAT,
+        "version": CHECKPOINT_VERSION,
+        "config": json.dumps(checkpoint["config"], default=_plain),
+        "history": json.dumps(checkpoint["history"], default=_plain),
+    }
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     torch.save(checkpoint, path)
@@ -43,14 +57,20 @@ def read_checkpoint(path: str | Path) -> dict:
     try:
         checkpoint = load_tensors(existing_file(path, "checkpoint"))
     except PickledObjectsError as err:
-        raise ValueError(f"{err}. A MAPPO checkpoint of an older masp holds such objects: if you trust the "
-                         f"file, convert it with {CONVERT_HINT}") from None
+        raise ValueError(
+            f"{err}. A MAPPO checkpoint of an older masp holds such objects: if you trust the "
+            f"file, convert it with {CONVERT_HINT}"
+        ) from None
     if not isinstance(checkpoint, dict) or "format" not in checkpoint:
-        raise ValueError(f"{path}: not a MAPPO checkpoint of this masp (if it is an older masp's and you "
-                         f"trust it, convert it with {CONVERT_HINT})")
+        raise ValueError(
+            f"{path}: not a MAPPO checkpoint of this masp (if it is an older masp's and you "
+            f"trust it, convert it with {CONVERT_HINT})"
+        )
     if checkpoint["format"] != CHECKPOINT_FORMAT or checkpoint.get("version") != CHECKPOINT_VERSION:
-        raise ValueError(f"{path}: format {checkpoint['format']!r} version {checkpoint.get('version')!r}; "
-                         f"this code reads {CHECKPOINT_FORMAT!r} version {CHECKPOINT_VERSION}")
+        raise ValueError(
+            f"{path}: format {checkpoint['format']!r} version {checkpoint.get('version')!r}; "
+            f"this code reads {CHECKPOINT_FORMAT!r} version {CHECKPOINT_VERSION}"
+        )
     missing = [k for k in CHECKPOINT_KEYS if k not in checkpoint]
     if missing:
         raise ValueError(f"checkpoint {path} is damaged (no {', '.join(missing)})")
@@ -94,6 +114,8 @@ def _curve_records(curves: Path, n_updates: int) -> list[dict]:
     if not curves.exists():
         return []
     with open(curves, newline="") as handle:
-        records = [{k: int(v) if k in ("update", "global_step") else float(v) for k, v in row.items() if v != ""}
-                   for row in csv.DictReader(handle)]
+        records = [
+            {k: int(v) if k in ("update", "global_step") else float(v) for k, v in row.items() if v != ""}
+            for row in csv.DictReader(handle)
+        ]
     return [r for r in records if r.get("update", n_updates + 1) <= n_updates]

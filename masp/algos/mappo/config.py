@@ -72,16 +72,29 @@ class MAPPOConfig:
 
 def _check(config: MAPPOConfig) -> None:
     """Every field's check; an error names it as ``mappo.<field>`` (masp.validation's one shape)."""
+
     def where(name: str) -> str:
         return f"mappo.{name}"
 
-    for name, minimum in (("total_timesteps", 1), ("n_envs", 1), ("n_steps", 1), ("n_epochs", 1),
-                          ("n_minibatches", 1), ("critic_warmup_updates", 0), ("checkpoint_every", 0), ("seed", None)):
+    for name, minimum in (
+        ("total_timesteps", 1),
+        ("n_envs", 1),
+        ("n_steps", 1),
+        ("n_epochs", 1),
+        ("n_minibatches", 1),
+        ("critic_warmup_updates", 0),
+        ("checkpoint_every", 0),
+        ("seed", None),
+    ):
         validation.integer(where(name), getattr(config, name), minimum, numpy=True)
     for name in ("n_workers", "torch_threads"):
         validation.integer(where(name), getattr(config, name), 1, optional=True, numpy=True)
-    for name, choices in (("vectorization", ("sync", "subproc")), ("start_method", mp.get_all_start_methods()),
-                          ("activation", ("relu", "tanh")), ("critic_input", ("state", "agent_specific"))):
+    for name, choices in (
+        ("vectorization", ("sync", "subproc")),
+        ("start_method", mp.get_all_start_methods()),
+        ("activation", ("relu", "tanh")),
+        ("critic_input", ("state", "agent_specific")),
+    ):
         validation.choice(where(name), getattr(config, name), choices)
     for name in ("gamma", "gae_lambda"):
         validation.number(where(name), getattr(config, name), 0.0, 1.0)
@@ -91,8 +104,14 @@ def _check(config: MAPPOConfig) -> None:
         validation.number(where(name), getattr(config, name), 0.0)
     validation.number(where("huber_delta"), config.huber_delta, 0.0, open_low=True, optional=True)
     validation.widths(where("hidden_sizes"), config.hidden_sizes)
-    for name in ("clip_value_loss", "normalize_advantages", "value_normalization", "anneal_lr",
-                 "actor_agent_id", "progress_bar"):
+    for name in (
+        "clip_value_loss",
+        "normalize_advantages",
+        "value_normalization",
+        "anneal_lr",
+        "actor_agent_id",
+        "progress_bar",
+    ):
         validation.flag(where(name), getattr(config, name))
     try:
         torch.device(config.device)
@@ -102,5 +121,17 @@ def _check(config: MAPPOConfig) -> None:
 
 # Fields that change how a run is executed or how long it lasts, not what it computes: a checkpoint may
 # be resumed under different values of these.
-RUNTIME_FIELDS = frozenset({"total_timesteps", "vectorization", "n_workers", "start_method", "device",
-                            "torch_threads", "log_dir", "checkpoint_dir", "checkpoint_every", "progress_bar"})
+RUNTIME_FIELDS = frozenset(
+    {
+        "total_timesteps",
+        "vectorization",
+        "n_workers",
+        "start_method",
+        "device",
+        "torch_threads",
+        "log_dir",
+        "checkpoint_dir",
+        "checkpoint_every",
+        "progress_bar",
+    }
+)

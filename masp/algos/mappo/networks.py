@@ -98,4 +98,3 @@ class ValueNormalizer:
 
     def load_state_dict(self, state: dict) -> None:
         self.mean, self.var, self.count = state["mean"], state["var"], state["count"]
-

@@ -28,8 +28,14 @@ from .policy import MAPPOPolicy
 from .vec_env import EnvFn, SubprocParallelVecEnv, SyncParallelVecEnv, inspect_env
 
 
-def compute_gae(rewards: torch.Tensor, values: torch.Tensor, dones: torch.Tensor, last_values: torch.Tensor,
-                gamma: float, gae_lambda: float) -> torch.Tensor:
+def compute_gae(
+    rewards: torch.Tensor,
+    values: torch.Tensor,
+    dones: torch.Tensor,
+    last_values: torch.Tensor,
+    gamma: float,
+    gae_lambda: float,
+) -> torch.Tensor:
     """Generalised advantage estimates, time on axis 0.
 
     ``dones[t]`` says the episode ended with transition t (its reward already holds any truncation
@@ -96,8 +102,10 @@ class MAPPO:
             probe.close()
         batch = cfg.n_steps * cfg.n_envs * self.spec.n_agents
         if cfg.n_minibatches > batch:
-            raise ValueError(f"MAPPOConfig.n_minibatches ({cfg.n_minibatches}) exceeds the samples per "
-                             f"update (n_steps * n_envs * n_agents = {batch})")
+            raise ValueError(
+                f"MAPPOConfig.n_minibatches ({cfg.n_minibatches}) exceeds the samples per "
+                f"update (n_steps * n_envs * n_agents = {batch})"
+            )
         self.device = torch.device(cfg.device)
         if cfg.torch_threads is not None:
             torch.set_num_threads(cfg.torch_threads)
@@ -108,7 +116,8 @@ class MAPPO:
         self.rng = torch.Generator(device=self.device).manual_seed(cfg.seed)
         actor_in = self.spec.obs_dim + (self.spec.n_agents if cfg.actor_agent_id else 0)
         self.critic_dim = self.spec.state_dim + (
-            self.spec.n_agents + self.spec.obs_dim if cfg.critic_input == "agent_specific" else 0)
+            self.spec.n_agents + self.spec.obs_dim if cfg.critic_input == "agent_specific" else 0
+        )
         self.actor = Actor(actor_in, self.spec.n_actions, cfg.hidden_sizes, cfg.activation).to(self.device)
         self.critic = Critic(self.critic_dim, cfg.hidden_sizes, cfg.activation).to(self.device)
         # Separate optimisers as in the paper: each net has its own lr and gradient-norm budget.
@@ -160,8 +169,11 @@ class MAPPO:
             # Copy i starts from seed + i. Checkpoints hold no env state (it could only be restored by
             # unpickling), so after a resume, or close(), episodes restart at seeds derived from
             # (seed, update): reproducible, though not the episodes an uninterrupted run was in.
-            seeds = [cfg.seed + i for i in range(cfg.n_envs)] if self.n_updates == 0 else \
-                np.random.SeedSequence([cfg.seed, self.n_updates]).generate_state(cfg.n_envs).tolist()
+            seeds = (
+                [cfg.seed + i for i in range(cfg.n_envs)]
+                if self.n_updates == 0
+                else np.random.SeedSequence([cfg.seed, self.n_updates]).generate_state(cfg.n_envs).tolist()
+            )
             self._next = self.vec_env.reset(seeds)
 
     def close(self) -> None:
@@ -205,8 +217,9 @@ class MAPPO:
             # the state the episode was cut at is folded into the last reward. A termination has no future.
             cut = result.truncated & ~result.terminated
             if cut.any():
-                final_in = self._critic_input(self._tensor(result.final_states[cut]),
-                                              self._tensor(result.final_obs[cut]))
+                final_in = self._critic_input(
+                    self._tensor(result.final_states[cut]), self._tensor(result.final_obs[cut])
+                )
                 rewards[self._tensor(cut)] += cfg.gamma * self.value_normalizer.denormalize(self.critic(final_in))
             reward_buf[t] = rewards
             done_buf[t] = self._tensor(result.terminated | result.truncated)
@@ -224,9 +237,19 @@ class MAPPO:
         def flat(x: torch.Tensor) -> torch.Tensor:  # [steps, envs, agents, ...] -> [samples, ...]
             return x.reshape(steps * n_envs * n_agents, *x.shape[3:])
 
-        return Rollout(flat(self._actor_input(obs_buf)), flat(mask_buf), flat(critic_buf), flat(action_buf),
-                       flat(logp_buf), flat(values), flat(advantages), flat(advantages + values),
-                       reward_buf, done_buf, episodes)
+        return Rollout(
+            flat(self._actor_input(obs_buf)),
+            flat(mask_buf),
+            flat(critic_buf),
+            flat(action_buf),
+            flat(logp_buf),
+            flat(values),
+            flat(advantages),
+            flat(advantages + values),
+            reward_buf,
+            done_buf,
+            episodes,
+        )
 
     # ---- update ---------------------------------------------------------------------------------
 
@@ -261,10 +284,13 @@ class MAPPO:
                 policy_loss = -torch.min(ratio * adv, ratio.clamp(1 - cfg.clip_coef, 1 + cfg.clip_coef) * adv).mean()
                 actor_loss = policy_loss - cfg.ent_coef * entropy
                 if cfg.bc_coef:
-                    demo = torch.randint(len(self.demonstrations[2]), (len(idx),), generator=self.rng,
-                                         device=self.device)
-                    bc_loss = F.cross_entropy(self.actor(self.demonstrations[0][demo], self.demonstrations[1][demo]),
-                                              self.demonstrations[2][demo])
+                    demo = torch.randint(
+                        len(self.demonstrations[2]), (len(idx),), generator=self.rng, device=self.device
+                    )
+                    bc_loss = F.cross_entropy(
+                        self.actor(self.demonstrations[0][demo], self.demonstrations[1][demo]),
+                        self.demonstrations[2][demo],
+                    )
                     actor_loss = actor_loss + cfg.bc_coef * bc_loss
                     sums["bc_loss"] += bc_loss.item()
                 self.actor_optimizer.zero_grad()
@@ -276,8 +302,9 @@ class MAPPO:
                 values = self.critic(rollout.critic_inputs[idx])
                 value_loss = self._value_loss(values - targets[idx])
                 if cfg.clip_value_loss:
-                    clipped = old_values[idx] + (values - old_values[idx]).clamp(-cfg.value_clip_coef,
-                                                                                 cfg.value_clip_coef)
+                    clipped = old_values[idx] + (values - old_values[idx]).clamp(
+                        -cfg.value_clip_coef, cfg.value_clip_coef
+                    )
                     value_loss = torch.max(value_loss, self._value_loss(clipped - targets[idx]))
                 value_loss = value_loss.mean()
                 self.critic_optimizer.zero_grad()
@@ -296,12 +323,21 @@ class MAPPO:
                 n_batches += 1
         stats = {key: value / n_batches for key, value in sums.items()}
         return_var = rollout.returns.var().item()
-        stats["explained_variance"] = float("nan") if return_var == 0 else \
-            1.0 - (rollout.returns - rollout.values).var().item() / return_var
+        stats["explained_variance"] = (
+            float("nan") if return_var == 0 else 1.0 - (rollout.returns - rollout.values).var().item() / return_var
+        )
         return stats
 
-    def clone(self, observations: np.ndarray, masks: np.ndarray, actions: np.ndarray, epochs: int,
-              batch_size: int, lr: float, anneal_lr: bool = False) -> float:
+    def clone(
+        self,
+        observations: np.ndarray,
+        masks: np.ndarray,
+        actions: np.ndarray,
+        epochs: int,
+        batch_size: int,
+        lr: float,
+        anneal_lr: bool = False,
+    ) -> float:
         """Behaviour cloning: fit the shared actor to an expert's actions by maximum likelihood.
 
         ``observations`` (steps, agents, obs_dim), ``masks`` (steps, agents, n_actions) and
@@ -315,8 +351,15 @@ class MAPPO:
         if not bool(mask.gather(1, target[:, None]).all()):
             raise ValueError("clone: some expert actions are forbidden by their action mask")
         self.demonstrations = (obs, mask, target)  # for the bc_coef loss
-        settings = cloning.FitSettings(epochs, batch_size, lr, self.config.max_grad_norm, anneal_lr=anneal_lr,
-                                       adam_eps=self.config.adam_eps, progress=self.config.progress_bar)
+        settings = cloning.FitSettings(
+            epochs,
+            batch_size,
+            lr,
+            self.config.max_grad_norm,
+            anneal_lr=anneal_lr,
+            adam_eps=self.config.adam_eps,
+            progress=self.config.progress_bar,
+        )
         return cloning.fit(_MaskedActor(self.actor), obs, mask, target, settings, self.rng)
 
     def agreement(self, observations: np.ndarray, masks: np.ndarray, actions: np.ndarray) -> float:
@@ -325,9 +368,11 @@ class MAPPO:
 
     def _demonstration_tensors(self, observations, masks, actions) -> tuple[torch.Tensor, ...]:
         """(steps, agents, ...) arrays as flat per-sample actor inputs, masks and targets."""
-        return (self._actor_input(self._tensor(np.asarray(observations, np.float32))).flatten(0, 1),
-                self._tensor(np.asarray(masks, bool)).flatten(0, 1),
-                self._tensor(np.asarray(actions, np.int64)).flatten())
+        return (
+            self._actor_input(self._tensor(np.asarray(observations, np.float32))).flatten(0, 1),
+            self._tensor(np.asarray(masks, bool)).flatten(0, 1),
+            self._tensor(np.asarray(actions, np.int64)).flatten(),
+        )
 
     def _agreement(self, obs: torch.Tensor, mask: torch.Tensor, target: torch.Tensor) -> float:
         return cloning.agreement(_MaskedActor(self.actor), obs, mask, target)
@@ -355,8 +400,13 @@ class MAPPO:
         end_update = math.ceil(total / self.steps_per_update)
         schedule_updates = math.ceil(cfg.total_timesteps / self.steps_per_update)
         writer = _summary_writer(cfg.log_dir)
-        bar = tqdm(total=end_update * self.steps_per_update, initial=self.global_step, unit="step",
-                   disable=not cfg.progress_bar, dynamic_ncols=True)
+        bar = tqdm(
+            total=end_update * self.steps_per_update,
+            initial=self.global_step,
+            unit="step",
+            disable=not cfg.progress_bar,
+            dynamic_ncols=True,
+        )
         try:
             while self.n_updates < end_update:
                 if cfg.anneal_lr:
@@ -409,18 +459,25 @@ class MAPPO:
     def save(self, path: str | Path) -> None:
         """Write networks, optimisers, value normaliser, counters, RNG and the update records, as tensors
         and plain containers only (``CHECKPOINT_FORMAT``), so that loading it cannot run code."""
-        write_checkpoint(path, {
-            "config": dataclasses.asdict(self.config),
-            "spec": dataclasses.asdict(self.spec),
-            "actor": self.actor.state_dict(),
-            "critic": self.critic.state_dict(),
-            "actor_optimizer": self.actor_optimizer.state_dict(),
-            "critic_optimizer": self.critic_optimizer.state_dict(),
-            "value_normalizer": self.value_normalizer.state_dict(),
-            "rng": self.rng.get_state(),
-            "counters": {"global_step": self.global_step, "n_updates": self.n_updates, "n_episodes": self.n_episodes},
-            "history": self.history,
-        })
+        write_checkpoint(
+            path,
+            {
+                "config": dataclasses.asdict(self.config),
+                "spec": dataclasses.asdict(self.spec),
+                "actor": self.actor.state_dict(),
+                "critic": self.critic.state_dict(),
+                "actor_optimizer": self.actor_optimizer.state_dict(),
+                "critic_optimizer": self.critic_optimizer.state_dict(),
+                "value_normalizer": self.value_normalizer.state_dict(),
+                "rng": self.rng.get_state(),
+                "counters": {
+                    "global_step": self.global_step,
+                    "n_updates": self.n_updates,
+                    "n_episodes": self.n_episodes,
+                },
+                "history": self.history,
+            },
+        )
 
     def load(self, path: str | Path) -> None:
         """Restore a checkpoint written by ``save``; the config must match except runtime fields. The env
@@ -428,11 +485,14 @@ class MAPPO:
         checkpoint = read_checkpoint(path)
         mine = dataclasses.asdict(self.config)
         theirs = checkpoint["config"]
-        differing = sorted(k for k in mine
-                           if k not in RUNTIME_FIELDS and _as_tuple(mine[k]) != _as_tuple(theirs.get(k)))
+        differing = sorted(
+            k for k in mine if k not in RUNTIME_FIELDS and _as_tuple(mine[k]) != _as_tuple(theirs.get(k))
+        )
         if differing:
-            raise ValueError(f"checkpoint {path} was trained with a different config: "
-                             + ", ".join(f"{k}={theirs.get(k)!r} (here {mine[k]!r})" for k in differing))
+            raise ValueError(
+                f"checkpoint {path} was trained with a different config: "
+                + ", ".join(f"{k}={theirs.get(k)!r} (here {mine[k]!r})" for k in differing)
+            )
         if checkpoint_spec(checkpoint, path) != self.spec:
             raise ValueError(f"checkpoint {path} was trained on a different environment: {checkpoint['spec']}")
         try:
@@ -444,7 +504,10 @@ class MAPPO:
             self.rng.set_state(checkpoint["rng"])
             counters = checkpoint["counters"]
             self.global_step, self.n_updates, self.n_episodes = (
-                int(counters["global_step"]), int(counters["n_updates"]), int(counters["n_episodes"]))
+                int(counters["global_step"]),
+                int(counters["n_updates"]),
+                int(counters["n_episodes"]),
+            )
         except (RuntimeError, KeyError, TypeError, ValueError) as err:
             raise ValueError(f"checkpoint {path} is damaged ({one_line(err)})") from None
         self.history = list(checkpoint["history"])

@@ -70,13 +70,19 @@ def inspect_env(env: Any) -> EnvSpec:
         masked[agent] = isinstance(space, spaces.Dict)
         if masked[agent]:
             if set(space.spaces) != {"observation", "action_mask"}:
-                raise ValueError(f"agent {agent!r}: dict observations must have exactly the keys "
-                                 f"'observation' and 'action_mask', got {sorted(space.spaces)}")
+                raise ValueError(
+                    f"agent {agent!r}: dict observations must have exactly the keys "
+                    f"'observation' and 'action_mask', got {sorted(space.spaces)}"
+                )
             mask_space = space["action_mask"]
-            if not isinstance(mask_space, (spaces.MultiBinary, spaces.Box)) or \
-                    int(np.prod(mask_space.shape)) != n_actions:
-                raise ValueError(f"agent {agent!r}: action_mask space {mask_space} must be MultiBinary or "
-                                 f"Box with {n_actions} entries, one per action")
+            if (
+                not isinstance(mask_space, (spaces.MultiBinary, spaces.Box))
+                or int(np.prod(mask_space.shape)) != n_actions
+            ):
+                raise ValueError(
+                    f"agent {agent!r}: action_mask space {mask_space} must be MultiBinary or "
+                    f"Box with {n_actions} entries, one per action"
+                )
             space = space["observation"]
         if not isinstance(space, spaces.Box):
             raise ValueError(f"agent {agent!r}: observation space must be a Box, got {space}")
@@ -88,8 +94,13 @@ def inspect_env(env: Any) -> EnvSpec:
 
     if not hasattr(env, "state_space") or not callable(getattr(env, "state", None)):
         raise ValueError("the centralized critic needs env.state() and env.state_space")
-    return EnvSpec(agents=agents, obs_dim=obs_dims[agents[0]], n_actions=n_actions,
-                   state_dim=int(np.prod(env.state_space.shape)), has_action_mask=masked[agents[0]])
+    return EnvSpec(
+        agents=agents,
+        obs_dim=obs_dims[agents[0]],
+        n_actions=n_actions,
+        state_dim=int(np.prod(env.state_space.shape)),
+        has_action_mask=masked[agents[0]],
+    )
 
 
 def read_observations(spec: EnvSpec, observations: dict, where: str) -> tuple[np.ndarray, np.ndarray]:
@@ -102,22 +113,24 @@ def read_observations(spec: EnvSpec, observations: dict, where: str) -> tuple[np
     mask = np.ones((spec.n_agents, spec.n_actions), dtype=bool)
     for k, agent in enumerate(spec.agents):
         if agent not in observations:
-            raise ValueError(f"{where}: no observation for agent {agent!r}; MAPPO needs every agent in "
-                             f"possible_agents present for the whole episode")
+            raise ValueError(
+                f"{where}: no observation for agent {agent!r}; MAPPO needs every agent in "
+                f"possible_agents present for the whole episode"
+            )
         value = observations[agent]
         if spec.has_action_mask:
             agent_mask = np.asarray(value["action_mask"]).reshape(-1)
             if agent_mask.size != spec.n_actions:
-                raise ValueError(f"{where}: action mask of agent {agent!r} has {agent_mask.size} entries, "
-                                 f"expected {spec.n_actions}")
+                raise ValueError(
+                    f"{where}: action mask of agent {agent!r} has {agent_mask.size} entries, expected {spec.n_actions}"
+                )
             mask[k] = agent_mask != 0
             if not mask[k].any():
                 raise ValueError(f"{where}: action mask of agent {agent!r} forbids every action")
             value = value["observation"]
         flat = np.asarray(value, dtype=np.float32).reshape(-1)
         if flat.size != spec.obs_dim:
-            raise ValueError(f"{where}: observation of agent {agent!r} has {flat.size} values, "
-                             f"expected {spec.obs_dim}")
+            raise ValueError(f"{where}: observation of agent {agent!r} has {flat.size} values, expected {spec.obs_dim}")
         obs[k] = flat
     return obs, mask
 
@@ -132,10 +145,11 @@ def _read_state(spec: EnvSpec, env: Any, where: str) -> np.ndarray:
 def _all_or_none(flags: dict, agents: Sequence[str], what: str, where: str) -> bool:
     values = [bool(flags.get(a, False)) for a in agents]
     if any(values) and not all(values):
-        raise ValueError(f"{where}: only some agents have {what} ({dict(zip(agents, values))}); "
-                         f"MAPPO needs all agents to end their episode together")
+        raise ValueError(
+            f"{where}: only some agents have {what} ({dict(zip(agents, values))}); "
+            f"MAPPO needs all agents to end their episode together"
+        )
     return values[0]
-
 
 
 @dataclass
@@ -154,8 +168,11 @@ class VecStep:
 
     @staticmethod
     def concat(parts: Sequence[VecStep]) -> VecStep:
-        arrays = {f.name: np.concatenate([getattr(p, f.name) for p in parts])
-                  for f in dataclasses.fields(VecStep) if f.name != "episodes"}
+        arrays = {
+            f.name: np.concatenate([getattr(p, f.name) for p in parts])
+            for f in dataclasses.fields(VecStep)
+            if f.name != "episodes"
+        }
         return VecStep(**arrays, episodes=[ep for p in parts for ep in p.episodes])
 
 
@@ -191,29 +208,48 @@ class SyncParallelVecEnv:
 
     def step(self, actions: np.ndarray) -> VecStep:
         agents = self.spec.agents
-        out = {name: [] for name in ("obs", "masks", "states", "rewards", "terminated", "truncated",
-                                     "final_obs", "final_states")}
+        out = {
+            name: []
+            for name in ("obs", "masks", "states", "rewards", "terminated", "truncated", "final_obs", "final_states")
+        }
         episodes = []
         for i, env in enumerate(self.envs):
             observations, rewards, terms, truncs, infos = env.step(
-                {a: int(actions[i, k]) for k, a in enumerate(agents)})
+                {a: int(actions[i, k]) for k, a in enumerate(agents)}
+            )
             self.ep_lengths[i] += 1
             where = self._where(i)
             reward = np.array([float(rewards[a]) for a in agents], dtype=np.float32)
             self.ep_returns[i] += reward
             terminated = _all_or_none(terms, agents, "terminated", where)
             truncated = _all_or_none(truncs, agents, "been truncated", where)
-            obs, mask = read_observations(self.spec, observations, where) if not (terminated or truncated) \
+            obs, mask = (
+                read_observations(self.spec, observations, where)
+                if not (terminated or truncated)
                 else _read_final_observations(self.spec, observations, where)
+            )
             state = _read_state(self.spec, env, where)
             final_obs, final_state = obs, state
             if terminated or truncated:
-                episodes.append({"env": self.first_index + i, "return": float(self.ep_returns[i].mean()),
-                                 "length": int(self.ep_lengths[i]), "metrics": _episode_metrics(infos, agents)})
+                episodes.append(
+                    {
+                        "env": self.first_index + i,
+                        "return": float(self.ep_returns[i].mean()),
+                        "length": int(self.ep_lengths[i]),
+                        "metrics": _episode_metrics(infos, agents),
+                    }
+                )
                 obs, mask, state = self._reset_one(i, None)  # unseeded: the env's own RNG carries on
-            for name, value in (("obs", obs), ("masks", mask), ("states", state), ("rewards", reward),
-                                ("terminated", terminated), ("truncated", truncated),
-                                ("final_obs", final_obs), ("final_states", final_state)):
+            for name, value in (
+                ("obs", obs),
+                ("masks", mask),
+                ("states", state),
+                ("rewards", reward),
+                ("terminated", terminated),
+                ("truncated", truncated),
+                ("final_obs", final_obs),
+                ("final_states", final_state),
+            ):
                 out[name].append(value)
         return VecStep(**{name: np.stack(values) for name, values in out.items()}, episodes=episodes)
 
@@ -280,8 +316,9 @@ class SubprocParallelVecEnv:
         self.conns, self.processes = [], []
         for indices in self.slices:
             parent, child = ctx.Pipe()
-            process = ctx.Process(target=_subproc_worker, args=(child, blob, len(indices), int(indices[0]), spec),
-                                  daemon=True)
+            process = ctx.Process(
+                target=_subproc_worker, args=(child, blob, len(indices), int(indices[0]), spec), daemon=True
+            )
             process.start()
             child.close()
             self.conns.append(parent)
@@ -314,4 +351,3 @@ class SubprocParallelVecEnv:
             process.join(timeout=5)
             if process.is_alive():
                 process.terminate()
-

@@ -179,12 +179,15 @@ class ShuttleConfig:
             if expected > MAX_EXPECTED_POISSON_REQUESTS:
                 raise ValueError(
                     f"poisson demand expects initial_requests + poisson_rate * poisson_horizon = {expected:g} "
-                    f"requests per episode, more than the {MAX_EXPECTED_POISSON_REQUESTS} allowed")
+                    f"requests per episode, more than the {MAX_EXPECTED_POISSON_REQUESTS} allowed"
+                )
         if self.demand == "scenario" and self.scenario is None:
             raise ValueError("demand='scenario' needs a scenario (a list of requests or a JSON file path)")
         if self.demand != "scenario" and self.scenario is not None:
-            raise ValueError(f"a scenario is given but demand={self.demand!r} would ignore it: "
-                             "use demand='scenario' (or leave demand out)")
+            raise ValueError(
+                f"a scenario is given but demand={self.demand!r} would ignore it: "
+                "use demand='scenario' (or leave demand out)"
+            )
 
     def _check_interface(self) -> None:
         for name in ("max_waiting_observed", "max_onboard_observed"):
@@ -196,15 +199,20 @@ class ShuttleConfig:
         _check_choice(self, "observation", OBSERVATIONS)
         _check_choice(self, "observation_frame", OBSERVATION_FRAMES)
         if self.observation != "full" and (self.observation_frame != "grid" or self.other_onboard_observed):
-            raise ValueError("observation_frame and other_onboard_observed need observation='full' "
-                             "(the paper's 11 floats have a fixed layout)")
+            raise ValueError(
+                "observation_frame and other_onboard_observed need observation='full' "
+                "(the paper's 11 floats have a fixed layout)"
+            )
         _check_choice(self, "action_mode", ACTION_MODES)
         if self.other_targets_observed and self.action_mode != "stop":
-            raise ValueError("other_targets_observed needs action_mode='stop' (only a stop action names where "
-                             "a shuttle is going)")
+            raise ValueError(
+                "other_targets_observed needs action_mode='stop' (only a stop action names where a shuttle is going)"
+            )
         if self.action_mode == "stop" and (self.observation != "full" or not self.stay_action):
-            raise ValueError("action_mode='stop' needs observation='full' (its actions name the listed stops) "
-                             "and stay_action=True (holding and arriving both stay)")
+            raise ValueError(
+                "action_mode='stop' needs observation='full' (its actions name the listed stops) "
+                "and stay_action=True (holding and arriving both stay)"
+            )
         _check_choice(self, "guidance", GUIDANCES)
         validation.choice("env.render_mode", self.render_mode, (None, "human", "rgb_array", "ansi"))
 

@@ -23,9 +23,9 @@ def generate_demand(config: ShuttleConfig, rng: np.random.Generator) -> list[Pas
         times = paper_request_times(config.initial_requests, config.request_interval, config.total_requests)
     elif config.demand == "poisson":
         per_step = rng.poisson(config.poisson_rate, size=config.poisson_horizon)
-        times = [0] * config.initial_requests + np.repeat(
-            np.arange(1, config.poisson_horizon + 1), per_step
-        ).tolist()[:MAX_REQUESTS - config.initial_requests]
+        times = [0] * config.initial_requests + np.repeat(np.arange(1, config.poisson_horizon + 1), per_step).tolist()[
+            : MAX_REQUESTS - config.initial_requests
+        ]
     else:
         return parse_scenario(config.scenario, config)
     passengers = []
@@ -75,8 +75,10 @@ def parse_scenario(requests: Sequence[dict] | None, config: ShuttleConfig) -> li
         if not isinstance(t, int) or isinstance(t, bool) or t < 0:
             raise ValueError(f"{where} request_time must be an integer >= 0, got {t!r}")
         if t >= config.max_cycles:
-            raise ValueError(f"{where} request_time {t} must be < max_cycles={config.max_cycles} "
-                             "(the episode ends before it could be served)")
+            raise ValueError(
+                f"{where} request_time {t} must be < max_cycles={config.max_cycles} "
+                "(the episode ends before it could be served)"
+            )
         limits = {}
         for key, default in (("max_wait", config.max_wait), ("max_ride", config.max_ride)):
             value = req.get(key, default)

@@ -92,8 +92,9 @@ def _remove_one_entry_each(waiting: list[Passenger], boarded: list[Passenger]) -
 def abandon(state: EpisodeState) -> None:
     """Waiting requests whose ``max_wait`` has run out leave unserved."""
     t = state.t
-    leaving = [p for p in state.waiting if p.status == WAITING and p.max_wait is not None
-               and t - p.request_time >= p.max_wait]
+    leaving = [
+        p for p in state.waiting if p.status == WAITING and p.max_wait is not None and t - p.request_time >= p.max_wait
+    ]
     for p in leaving:
         p.status = ABANDONED
     if leaving:

@@ -27,8 +27,12 @@ class ShuttleParallelEnv(ParallelEnv):
     explicit requests instead of the configured demand.
     """
 
-    metadata = {"name": "shuttle_v0", "render_modes": ["human", "rgb_array", "ansi"], "render_fps": 4,
-                "is_parallelizable": True}
+    metadata = {
+        "name": "shuttle_v0",
+        "render_modes": ["human", "rgb_array", "ansi"],
+        "render_fps": 4,
+        "is_parallelizable": True,
+    }
 
     def __init__(self, render_mode: str | None = None, max_cycles: int = 500, **kwargs: Any) -> None:
         self.config: ShuttleConfig = build_config(render_mode=render_mode, max_cycles=max_cycles, **kwargs)
@@ -136,15 +140,19 @@ class ShuttleParallelEnv(ParallelEnv):
             self._last_guidance = [s.guidance for s in state.shuttles]
             report = episode_report(state)
             # "r" and "l" follow the Gymnasium/SB3 episode-statistics convention, which SB3 logs.
-            infos = {a: {"episode": {"r": self._returns[i], "l": state.t, **report}}
-                     for i, a in enumerate(agents)}
+            infos = {a: {"episode": {"r": self._returns[i], "l": state.t, **report}} for i, a in enumerate(agents)}
             self.agents = []
         else:
             infos = {a: {} for a in agents}
         if self.render_mode == "human":
             self.render()
-        return (obs, dict(zip(agents, rewards)), dict.fromkeys(agents, terminated),
-                dict.fromkeys(agents, truncated), infos)
+        return (
+            obs,
+            dict(zip(agents, rewards)),
+            dict.fromkeys(agents, terminated),
+            dict.fromkeys(agents, truncated),
+            infos,
+        )
 
     def _validated(self, actions: dict) -> list[int]:
         if not isinstance(actions, dict):
@@ -179,17 +187,25 @@ class ShuttleParallelEnv(ParallelEnv):
         if cfg.observation == "paper":
             # Fresh guidance has just chosen the same targets the observation names: reuse them.
             reuse = cfg.guidance == "paper" and not cfg.quirks.guidance_from_previous_step
-            arrays = [np.array(observation.paper_observation(
-                s, state, cfg, (s.guidance.pickup_target, s.guidance.dropoff_target) if reuse else None),
-                np.float32) for s in state.shuttles]
+            arrays = [
+                np.array(
+                    observation.paper_observation(
+                        s, state, cfg, (s.guidance.pickup_target, s.guidance.dropoff_target) if reuse else None
+                    ),
+                    np.float32,
+                )
+                for s in state.shuttles
+            ]
         else:
             listed = observation.listed_waiting(state, cfg)
             arrays = list(observation.full_observations(state, cfg, listed))
             if cfg.action_mode == "stop":
                 self._stop_targets = observation.stop_targets(state, cfg, listed)
         if cfg.action_masks:
-            return {agent: {"observation": arr, "action_mask": mask}
-                    for agent, arr, mask in zip(self.possible_agents, arrays, self._masks())}
+            return {
+                agent: {"observation": arr, "action_mask": mask}
+                for agent, arr, mask in zip(self.possible_agents, arrays, self._masks())
+            }
         return dict(zip(self.possible_agents, arrays))
 
     def _masks(self) -> list[np.ndarray]:

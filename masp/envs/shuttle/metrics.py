@@ -25,13 +25,22 @@ from .types import ABANDONED, SERVED, UNRELEASED, EpisodeState, Passenger
 
 def passenger_record(p: Passenger) -> dict:
     record = {
-        "name": p.name, "origin": list(p.origin), "destination": list(p.destination),
-        "request_time": p.request_time, "pickup_time": p.pickup_time, "dropoff_time": p.dropoff_time,
-        "shuttle": p.shuttle, "status": p.status, "trip_distance": p.trip_distance,
+        "name": p.name,
+        "origin": list(p.origin),
+        "destination": list(p.destination),
+        "request_time": p.request_time,
+        "pickup_time": p.pickup_time,
+        "dropoff_time": p.dropoff_time,
+        "shuttle": p.shuttle,
+        "status": p.status,
+        "trip_distance": p.trip_distance,
     }
     if p.status == SERVED:
-        record.update(wait=p.pickup_time - p.request_time, in_vehicle=p.dropoff_time - p.pickup_time,
-                      service=p.dropoff_time - p.request_time)
+        record.update(
+            wait=p.pickup_time - p.request_time,
+            in_vehicle=p.dropoff_time - p.pickup_time,
+            service=p.dropoff_time - p.request_time,
+        )
     return record
 
 

@@ -32,10 +32,17 @@ STATE_FUTURE_FEATURES = 6  # present, steps until requested, origin x, y, destin
 def observation_size(config: ShuttleConfig) -> int:
     if config.observation == "paper":
         return PAPER_OBS_SIZE
-    return (OWN_FEATURES + ONBOARD_FEATURES * config.max_onboard_observed
-            + WAITING_FEATURES * config.max_waiting_observed
-            + (OTHER_FEATURES + OTHER_ONBOARD_FEATURES * config.other_onboard_observed
-               + OTHER_TARGET_FEATURES * config.other_targets_observed) * (config.n_shuttles - 1))
+    return (
+        OWN_FEATURES
+        + ONBOARD_FEATURES * config.max_onboard_observed
+        + WAITING_FEATURES * config.max_waiting_observed
+        + (
+            OTHER_FEATURES
+            + OTHER_ONBOARD_FEATURES * config.other_onboard_observed
+            + OTHER_TARGET_FEATURES * config.other_targets_observed
+        )
+        * (config.n_shuttles - 1)
+    )
 
 
 def observation_space(config: ShuttleConfig) -> spaces.Space:
@@ -48,9 +55,13 @@ def observation_space(config: ShuttleConfig) -> spaces.Space:
 
 def state_size(config: ShuttleConfig) -> int:
     n = config.n_shuttles
-    return (1 + STATE_SHUTTLE_FEATURES * n + STATE_WAITING_FEATURES * config.max_waiting_observed
-            + STATE_ONBOARD_FEATURES * config.max_onboard_observed * n
-            + STATE_FUTURE_FEATURES * config.state_future_requests)
+    return (
+        1
+        + STATE_SHUTTLE_FEATURES * n
+        + STATE_WAITING_FEATURES * config.max_waiting_observed
+        + STATE_ONBOARD_FEATURES * config.max_onboard_observed * n
+        + STATE_FUTURE_FEATURES * config.state_future_requests
+    )
 
 
 def state_space(config: ShuttleConfig) -> spaces.Box:
@@ -64,8 +75,12 @@ def _points_toward(shuttle: Shuttle, cell: tuple[int, int]) -> float:
     return float((h == 0 and y < ty) or (h == 2 and y > ty) or (h == 1 and x < tx) or (h == 3 and x > tx))
 
 
-def paper_observation(shuttle: Shuttle, state: EpisodeState, config: ShuttleConfig,
-                      targets: tuple[Passenger | None, Passenger | None] | None = None) -> list[float]:
+def paper_observation(
+    shuttle: Shuttle,
+    state: EpisodeState,
+    config: ShuttleConfig,
+    targets: tuple[Passenger | None, Passenger | None] | None = None,
+) -> list[float]:
     """The published 11 floats; "nearest" is by the guidance's cost, not by plain distance.
 
     ``targets`` may pass in (pickup, drop-off) targets already chosen for this cell and time.
@@ -87,8 +102,13 @@ def paper_observation(shuttle: Shuttle, state: EpisodeState, config: ShuttleConf
         _points_toward(shuttle, (dx, dy)) if td is not None else 0.0,
         (abs(x - px) + abs(y - py)) / span,
         (abs(x - dx) + abs(y - dy)) / span,
-        x / w, y / h, shuttle.heading / 3,
-        px / w, py / h, dx / w, dy / h,
+        x / w,
+        y / h,
+        shuttle.heading / 3,
+        px / w,
+        py / h,
+        dx / w,
+        dy / h,
     ]
 
 
@@ -116,8 +136,9 @@ def listed_waiting(state: EpisodeState, config: ShuttleConfig) -> tuple[list[Pas
     return waiting, np.argsort(dist, axis=1, kind="stable")[:, : config.max_waiting_observed]
 
 
-def full_observations(state: EpisodeState, config: ShuttleConfig,
-                      listed: tuple[list[Passenger], np.ndarray] | None = None) -> np.ndarray:
+def full_observations(
+    state: EpisodeState, config: ShuttleConfig, listed: tuple[list[Passenger], np.ndarray] | None = None
+) -> np.ndarray:
     """The "full" view of every shuttle at once, shape (n_shuttles, observation_size).
 
     In the "grid" frame offsets are (dx, dy) in grid axes and the shuttle's own block is its
@@ -168,7 +189,7 @@ def full_observations(state: EpisodeState, config: ShuttleConfig,
         block[:, 0] = 1.0
         block[:, 1:3] = offsets(deltas[None], [i])[0]
         block[:, 3] = rides
-        out[i, col:col + block.size] = block.reshape(-1)
+        out[i, col : col + block.size] = block.reshape(-1)
     col += ONBOARD_FEATURES * k_on
     k_wait = config.max_waiting_observed
     waiting, nearest = listed if listed is not None else listed_waiting(state, config)
@@ -184,13 +205,13 @@ def full_observations(state: EpisodeState, config: ShuttleConfig,
         block[:, :, 1:3] = offsets(deltas[rows, nearest])
         block[:, :, 3:5] = offsets(trips[nearest])
         block[:, :, 5] = waits[nearest]
-        out[:, col:col + k * WAITING_FEATURES] = block.reshape(n, -1)
+        out[:, col : col + k * WAITING_FEATURES] = block.reshape(n, -1)
     col += WAITING_FEATURES * k_wait
     if n > 1:
         loads = np.array([len(s.onboard) / config.capacity for s in state.shuttles], np.float32)
         others = (np.arange(n)[:, None] + np.arange(1, n)[None, :]) % n  # fixed order relative to the observer
         block = np.concatenate([offsets(pos[others] - pos[:, None, :]), loads[others][..., None]], axis=2)
-        out[:, col:col + block[0].size] = block.reshape(n, -1)
+        out[:, col : col + block[0].size] = block.reshape(n, -1)
         col += block[0].size
         k_other = config.other_onboard_observed
         if k_other:
@@ -203,7 +224,7 @@ def full_observations(state: EpisodeState, config: ShuttleConfig,
             rel = stops[others] - pos[:, None, None, :]  # (n, n-1, k, 2)
             rel = offsets(rel.reshape(n, -1, 2)).reshape(n, n - 1, k_other, 2) * present[others][..., None]
             block = np.concatenate([present[others][..., None], rel], axis=3).reshape(n, -1)
-            out[:, col:col + block.shape[1]] = block
+            out[:, col : col + block.shape[1]] = block
             col += block.shape[1]
         if config.other_targets_observed:
             # where each other shuttle is going: the stop its last action named (none before its first)
@@ -226,8 +247,14 @@ def global_state(state: EpisodeState, config: ShuttleConfig) -> np.ndarray:
         values += [s.x / w, s.y / h, *one_hot, len(s.onboard) / config.capacity]
     waiting = [p for p in state.waiting if p.status == WAITING][: config.max_waiting_observed]
     for p in waiting:
-        values += [1.0, p.origin[0] / w, p.origin[1] / h, p.destination[0] / w, p.destination[1] / h,
-                   min(1.0, (t - p.request_time) / horizon)]
+        values += [
+            1.0,
+            p.origin[0] / w,
+            p.origin[1] / h,
+            p.destination[0] / w,
+            p.destination[1] / h,
+            min(1.0, (t - p.request_time) / horizon),
+        ]
     values += [0.0] * (STATE_WAITING_FEATURES * (config.max_waiting_observed - len(waiting)))
     k_on = config.max_onboard_observed
     for s in state.shuttles:
@@ -235,16 +262,23 @@ def global_state(state: EpisodeState, config: ShuttleConfig) -> np.ndarray:
             values += [1.0, p.destination[0] / w, p.destination[1] / h, min(1.0, (t - p.pickup_time) / horizon)]
         values += [0.0] * (STATE_ONBOARD_FEATURES * (k_on - min(k_on, len(s.onboard))))
     k_future = config.state_future_requests
-    future = state.passengers[state.next_release: state.next_release + k_future]
+    future = state.passengers[state.next_release : state.next_release + k_future]
     for p in future:
-        values += [1.0, min(1.0, (p.request_time - t) / horizon), p.origin[0] / w, p.origin[1] / h,
-                   p.destination[0] / w, p.destination[1] / h]
+        values += [
+            1.0,
+            min(1.0, (p.request_time - t) / horizon),
+            p.origin[0] / w,
+            p.origin[1] / h,
+            p.destination[0] / w,
+            p.destination[1] / h,
+        ]
     values += [0.0] * (STATE_FUTURE_FEATURES * (k_future - len(future)))
     return np.array(values, np.float32)
 
 
-def stop_targets(state: EpisodeState, config: ShuttleConfig,
-                 listed: tuple[list[Passenger], np.ndarray] | None = None) -> list[list[Cell | None]]:
+def stop_targets(
+    state: EpisodeState, config: ShuttleConfig, listed: tuple[list[Passenger], np.ndarray] | None = None
+) -> list[list[Cell | None]]:
     """For each shuttle, the cell each of its actions drives to in ``action_mode="stop"``.
 
     Actions: hold (the shuttle's own cell), home (its start cell), then the drop-off of each onboard
@@ -258,8 +292,16 @@ def stop_targets(state: EpisodeState, config: ShuttleConfig,
     for shuttle, home in zip(state.shuttles, config.shuttle_starts()):
         drop_offs = [p.destination for p in listed_onboard(shuttle, config)]
         pickups = [waiting[j].origin for j in nearest[shuttle.index]] if len(shuttle.onboard) < config.capacity else []
-        out.append([shuttle.cell, home[0], *drop_offs, *[None] * (k_on - len(drop_offs)),
-                    *pickups, *[None] * (k_wait - len(pickups))])
+        out.append(
+            [
+                shuttle.cell,
+                home[0],
+                *drop_offs,
+                *[None] * (k_on - len(drop_offs)),
+                *pickups,
+                *[None] * (k_wait - len(pickups)),
+            ]
+        )
     return out
 
 

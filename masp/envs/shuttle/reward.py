@@ -36,13 +36,19 @@ def paper_event_reward(t: int, boarded: list[Passenger], alighted: list[Passenge
     return reward
 
 
-def step_rewards(state: EpisodeState, config: ShuttleConfig, boarded: list[list[Passenger]],
-                 alighted: list[list[Passenger]], episode_over: bool) -> list[float]:
+def step_rewards(
+    state: EpisodeState,
+    config: ShuttleConfig,
+    boarded: list[list[Passenger]],
+    alighted: list[list[Passenger]],
+    episode_over: bool,
+) -> list[float]:
     """One reward per shuttle; with team sharing every shuttle gets the fleet's total."""
     n = len(state.shuttles)
     if config.reward == "paper":
-        events = [paper_event_reward(state.t, boarded[i], alighted[i]) if boarded[i] or alighted[i] else 0.0
-                  for i in range(n)]
+        events = [
+            paper_event_reward(state.t, boarded[i], alighted[i]) if boarded[i] or alighted[i] else 0.0 for i in range(n)
+        ]
         common = COMPLETION_RATE * (config.max_cycles - state.t) if episode_over else 0.0
     else:
         scale = config.service_reward_scale

@@ -42,13 +42,22 @@ OUTLINE = (60, 60, 60)
 LOAD_EMPTY = (215, 215, 215)
 LOAD_FULL = (30, 30, 30)
 # matplotlib's tab10, so a few shuttles look as they would in a matplotlib plot
-TAB10 = ((31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189),
-         (140, 86, 75), (227, 119, 194), (127, 127, 127), (188, 189, 34), (23, 190, 207))
+TAB10 = (
+    (31, 119, 180),
+    (255, 127, 14),
+    (44, 160, 44),
+    (214, 39, 40),
+    (148, 103, 189),
+    (140, 86, 75),
+    (227, 119, 194),
+    (127, 127, 127),
+    (188, 189, 34),
+    (23, 190, 207),
+)
 HEADING_GLYPHS = "^>v<"  # north, east, south, west
 
 # The optional packages each render mode draws with (import name: pip name); "ansi" needs none.
-RENDER_PACKAGES = {"rgb_array": {"PIL": "pillow"}, "human": {"PIL": "pillow", "matplotlib": "matplotlib"},
-                   "ansi": {}}
+RENDER_PACKAGES = {"rgb_array": {"PIL": "pillow"}, "human": {"PIL": "pillow", "matplotlib": "matplotlib"}, "ansi": {}}
 
 
 def require_render_packages(mode: str, purpose: str) -> None:
@@ -56,8 +65,9 @@ def require_render_packages(mode: str, purpose: str) -> None:
     missing = [module for module in RENDER_PACKAGES[mode] if importlib.util.find_spec(module) is None]
     if missing:
         packages = " and ".join(RENDER_PACKAGES[mode][module] for module in missing)
-        raise ModuleNotFoundError(f"{purpose} needs {packages}, which is not installed: pip install 'masp[render]'",
-                                  name=missing[0])
+        raise ModuleNotFoundError(
+            f"{purpose} needs {packages}, which is not installed: pip install 'masp[render]'", name=missing[0]
+        )
 
 
 def shuttle_colours(n: int) -> list[tuple[int, int, int]]:
@@ -108,7 +118,7 @@ def disc_mask(size: int) -> np.ndarray:
 @functools.cache
 def ring_mask(size: int, thickness: int) -> np.ndarray:
     mask = np.ones((size, size), bool)
-    mask[thickness:size - thickness, thickness:size - thickness] = False
+    mask[thickness : size - thickness, thickness : size - thickness] = False
     return mask
 
 
@@ -155,8 +165,8 @@ class Viewer:
         self._draw_header_text(image[:HEADER], status_line(state))
         body = image[HEADER:]
         body[:-1, :-1] = self._guidance_layer(state.shuttles)
-        body[::self.cell, :] = GRID_LINE
-        body[:, ::self.cell] = GRID_LINE
+        body[:: self.cell, :] = GRID_LINE
+        body[:, :: self.cell] = GRID_LINE
         self._draw_origins(body, waiting_passengers(state), state.t)
         self._draw_destinations(body, state.shuttles)
         self._draw_shuttles(body, state.shuttles)
@@ -176,7 +186,7 @@ class Viewer:
                 continue
             allowed = np.zeros((self.height, self.width), bool)
             for x0, x1, y0, y1 in shuttle.guidance.rects:
-                allowed[self.height - 1 - y1:self.height - y0, x0:x1 + 1] = True
+                allowed[self.height - 1 - y1 : self.height - y0, x0 : x1 + 1] = True
             colour_sum[allowed] += self.colours[shuttle.index]
             count[allowed] += 1
         layer = np.empty((self.height, self.width, 3))
@@ -193,7 +203,7 @@ class Viewer:
         return (self.height - 1 - y) * self.cell + 1, x * self.cell + 1
 
     def _stamp(self, body: np.ndarray, mask: np.ndarray, row: int, col: int, colour) -> None:
-        body[row:row + mask.shape[0], col:col + mask.shape[1]][mask] = colour
+        body[row : row + mask.shape[0], col : col + mask.shape[1]][mask] = colour
 
     def _stamp_centred(self, body: np.ndarray, mask: np.ndarray, cell: tuple[int, int], colour) -> None:
         row, col = self._cell_origin(*cell)
@@ -249,8 +259,8 @@ class Viewer:
         if bar:
             full = round((size - 2) * len(shuttle.onboard) / self.config.capacity)
             bar_row = row + size - bar
-            body[bar_row:bar_row + bar, col + 1:col + size - 1] = LOAD_EMPTY
-            body[bar_row:bar_row + bar, col + 1:col + 1 + full] = LOAD_FULL
+            body[bar_row : bar_row + bar, col + 1 : col + size - 1] = LOAD_EMPTY
+            body[bar_row : bar_row + bar, col + 1 : col + 1 + full] = LOAD_FULL
 
     def _draw_header_text(self, header: np.ndarray, text: str) -> None:
         from PIL import Image, ImageDraw, ImageFont  # pillow only when someone renders
@@ -336,8 +346,9 @@ def save_gif(frames: list[np.ndarray], path: str | Path, fps: float = 4) -> Path
     return path
 
 
-def record_episode(env: Any, policy: Policy | None, path: str | Path, seed: int | None = None,
-                   max_steps: int | None = None) -> dict | None:
+def record_episode(
+    env: Any, policy: Policy | None, path: str | Path, seed: int | None = None, max_steps: int | None = None
+) -> dict | None:
     """Play one episode with ``policy`` (the contract of ``masp.envs.episode``; None: uniform random
     actions seeded from ``seed``) and save its frames, the reset one first, as a GIF.
 
@@ -345,11 +356,18 @@ def record_episode(env: Any, policy: Policy | None, path: str | Path, seed: int 
     if ``max_steps`` cut the episode short.
     """
     if getattr(env, "render_mode", None) != "rgb_array":
-        raise ValueError(f"record_episode needs an env made with render_mode='rgb_array', "
-                         f"got render_mode={getattr(env, 'render_mode', None)!r}")
+        raise ValueError(
+            f"record_episode needs an env made with render_mode='rgb_array', "
+            f"got render_mode={getattr(env, 'render_mode', None)!r}"
+        )
     frames: list[np.ndarray] = []
-    result = play_episode(env, policy or RandomPolicy(), seed=seed, max_steps=max_steps,
-                          on_reset=lambda observations, infos: frames.append(env.render()),
-                          on_step=lambda step: frames.append(env.render()))
+    result = play_episode(
+        env,
+        policy or RandomPolicy(),
+        seed=seed,
+        max_steps=max_steps,
+        on_reset=lambda observations, infos: frames.append(env.render()),
+        on_step=lambda step: frames.append(env.render()),
+    )
     save_gif(frames, path, fps=env.metadata.get("render_fps", 4))
     return result.report if result.finished else None
