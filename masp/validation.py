@@ -12,10 +12,12 @@ numpy integers); numbers are finite reals (numpy's included), never bools or str
 
 from __future__ import annotations
 
+import json
 import math
 import numbers
 from collections.abc import Iterable, Mapping
 from dataclasses import fields
+from pathlib import Path
 from typing import Any, NoReturn
 
 
@@ -118,3 +120,15 @@ def build_section(cls, values: Any, section: str, /, **extra: Any):
     mapping(section, values)
     reject_unknown(section, values, (f.name for f in fields(cls)))
     return cls(**values, **extra)
+
+
+def read_json(path: str | Path, what: str) -> Any:
+    """The content of a JSON file a user named; a ValueError naming it (``what``: ``scenario file``)
+    when it is missing or not JSON."""
+    path = Path(path)
+    try:
+        return json.loads(path.read_text())
+    except FileNotFoundError:
+        raise ValueError(f"{what} {path} does not exist") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise ValueError(f"{what} {path} is not valid JSON: {exc}") from None

@@ -107,7 +107,7 @@ def test_load_rejects_corrupt_truncated_or_incomplete_files(tmp_path, nearest_de
     with pytest.raises(ValueError, match="do not match"):
         load_demonstrations(path)
     (tmp_path / "demo.json").unlink()
-    with pytest.raises(ValueError, match=r"sidecar demo\.json is missing"):
+    with pytest.raises(ValueError, match=r"the sidecar of demo\.npz, .*demo\.json does not exist"):
         load_demonstrations(path)
     with pytest.raises(ValueError, match="does not exist"):
         load_demonstrations(tmp_path / "nothing.npz")

@@ -50,6 +50,7 @@ from masp.envs.gym import ShuttleGymEnv
 from masp.envs.shuttle.config import build_config
 from masp.envs.shuttle.env import ShuttleParallelEnv
 from masp.outputs import atomic_write
+from masp.validation import read_json
 
 FORMAT_NAME = "masp-demonstrations"
 FORMAT_VERSION = 1
@@ -254,12 +255,7 @@ def load_demonstrations(path: str | Path, env_kwargs: dict | None = None) -> tup
     npz_path, json_path = _paths(path)
     if not npz_path.exists():
         raise ValueError(f"demonstration file {npz_path} does not exist")
-    try:
-        metadata = json.loads(json_path.read_text())
-    except FileNotFoundError:
-        raise ValueError(f"{npz_path}: its sidecar {json_path.name} is missing") from None
-    except json.JSONDecodeError as exc:
-        raise ValueError(f"{json_path}: corrupt sidecar ({exc})") from None
+    metadata = read_json(json_path, f"the sidecar of {npz_path.name},")
     if not isinstance(metadata, dict) or metadata.get("format") != FORMAT_NAME:
         raise ValueError(f"{json_path}: not a {FORMAT_NAME} sidecar")
     if metadata.get("version") != FORMAT_VERSION:

@@ -89,6 +89,7 @@ from masp.yaml_config import load_yaml
 from . import cloning
 from . import demonstrations as demos
 from .checkpoints import load_ppo, load_tensors
+from .ppo_settings import ppo_settings
 from .recording import make_expert, observation_array, observation_part, observation_space_part
 
 # --------------------------------------------------------------------------------------------------
@@ -454,16 +455,7 @@ def build_model(config: TrainConfig, venv: VecEnv) -> PPO:
     return PPO(
         "MlpPolicy",
         venv,
-        learning_rate=first.learning_rate,
-        n_steps=first.n_steps,
-        batch_size=first.batch_size,
-        n_epochs=first.n_epochs,
-        gamma=first.gamma,
-        gae_lambda=first.gae_lambda,
-        clip_range=first.clip_range,
-        ent_coef=first.ent_coef,
-        vf_coef=first.vf_coef,
-        max_grad_norm=first.max_grad_norm,
+        **ppo_settings(first, extra=("vf_coef", "max_grad_norm")),
         policy_kwargs={"net_arch": {"pi": arch, "vf": arch}, "activation_fn": ACTIVATIONS[config.policy.activation]},
         seed=config.seed,
         device="cpu",

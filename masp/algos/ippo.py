@@ -17,6 +17,7 @@ import numpy as np
 from pettingzoo.utils.wrappers import BaseParallelWrapper
 
 from masp import validation
+from masp.algos.ppo_settings import ppo_settings
 from masp.algos.recording import observation_part, observation_space_part
 from masp.envs.shuttle.env import ShuttleParallelEnv
 
@@ -90,14 +91,7 @@ def train_ippo(config: IPPOConfig, run_dir: str | Path, progress: bool = True) -
     model = PPO(
         "MlpPolicy",
         vec,
-        learning_rate=config.learning_rate,
-        n_steps=config.n_steps,
-        batch_size=config.batch_size,
-        n_epochs=config.n_epochs,
-        gamma=config.gamma,
-        gae_lambda=config.gae_lambda,
-        clip_range=config.clip_range,
-        ent_coef=config.ent_coef,
+        **ppo_settings(config),
         policy_kwargs={"net_arch": list(config.hidden_sizes)},
         tensorboard_log=str(run_dir / "tb"),
         verbose=0,

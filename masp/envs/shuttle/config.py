@@ -9,7 +9,6 @@ with a ``ValueError`` that names it, not at the first step: a bad value reads
 from __future__ import annotations
 
 import dataclasses
-import json
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
@@ -295,12 +294,7 @@ def _normalise(values: dict[str, Any]) -> dict[str, Any]:
 def load_scenario_file(path: str | Path) -> list[dict]:
     """Read a scenario JSON file: a list of {origin, destination, request_time[, max_wait, max_ride]}."""
     path = Path(path)
-    try:
-        data = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise ValueError(f"scenario file {path} does not exist") from None
-    except json.JSONDecodeError as exc:
-        raise ValueError(f"scenario file {path} is not valid JSON: {exc}") from None
+    data = validation.read_json(path, "scenario file")
     if isinstance(data, dict) and "requests" in data:
         data = data["requests"]
     if not isinstance(data, list):
