@@ -131,8 +131,11 @@ def play(args: argparse.Namespace, config: dict, out: Path) -> tuple[list[dict],
     for extra in args.also:
         label, _, path = extra.partition("=")
         methods.append(MethodSpec("mappo", {"path": path}, label=label))
-    # offline_darp keeps its own 0.5 s: one solve covers a whole episode, and 0.1 s often finds nothing.
-    methods += [MethodSpec(name) for name in args.baselines if name != "rolling_ortools"]
+    # The OR-Tools methods run under wall-time caps here, as the README's fleet rows were measured: their
+    # deterministic step budgets take minutes per fleet episode. The caps make those rows vary a little
+    # between runs and machines. offline_darp gets 0.5 s: one solve covers a whole episode.
+    offline_cap = {"offline_darp": {"time_limit_s": 0.5}}
+    methods += [MethodSpec(name, offline_cap.get(name, {})) for name in args.baselines if name != "rolling_ortools"]
     episodes = episodes_from_seeds(args.episodes, EVAL_BASE_SEED)
 
     start = time.perf_counter()
@@ -207,7 +210,8 @@ def main() -> None:
         "--ortools-time-limit",
         type=float,
         default=0.1,
-        help="seconds per rolling_ortools re-plan (one per new request)",
+        help="wall-time cap in seconds per rolling_ortools re-plan (one per new request); it binds on fleets, "
+        "so these rows vary a little between runs",
     )
     args = parser.parse_args()
     if "dispatch" not in args.baselines:

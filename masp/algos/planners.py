@@ -34,17 +34,18 @@ def _fixed(make: Callable[[], Policy]) -> Callable[..., Policy]:
 
 
 def _rolling(solver: str) -> Callable[..., Policy]:
-    def make(markov: bool = False, lns_iterations: int | None = None, time_limit_s: float | None = None) -> Policy:
+    def make(markov: bool = False, **budget) -> Policy:
+        """``budget`` (OR-Tools only): ``lns_iterations`` (default ``replan.REPLAN_LNS_ITERATIONS``),
+        ``solution_limit`` (a deterministic cap on each search) and ``time_limit_s`` (a wall-time cap,
+        which makes re-plans depend on machine speed where it binds)."""
         from . import replan
 
-        # A step budget keeps re-plans reproducible; time_limit_s is an optional cap that breaks that when it binds.
-        solve = (
-            replan.exact_replanner()
-            if solver == "exact"
-            else replan.ortools_replanner(
-                lns_iterations=lns_iterations or replan.REPLAN_LNS_ITERATIONS, time_limit_s=time_limit_s
-            )
-        )
+        if solver == "exact":
+            if budget:
+                raise TypeError(f"rolling_exact takes no budget, got {sorted(budget)}")
+            solve = replan.exact_replanner()
+        else:
+            solve = replan.ortools_replanner(**budget)
         return RollingHorizonPolicy(solve, f"rolling_{solver}", every_step=markov)
 
     return make
