@@ -22,12 +22,12 @@ def test_env_package_imports_no_trainer_or_solver_library():
     assert out.stdout.strip() == ""
 
 
-def test_env_package_points_only_at_documents_in_the_repository():
+def test_masp_points_only_at_documents_in_the_repository():
     """Its docstrings once sent readers to a spec folder outside the repository; they name docs/ now."""
     root = Path(__file__).resolve().parents[1]
-    sources = {path: path.read_text() for path in (root / "masp" / "envs").rglob("*.py")}
+    sources = {path: path.read_text() for path in (root / "masp").rglob("*.py")}
     for path, text in sources.items():
-        assert "shared/" not in text and "/work" not in text, path
+        assert "shared/" not in text and "/work" not in text and "spec §" not in text, path
     named = {doc for text in sources.values() for doc in re.findall(r"docs/[\w./-]+\.md", text)}
     assert "docs/published-env.md" in named
     for doc in named:

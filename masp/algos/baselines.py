@@ -1,9 +1,9 @@
 """Online baseline policies that drive the env through the same interface as a learned policy.
 
-* ``NearestPolicy`` and ``WaitAwarePolicy``: the published greedy heuristics (spec §9.2), re-scored
-  every step. Because they act in the env, their event times follow the env's clock, which fixes the
-  published scripts' one-step-early time stamps. With several shuttles, a waiting request is claimed
-  by one shuttle only (best score first).
+* ``NearestPolicy`` and ``WaitAwarePolicy``: the published greedy heuristics (docs/published-env.md,
+  "Published heuristics"), re-scored every step. Because they act in the env, their event times follow
+  the env's clock, which fixes the published scripts' one-step-early time stamps. With several
+  shuttles, a waiting request is claimed by one shuttle only (best score first).
 * ``InsertionDispatcher``: each new request is inserted into the route of the shuttle where it adds
   the least passenger time (cheapest insertion), and routes are followed stop by stop.
   ``ReinsertionDispatcher`` rebuilds all routes that way at every step instead.

@@ -77,7 +77,7 @@ def rollout_policy(
     """Play ``n_episodes`` episodes (seeds ``seed``, ``seed + 1``, ...) of one shuttle with a policy.
 
     Each action is stored with the observation it was taken in (the published recorder paired it with
-    the next one; spec §8.4); infos are ``ShuttleGymEnv``'s (with ``action_mask``), the final one holds
+    the next one; docs/published-env.md); infos are ``ShuttleGymEnv``'s (with ``action_mask``), the final one holds
     the episode report (``info["episode"]["metrics"]``). ``noise`` and ``executor``: see
     ``LabellingPolicy`` (``policy`` labels); rewards are those of the executed actions. The noise draws
     from one generator seeded ``seed`` for all the episodes.
@@ -297,7 +297,7 @@ def load_demonstrations(path: str | Path, env_kwargs: dict | None = None) -> tup
 
 
 # --------------------------------------------------------------------------------------------------
-# The published demonstrations (spec §8.4)
+# The published demonstrations (docs/published-env.md, "Published training scripts and demonstrations")
 # --------------------------------------------------------------------------------------------------
 
 MISALIGNMENT_WARNING = (

@@ -4,7 +4,7 @@ One SB3 PPO model is the generator of the GAIL stages and the learner of the PPO
 weights learnt by imitation are the ones PPO refines. A run is a list of stages, each with its own
 hyper-parameters; ``configs/paper.yaml`` is Table 1.
 
-What differs from the published scripts (spec §8), and why:
+What differs from the published scripts (docs/published-env.md), and why:
 
 * Every stage's hyper-parameters take effect. The published ``RL.py`` passed ``learning_rate`` to
   ``PPO.load``, which SB3 overrides with the saved schedule at every update; here each stage sets

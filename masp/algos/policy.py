@@ -13,7 +13,7 @@ from masp.envs.shuttle.env import ShuttleParallelEnv
 class GuidedPolicy:
     """Follow the env's guidance: the first of forward, left, right that moves; else start a U-turn.
 
-    This is the "guided" policy of the published env's reference traces (spec §11).
+    This is the "guided" policy of the published env's reference traces (docs/published-env.md).
     """
 
     name = "guided"
