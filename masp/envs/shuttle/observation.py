@@ -136,10 +136,114 @@ def listed_waiting(state: EpisodeState, config: ShuttleConfig) -> tuple[list[Pas
     return waiting, np.argsort(dist, axis=1, kind="stable")[:, : config.max_waiting_observed]
 
 
+class _Frame:
+    """How the "full" view writes positions and offsets: in grid axes, or (ahead, right) of each heading."""
+
+    def __init__(self, state: EpisodeState, config: ShuttleConfig) -> None:
+        w, h = config.grid_size
+        self.heading_frame = config.observation_frame == "heading"
+        self.pos = np.array([s.cell for s in state.shuttles], np.float32)
+        self.headings = np.array([s.heading for s in state.shuttles])
+        self.scale = np.array([w, h], np.float32)
+        self.side = float(max(w, h))
+        if self.heading_frame:  # rows: each shuttle's ahead and right unit vectors in grid axes
+            forward = np.array(FORWARD)
+            self.axes = np.stack([forward[self.headings], forward[(self.headings + 1) % 4]], 1).astype(np.float32)
+
+    def offsets(self, deltas: np.ndarray, who=slice(None)) -> np.ndarray:
+        """(m, k, 2) grid deltas as the observers ``who`` see them."""
+        if self.heading_frame:
+            return np.einsum("nkd,nad->nka", deltas, self.axes[who]) / self.side
+        return deltas / self.scale
+
+
+def _own_block(state: EpisodeState, config: ShuttleConfig, frame: _Frame) -> np.ndarray:
+    """Grid frame: position, heading one-hot; heading frame: the free cells ahead, right, behind and left,
+    then the position. Both end with load and time."""
+    w, h = config.grid_size
+    n, pos, headings = len(state.shuttles), frame.pos, frame.headings
+    block = np.zeros((n, OWN_FEATURES), np.float32)
+    if frame.heading_frame:
+        room = np.stack([h - 1 - pos[:, 1], w - 1 - pos[:, 0], pos[:, 1], pos[:, 0]], 1)  # N, E, S, W
+        turn = (np.arange(4)[None, :] + headings[:, None]) % 4  # ahead, right, behind, left
+        block[:, 0:4] = np.take_along_axis(room, turn, 1) / (frame.side - 1)
+        block[:, 4:6] = pos / frame.scale
+    else:
+        block[:, 0:2] = pos / frame.scale
+        block[np.arange(n), 2 + headings] = 1.0
+    block[:, 6] = [len(s.onboard) / config.capacity for s in state.shuttles]
+    block[:, 7] = state.t / config.max_cycles
+    return block
+
+
+def _onboard_block(state: EpisodeState, config: ShuttleConfig, frame: _Frame) -> np.ndarray:
+    """Per listed onboard passenger: present, offset to its destination, ride time so far."""
+    t, horizon, k_on = state.t, config.max_cycles, config.max_onboard_observed
+    block = np.zeros((len(state.shuttles), k_on, ONBOARD_FEATURES), np.float32)
+    for i, s in enumerate(state.shuttles):
+        onboard = listed_onboard(s, config)
+        if not onboard:
+            continue
+        deltas = np.array([p.destination for p in onboard], np.float32) - frame.pos[i]
+        block[i, : len(onboard), 0] = 1.0
+        block[i, : len(onboard), 1:3] = frame.offsets(deltas[None], [i])[0]
+        block[i, : len(onboard), 3] = [min(1.0, (t - p.pickup_time) / horizon) for p in onboard]
+    return block.reshape(len(state.shuttles), -1)
+
+
+def _waiting_block(
+    state: EpisodeState, config: ShuttleConfig, frame: _Frame, listed: tuple[list[Passenger], np.ndarray]
+) -> np.ndarray:
+    """Per listed waiting request: present, offset to its origin, its trip, wait time so far."""
+    n, t, horizon = len(state.shuttles), state.t, config.max_cycles
+    block = np.zeros((n, config.max_waiting_observed, WAITING_FEATURES), np.float32)
+    waiting, nearest = listed
+    if waiting:
+        origins = np.array([p.origin for p in waiting], np.float32)
+        trips = np.array([p.destination for p in waiting], np.float32) - origins
+        waits = np.minimum(1.0, np.array([t - p.request_time for p in waiting], np.float32) / horizon)
+        deltas = origins[None, :, :] - frame.pos[:, None, :]  # (n, W, 2)
+        k = nearest.shape[1]
+        rows = np.arange(n)[:, None]
+        block[:, :k, 0] = 1.0
+        block[:, :k, 1:3] = frame.offsets(deltas[rows, nearest])
+        block[:, :k, 3:5] = frame.offsets(trips[nearest])
+        block[:, :k, 5] = waits[nearest]
+    return block.reshape(n, -1)
+
+
+def _other_shuttle_blocks(state: EpisodeState, config: ShuttleConfig, frame: _Frame) -> list[np.ndarray]:
+    """The other shuttles, in a fixed order relative to the observer: offset and load; optionally their
+    next drop-offs (``other_onboard_observed``) and the stop each last drove to (``other_targets_observed``)."""
+    n, pos = len(state.shuttles), frame.pos
+    if n == 1:
+        return []
+    others = (np.arange(n)[:, None] + np.arange(1, n)[None, :]) % n
+    loads = np.array([len(s.onboard) / config.capacity for s in state.shuttles], np.float32)
+    blocks = [np.concatenate([frame.offsets(pos[others] - pos[:, None, :]), loads[others][..., None]], axis=2)]
+    k_other = config.other_onboard_observed
+    if k_other:  # where the others are heading: each one's next k drop-offs, nearest to it first
+        stops = np.zeros((n, k_other, 2), np.float32)
+        present = np.zeros((n, k_other), np.float32)
+        for j, s in enumerate(state.shuttles):
+            for m, p in enumerate(nearest_drop_offs(s)[:k_other]):
+                stops[j, m], present[j, m] = p.destination, 1.0
+        rel = stops[others] - pos[:, None, None, :]  # (n, n-1, k, 2)
+        rel = frame.offsets(rel.reshape(n, -1, 2)).reshape(n, n - 1, k_other, 2) * present[others][..., None]
+        blocks.append(np.concatenate([present[others][..., None], rel], axis=3))
+    if config.other_targets_observed:  # the stop each other shuttle's last action named (none before its first)
+        present = np.array([s.target is not None for s in state.shuttles], np.float32)
+        stops = np.array([s.target or s.cell for s in state.shuttles], np.float32)
+        rel = frame.offsets(stops[others] - pos[:, None, :]) * present[others][..., None]
+        blocks.append(np.concatenate([present[others][..., None], rel], axis=2))
+    return [block.reshape(n, -1) for block in blocks]
+
+
 def full_observations(
     state: EpisodeState, config: ShuttleConfig, listed: tuple[list[Passenger], np.ndarray] | None = None
 ) -> np.ndarray:
-    """The "full" view of every shuttle at once, shape (n_shuttles, observation_size).
+    """The "full" view of every shuttle at once, shape (n_shuttles, observation_size): its own block, its
+    onboard passengers, the nearest waiting requests, then the other shuttles.
 
     In the "grid" frame offsets are (dx, dy) in grid axes and the shuttle's own block is its
     position and heading. In the "heading" frame every offset is (ahead, right) of the shuttle's
@@ -149,90 +253,14 @@ def full_observations(
     destination first (the grid frame keeps boarding order): one canonical order, so a network need
     not learn that the slots are interchangeable. ``listed``: ``listed_waiting``'s answer, if known.
     """
-    w, h = config.grid_size
-    t, horizon = state.t, config.max_cycles
-    n = len(state.shuttles)
-    out = np.zeros((n, observation_size(config)), np.float32)
-    pos = np.array([s.cell for s in state.shuttles], np.float32)
-    headings = np.array([s.heading for s in state.shuttles])
-    if config.observation_frame == "heading":
-        side = float(max(w, h))
-        # rows: the shuttle's ahead and right unit vectors in grid axes
-        axes = np.stack([np.array(FORWARD)[headings], np.array(FORWARD)[(headings + 1) % 4]], 1).astype(np.float32)
-
-        def offsets(deltas: np.ndarray, who=slice(None)) -> np.ndarray:  # (m, k, 2) grid -> (ahead, right)
-            return np.einsum("nkd,nad->nka", deltas, axes[who]) / side
-
-        room = np.stack([h - 1 - pos[:, 1], w - 1 - pos[:, 0], pos[:, 1], pos[:, 0]], 1)  # N, E, S, W
-        turn = (np.arange(4)[None, :] + headings[:, None]) % 4  # ahead, right, behind, left
-        out[:, 0:4] = np.take_along_axis(room, turn, 1) / (side - 1)
-        out[:, 4:6] = pos / np.array([w, h], np.float32)
-    else:
-        scale = np.array([w, h], np.float32)
-
-        def offsets(deltas: np.ndarray, who=slice(None)) -> np.ndarray:
-            return deltas / scale
-
-        out[:, 0:2] = pos / scale
-        out[np.arange(n), 2 + headings] = 1.0
-    out[:, 6] = [len(s.onboard) / config.capacity for s in state.shuttles]
-    out[:, 7] = t / horizon
-    col = OWN_FEATURES
-    k_on = config.max_onboard_observed
-    for i, s in enumerate(state.shuttles):
-        onboard = listed_onboard(s, config)
-        if not onboard:
-            continue
-        deltas = np.array([p.destination for p in onboard], np.float32) - pos[i]
-        rides = np.array([min(1.0, (t - p.pickup_time) / horizon) for p in onboard], np.float32)
-        block = np.empty((len(onboard), ONBOARD_FEATURES), np.float32)
-        block[:, 0] = 1.0
-        block[:, 1:3] = offsets(deltas[None], [i])[0]
-        block[:, 3] = rides
-        out[i, col : col + block.size] = block.reshape(-1)
-    col += ONBOARD_FEATURES * k_on
-    k_wait = config.max_waiting_observed
-    waiting, nearest = listed if listed is not None else listed_waiting(state, config)
-    if waiting:
-        origins = np.array([p.origin for p in waiting], np.float32)
-        trips = np.array([p.destination for p in waiting], np.float32) - origins
-        waits = np.minimum(1.0, np.array([t - p.request_time for p in waiting], np.float32) / horizon)
-        deltas = origins[None, :, :] - pos[:, None, :]  # (n, W, 2)
-        k = nearest.shape[1]
-        rows = np.arange(n)[:, None]
-        block = np.empty((n, k, WAITING_FEATURES), np.float32)
-        block[:, :, 0] = 1.0
-        block[:, :, 1:3] = offsets(deltas[rows, nearest])
-        block[:, :, 3:5] = offsets(trips[nearest])
-        block[:, :, 5] = waits[nearest]
-        out[:, col : col + k * WAITING_FEATURES] = block.reshape(n, -1)
-    col += WAITING_FEATURES * k_wait
-    if n > 1:
-        loads = np.array([len(s.onboard) / config.capacity for s in state.shuttles], np.float32)
-        others = (np.arange(n)[:, None] + np.arange(1, n)[None, :]) % n  # fixed order relative to the observer
-        block = np.concatenate([offsets(pos[others] - pos[:, None, :]), loads[others][..., None]], axis=2)
-        out[:, col : col + block[0].size] = block.reshape(n, -1)
-        col += block[0].size
-        k_other = config.other_onboard_observed
-        if k_other:
-            # where the others are heading: each one's next k drop-offs, nearest to it first
-            stops = np.zeros((n, k_other, 2), np.float32)
-            present = np.zeros((n, k_other), np.float32)
-            for j, s in enumerate(state.shuttles):
-                for m, p in enumerate(nearest_drop_offs(s)[:k_other]):
-                    stops[j, m], present[j, m] = p.destination, 1.0
-            rel = stops[others] - pos[:, None, None, :]  # (n, n-1, k, 2)
-            rel = offsets(rel.reshape(n, -1, 2)).reshape(n, n - 1, k_other, 2) * present[others][..., None]
-            block = np.concatenate([present[others][..., None], rel], axis=3).reshape(n, -1)
-            out[:, col : col + block.shape[1]] = block
-            col += block.shape[1]
-        if config.other_targets_observed:
-            # where each other shuttle is going: the stop its last action named (none before its first)
-            present = np.array([s.target is not None for s in state.shuttles], np.float32)
-            stops = np.array([s.target or s.cell for s in state.shuttles], np.float32)
-            rel = offsets(stops[others] - pos[:, None, :]) * present[others][..., None]
-            out[:, col:] = np.concatenate([present[others][..., None], rel], axis=2).reshape(n, -1)
-    return out
+    frame = _Frame(state, config)
+    blocks = [
+        _own_block(state, config, frame),
+        _onboard_block(state, config, frame),
+        _waiting_block(state, config, frame, listed if listed is not None else listed_waiting(state, config)),
+        *_other_shuttle_blocks(state, config, frame),
+    ]
+    return np.concatenate(blocks, axis=1).astype(np.float32, copy=False)
 
 
 def global_state(state: EpisodeState, config: ShuttleConfig) -> np.ndarray:
