@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 import torch
 import yaml
+from small_envs import SMALL_FLEET
 from stable_baselines3 import PPO
 
 from masp.algos import checkpoints
@@ -32,23 +33,6 @@ from masp.eval import episodes_from_seeds, evaluate
 from masp.train import train_from_yaml
 
 PAPER = {"preset": "paper", "faithful": True}
-FLEET = dict(
-    n_shuttles=2,
-    grid_size=5,
-    capacity=2,
-    start_cells=[[1, 1], [3, 3]],
-    demand="poisson",
-    initial_requests=3,
-    poisson_rate=0.0,
-    max_cycles=30,
-    observation="full",
-    max_waiting_observed=3,
-    max_onboard_observed=2,
-    action_masks=True,
-    stay_action=True,
-    guidance="off",
-    reward="service",
-)
 GAIL_RUN = {
     "env": PAPER,
     "seed": 0,
@@ -138,7 +122,7 @@ def tiny_mappo_config(**overrides) -> MAPPOConfig:
 
 @pytest.fixture(scope="module")
 def mappo_trainer(tmp_path_factory):
-    trainer = MAPPO(shuttle_env_factory(FLEET), tiny_mappo_config())
+    trainer = MAPPO(shuttle_env_factory(SMALL_FLEET), tiny_mappo_config())
     trainer.train()
     trainer.close()
     path = tmp_path_factory.mktemp("mappo") / "mappo.pt"
@@ -149,7 +133,7 @@ def mappo_trainer(tmp_path_factory):
 @pytest.fixture
 def env_config(tmp_path) -> Path:
     path = tmp_path / "fleet_env.yaml"
-    path.write_text(yaml.safe_dump({"env": FLEET}))
+    path.write_text(yaml.safe_dump({"env": SMALL_FLEET}))
     return path
 
 
@@ -289,11 +273,11 @@ def test_corrupt_mappo_checkpoints_get_one_line_errors(mappo_trainer, tmp_path, 
 def test_legit_mappo_checkpoint_loads_and_acts_like_the_trainer(mappo_trainer):
     trainer, path = mappo_trainer
     from_file, live = MAPPOPolicy.from_checkpoint(path, deterministic=True), trainer.policy(deterministic=True)
-    env = ShuttleParallelEnv(**FLEET)
+    env = ShuttleParallelEnv(**SMALL_FLEET)
     for seed in range(5):
         observations, infos = env.reset(seed=seed)
         assert from_file.act(observations, infos) == live.act(observations, infos)
-    rows = evaluate([f"mappo:{path}"], FLEET, episodes_from_seeds(1, 0), progress=False)
+    rows = evaluate([f"mappo:{path}"], SMALL_FLEET, episodes_from_seeds(1, 0), progress=False)
     assert [r["status"] for r in rows] == ["ok"]
 
 
@@ -335,9 +319,9 @@ def test_legacy_mappo_checkpoint_is_refused_with_how_to_convert_it(mappo_trainer
         writer.writerows([{"update": u, "global_step": u * MAPPO_UPDATE, "losses/value_loss": 0.5} for u in (1, 2, 3)])
     assert checkpoints.main(["convert-mappo", str(old), str(tmp_path / "new.pt")]) == 0
     converted = MAPPOPolicy.from_checkpoint(tmp_path / "new.pt", deterministic=True)
-    observations, infos = ShuttleParallelEnv(**FLEET).reset(seed=1)
+    observations, infos = ShuttleParallelEnv(**SMALL_FLEET).reset(seed=1)
     assert converted.act(observations, infos) == trainer.policy(deterministic=True).act(observations, infos)
-    resumed = MAPPO(shuttle_env_factory(FLEET), tiny_mappo_config())
+    resumed = MAPPO(shuttle_env_factory(SMALL_FLEET), tiny_mappo_config())
     resumed.load(tmp_path / "new.pt")
     assert [r["update"] for r in resumed.history] == [1, 2]  # the rows up to the checkpoint's update
     assert not marker.exists()  # the env snapshots are dropped unread
@@ -407,7 +391,7 @@ def mappo_yaml(tmp_path: Path, updates: int) -> Path:
         "total_timesteps": updates * MAPPO_UPDATE,
         "checkpoint_every": 1,
     }
-    path.write_text(yaml.safe_dump({"trainer": "mappo", "env": FLEET, "mappo": mappo}))
+    path.write_text(yaml.safe_dump({"trainer": "mappo", "env": SMALL_FLEET, "mappo": mappo}))
     return path
 
 
