@@ -14,11 +14,13 @@ import json
 import sys
 from pathlib import Path
 
-from masp.yaml_config import load_yaml, parse_yaml
+from masp.extras import MissingExtraError, require
 
 
 def _parse_value(item: str, text: str):
     """``KEY=VALUE`` values are read as YAML 1.2 (numbers, booleans, lists; ``010`` is ten)."""
+    from masp.yaml_config import parse_yaml
+
     try:
         return parse_yaml(text)
     except Exception as exc:
@@ -27,6 +29,8 @@ def _parse_value(item: str, text: str):
 
 def _env_section(path: str) -> dict:
     """The env options of a YAML file: its ``env:`` section (a training config) or the whole file."""
+    from masp.yaml_config import load_yaml
+
     data = load_yaml(path)
     env = data.get("env", data)
     if not isinstance(env, dict):
@@ -90,6 +94,7 @@ def _evaluation_plan(args: argparse.Namespace) -> tuple[list[str], list]:
 
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
+    require("eval", "masp evaluate")
     from masp.eval import evaluate, write_report
     from masp.eval.paper import paper_side_by_side
     from masp.outputs import replacing_folder
@@ -124,6 +129,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
 
 
 def cmd_render(args: argparse.Namespace) -> int:
+    require("render", "masp render")
     from masp.envs.shuttle.env import ShuttleParallelEnv
     from masp.envs.shuttle.viewer import record_episode
     from masp.eval.methods import ONLINE, MethodSpec
@@ -147,6 +153,7 @@ def cmd_render(args: argparse.Namespace) -> int:
 
 
 def cmd_train(args: argparse.Namespace) -> int:
+    require("learn", "masp train")  # every trainer; GAIL configs also need the 'gail' extra (checked next)
     from masp.train import train_from_yaml
 
     final = train_from_yaml(args.config, args.run_dir, resume_from=args.resume, progress=not args.quiet)
@@ -155,6 +162,8 @@ def cmd_train(args: argparse.Namespace) -> int:
 
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
+    for extra in ("gail", "darp", "eval"):
+        require(extra, "masp reproduce")
     from masp.reproduce import reproduce
 
     reproduce(quick=args.quick, out=args.out, episodes=args.episodes, workers=args.workers)
@@ -162,6 +171,7 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
 
 
 def cmd_play(args: argparse.Namespace) -> int:
+    require("gail", "masp play")  # it records GAIL demonstrations
     from masp.algos.demonstrations import play
 
     play(env_kwargs_from_args(args), args.out, n_episodes=args.episodes, seed=args.seed)
@@ -258,7 +268,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except ValueError as exc:  # bad input: say what is wrong, no traceback
+    except (ValueError, MissingExtraError) as exc:  # bad input or a missing extra: one line, no traceback
         print(f"masp {args.command}: error: {exc}", file=sys.stderr)
         return 2
 

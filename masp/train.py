@@ -13,9 +13,11 @@ from pathlib import Path
 
 from masp import validation
 from masp.algos.fleet import FleetPretrainConfig, build_section, shuttle_env_factory, train_mappo
+from masp.extras import require
 from masp.yaml_config import load_yaml
 
 TRAINERS = ("gail", "mappo", "ippo")
+EXTRA = {"gail": "gail", "mappo": "learn", "ippo": "learn"}  # the extra each trainer needs
 
 
 SECTIONS = {"mappo": ("trainer", "env", "mappo", "pretrain"), "ippo": ("trainer", "env", "ippo")}
@@ -33,6 +35,7 @@ def _check(data: dict, path: str | Path) -> str:
         validation.choice("trainer", trainer, TRAINERS)
     except ValueError as exc:
         raise ValueError(f"{path}: {exc}") from None
+    require(EXTRA[trainer], f"masp train with trainer {trainer!r}")
     if trainer == "gail":
         from masp.algos.gail import TrainConfig
 

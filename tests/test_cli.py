@@ -160,3 +160,35 @@ def test_render_creates_the_folder_it_writes_into(tmp_path, capsys):
     assert error_of(capsys, ["render", "--method", "nearest", "--out", str(tmp_path)]).endswith(
         "is a folder; name the GIF file to write"
     )
+
+
+def hide_modules(monkeypatch, *hidden: str) -> None:
+    """Make ``masp.extras.require`` see these modules as not installed."""
+    import importlib.util
+
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name in hidden else real(name, *a))
+
+
+@pytest.mark.parametrize(
+    ("hidden", "argv", "message"),
+    [
+        (
+            "pandas",
+            ["evaluate", "--methods", "nearest"],
+            "masp evaluate needs the 'eval' extra (pandas missing): pip install 'masp[eval]'",
+        ),
+        ("ortools", ["evaluate", "--methods", "nearest,offline_darp"], "method offline_darp needs the 'darp' extra"),
+        ("ortools", ["evaluate", "--methods", "rolling_ortools"], "rolling_ortools needs the 'darp' extra"),
+        ("torch", ["evaluate", "--methods", "mappo:x.pt"], "method mappo needs the 'learn' extra (torch missing)"),
+        ("PIL", ["render", "--method", "nearest"], "masp render needs the 'render' extra (PIL missing)"),
+        ("imitation", ["train", "--config", "configs/paper_quick.yaml"], "trainer 'gail' needs the 'gail' extra"),
+        ("torch", ["train", "--config", "configs/mappo_n4.yaml"], "masp train needs the 'learn' extra"),
+        ("imitation", ["reproduce", "--quick"], "masp reproduce needs the 'gail' extra"),
+    ],
+)
+def test_a_missing_extra_is_named_with_its_install_command(tmp_path, capsys, monkeypatch, hidden, argv, message):
+    hide_modules(monkeypatch, hidden)
+    line = error_of(capsys, [*argv, "--out", str(tmp_path / "out")] if argv[0] != "train" else argv)
+    assert message in line
+    assert not (tmp_path / "out").exists()

@@ -91,6 +91,7 @@ from . import demonstrations as demos
 from .checkpoints import load_ppo, load_tensors
 from .ppo_settings import ppo_settings
 from .recording import make_expert, observation_array, observation_part, observation_space_part
+from .sb3_policy import LearnedPolicy
 
 # --------------------------------------------------------------------------------------------------
 # Configuration
@@ -731,22 +732,6 @@ def load_model(path: str | Path, venv: VecEnv | None = None) -> PPO:
     return load_ppo(path, venv.observation_space, venv.action_space)
 
 
-def check_model_spaces(
-    model: PPO, observation_space: gymnasium.Space, action_space: gymnasium.Space, source: str
-) -> None:
-    """Raise ValueError unless ``model`` observes and acts like an env with these spaces (for a dict
-    observation, its ``"observation"`` array)."""
-    observation_space = observation_space_part(observation_space)
-    size, n_actions = int(np.prod(observation_space.shape)), int(getattr(action_space, "n", -1))
-    model_size = int(np.prod(model.observation_space.shape))
-    model_actions = int(getattr(model.action_space, "n", -1))
-    if (model_size, model_actions) != (size, n_actions):
-        raise ValueError(
-            f"{source} was trained for observations of size {model_size} and {model_actions} "
-            f"actions, but this env has observations of size {size} and {n_actions} actions"
-        )
-
-
 def _resume_state(resume_from: Path, config: TrainConfig) -> tuple[int, list[dict]]:
     """(index of the checkpointed stage, its run's completed-stage records up to it); checks the config."""
     match = STAGE_FILE.search(resume_from.name)
@@ -1015,34 +1000,6 @@ def _progress_bar(enabled: bool, name: str, total: int):
 # --------------------------------------------------------------------------------------------------
 # The trained policy, and its evaluation
 # --------------------------------------------------------------------------------------------------
-
-
-class LearnedPolicy:
-    """A saved SB3 model behind the Policy protocol: ``reset(env, seed)``, ``act(observations, infos)``."""
-
-    name = "gail_ppo"
-
-    def __init__(self, model: PPO, deterministic: bool = True, source: str = "model") -> None:
-        self.model, self.deterministic, self.source = model, deterministic, source
-
-    @classmethod
-    def load(cls, path: str | Path, deterministic: bool = True) -> LearnedPolicy:
-        return cls(load_model(path), deterministic, str(path))
-
-    def reset(self, env, seed: int | None = None) -> None:
-        """``env``: a ShuttleParallelEnv (or ShuttleGymEnv); its spaces must match the model's."""
-        agent = env.possible_agents[0] if hasattr(env, "possible_agents") else None
-        obs_space = env.observation_space(agent) if agent is not None else env.observation_space
-        act_space = env.action_space(agent) if agent is not None else env.action_space
-        check_model_spaces(self.model, obs_space, act_space, self.source)
-        if seed is not None:
-            self.model.set_random_seed(seed)  # only matters for stochastic actions
-
-    def act(self, observations: dict, infos: dict) -> dict[str, int]:
-        agents = list(observations)
-        batch = np.stack([observation_array(observations[a]) for a in agents])
-        actions, _ = self.model.predict(batch, deterministic=self.deterministic)
-        return {a: int(x) for a, x in zip(agents, actions)}
 
 
 def summarize(trajs: Sequence[TrajectoryWithRew]) -> dict:

@@ -13,6 +13,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from masp.envs.episode import Policy, RandomPolicy
+from masp.extras import require
 
 from .baselines import InsertionDispatcher, NearestPolicy, ReinsertionDispatcher, RollingHorizonPolicy, WaitAwarePolicy
 from .policy import GuidedPolicy
@@ -45,6 +46,7 @@ def _rolling(solver: str) -> Callable[..., Policy]:
                 raise TypeError(f"rolling_exact takes no budget, got {sorted(budget)}")
             solve = replan.exact_replanner()
         else:
+            require("darp", "rolling_ortools")
             solve = replan.ortools_replanner(**budget)
         return RollingHorizonPolicy(solve, f"rolling_{solver}", every_step=markov)
 

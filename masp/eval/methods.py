@@ -20,6 +20,7 @@ from masp.algos.planners import PLANNERS, make_planner
 from masp.envs.episode import Policy
 from masp.envs.shuttle.config import ShuttleConfig
 from masp.envs.shuttle.types import Passenger
+from masp.extras import require
 
 
 @dataclass(frozen=True)
@@ -78,13 +79,14 @@ TAKES_PATH = {
 
 
 def _needs_path(name: str, options: dict, example: str) -> str:
+    require("learn", f"method {name}")
     if "path" not in options:
         raise ValueError(f"method '{name}' needs a model path: {name}:{example}")
     return options["path"]
 
 
 def _learned(options: dict) -> Policy:
-    from masp.algos.gail import LearnedPolicy
+    from masp.algos.sb3_policy import LearnedPolicy
 
     path = _needs_path("policy", options, "runs/<run>/ppo_final.zip")
     return LearnedPolicy.load(path, deterministic=options.get("deterministic", True))
@@ -210,7 +212,9 @@ def available_methods() -> list[str]:
 
 
 def check_offline(name: str, config: ShuttleConfig) -> None:
-    """Refuse, before any episode, a config the offline method cannot solve."""
+    """Refuse, before any episode, a config the offline method cannot solve (or a missing extra)."""
+    if name != "exact_bound":
+        require("darp", f"method {name}")
     if name == "exact_bound" and config.n_shuttles != 1:
         raise ValueError(f"exact_bound solves single-shuttle instances only (this env has {config.n_shuttles})")
 

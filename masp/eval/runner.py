@@ -17,6 +17,7 @@ from dataclasses import dataclass
 
 from masp.envs.episode import Policy, play_episode
 from masp.envs.shuttle.env import ShuttleParallelEnv
+from masp.extras import require
 
 from .methods import OFFLINE, ONLINE, MethodSpec, OfflineSchedule, check_offline, schedule_metrics
 
@@ -171,10 +172,9 @@ def evaluate(
 
 
 def _run_ray(jobs, env_kwargs, same_env, advance) -> list[dict]:
-    try:
-        import ray
-    except ImportError:
-        raise ValueError("backend='ray' needs the ray extra: pip install 'masp[ray]'") from None
+    require("ray", "backend='ray'")
+    import ray
+
     if not ray.is_initialized():
         ray.init(ignore_reinit_error=True, log_to_driver=False)
     remote_chunk = ray.remote(run_chunk)
