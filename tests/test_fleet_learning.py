@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib.util
 from pathlib import Path
 
 import numpy as np
@@ -15,6 +16,7 @@ from masp.algos.recording import make_expert, record_fleet
 from masp.envs.episode import RandomPolicy
 from masp.envs.shuttle.env import ShuttleParallelEnv
 from masp.train import check_config
+from masp.yaml_config import load_yaml
 
 
 def small_config(**overrides) -> MAPPOConfig:
@@ -184,6 +186,8 @@ CONFIGS = sorted((Path(__file__).resolve().parents[1] / "configs").glob("*.yaml"
 
 @pytest.mark.parametrize("path", CONFIGS, ids=[p.name for p in CONFIGS])
 def test_every_shipped_config_validates(path):
+    if load_yaml(path).get("trainer", "gail") == "gail" and importlib.util.find_spec("imitation") is None:
+        pytest.skip("a GAIL config: the gail extra is not in this stack (CI's current-releases run)")
     assert check_config(path) in ("gail", "mappo", "ippo")
 
 
