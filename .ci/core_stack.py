@@ -17,8 +17,17 @@ major = lambda version: tuple(int(part) for part in version.split(".")[:2])  # n
 assert major(gymnasium.__version__) >= (1, 0), gymnasium.__version__
 assert major(pettingzoo.__version__) >= (1, 25), pettingzoo.__version__
 
-FLEET = dict(n_shuttles=4, grid_size=20, demand="poisson", poisson_rate=0.4, observation="full", action_masks=True,
-             stay_action=True, reward="service", reward_sharing="team")
+FLEET = dict(
+    n_shuttles=4,
+    grid_size=20,
+    demand="poisson",
+    poisson_rate=0.4,
+    observation="full",
+    action_masks=True,
+    stay_action=True,
+    reward="service",
+    reward_sharing="team",
+)
 for kwargs in ({"preset": "paper"}, {"preset": "paper", "faithful": True}, FLEET):
     parallel_api_test(shuttle_v0.parallel_env(**kwargs), num_cycles=300)
     api_test(shuttle_v0.env(**kwargs), num_cycles=100)
