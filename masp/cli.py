@@ -178,13 +178,31 @@ def cmd_play(args: argparse.Namespace) -> int:
     return 0
 
 
+class _DefaultsFormatter(argparse.ArgumentDefaultsHelpFormatter):
+    """Adds "(default: ...)" to an option's help unless the help already says it or there is none."""
+
+    def _get_help_string(self, action: argparse.Action) -> str | None:
+        no_default = action.default is None or action.default is False or action.default == argparse.SUPPRESS
+        if no_default or "default" in (action.help or ""):
+            return action.help
+        return super()._get_help_string(action)
+
+
+class _ParserWithDefaults(argparse.ArgumentParser):
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, formatter_class=_DefaultsFormatter, **kwargs)
+
+
 def build_parser() -> argparse.ArgumentParser:
+    from masp import __version__
     from masp.eval.methods import available_methods
 
     parser = argparse.ArgumentParser(
         prog="masp", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    sub = parser.add_subparsers(dest="command", required=True)
+    parser.add_argument("--version", action="version", version=f"masp {__version__}")
+    # every subcommand's help shows its defaults
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_ParserWithDefaults)
 
     ev = sub.add_parser("evaluate", help="run methods on common seeded demand and write the report")
     _add_env_args(ev)
@@ -212,10 +230,10 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="run planners in exactly the given env (default: with the paper's guidance off)",
     )
-    ev.add_argument("--workers", type=_at_least(1), default=1)
-    ev.add_argument("--backend", choices=["process", "ray"], default="process")
-    ev.add_argument("--out", default="results/evaluate")
-    ev.add_argument("--quiet", action="store_true")
+    ev.add_argument("--workers", type=_at_least(1), default=1, help="processes (or Ray tasks) playing episodes")
+    ev.add_argument("--backend", choices=["process", "ray"], default="process", help="where the workers run")
+    ev.add_argument("--out", default="results/evaluate", help="the results folder, replaced once complete")
+    ev.add_argument("--quiet", action="store_true", help="no progress bar")
     ev.set_defaults(func=cmd_evaluate)
 
     rd = sub.add_parser("render", help="write one episode as a GIF")
@@ -223,7 +241,7 @@ def build_parser() -> argparse.ArgumentParser:
     rd.add_argument("--method", default="rolling_exact")
     rd.add_argument("--policy", help="a trained SB3 model (.zip) instead of --method")
     rd.add_argument("--seed", type=_at_least(0), default=0)
-    rd.add_argument("--out", default="results/episode.gif")
+    rd.add_argument("--out", default="results/episode.gif", help="the GIF to write")
     rd.set_defaults(func=cmd_render)
 
     tr = sub.add_parser("train", help="train from a YAML config")
@@ -234,7 +252,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="a checkpoint of this run to resume from: a GAIL/PPO stage .zip or a MAPPO "
         "update .pt (MAPPO resumes with fresh episodes, seeded by the update)",
     )
-    tr.add_argument("--quiet", action="store_true")
+    tr.add_argument("--quiet", action="store_true", help="no progress bars")
     tr.set_defaults(func=cmd_train)
 
     rp = sub.add_parser("reproduce", help="demonstrations -> GAIL -> PPO -> evaluation -> tables and figures")
@@ -252,13 +270,13 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="seeded evaluation episodes (default 1000; 100 with --quick)",
     )
-    rp.add_argument("--workers", type=_at_least(1), default=2)
+    rp.add_argument("--workers", type=_at_least(1), default=2, help="processes playing evaluation episodes")
     rp.set_defaults(func=cmd_reproduce)
 
     pl = sub.add_parser("play", help="drive the shuttle from the keyboard and record demonstrations")
     _add_env_args(pl)
-    pl.add_argument("--out", default="demos/human.npz")
-    pl.add_argument("--episodes", type=_at_least(1), default=1)
+    pl.add_argument("--out", default="demos/human.npz", help="the demonstration file to write")
+    pl.add_argument("--episodes", type=_at_least(1), default=1, help="episodes to drive")
     pl.add_argument("--seed", type=_at_least(0), default=0)
     pl.set_defaults(func=cmd_play)
     return parser

@@ -192,3 +192,13 @@ def test_a_missing_extra_is_named_with_its_install_command(tmp_path, capsys, mon
     line = error_of(capsys, [*argv, "--out", str(tmp_path / "out")] if argv[0] != "train" else argv)
     assert message in line
     assert not (tmp_path / "out").exists()
+
+
+def test_version_and_help_with_defaults(capsys):
+    with pytest.raises(SystemExit):
+        main(["--version"])
+    assert capsys.readouterr().out.strip() == "masp 0.1.0"
+    with pytest.raises(SystemExit):
+        main(["evaluate", "--help"])
+    help_text = " ".join(capsys.readouterr().out.split())
+    assert "episode i uses seed SEED + i (default: 0)" in help_text and "(default: results/evaluate)" in help_text

@@ -175,3 +175,18 @@ def test_gym_info_mask_matches_the_parallel_env_mask_every_step_to_the_end(faith
         observations, *_ = masked.step({"shuttle_0": action})
         done = terminated or truncated
     assert "episode" in info and "action_mask" in info
+
+
+def test_gymnasium_make_builds_the_single_shuttle_view():
+    import gymnasium
+
+    import masp.envs  # noqa: F401 - registers masp/Shuttle-v0
+
+    env = gymnasium.make("masp/Shuttle-v0", preset="paper", faithful=True)
+    direct = ShuttleGymEnv(preset="paper", faithful=True)
+    (obs, _), (expected, _) = env.reset(seed=3), direct.reset(seed=3)
+    np.testing.assert_array_equal(obs, expected)
+    for action in [0, 1, 2, 0, 0]:
+        step, direct_step = env.step(action), direct.step(action)
+        np.testing.assert_array_equal(step[0], direct_step[0])
+        assert step[1:4] == direct_step[1:4]
