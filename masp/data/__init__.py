@@ -1,5 +1,6 @@
 """Files shipped with masp: reference traces, the paper's logged episodes, DARP benchmark instances."""
 
+import json
 from importlib.resources import files
 from pathlib import Path
 
@@ -7,6 +8,7 @@ DATA_DIR = Path(str(files(__name__)))
 REFERENCE_TRACES = DATA_DIR / "spec" / "reference_traces.json"
 PAPER_EPISODES = DATA_DIR / "spec" / "paper_episodes.json"
 DARP_DIR = DATA_DIR / "darp"
+PRETRAINED_MODELS = DATA_DIR / "pretrained" / "models.json"
 
 
 def data_path(relative: str) -> Path:
@@ -19,3 +21,13 @@ def data_path(relative: str) -> Path:
     if not path.exists():
         raise FileNotFoundError(f"masp data {relative!r} is missing: expected it at {path} (shipped in masp/data)")
     return path
+
+
+def pretrained_model(name: str, method: str) -> Path:
+    """The shipped model ``name`` (``pretrained:NAME`` on the command line) for ``method``; ValueError naming
+    the ones there are when it is not shipped or is a model of another method."""
+    models = json.loads(PRETRAINED_MODELS.read_text())
+    if name not in models or models[name]["method"] != method:
+        known = ", ".join(f"{model['method']}:pretrained:{shipped}" for shipped, model in models.items())
+        raise ValueError(f"no pretrained {method} model {name!r}; shipped: {known}")
+    return data_path(f"pretrained/{models[name]['file']}")

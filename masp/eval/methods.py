@@ -17,6 +17,7 @@ from typing import Any
 
 from masp.algos.darp.requests import GridRequest
 from masp.algos.planners import PLANNERS, make_planner
+from masp.data import pretrained_model
 from masp.envs.episode import Policy
 from masp.envs.shuttle.config import ShuttleConfig
 from masp.envs.shuttle.types import Passenger
@@ -82,7 +83,13 @@ def _needs_path(name: str, options: dict, example: str) -> str:
     require("learn", f"method {name}")
     if "path" not in options:
         raise ValueError(f"method '{name}' needs a model path: {name}:{example}")
-    return options["path"]
+    path = options["path"]
+    if path.startswith(PRETRAINED):
+        return str(pretrained_model(path.removeprefix(PRETRAINED), name))
+    return path
+
+
+PRETRAINED = "pretrained:"  # a model that ships with masp, by name: policy:pretrained:paper_full
 
 
 def _learned(options: dict) -> Policy:
