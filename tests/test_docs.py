@@ -1,0 +1,94 @@
+"""Every example in the docs runs: each ```python block of docs/*.md is executed (a ```python no-run block,
+such as a long training run, is only compiled), each ```yaml block parses, and a shell block shows only
+commands that a test or CI runs. The site itself is built by CI (`mkdocs build --strict`); this test needs
+no mkdocs."""
+
+import re
+from pathlib import Path
+
+import pytest
+
+from masp.yaml_config import parse_yaml
+
+ROOT = Path(__file__).resolve().parents[1]
+DOCS = ROOT / "docs"
+FENCE = re.compile(r"^```([^\n`]*)\n(.*?)^```[ \t]*$", re.DOTALL | re.MULTILINE)
+LANGUAGES = {"python", "python no-run", "bash", "yaml", "text"}
+MAX_NO_RUN = 3  # blocks that must not run stay few
+
+# The shell commands the docs may show. The README's two commands: CI runs the second (.ci/run).
+README_COMMANDS = [line for line in (ROOT / "README.md").read_text().splitlines() if line.startswith("python3.11 -m")]
+# `masp evaluate` forms that tests/test_cli.py runs (run_evaluate; the failed-write test), with any --out folder.
+EVALUATE_FORMS = {
+    "masp evaluate --methods nearest,dispatch --episodes 3 --seed 7 --quiet --out",
+    "masp evaluate --methods nearest --episodes 2 --quiet --out",
+}
+# CI builds the site (.ci/run, with --site-dir).
+OTHER_COMMANDS = {*README_COMMANDS, "mkdocs build --strict"}
+
+
+def blocks() -> list[tuple[str, int, str, str]]:
+    """(page, line, info string, code) of every fenced block in the docs."""
+    found = []
+    for page in sorted(DOCS.glob("*.md")):
+        text = page.read_text()
+        for match in FENCE.finditer(text):
+            line = text.count("\n", 0, match.start()) + 1
+            found.append((page.name, line, match.group(1).strip(), match.group(2)))
+    return found
+
+
+BLOCKS = blocks()
+
+
+def of_language(language: str) -> list:
+    return [
+        pytest.param(code, f"docs/{page}:{line}", id=f"{page}:{line}")
+        for page, line, info, code in BLOCKS
+        if info == language
+    ]
+
+
+def shown_by_a_test_or_ci(command: str) -> bool:
+    words = command.split()
+    if words[:2] == ["masp", "evaluate"] and len(words) >= 2 and words[-2] == "--out":
+        return " ".join(words[:-1]) in EVALUATE_FORMS
+    return command in OTHER_COMMANDS
+
+
+def test_the_docs_have_examples_in_known_fences():
+    assert len(README_COMMANDS) == 2
+    assert sum(info == "python" for _, _, info, _ in BLOCKS) >= 10
+    unknown = [f"{page}:{line} ```{info}" for page, line, info, _ in BLOCKS if info not in LANGUAGES]
+    assert not unknown, f"fences this test does not know: {unknown}"
+    assert sum(info == "python no-run" for _, _, info, _ in BLOCKS) <= MAX_NO_RUN
+
+
+@pytest.mark.parametrize(("code", "where"), of_language("python"))
+def test_python_example_runs(code, where, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # an example that writes files writes them here ...
+    (tmp_path / "configs").symlink_to(ROOT / "configs")  # ... and reads the shipped configs
+    exec(compile(code, where, "exec"), {"__name__": "__docs__"})
+
+
+@pytest.mark.parametrize(("code", "where"), of_language("python no-run"))
+def test_python_no_run_example_compiles(code, where):
+    compile(code, where, "exec")
+
+
+@pytest.mark.parametrize(("code", "where"), of_language("yaml"))
+def test_yaml_example_parses(code, where):
+    assert isinstance(parse_yaml(code), dict), where
+
+
+@pytest.mark.parametrize(("code", "where"), of_language("bash"))
+def test_shell_examples_are_commands_that_a_test_or_ci_runs(code, where):
+    lines = [line.strip() for line in code.splitlines()]
+    for command in [line for line in lines if line and not line.startswith("#")]:
+        assert shown_by_a_test_or_ci(command), f"{where}: {command!r} is run by no test and not by CI"
+
+
+def test_a_command_no_test_runs_is_refused():
+    assert not shown_by_a_test_or_ci("masp evaluate --episodes 1000 --out results/paper")
+    assert not shown_by_a_test_or_ci("masp train --config configs/paper.yaml")
+    assert shown_by_a_test_or_ci("masp evaluate --methods nearest --episodes 2 --quiet --out somewhere")
