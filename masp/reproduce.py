@@ -14,15 +14,9 @@ from pathlib import Path
 
 from rich.console import Console
 
-CONFIG_DIR = Path(__file__).resolve().parents[1] / "configs"
+from masp.yaml_config import config_path
+
 COMPARED = ["nearest", "wait_aware", "dispatch", "rolling_exact", "guided", "exact_bound", "offline_darp"]
-
-
-def _config_path(name: str) -> Path:
-    for folder in (Path.cwd() / "configs", CONFIG_DIR):
-        if (folder / name).exists():
-            return folder / name
-    raise ValueError(f"cannot find configs/{name} (run from the masp repository)")
 
 
 def reproduce(
@@ -38,7 +32,7 @@ def reproduce(
 
     console = Console()
     name = "paper_quick" if quick else "paper"
-    config = TrainConfig.from_yaml(_config_path(f"{name}.yaml"))
+    config = TrainConfig.from_yaml(config_path(name))
     out = Path(out or Path("results") / f"reproduce_{name}")
     episodes = episodes if episodes is not None else (100 if quick else 1000)
     if episodes < 1:

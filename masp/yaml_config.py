@@ -59,7 +59,21 @@ def parse_yaml(text: str):
 
 
 def load_yaml(path: str | Path) -> dict:
-    return _load(Path(path), ())
+    """A config file, or a shipped config by name (``paper_quick``, ``env/fleet_n4``: see ``config_path``)."""
+    return _load(config_path(path), ())
+
+
+def config_path(path: str | Path) -> Path:
+    """``path`` if it names a file; else the config of that name that ships with masp (the repository's
+    ``configs/`` folder, installed as ``masp.configs``), so that ``--config paper_quick`` works from any folder."""
+    path = Path(path)
+    if path.exists() or path.is_absolute():
+        return path
+    from importlib.resources import files
+
+    name = path.relative_to("configs") if path.parts[:1] == ("configs",) else path  # configs/x.yaml names x too
+    shipped = Path(str(files("masp.configs"))) / name.with_suffix(".yaml")
+    return shipped if shipped.is_file() else path
 
 
 def _read(path: Path, chain: tuple[Path, ...]):
