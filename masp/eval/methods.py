@@ -79,10 +79,10 @@ TAKES_PATH = {
 }
 
 
-def _needs_path(name: str, options: dict, example: str) -> str:
+def _needs_path(name: str, options: dict) -> str:
     require("learn", f"method {name}")
     if "path" not in options:
-        raise ValueError(f"method '{name}' needs a model path: {name}:{example}")
+        raise ValueError(f"method '{name}' needs a model path: {name}:{TAKES_PATH[name]}")
     path = options["path"]
     if path.startswith(PRETRAINED):
         return str(pretrained_model(path.removeprefix(PRETRAINED), name))
@@ -95,7 +95,7 @@ PRETRAINED = "pretrained:"  # a model that ships with masp, by name: policy:pret
 def _learned(options: dict) -> Policy:
     from masp.algos.sb3_policy import LearnedPolicy
 
-    path = _needs_path("policy", options, "runs/<run>/ppo_final.zip")
+    path = _needs_path("policy", options)
     return LearnedPolicy.load(path, deterministic=options.get("deterministic", True))
 
 
@@ -119,14 +119,14 @@ class _SharedSB3:
 def _mappo(options: dict) -> Policy:
     from masp.algos.mappo import MAPPOPolicy
 
-    path = _needs_path("mappo", options, "runs/<run>/mappo_final.pt")
+    path = _needs_path("mappo", options)
     return MAPPOPolicy.from_checkpoint(path, deterministic=options.get("deterministic", True))
 
 
 def _ippo(options: dict) -> Policy:
     from masp.algos.checkpoints import load_ppo  # reads the file without unpickling it
 
-    path = _needs_path("ippo", options, "runs/<run>/ippo_final.zip")
+    path = _needs_path("ippo", options)
     return _SharedSB3(load_ppo(path), options.get("deterministic", True))
 
 
@@ -145,20 +145,25 @@ def _requests(passengers: list[Passenger], env_clock: bool) -> list[GridRequest]
     return [GridRequest(p.origin, p.destination, p.request_time + shift, p.max_wait, p.max_ride) for p in passengers]
 
 
-def offline_darp(passengers: list[Passenger], config: ShuttleConfig, options: dict) -> OfflineSchedule:
-    """The paper's DARP: minimum route distance, closed routes, waiting free, release = request time."""
-    from masp.algos.darp.grid import GRID_CONFIG, paper_darp, solve_grid_darp
+def _solver_config(options: dict, lns_iterations: int):
+    """The offline solvers' search budget from a method's options: a step count, so the same demand always
+    gets the same tour (``time_limit_s``: an optional cap that breaks that when it binds)."""
     from masp.algos.darp.solver import DarpSolverConfig
 
-    requests = _requests(passengers, env_clock=False)
-    # A step budget, so the same demand always gets the same tour (time_limit_s: an optional cap that
-    # breaks that when it binds).
-    solver_config = DarpSolverConfig(
-        lns_iterations=options.get("lns_iterations", GRID_CONFIG.lns_iterations),
+    return DarpSolverConfig(
+        lns_iterations=options.get("lns_iterations", lns_iterations),
         solution_limit=options.get("solution_limit"),
         time_limit_s=options.get("time_limit_s"),
         scale=1,
     )
+
+
+def offline_darp(passengers: list[Passenger], config: ShuttleConfig, options: dict) -> OfflineSchedule:
+    """The paper's DARP: minimum route distance, closed routes, waiting free, release = request time."""
+    from masp.algos.darp.grid import GRID_CONFIG, paper_darp, solve_grid_darp
+
+    requests = _requests(passengers, env_clock=False)
+    solver_config = _solver_config(options, GRID_CONFIG.lns_iterations)
     starts = [cell for cell, _ in config.shuttle_starts()]
     if config.n_shuttles == 1 and starts[0] == (5, 5) and config.capacity == 6:
         solution = paper_darp(requests, solver_config)
@@ -170,14 +175,8 @@ def offline_darp(passengers: list[Passenger], config: ShuttleConfig, options: di
 def offline_service(passengers: list[Passenger], config: ShuttleConfig, options: dict) -> OfflineSchedule:
     """OR-Tools on total passenger service time, open routes, on the env's clock, any fleet size."""
     from masp.algos.darp.grid import SERVICE_LNS_ITERATIONS, solve_grid_darp
-    from masp.algos.darp.solver import DarpSolverConfig
 
-    solver_config = DarpSolverConfig(
-        lns_iterations=options.get("lns_iterations", SERVICE_LNS_ITERATIONS),
-        solution_limit=options.get("solution_limit"),
-        time_limit_s=options.get("time_limit_s"),
-        scale=1,
-    )
+    solver_config = _solver_config(options, SERVICE_LNS_ITERATIONS)
     starts = [cell for cell, _ in config.shuttle_starts()]
     solution = solve_grid_darp(
         _requests(passengers, env_clock=True),
