@@ -26,10 +26,11 @@ SECTIONS = {"mappo": ("trainer", "env", "mappo", "pretrain"), "ippo": ("trainer"
 def check_config(path: str | Path) -> str:
     """Validate a training config without training (unknown keys, bad values, a bad env); returns
     the trainer's name. ``train_from_yaml`` runs the same checks first."""
-    return _check(load_yaml(path), path)
+    return check_data(load_yaml(path), path)
 
 
-def _check(data: dict, path: str | Path) -> str:
+def check_data(data: dict, path: str | Path) -> str:
+    """``check_config`` of a config already read (``path`` names it in errors: its file, or a sweep's trial)."""
     trainer = data.get("trainer", "gail")
     try:
         validation.choice("trainer", trainer, TRAINERS)
@@ -67,7 +68,7 @@ def train_from_yaml(
     path: str | Path, run_dir: str | Path | None = None, resume_from: str | None = None, progress: bool = True
 ) -> Path:
     data = load_yaml(path)
-    trainer = _check(data, path)
+    trainer = check_data(data, path)
     run_dir = Path(run_dir or Path("runs") / Path(path).stem)
     if trainer != "gail":  # gail.train checks its own run folder and resume
         _check_run_dir(trainer, run_dir, resume_from)
