@@ -4,11 +4,7 @@
 # Run: masp train --config configs/corrected_full.yaml; 12 minutes on 2 cores.
 # Results: README.md, "The corrected env"; history: docs/experiments.md, "Corrected single shuttle".
 env:
-  observation: full
-  observation_frame: heading
-  guidance: "off"
-  stay_action: true
-  reward: service
+  task: corrected  # docs/tasks.md
 seed: 0
 n_envs: 16
 expert:

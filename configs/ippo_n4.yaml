@@ -1,11 +1,11 @@
 # IPPO (parameter-shared SB3 PPO; each shuttle's critic sees only its own observation) for the 4-shuttle
-# fleet of configs/env/fleet_n4.yaml, with the reward and PPO settings of configs/mappo_n4_scratch.yaml:
+# fleet of the fleet_n4 task, with the reward and PPO settings of configs/mappo_n4_scratch.yaml:
 # the pure-RL baseline. SB3 counts shuttle-steps: 2.8M = MAPPO's 700k env steps of 4 shuttles.
 # Run: masp train --config configs/ippo_n4.yaml; not timed here.
 # Results: README.md, "Fleet results (N = 4"; history: docs/experiments.md, "N = 4: from scratch, and IPPO".
-extends: env/fleet_n4.yaml
 trainer: ippo
 env:
+  task: fleet_n4
   reward: paper
   reward_sharing: individual
 ippo:

@@ -4,7 +4,4 @@
 # Results: README.md, "Fleet sizes"; history: docs/experiments.md, "N = 2 and N = 8".
 extends: mappo_n4.yaml
 env:
-  n_shuttles: 2
-  start_cells: [[2, 5], [7, 5]]  # spread over the grid, like the dispatcher's idle cells
-  initial_requests: 2
-  poisson_rate: 0.2
+  task: fleet_n2

@@ -1,10 +1,11 @@
-# MAPPO (shared actor, centralized critic) for the 4-shuttle fleet of configs/env/fleet_n4.yaml, warm-started
+# MAPPO (shared actor, centralized critic) for the 4-shuttle fleet of the fleet_n4 task, warm-started
 # by cloning the best-of-6-orders reinsertion dispatcher (4000 noisy episodes + 2 DAgger rounds), then 300k
 # env steps with the cloning loss kept. mappo_n2/n8, _seed1 and _wide extend it.
 # Run: masp train --config configs/mappo_n4.yaml; 28 minutes on 2 cores.
 # Results: README.md, "Fleet results (N = 4"; history: docs/experiments.md, "N = 4: the recipe".
-extends: env/fleet_n4.yaml
 trainer: mappo
+env:
+  task: fleet_n4  # 10x10, ~44 Poisson requests, stop actions, the team's service reward (docs/tasks.md)
 pretrain:
   expert: reinsert_6
   n_episodes: 4000

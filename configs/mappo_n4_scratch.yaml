@@ -1,11 +1,11 @@
-# MAPPO from scratch (no warm start) for the 4-shuttle fleet of configs/env/fleet_n4.yaml, on the paper's
+# MAPPO from scratch (no warm start) for the 4-shuttle fleet of the fleet_n4 task, on the paper's
 # event reward paid to the shuttle that makes the pickup or drop-off: the pure-RL comparison with IPPO
 # (configs/ippo_n4.yaml: same env, reward and 700k env steps); with env.action_mode: turn, the turn-action run.
 # Run: masp train --config configs/mappo_n4_scratch.yaml; not timed here.
 # Results: README.md, "Fleet results (N = 4"; history: docs/experiments.md, "N = 4: from scratch, and IPPO".
-extends: env/fleet_n4.yaml
 trainer: mappo
 env:
+  task: fleet_n4
   reward: paper
   reward_sharing: individual
 mappo:

@@ -1,11 +1,11 @@
-# MAPPO for the 4-shuttle fleet of configs/env/fleet_n4.yaml with the paper's turn actions (forward, left,
+# MAPPO for the 4-shuttle fleet of the fleet_n4 task with the paper's turn actions (forward, left,
 # right, stay), warm-started by cloning the one-order reinsertion dispatcher (300 episodes + 4 DAgger
 # rounds): the earlier recipe, superseded by configs/mappo_n4.yaml's stop actions.
 # Run: masp train --config configs/mappo_n4_turn.yaml; not timed here.
 # Results: README.md, "Fleet results (N = 4"; history: docs/experiments.md, "N = 4: turn actions".
-extends: env/fleet_n4.yaml
 trainer: mappo
 env:
+  task: fleet_n4
   action_mode: turn  # forward / left / right / stay
 pretrain:
   expert: reinsert

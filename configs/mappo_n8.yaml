@@ -5,11 +5,7 @@
 # Results: README.md, "Fleet sizes"; history: docs/experiments.md, "N = 2 and N = 8".
 extends: mappo_n4.yaml
 env:
-  n_shuttles: 8
-  grid_size: 20
-  start_cells: [[3, 3], [10, 3], [16, 3], [3, 10], [16, 10], [3, 16], [10, 16], [16, 16]]  # spread out
-  initial_requests: 8
-  max_cycles: 250
+  task: fleet_n8
 pretrain:
   n_episodes: 1500
   dagger_episodes: 200

@@ -39,7 +39,9 @@ def _env_section(path: str) -> dict:
 
 
 def env_kwargs_from_args(args: argparse.Namespace) -> dict:
-    kwargs = _env_section(args.env_config) if args.env_config else {}
+    """The env options: the task's, then the env config's, then each ``--env`` (later ones override)."""
+    kwargs = {"task": args.task} if args.task else {}
+    kwargs.update(_env_section(args.env_config) if args.env_config else {})
     for item in args.env or []:
         key, sep, value = item.partition("=")
         if not sep or not key:
@@ -63,6 +65,9 @@ def _at_least(minimum: int):
 
 
 def _add_env_args(parser: argparse.ArgumentParser) -> None:
+    from masp.envs.shuttle.tasks import TASKS
+
+    parser.add_argument("--task", choices=list(TASKS), help="a named benchmark task's env (docs/tasks.md)")
     parser.add_argument("--env-config", help="YAML file with env options (top level or under 'env:')")
     parser.add_argument(
         "--env",
@@ -74,10 +79,16 @@ def _add_env_args(parser: argparse.ArgumentParser) -> None:
 
 def _evaluation_plan(args: argparse.Namespace) -> tuple[list[str], list]:
     """The methods and episodes to run, with every argument checked before any episode is played."""
+    from masp.envs.shuttle.tasks import TASKS
     from masp.eval import MethodSpec, episodes_from_seeds
     from masp.eval.paper import paper_validation_episodes
+    from masp.eval.tasks import table_methods
 
-    methods = [m.strip() for m in args.methods.split(",") if m.strip()]
+    task = TASKS[args.task] if args.task else None
+    if args.methods is None:
+        methods = table_methods(args.task) if task else DEFAULT_METHODS.split(",")
+    else:
+        methods = [m.strip() for m in args.methods.split(",") if m.strip()]
     if args.policy:
         methods.insert(0, f"learned=policy:{args.policy}")
     if not methods:
@@ -90,7 +101,9 @@ def _evaluation_plan(args: argparse.Namespace) -> tuple[list[str], list]:
         if args.episodes is not None:
             raise ValueError("--episodes does not apply to --scenarios paper (its 10 logged episodes)")
         return methods, paper_validation_episodes()
-    return methods, episodes_from_seeds(1000 if args.episodes is None else args.episodes, args.seed)
+    episodes = args.episodes or (task.episodes if task else 1000)
+    seed = args.seed if args.seed is not None else (task.seed if task else 0)
+    return methods, episodes_from_seeds(episodes, seed)
 
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
@@ -115,7 +128,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
             "env": env_kwargs,
             "methods": methods,
             "episodes": len(episodes),
-            "base_seed": args.seed,
+            "base_seed": episodes[0].seed if args.scenarios == "seeded" else None,
             "scenarios": args.scenarios,
             "same_env": args.same_env,
         }
@@ -178,6 +191,9 @@ def cmd_play(args: argparse.Namespace) -> int:
     return 0
 
 
+DEFAULT_METHODS = "rolling_exact,dispatch,nearest,wait_aware,guided,exact_bound,offline_darp"
+
+
 class _DefaultsFormatter(argparse.ArgumentDefaultsHelpFormatter):
     """Adds "(default: ...)" to an option's help unless the help already says it or there is none."""
 
@@ -208,13 +224,15 @@ def build_parser() -> argparse.ArgumentParser:
     _add_env_args(ev)
     ev.add_argument(
         "--methods",
-        default="rolling_exact,dispatch,nearest,wait_aware,guided,exact_bound,offline_darp",
         help=f"comma-separated; available: {', '.join(available_methods())}; "
-        "'policy:PATH' or 'label=policy:PATH' for a trained model",
+        "'policy:PATH' or 'label=policy:PATH' for a trained model "
+        f"(default: a --task's table methods, else {DEFAULT_METHODS})",
     )
     ev.add_argument("--policy", help="a trained SB3 model (.zip) to evaluate first, labelled 'learned'")
-    ev.add_argument("--episodes", type=_at_least(1), help="seeded episodes (default 1000)")
-    ev.add_argument("--seed", type=_at_least(0), default=0, help="episode i uses seed SEED + i")
+    ev.add_argument("--episodes", type=_at_least(1), help="seeded episodes (default: a --task's count, else 1000)")
+    ev.add_argument(
+        "--seed", type=_at_least(0), help="episode i uses seed SEED + i (default: a --task's table seed, else 0)"
+    )
     ev.add_argument(
         "--scenarios",
         choices=["seeded", "paper"],

@@ -59,7 +59,7 @@ def parse_yaml(text: str):
 
 
 def load_yaml(path: str | Path) -> dict:
-    """A config file, or a shipped config by name (``paper_quick``, ``env/fleet_n4``: see ``config_path``)."""
+    """A config file, or a shipped config by name (``paper_quick``, ``mappo_n4``: see ``config_path``)."""
     return _load(config_path(path), ())
 
 

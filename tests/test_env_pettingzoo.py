@@ -10,6 +10,7 @@ from pettingzoo.test import max_cycles_test, parallel_api_test, parallel_seed_te
 from pettingzoo.test.state_test import test_state as state_test
 
 from masp.envs import ShuttleGymEnv, shuttle_v0
+from masp.envs.shuttle.tasks import TASKS
 
 matplotlib.use("Agg")
 
@@ -58,6 +59,8 @@ CONFIGS = {
         other_targets_observed=True,
         state_future_requests=5,
     ),
+    # every named benchmark task but "paper", which is paper-faithful above
+    **{f"task-{name}": dict(task=name) for name in TASKS if name != "paper"},
 }
 
 

@@ -18,7 +18,7 @@ def test_shipped_configs_resolve_by_name_from_any_folder(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)  # no configs/ folder here
     assert config_path("paper_quick") == ROOT / "configs" / "paper_quick.yaml"
     assert config_path("configs/mappo_n4.yaml") == ROOT / "configs" / "mappo_n4.yaml"
-    assert load_yaml("env/fleet_n4")["env"]["n_shuttles"] == 4
+    assert load_yaml("mappo_n4")["env"]["task"] == "fleet_n4"
     assert load_yaml("mappo_n2") == load_yaml(ROOT / "configs" / "mappo_n2.yaml")  # extends: resolves there too
 
 

@@ -61,23 +61,22 @@ def test_the_wide_n4_config_is_mappo_n4_with_a_bigger_actor():
 
 
 # The configs in configs/ and what each extends (None: it starts from nothing). A config that varies another
-# extends it and states only what differs; one that cannot (it would inherit keys it must not have) extends
-# the env it trains in. A new config needs an entry here.
+# extends it and states only what differs; one that cannot (it would inherit keys it must not have) names
+# its env's task. A new config needs an entry here.
 ROOT = Path(__file__).resolve().parents[1]
 CONFIGS = ROOT / "configs"
 BASES = {
     "paper.yaml": None,
     "paper_quick.yaml": "paper.yaml",
     "corrected_full.yaml": None,
-    "env/fleet_n4.yaml": None,
-    "mappo_n4.yaml": "env/fleet_n4.yaml",
+    "mappo_n4.yaml": None,
     "mappo_n2.yaml": "mappo_n4.yaml",
     "mappo_n8.yaml": "mappo_n4.yaml",
     "mappo_n4_seed1.yaml": "mappo_n4.yaml",
     "mappo_n4_wide.yaml": "mappo_n4.yaml",
-    "mappo_n4_turn.yaml": "env/fleet_n4.yaml",
-    "mappo_n4_scratch.yaml": "env/fleet_n4.yaml",
-    "ippo_n4.yaml": "env/fleet_n4.yaml",
+    "mappo_n4_turn.yaml": None,
+    "mappo_n4_scratch.yaml": None,
+    "ippo_n4.yaml": None,
     "ippo_n4_turn.yaml": "ippo_n4.yaml",
 }
 
@@ -128,9 +127,8 @@ def test_a_config_starts_with_a_short_header_and_holds_no_notebook(name):
     lines = header(name)
     assert 3 <= len(lines) <= 6, f"{name}: a header of {len(lines)} lines"
     text = " ".join(line.lstrip("# ") for line in lines)
-    if not name.startswith("env/"):
-        assert f"configs/{name}" in text and "Run:" in text, f"{name}: the header says how to run it"
-        assert "minutes" in text or "not timed" in text, f"{name}: the header says how long it takes"
+    assert f"configs/{name}" in text and "Run:" in text, f"{name}: the header says how to run it"
+    assert "minutes" in text or "not timed" in text, f"{name}: the header says how long it takes"
     sections = re.findall(r'docs/experiments\.md, "([^"]+)"', text)
     assert sections, f"{name}: the header names its section of docs/experiments.md"
     headings = {
@@ -145,14 +143,9 @@ def test_a_config_starts_with_a_short_header_and_holds_no_notebook(name):
 
 def test_the_derived_configs_differ_from_their_base_where_they_say():
     n4, n2, n8 = (load_yaml(CONFIGS / f"mappo_n{n}.yaml") for n in (4, 2, 8))
-    assert {k: v for k, v in n2["env"].items() if n4["env"][k] != v} == {
-        "n_shuttles": 2,
-        "start_cells": [[2, 5], [7, 5]],
-        "initial_requests": 2,
-        "poisson_rate": 0.2,
-    }
+    assert (n4["env"], n2["env"], n8["env"]) == ({"task": "fleet_n4"}, {"task": "fleet_n2"}, {"task": "fleet_n8"})
     assert (n2["pretrain"], n2["mappo"]) == (n4["pretrain"], n4["mappo"])
-    assert n8["env"]["grid_size"] == 20 and n8["env"]["n_shuttles"] == 8 and n8["mappo"] == n4["mappo"]
+    assert n8["mappo"] == n4["mappo"]
     paper, quick = load_yaml(CONFIGS / "paper.yaml"), load_yaml(CONFIGS / "paper_quick.yaml")
     assert {k: v for k, v in quick.items() if k != "stages"} == {k: v for k, v in paper.items() if k != "stages"}
     assert [s["ent_coef"] for s in quick["stages"]] == [s["ent_coef"] for s in paper["stages"]]

@@ -23,9 +23,9 @@ class ShuttleGymEnv(gymnasium.Env):
     }
 
     def __init__(self, render_mode: str | None = None, **kwargs: Any) -> None:
-        if kwargs.get("n_shuttles", 1) != 1:
-            raise ValueError(f"ShuttleGymEnv drives one shuttle; got n_shuttles={kwargs['n_shuttles']}")
         self.parallel = ShuttleParallelEnv(render_mode=render_mode, **kwargs)
+        if self.parallel.config.n_shuttles != 1:
+            raise ValueError(f"ShuttleGymEnv drives one shuttle; got n_shuttles={self.parallel.config.n_shuttles}")
         self.render_mode = render_mode
         self.agent = self.parallel.possible_agents[0]
         self.observation_space = self.parallel.observation_space(self.agent)

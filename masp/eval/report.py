@@ -4,6 +4,7 @@ the least-squares line and R²) and box plots of the metrics per method."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 from pathlib import Path
@@ -232,4 +233,6 @@ def write_report(
 def _json_default(value):
     if isinstance(value, np.generic):
         return value.item()
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):  # a MethodSpec with its options
+        return dataclasses.asdict(value)
     raise TypeError(f"cannot serialise {type(value).__name__}")

@@ -16,6 +16,8 @@ from typing import Any
 from masp import validation
 from masp.validation import is_int as _is_int
 
+from .tasks import task_options
+
 Cell = tuple[int, int]
 
 HEADINGS = ("north", "east", "south", "west")
@@ -244,7 +246,15 @@ _QUIRK_NAMES = tuple(f.name for f in fields(Quirks))
 _CONFIG_NAMES = tuple(f.name for f in fields(ShuttleConfig) if f.name != "quirks")
 
 
-def build_config(preset: str = "paper", faithful: bool = False, **overrides: Any) -> ShuttleConfig:
+def build_config(task: str | None = None, **options: Any) -> ShuttleConfig:
+    """A validated config from a named benchmark task's settings (``tasks.TASKS``) and the options given,
+    which override the task's: ``build_config(task="fleet_n4", n_shuttles=8)``."""
+    if task is not None:
+        options = {**task_options(task), **options}
+    return _build(**options)
+
+
+def _build(preset: str = "paper", faithful: bool = False, **overrides: Any) -> ShuttleConfig:
     """A validated config from a preset, the ``faithful`` switch, quirk switches and field overrides.
 
     ``faithful=True`` turns every quirk on; single quirks can still be set by name, e.g.

@@ -22,9 +22,10 @@ class ShuttleParallelEnv(ParallelEnv):
     """N shuttles serving ride requests on a grid; with ``preset="paper", faithful=True`` and one
     shuttle it is, step for step, the environment published with the preprint.
 
-    Keyword arguments are the fields of :class:`ShuttleConfig` plus ``preset``, ``faithful`` and the
-    names of single :class:`Quirks`. ``reset(options={"scenario": [...]})`` plays one episode on
-    explicit requests instead of the configured demand.
+    Keyword arguments are the fields of :class:`ShuttleConfig` plus ``task`` (a named benchmark task,
+    ``tasks.TASKS``), ``preset``, ``faithful`` and the names of single :class:`Quirks`.
+    ``reset(options={"scenario": [...]})`` plays one episode on explicit requests instead of the
+    configured demand.
     """
 
     metadata = {
@@ -34,8 +35,8 @@ class ShuttleParallelEnv(ParallelEnv):
         "is_parallelizable": True,
     }
 
-    def __init__(self, render_mode: str | None = None, max_cycles: int = 500, **kwargs: Any) -> None:
-        self.config: ShuttleConfig = build_config(render_mode=render_mode, max_cycles=max_cycles, **kwargs)
+    def __init__(self, render_mode: str | None = None, **kwargs: Any) -> None:
+        self.config: ShuttleConfig = build_config(render_mode=render_mode, **kwargs)
         if self.config.demand == "scenario":
             parse_scenario(self.config.scenario, self.config)  # fail at construction, not at reset
         if render_mode is not None:

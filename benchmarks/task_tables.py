@@ -1,0 +1,93 @@
+"""The results table of each named benchmark task (docs/tasks.md): every baseline on the task's fixed seeds.
+
+For each task it runs ``masp.eval.tasks.table_methods`` (plus any ``--also`` method, e.g. a shipped model)
+on the task's seeds through the one evaluator, writes the full report to ``RESULTS/<task>/`` and prints a
+Markdown table: mean W, IV and W+IV over served passengers, the share served, the paired W+IV difference to
+the task's baseline (the last method: the exact bound on one shuttle, rolling-horizon OR-Tools on fleets)
+with its 95% CI, and the wall seconds per episode on this machine.
+
+    python benchmarks/task_tables.py [--tasks paper corrected fleet_n2 fleet_n4 fleet_n8 fleet_n16]
+        [--also fleet_n4:mappo=mappo:pretrained:fleet_n4] [--episodes N] [--workers 2] [--results results/tasks]
+
+Every column but the seconds is the same on a rerun (the OR-Tools rows run on step budgets, not time).
+"""
+
+from __future__ import annotations
+
+import argparse
+
+import pandas as pd
+
+from masp.envs.shuttle.tasks import TASKS
+from masp.eval import episodes_from_seeds, evaluate, write_report
+from masp.eval.methods import MethodSpec
+from masp.eval.tasks import table_methods
+from masp.outputs import replacing_folder
+
+
+def compact_table(rows: list[dict], summary: dict) -> str:
+    """One line per method: W, IV, W+IV (± 95% CI), served %, episodes ended early (left out of the means),
+    paired W+IV - baseline, s / episode."""
+    seconds = pd.DataFrame(rows).groupby("method", sort=False)["seconds"].mean()
+    baseline = summary["baseline"]
+    lines = [
+        f"| method | W | IV | W+IV | served % | ended early | W+IV - {baseline}, paired (95% CI) | s / episode |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for method, stats in summary["methods"].items():
+        service = stats["mean_service"]
+        half = (service["ci95"][1] - service["ci95"][0]) / 2
+        paired = summary["paired"].get(method, {}).get("mean_service")
+        vs = (
+            f"{paired['mean_diff']:+.2f} ({paired['diff_ci95'][0]:+.2f} .. {paired['diff_ci95'][1]:+.2f})"
+            if paired
+            else ""
+        )
+        lines.append(
+            f"| {method} | {stats['mean_wait']['mean']:.2f} | {stats['mean_in_vehicle']['mean']:.2f} "
+            f"| {service['mean']:.2f} ± {half:.2f} | {100 * stats['served_rate']:.2f} "
+            f"| {stats['episodes_ended_early']} | {vs} | {seconds[method]:.3f} |"
+        )
+    return "\n".join(lines)
+
+
+def run_task(name: str, also: list[str], episodes: int | None, workers: int, results: str) -> str:
+    task = TASKS[name]
+    episodes = episodes or task.episodes
+    *baselines, reference = table_methods(name)
+    methods = [*baselines, *also, reference]  # the reference stays last: the paired baseline
+    rows = evaluate(methods, {"task": name}, episodes_from_seeds(episodes, task.seed), workers=workers)
+    meta = {"task": name, "methods": methods, "episodes": episodes, "base_seed": task.seed}
+    with replacing_folder(f"{results}/{name}") as staging:
+        summary = write_report(rows, staging, meta=meta)
+    header = f"### `{name}`: {task.summary}\n\n{episodes} episodes, seeds {task.seed:,} + i\n\n"
+    return header + compact_table(rows, summary)
+
+
+def parse_also(items: list[str]) -> dict[str, list[str]]:
+    """``TASK:METHOD`` items, checked before any episode runs."""
+    also: dict[str, list[str]] = {}
+    for item in items:
+        task, sep, method = item.partition(":")
+        if not sep or task not in TASKS:
+            raise SystemExit(f"--also takes TASK:METHOD with TASK one of {', '.join(TASKS)}, got {item!r}")
+        MethodSpec.parse(method)
+        also.setdefault(task, []).append(method)
+    return also
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--tasks", nargs="+", choices=list(TASKS), default=list(TASKS))
+    parser.add_argument("--also", nargs="*", default=[], metavar="TASK:METHOD", help="e.g. a shipped model")
+    parser.add_argument("--episodes", type=int, default=None, help="default: each task's own count")
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--results", default="results/tasks")
+    args = parser.parse_args()
+    also = parse_also(args.also)
+    for name in args.tasks:
+        print(run_task(name, also.get(name, []), args.episodes, args.workers, args.results), end="\n\n", flush=True)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,128 @@
+"""Named benchmark tasks: env settings a user creates by name, each scored on fixed seeds.
+
+``shuttle_v0.parallel_env(task="fleet_n4")``, ``gymnasium.make("masp/Shuttle-v0", task="corrected")``,
+``masp evaluate --task fleet_n4`` and ``env: {task: fleet_n4}`` in a config all build the same env; other
+options given beside a task override its settings. ``benchmarks/task_tables.py`` scores every baseline
+on each task's seeds and writes the tables of ``docs/tasks.md``.
+
+The fleet loads keep the requests per shuttle per step fixed: 0.1 on the 10x10 grid (N = 2, 4), 0.05 on
+the 20x20 grid (N = 8, 16), where trips are twice as long.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from types import MappingProxyType
+from typing import Any
+
+from masp import validation
+
+
+@dataclass(frozen=True)
+class Task:
+    name: str
+    summary: str  # one line: the fleet, the grid and the load
+    options: MappingProxyType  # env options (config.build_config's keywords)
+    seed: int  # the results table's episodes use seeds seed, seed + 1, ...
+    episodes: int  # how many episodes its results table averages
+
+
+# The fleet's env (the stop actions and team reward every fleet recipe trains on); see docs/env.md
+_FLEET = {
+    "capacity": 4,
+    "demand": "poisson",
+    "poisson_horizon": 100,
+    "observation": "full",
+    "observation_frame": "heading",  # offsets as (ahead, right) of each shuttle's heading
+    "action_mode": "stop",  # hold, home, one of the onboard drop-offs or listed pickups; the env steers
+    "max_waiting_observed": 6,
+    "max_onboard_observed": 4,  # = capacity: every onboard passenger is visible
+    "action_masks": True,
+    "stay_action": True,
+    "guidance": "off",  # every method sees the same dynamics
+    "reward": "service",  # -0.1 per passenger per step waiting or riding
+    "reward_sharing": "team",
+}
+
+
+def _fleet(n: int, grid: int, rate: float, max_cycles: int, start_cells: list[tuple[int, int]]) -> dict[str, Any]:
+    # n requests at t = 0, then Poisson(rate) per step for 100 steps
+    return {
+        **_FLEET,
+        "n_shuttles": n,
+        "grid_size": grid,
+        "start_cells": tuple(start_cells),
+        "initial_requests": n,
+        "poisson_rate": rate,
+        "max_cycles": max_cycles,
+    }
+
+
+def _spread(cells: tuple[int, ...]) -> list[tuple[int, int]]:
+    """Start cells on a square lattice: every (x, y) of ``cells``, row by row."""
+    return [(x, y) for y in cells for x in cells]
+
+
+_TASKS = (
+    Task(
+        "paper",
+        "the published env: one shuttle, 10x10, 6 requests (3 at t = 0, then one every 10 steps), its quirks kept",
+        MappingProxyType({"preset": "paper", "faithful": True}),
+        seed=1_000_000,
+        episodes=1000,
+    ),
+    Task(
+        "corrected",
+        "the paper's demand with every quirk fixed; full observation in the heading frame, guidance off, "
+        "a stay action, the service reward",
+        MappingProxyType(
+            {
+                "preset": "paper",
+                "observation": "full",
+                "observation_frame": "heading",
+                "guidance": "off",
+                "stay_action": True,
+                "reward": "service",
+            }
+        ),
+        seed=1_000_000,
+        episodes=1000,
+    ),
+    Task(
+        "fleet_n2",
+        "2 shuttles, 10x10, ~22 Poisson requests (0.2 per step for 100 steps)",
+        MappingProxyType(_fleet(2, 10, 0.2, 200, [(2, 5), (7, 5)])),
+        seed=100_000,
+        episodes=200,
+    ),
+    Task(
+        "fleet_n4",
+        "4 shuttles, 10x10, ~44 Poisson requests (0.4 per step for 100 steps)",
+        MappingProxyType(_fleet(4, 10, 0.4, 200, _spread((2, 7)))),
+        seed=100_000,
+        episodes=200,
+    ),
+    Task(
+        "fleet_n8",
+        "8 shuttles, 20x20, ~48 Poisson requests (0.4 per step for 100 steps)",
+        MappingProxyType(
+            _fleet(8, 20, 0.4, 250, [(3, 3), (10, 3), (16, 3), (3, 10), (16, 10), (3, 16), (10, 16), (16, 16)])
+        ),
+        seed=100_000,
+        episodes=200,
+    ),
+    Task(
+        "fleet_n16",
+        "16 shuttles, 20x20, ~96 Poisson requests (0.8 per step for 100 steps)",
+        MappingProxyType(_fleet(16, 20, 0.8, 250, _spread((2, 7, 12, 17)))),
+        seed=100_000,
+        episodes=100,
+    ),
+)
+TASKS: MappingProxyType = MappingProxyType({task.name: task for task in _TASKS})
+
+
+def task_options(name: str) -> dict[str, Any]:
+    """The env options of the task ``name``; ValueError naming the known tasks otherwise."""
+    validation.choice("env.task", name, tuple(TASKS))
+    return dict(TASKS[name].options)

@@ -1,0 +1,76 @@
+"""The named benchmark tasks: created by name everywhere, overridable, at the loads they state."""
+
+import gymnasium
+import numpy as np
+import pytest
+
+import masp.envs  # noqa: F401 - registers masp/Shuttle-v0
+from masp.cli import main
+from masp.envs import shuttle_v0
+from masp.envs.episode import RandomPolicy, play_episode
+from masp.envs.shuttle import build_config
+from masp.envs.shuttle.tasks import TASKS
+from masp.eval.tasks import table_methods
+
+FLEETS = [name for name, task in TASKS.items() if task.options.get("n_shuttles", 1) > 1]
+
+
+def test_the_tasks_are_the_paper_env_the_corrected_env_and_four_fleet_sizes():
+    assert list(TASKS) == ["paper", "corrected", "fleet_n2", "fleet_n4", "fleet_n8", "fleet_n16"]
+    assert build_config(task="paper") == build_config(preset="paper", faithful=True)
+    corrected = build_config(task="corrected")
+    assert not any(vars(corrected.quirks).values()) and corrected.guidance == "off"
+    assert [build_config(task=name).n_shuttles for name in FLEETS] == [2, 4, 8, 16]
+
+
+@pytest.mark.parametrize("name", FLEETS)
+def test_a_fleet_task_makes_the_load_its_summary_states(name):
+    """Requests per shuttle per step: 0.1 on the 10x10 grid, 0.05 on the 20x20 one, where trips are twice
+    as long; the mean count over seeded episodes is what the summary says."""
+    config = build_config(task=name)
+    per_shuttle = config.poisson_rate / config.n_shuttles
+    assert per_shuttle == pytest.approx({10: 0.1, 20: 0.05}[config.width])
+    env = shuttle_v0.parallel_env(task=name)
+    counts = [play_episode(env, RandomPolicy(), seed).report["metrics"]["requests"] for seed in range(30)]
+    expected = config.initial_requests + config.poisson_rate * config.poisson_horizon
+    assert f"~{round(expected)} Poisson requests" in TASKS[name].summary
+    assert abs(np.mean(counts) - expected) < 4 * np.sqrt(expected / len(counts))
+    cells = {cell for cell, _ in config.shuttle_starts()}
+    assert len(cells) == config.n_shuttles  # every shuttle starts in its own cell
+
+
+def test_options_given_beside_a_task_override_it_and_a_bad_task_is_named():
+    config = build_config(task="fleet_n4", n_shuttles=2, start_cells=[[1, 1], [8, 8]])
+    assert (config.n_shuttles, config.grid_size, config.poisson_rate) == (2, (10, 10), 0.4)
+    with pytest.raises(ValueError, match=r"^env.task must be one of 'paper', .*got 'fleet_n3'$"):
+        shuttle_v0.parallel_env(task="fleet_n3")
+
+
+def test_gymnasium_make_builds_a_single_shuttle_task_and_refuses_a_fleet():
+    env = gymnasium.make("masp/Shuttle-v0", task="corrected")
+    assert env.unwrapped.parallel.config == build_config(task="corrected")
+    with pytest.raises(ValueError, match="drives one shuttle; got n_shuttles=4"):
+        gymnasium.make("masp/Shuttle-v0", task="fleet_n4")
+
+
+def test_a_task_table_runs_every_baseline_that_applies_with_its_reference_last():
+    single = [str(m) for m in table_methods("corrected")]
+    assert "guided" not in single and single[-1] == "exact_bound"  # the corrected env does not guide
+    assert "guided" in table_methods("paper")
+    fleet = table_methods("fleet_n8")
+    assert fleet[-1].name == "rolling_ortools" and "exact_bound" not in fleet and "rolling_exact" not in fleet
+
+
+def test_masp_evaluate_on_a_task_uses_its_env_and_seeds(tmp_path, capsys):
+    import json
+
+    out = tmp_path / "n2"
+    assert (
+        main(
+            ["evaluate", "--task", "fleet_n2", "--methods", "nearest", "--episodes", "2", "--out", str(out), "--quiet"]
+        )
+        == 0
+    )
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["meta"]["env"] == {"task": "fleet_n2"} and summary["meta"]["base_seed"] == TASKS["fleet_n2"].seed
+    assert summary["methods"]["nearest"]["episodes"] == 2
