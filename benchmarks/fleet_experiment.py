@@ -32,6 +32,7 @@ from pathlib import Path
 
 import pandas as pd
 
+from masp.envs.shuttle import build_config
 from masp.eval import MethodSpec, episodes_from_seeds, evaluate, write_report
 from masp.eval.report import markdown_table
 from masp.eval.stats import compare
@@ -220,7 +221,7 @@ def main() -> None:
     config = load_yaml(args.config)
     if config.get("trainer") != "mappo":
         raise SystemExit(f"{args.config} is not a MAPPO config (trainer: {config.get('trainer')!r})")
-    n = config["env"].get("n_shuttles", 1)
+    n = build_config(**config["env"]).n_shuttles
     out = args.out or Path("results") / f"fleet_n{n}"
     rows, notes = saved_episodes(out) if args.reuse else play(args, config, out)
 

@@ -1,7 +1,7 @@
 """MAPPO on masp's 4-shuttle fleet with TorchRL, as a third-party client would write it.
 
-The env is the project's N = 4 fleet (configs/env/fleet_n4.yaml: a 10x10 grid, Poisson demand, stop
-actions with action masks, the team's service reward), created with ``masp.envs.shuttle_v0.parallel_env``
+The env is masp's named N = 4 fleet task, ``fleet_n4`` (a 10x10 grid, Poisson demand, stop actions with
+action masks, the team's service reward), created with ``masp.envs.shuttle_v0.parallel_env(task="fleet_n4")``
 and wrapped in TorchRL's ``PettingZooWrapper(return_state=True, use_mask=True)``. The four shuttles form
 one group, ``"shuttle"``: a shared actor (``MultiAgentMLP``, one set of weights applied per agent) samples
 from a ``MaskedCategorical`` over the env's action mask, and a centralized critic reads the global state
@@ -22,7 +22,6 @@ Run (needs ``pip install torchrl==0.15.0`` beside masp, gymnasium 1.x and Pettin
 
 import argparse
 import time
-from pathlib import Path
 
 import numpy as np
 import torch
@@ -37,7 +36,6 @@ from torchrl.objectives import ClipPPOLoss
 from torchrl.objectives.value import GAE
 
 from masp.envs import shuttle_v0
-from masp.yaml_config import load_yaml
 
 parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
 parser.add_argument("--frames", type=int, default=4000, help="total env steps to train on (default 4000)")
@@ -50,9 +48,9 @@ torch.manual_seed(args.seed)
 torch.set_num_threads(1)
 
 # --- the env: masp's N = 4 fleet, wrapped for TorchRL -------------------------------------------------
-ENV_CONFIG = load_yaml(Path(__file__).resolve().parents[1] / "configs/env/fleet_n4.yaml")["env"]
+TASK = "fleet_n4"
 env = PettingZooWrapper(
-    shuttle_v0.parallel_env(**ENV_CONFIG),
+    shuttle_v0.parallel_env(task=TASK),
     return_state=True,  # adds the root "state" key: the critic's input
     use_mask=True,  # ("shuttle", "mask"): which agents are alive
     categorical_actions=True,  # integer actions; ("shuttle", "action_mask") from the observation dict
@@ -162,7 +160,7 @@ print(f"trained on {args.frames} frames in {time.time() - start:.1f} s")
 
 # --- evaluation on the raw PettingZoo env, with masp's own metrics ----------------------------------
 def run_episode(seed, greedy):
-    raw = shuttle_v0.parallel_env(**ENV_CONFIG)
+    raw = shuttle_v0.parallel_env(task=TASK)
     observations, infos = raw.reset(seed=seed)
     rng = np.random.default_rng(seed)
     while raw.agents:
