@@ -3,6 +3,7 @@
 masp evaluate   run methods on the same seeded demand; write CSV/JSON, paper tables and figures
 masp render     play one episode with a method and write it as a GIF
 masp train      train from a YAML config (GAIL->PPO or MAPPO)
+masp sweep      train and evaluate a config over a grid or random search of its fields, on Ray Tune
 masp reproduce  the paper end to end: demonstrations, training, evaluation, tables and figures
 masp play       drive the shuttle from the keyboard and record demonstrations
 """
@@ -174,6 +175,21 @@ def cmd_train(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_sweep(args: argparse.Namespace) -> int:
+    require("learn", "masp sweep")  # the trials train; run_sweep checks the 'ray' extra after the config
+    from masp.sweep import run_sweep
+
+    summary = run_sweep(args.config, args.out, address=args.address)
+    failed = summary["failed"]
+    for row in failed:
+        print(f"trial {row['trial']} failed: {row['error']}", file=sys.stderr)
+    where = args.out or f"results/sweeps/{summary['sweep']}"
+    print(f"wrote {where}/ (results.csv, results.json, settings.csv, {summary['metric']}.png)")
+    if failed:
+        print(f"{len(failed)} of {len(summary['trials'])} trials failed: run the same command again to retry them")
+    return 1 if failed else 0
+
+
 def cmd_reproduce(args: argparse.Namespace) -> int:
     for extra in ("gail", "darp", "eval"):
         require(extra, "masp reproduce")
@@ -272,6 +288,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     tr.add_argument("--quiet", action="store_true", help="no progress bars")
     tr.set_defaults(func=cmd_train)
+
+    sw = sub.add_parser("sweep", help="train and evaluate a config over many settings and seeds (Ray Tune)")
+    sw.add_argument("--config", required=True, help="a sweep config, e.g. configs/sweep_smoke.yaml (docs/sweeps.md)")
+    sw.add_argument("--address", help="a running Ray cluster: 'auto' or ray://HOST:PORT (default: start one here)")
+    sw.add_argument("--out", help="the results folder, replaced once complete (default: results/sweeps/<name>)")
+    sw.set_defaults(func=cmd_sweep)
 
     rp = sub.add_parser("reproduce", help="demonstrations -> GAIL -> PPO -> evaluation -> tables and figures")
     rp.add_argument("--quick", action="store_true", help="small step counts (about 5 minutes)")
