@@ -42,6 +42,8 @@ MODEL_METHODS = {"gail": "policy", "mappo": "mappo", "ippo": "ippo"}  # the eval
 LEARNED = "learned"  # the trained model's label in the evaluation
 METRICS = ("mean_service", "mean_wait", "mean_in_vehicle", "end_time", "distance")
 DISTRIBUTIONS = ("choice", "uniform", "loguniform", "randint")  # `search:` samplers, Tune's names
+# fields that change where and how the trials run, not what they compute: a sweep may resume under new values
+RUNTIME_FIELDS = ("storage_path", "name", "resources_per_trial", "max_concurrent_trials", "max_failures")
 SWEEP_FILE = "masp_sweep.json"  # in the experiment folder: what it is a sweep of, to refuse resuming another
 
 
@@ -309,8 +311,10 @@ def run_sweep(path: str | Path, out: str | Path | None = None, address: str | No
     sweep, plan = load_sweep(path)
     require("ray", "masp sweep")
     out = check_output_folder(out or Path("results") / "sweeps" / sweep.name)
+    experiment = experiment_path(sweep)
+    resuming = _resumable(experiment, _describe(sweep, plan))  # another sweep's folder is refused here
     _start_ray(address)
-    grid = _tuner(sweep, plan).fit()
+    grid = _tuner(sweep, plan, experiment, resuming).fit()
     from masp.sweep_results import gather, write_results
 
     rows = gather(grid, sweep)
@@ -337,7 +341,22 @@ def experiment_path(sweep: SweepConfig) -> str:
     return f"{storage.rstrip('/')}/{sweep.name}"
 
 
-def _tuner(sweep: SweepConfig, plan: SweepPlan):
+def _resumable(experiment: str, described: str) -> bool:
+    """Whether ``experiment`` holds this sweep, interrupted or finished; a ValueError if it holds another."""
+    from ray import tune
+
+    if not tune.Tuner.can_restore(experiment):
+        _write_text(f"{experiment}/{SWEEP_FILE}", described)
+        return False
+    if _read_text(f"{experiment}/{SWEEP_FILE}") != described:
+        raise ValueError(
+            f"{experiment} holds another sweep (its config or base configs have changed since it ran): "
+            "remove that folder to start it anew, or give this sweep another name (name: in its config)"
+        )
+    return True
+
+
+def _tuner(sweep: SweepConfig, plan: SweepPlan, experiment: str, resuming: bool):
     """A new Tuner, or the interrupted one restored: finished trials are kept, the rest run (errored ones anew)."""
     from ray import tune
 
@@ -345,12 +364,8 @@ def _tuner(sweep: SweepConfig, plan: SweepPlan):
     # second costs nothing and a kill forgets at most a second of finished trials.
     os.environ.setdefault("TUNE_GLOBAL_CHECKPOINT_S", "1")
     trainable = tune.with_resources(tune.with_parameters(run_trial, plan=plan), sweep.resources_per_trial)
-    path = experiment_path(sweep)
-    described = _describe(sweep, plan)
-    if tune.Tuner.can_restore(path):
-        _check_same_sweep(path, described)
-        return tune.Tuner.restore(path, trainable, resume_unfinished=True, restart_errored=True)
-    _write_text(f"{path}/{SWEEP_FILE}", described)
+    if resuming:
+        return tune.Tuner.restore(experiment, trainable, resume_unfinished=True, restart_errored=True)
     return tune.Tuner(
         trainable,
         param_space=param_space(sweep),
@@ -363,7 +378,7 @@ def _tuner(sweep: SweepConfig, plan: SweepPlan):
         ),
         run_config=tune.RunConfig(
             name=sweep.name,
-            storage_path=path.rsplit("/", 1)[0],
+            storage_path=experiment.rsplit("/", 1)[0],
             failure_config=tune.FailureConfig(max_failures=sweep.max_failures),
             verbose=1,
         ),
@@ -376,18 +391,9 @@ def trial_folder_name(trial) -> str:
 
 
 def _describe(sweep: SweepConfig, plan: SweepPlan) -> str:
-    """What decides the trials and their numbers (not where they run or how many at once)."""
-    what = {key: value for key, value in asdict(sweep).items() if key not in ("storage_path", "name")}
+    """What decides the trials and their numbers (not where they run, on what, or how many at once)."""
+    what = {key: value for key, value in asdict(sweep).items() if key not in RUNTIME_FIELDS}
     return json.dumps({"sweep": what, "bases": plan.bases}, indent=2, sort_keys=True)
-
-
-def _check_same_sweep(path: str, described: str) -> None:
-    found = _read_text(f"{path}/{SWEEP_FILE}")
-    if found is not None and found != described:
-        raise ValueError(
-            f"{path} holds another sweep (its config or base configs have changed since it ran): "
-            "remove that folder to start it anew, or give this sweep another name (name: in its config)"
-        )
 
 
 def _write_text(uri: str, text: str) -> None:
