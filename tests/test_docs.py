@@ -4,6 +4,7 @@ commands that a test or CI runs. The site itself is built by CI (`mkdocs build -
 no mkdocs."""
 
 import re
+import shlex
 from pathlib import Path
 
 import pytest
@@ -92,3 +93,66 @@ def test_a_command_no_test_runs_is_refused():
     assert not shown_by_a_test_or_ci("masp evaluate --episodes 1000 --out results/paper")
     assert not shown_by_a_test_or_ci("masp train --config configs/paper.yaml")
     assert shown_by_a_test_or_ci("masp evaluate --methods nearest --episodes 2 --quiet --out somewhere")
+
+
+# Commands the docs and the README mention in their prose (a training run, a 1000-episode evaluation) take
+# too long to run in a test; each must still be one that works as written: it parses, its env, methods and
+# config are valid, and a benchmark script exists and takes every flag given. Placeholders (X.yaml, PATH) and
+# names of a command without its arguments ("masp train", an error message that starts with one) are not.
+PROSE_COMMAND = re.compile(r"`((?:masp|python benchmarks/\S+\.py|python examples/\S+\.py)(?: [^`]*)?)`")
+PLACEHOLDER = re.compile(r"[A-Z]{2,}|\bX\b|<|…|\.\.\.|\{|\*")
+
+
+def prose_commands() -> list:
+    found = {}
+    for page in [*sorted(DOCS.glob("*.md")), ROOT / "README.md"]:
+        for match in PROSE_COMMAND.finditer(page.read_text()):
+            command = " ".join(match.group(1).split())
+            words = command.split()
+            named_only = not any(w.startswith("--") for w in words) or words[-1] in ("--config", "--policy")
+            if not named_only and not PLACEHOLDER.search(command.replace("--", "")):
+                found.setdefault(command, f"{page.relative_to(ROOT)}")
+    return [pytest.param(command, where, id=command[:80]) for command, where in found.items()]
+
+
+def check_masp_command(command: str) -> None:
+    from masp.cli import _evaluation_plan, build_parser, env_kwargs_from_args
+    from masp.envs.shuttle import build_config
+    from masp.extras import MissingExtraError
+    from masp.train import check_config
+
+    try:
+        args = build_parser().parse_args(shlex.split(command)[1:])
+    except SystemExit as exc:
+        if exc.code == 0:  # --version, --help
+            return
+        raise AssertionError(f"{command!r} does not parse") from None
+    if hasattr(args, "env_config"):
+        build_config(**env_kwargs_from_args(args))
+    if args.command == "evaluate":
+        _evaluation_plan(args)
+    if args.command == "train":
+        try:
+            check_config(args.config)
+        except MissingExtraError as exc:  # an extra the README's test install leaves out (CI tests it elsewhere)
+            assert "rllib" in str(exc), exc
+
+
+@pytest.mark.parametrize(("command", "where"), prose_commands())
+def test_a_command_the_docs_mention_works_as_written(command, where):
+    words = shlex.split(command)
+    if words[0] == "masp":
+        check_masp_command(command)
+        return
+    script = ROOT / words[1]
+    assert script.is_file(), f"{where}: {words[1]} does not exist"
+    source = script.read_text()
+    for flag in (word.split("=")[0] for word in words[2:] if word.startswith("--")):
+        assert f'"{flag}"' in source, f"{where}: {words[1]} takes no {flag}"
+
+
+def test_a_stale_command_is_caught():
+    with pytest.raises((AssertionError, ValueError, FileNotFoundError)):
+        check_masp_command("masp evaluate --env-config configs/env/fleet_n4.yaml --methods dispatch")
+    with pytest.raises(AssertionError):
+        check_masp_command("masp evaluate --task fleet_n5")
