@@ -15,6 +15,7 @@ nav:
   - The environment: env.md
   - Baselines: baselines.md
   - Training: training.md
+  - Sweeps: sweeps.md
   - Evaluation: evaluation.md
   - API reference: api.md
   - The published env: published-env.md

@@ -24,6 +24,8 @@ EVALUATE_FORMS = {
     "masp evaluate --methods nearest,dispatch --episodes 3 --seed 7 --quiet --out",
     "masp evaluate --methods nearest --episodes 2 --quiet --out",
 }
+# The `masp sweep` form that tests/test_sweep.py runs (the smoke sweep), with any --out folder.
+SWEEP_FORMS = {"masp sweep --config configs/sweep_smoke.yaml --out"}
 # CI builds the site (.ci/run, with --site-dir).
 OTHER_COMMANDS = {*README_COMMANDS, "mkdocs build --strict"}
 
@@ -52,8 +54,8 @@ def of_language(language: str) -> list:
 
 def shown_by_a_test_or_ci(command: str) -> bool:
     words = command.split()
-    if words[:2] == ["masp", "evaluate"] and len(words) >= 2 and words[-2] == "--out":
-        return " ".join(words[:-1]) in EVALUATE_FORMS
+    if words[:2] in (["masp", "evaluate"], ["masp", "sweep"]) and words[-2] == "--out":
+        return " ".join(words[:-1]) in EVALUATE_FORMS | SWEEP_FORMS
     return command in OTHER_COMMANDS
 
 
@@ -93,6 +95,8 @@ def test_a_command_no_test_runs_is_refused():
     assert not shown_by_a_test_or_ci("masp evaluate --episodes 1000 --out results/paper")
     assert not shown_by_a_test_or_ci("masp train --config configs/paper.yaml")
     assert shown_by_a_test_or_ci("masp evaluate --methods nearest --episodes 2 --quiet --out somewhere")
+    assert shown_by_a_test_or_ci("masp sweep --config configs/sweep_smoke.yaml --out somewhere")
+    assert not shown_by_a_test_or_ci("masp sweep --config configs/sweep_fleet_mappo.yaml --out somewhere")
 
 
 # Commands the docs and the README mention in their prose (a training run, a 1000-episode evaluation) take

@@ -5,6 +5,7 @@ config trained and evaluated alone."""
 import csv
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -132,6 +133,13 @@ def test_a_sweep_of_another_config_is_not_resumed_into_its_folder(resumed_sweep,
 
 
 SMOKE = (ROOT / "configs/sweep_smoke.yaml").read_text()
+
+
+def test_the_docs_show_the_smoke_sweep_as_shipped():
+    from masp.yaml_config import load_yaml, parse_yaml
+
+    shown = re.search(r"```yaml\n(base: mappo_n2\n.*?)```", (ROOT / "docs/sweeps.md").read_text(), re.DOTALL)
+    assert parse_yaml(shown.group(1)) == load_yaml(ROOT / "configs/sweep_smoke.yaml")
 
 
 @pytest.mark.parametrize(
