@@ -6,7 +6,8 @@
 # plus 1-2 minutes of evaluation each: about 3.5 hours on a 2-core machine (one trial at a time), about
 # 30 minutes on a cluster with 9 free 2-CPU slots.
 base: [mappo_n2, mappo_n4, mappo_n8]
-seeds: [0, 1, 2]  # mappo.seed: the actor's initialisation and the rollouts; the clone's expert episodes stay the recipes'
+# seeds set mappo.seed (the actor's initialisation, the rollouts); the clone's expert episodes stay the recipes'
+seeds: [0, 1, 2]
 evaluation:
   episodes: 200
   seed: 100_000  # the fleet tasks' table seeds (docs/tasks.md)

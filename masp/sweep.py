@@ -212,7 +212,7 @@ def load_sweep(path: str | Path) -> tuple[SweepConfig, SweepPlan]:
     plan = SweepPlan(
         {name: load_yaml(_base_path(path, name)) for name in sweep.bases}, sweep.overrides, sweep.evaluation
     )
-    for params in _corners(sweep):
+    for params in _trials_to_check(sweep):
         label = ", ".join(f"{k}={v}" for k, v in params.items())
         check_data(plan.trial_config(params), f"{path} (trial {label})")  # also requires the trainer's extra
     return sweep, plan
@@ -224,7 +224,7 @@ def _base_path(sweep_path: Path, base: str) -> Path:
     return beside if beside.is_file() else config_path(base)
 
 
-def _corners(sweep: SweepConfig) -> list[dict]:
+def _trials_to_check(sweep: SweepConfig) -> list[dict]:
     """Every combination of the grid with each searched field at the ends of its range (or each choice)."""
 
     def ends(spec: dict) -> list:
