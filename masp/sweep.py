@@ -76,6 +76,7 @@ class SweepConfig:
     grid: dict[str, list] = field(default_factory=dict)
     search: dict[str, dict] = field(default_factory=dict)
     num_samples: int = 1
+    search_seed: int = 0  # the random search's own seed: the same config samples the same values
     seeds: list[int] = field(default_factory=lambda: [0])
     overrides: dict[str, Any] = field(default_factory=dict)
     evaluation: EvaluationConfig = field(default_factory=EvaluationConfig)
@@ -105,6 +106,7 @@ class SweepConfig:
         if set(swept) & set(SEED_FIELDS.values()):
             raise ValueError(f"sweep the training seed with seeds: [...], not as a field ({sorted(swept)})")
         validation.integer("num_samples", self.num_samples, 1)
+        validation.integer("search_seed", self.search_seed, 0)
         validation.choice("mode", self.mode, ("min", "max"))
         validation.choice("metric", self.metric, trial_metrics(self.evaluation))
         _check_resources(self.resources_per_trial)
@@ -213,9 +215,23 @@ def load_sweep(path: str | Path) -> tuple[SweepConfig, SweepPlan]:
         {name: load_yaml(_base_path(path, name)) for name in sweep.bases}, sweep.overrides, sweep.evaluation
     )
     for params in _trials_to_check(sweep):
-        label = ", ".join(f"{k}={v}" for k, v in params.items())
-        check_data(plan.trial_config(params), f"{path} (trial {label})")  # also requires the trainer's extra
+        where = f"{path} (trial {', '.join(f'{k}={v}' for k, v in params.items())})"
+        data = plan.trial_config(params)
+        check_data(data, where)  # also requires the trainer's extra
+        _check_methods(sweep.evaluation, data.get("env", {}), where)
     return sweep, plan
+
+
+def _check_methods(evaluation: EvaluationConfig, env_kwargs: dict, where: str) -> None:
+    """The evaluation's planners can run in this trial's env (an offline solver's extra, its fleet size)."""
+    from masp.eval import MethodSpec, episodes_from_seeds
+    from masp.eval.runner import check_method
+
+    for method in evaluation.methods:
+        try:
+            check_method(MethodSpec.parse(method), env_kwargs, episodes_from_seeds(1, evaluation.seed)[0])
+        except ValueError as exc:
+            raise ValueError(f"{where}: evaluation.methods: {exc}") from None
 
 
 def _base_path(sweep_path: Path, base: str) -> Path:
@@ -359,6 +375,7 @@ def _resumable(experiment: str, described: str) -> bool:
 def _tuner(sweep: SweepConfig, plan: SweepPlan, experiment: str, resuming: bool):
     """A new Tuner, or the interrupted one restored: finished trials are kept, the rest run (errored ones anew)."""
     from ray import tune
+    from ray.tune.search import BasicVariantGenerator
 
     # Tune saves its experiment state every 10 s or more by default; trials take minutes, so saving it each
     # second costs nothing and a kill forgets at most a second of finished trials.
@@ -374,6 +391,9 @@ def _tuner(sweep: SweepConfig, plan: SweepPlan, experiment: str, resuming: bool)
             mode=sweep.mode,
             num_samples=sweep.num_samples,
             max_concurrent_trials=sweep.max_concurrent_trials,
+            # each sample of the searched fields runs with every grid value and seed, so that its seeds can
+            # be averaged (Tune's default draws new values for every grid combination)
+            search_alg=BasicVariantGenerator(constant_grid_search=True, random_state=sweep.search_seed),
             trial_dirname_creator=trial_folder_name,
         ),
         run_config=tune.RunConfig(

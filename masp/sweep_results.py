@@ -66,6 +66,7 @@ def _aggregate(rows: Sequence[dict], by: Sequence[str], metric: str) -> list[dic
             {
                 **{name: group[0][name] for name in by},
                 "seeds": len(group),
+                f"{metric}_n": stats["n"],  # the seeds with a value (mean_service has none where none was served)
                 metric: stats["mean"],
                 f"{metric}_ci95_low": stats["ci95"][0],
                 f"{metric}_ci95_high": stats["ci95"][1],
@@ -125,6 +126,8 @@ def plot_metric(rows: Sequence[dict], fields: Sequence[str], metric: str, png: P
 
 
 def _plot_panel(ax, rows: Sequence[dict], x_field: str, others: Sequence[str], metric: str) -> None:
+    import matplotlib.ticker
+
     values = sorted({_key(row, [x_field]) for row in rows}, key=lambda key: _sort_key(json.loads(key)[0]))
     numeric = all(_is_number(json.loads(key)[0]) for key in values)
     position = {key: (json.loads(key)[0] if numeric else i) for i, key in enumerate(values)}
@@ -137,7 +140,7 @@ def _plot_panel(ax, rows: Sequence[dict], x_field: str, others: Sequence[str], m
         means = [point[metric] for point in points]
         below = [mean - point[f"{metric}_ci95_low"] for mean, point in zip(means, points)]
         above = [point[f"{metric}_ci95_high"] - mean for mean, point in zip(means, points)]
-        label = ", ".join(f"{name}={line_rows[0][name]}" for name in others) or None
+        label = ", ".join(f"{name}={_shown(line_rows[0][name])}" for name in others) or None
         drawn = ax.errorbar(xs, means, yerr=[below, above], marker="o", capsize=4, label=label)
         trials = [position[_key(row, [x_field])] for row in line_rows]  # each seed's own value, faint
         ax.scatter(trials, [row[metric] for row in line_rows], color=drawn.lines[0].get_color(), alpha=0.3, s=12)
@@ -146,11 +149,16 @@ def _plot_panel(ax, rows: Sequence[dict], x_field: str, others: Sequence[str], m
         ax.set_xlim(-0.5, len(values) - 0.5)
     elif min(position.values()) > 0 and max(position.values()) >= 10 * min(position.values()):
         ax.set_xscale("log")  # learning rates and other scales
+        ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())  # labelled minor ticks overlap
     ax.set_xlabel(x_field)
     ax.set_ylabel(metric)
     ax.grid(alpha=0.3)
     if any(line for line in lines if json.loads(line)):
         ax.legend(fontsize=8)
+
+
+def _shown(value) -> str:
+    return f"{value:.4g}" if isinstance(value, float) else str(value)
 
 
 def _is_number(value) -> bool:

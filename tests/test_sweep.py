@@ -158,6 +158,7 @@ def test_the_docs_show_the_smoke_sweep_as_shipped():
         ({"evaluation": {"episodes": 0}}, "evaluation.episodes must be an integer >= 1, got 0"),
         ({"evaluation": {"methods": ["nearest", "nearest"]}}, "evaluation.methods must be distinct methods"),
         ({"resources_per_trial": {"cpu": 0}}, "resources_per_trial.cpu must be a finite number > 0, got 0"),
+        ({"evaluation": {"methods": ["exact_bound"]}}, "evaluation.methods: exact_bound solves single-shuttle"),
     ],
 )
 def test_a_bad_sweep_config_is_one_line_naming_the_field(change, error, tmp_path):
