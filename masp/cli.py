@@ -170,7 +170,9 @@ def cmd_train(args: argparse.Namespace) -> int:
     require("learn", "masp train")  # every trainer; GAIL configs also need the 'gail' extra (checked next)
     from masp.train import train_from_yaml
 
-    final = train_from_yaml(args.config, args.run_dir, resume_from=args.resume, progress=not args.quiet)
+    final = train_from_yaml(
+        args.config, args.run_dir, resume_from=args.resume, progress=not args.quiet, address=args.address
+    )
     print(f"final model: {final}")
     return 0
 
@@ -283,8 +285,11 @@ def build_parser() -> argparse.ArgumentParser:
     tr.add_argument("--run-dir", help="default: runs/<config name>")
     tr.add_argument(
         "--resume",
-        help="a checkpoint of this run to resume from: a GAIL/PPO stage .zip or a MAPPO "
-        "update .pt (MAPPO resumes with fresh episodes, seeded by the update)",
+        help="a checkpoint of this run to resume from: a GAIL/PPO stage .zip, a MAPPO "
+        "update .pt (MAPPO resumes with fresh episodes, seeded by the update) or an RLlib checkpoint_* folder",
+    )
+    tr.add_argument(
+        "--address", help="trainer rllib: a running Ray cluster, 'auto' or ray://HOST:PORT (default: start one here)"
     )
     tr.add_argument("--quiet", action="store_true", help="no progress bars")
     tr.set_defaults(func=cmd_train)

@@ -1,10 +1,11 @@
-"""``masp train --config X.yaml``: one entry point for the three trainers.
+"""``masp train --config X.yaml``: one entry point for the four trainers.
 
 A training config is YAML with a ``trainer`` key (``gail`` is the default: the paper's GAIL->PPO
-schedule; ``mappo``; ``ippo``), an ``env`` mapping of env options, and the trainer's own section
-(``mappo:`` fields of ``MAPPOConfig``, ``ippo:`` fields of ``IPPOConfig``; GAIL configs are
-``masp.algos.gail.TrainConfig`` documents). This module reads and checks the config and hands it to
-its trainer (``masp.algos.gail``, ``masp.algos.fleet``, ``masp.algos.ippo``).
+schedule; ``mappo``; ``ippo``; ``rllib``: RLlib's multi-agent PPO), an ``env`` mapping of env options,
+and the trainer's own section (``mappo:`` fields of ``MAPPOConfig``, ``ippo:`` fields of ``IPPOConfig``,
+``rllib:`` fields of ``RLlibConfig``; GAIL configs are ``masp.algos.gail.TrainConfig`` documents). This
+module reads and checks the config and hands it to its trainer (``masp.algos.gail``, ``masp.algos.fleet``,
+``masp.algos.ippo``, ``masp.algos.rllib``).
 """
 
 from __future__ import annotations
@@ -16,11 +17,15 @@ from masp.algos.fleet import FleetPretrainConfig, build_section, shuttle_env_fac
 from masp.extras import require
 from masp.yaml_config import load_yaml
 
-TRAINERS = ("gail", "mappo", "ippo")
-EXTRA = {"gail": "gail", "mappo": "learn", "ippo": "learn"}  # the extra each trainer needs
+TRAINERS = ("gail", "mappo", "ippo", "rllib")
+EXTRA = {"gail": "gail", "mappo": "learn", "ippo": "learn", "rllib": "rllib"}  # the extra each trainer needs
 
 
-SECTIONS = {"mappo": ("trainer", "env", "mappo", "pretrain"), "ippo": ("trainer", "env", "ippo")}
+SECTIONS = {
+    "mappo": ("trainer", "env", "mappo", "pretrain"),
+    "ippo": ("trainer", "env", "ippo"),
+    "rllib": ("trainer", "env", "rllib"),
+}
 
 
 def check_config(path: str | Path) -> str:
@@ -55,6 +60,10 @@ def check_data(data: dict, path: str | Path) -> str:
             build_section(MAPPOConfig, data.get("mappo", {}), "mappo")
             if data.get("pretrain"):
                 build_section(FleetPretrainConfig, data["pretrain"], "pretrain")
+        elif trainer == "rllib":
+            from masp.algos.rllib.config import RLlibConfig
+
+            build_section(RLlibConfig, data.get("rllib", {}), "rllib")
         else:
             from masp.algos.ippo import IPPOConfig
 
@@ -65,10 +74,17 @@ def check_data(data: dict, path: str | Path) -> str:
 
 
 def train_from_yaml(
-    path: str | Path, run_dir: str | Path | None = None, resume_from: str | None = None, progress: bool = True
+    path: str | Path,
+    run_dir: str | Path | None = None,
+    resume_from: str | None = None,
+    progress: bool = True,
+    address: str | None = None,
 ) -> Path:
+    """Train config ``path`` in ``run_dir``; ``address``: the Ray cluster an RLlib run joins (rllib only)."""
     data = load_yaml(path)
     trainer = check_data(data, path)
+    if address is not None and trainer != "rllib":
+        raise ValueError(f"--address joins a Ray cluster, which only trainer 'rllib' uses (this is {trainer!r})")
     run_dir = Path(run_dir or Path("runs") / Path(path).stem)
     if trainer != "gail":  # gail.train checks its own run folder and resume
         _check_run_dir(trainer, run_dir, resume_from)
@@ -79,6 +95,8 @@ def train_from_yaml(
         return train(TrainConfig.from_dict(data, str(path)), run_dir, resume_from=resume_from, progress=progress)
     if trainer == "mappo":
         return train_mappo(data, run_dir, resume_from, progress)
+    if trainer == "rllib":
+        return _train_rllib(data, run_dir, resume_from, progress, address)
     from masp.algos.ippo import IPPOConfig, train_ippo
 
     return train_ippo(
@@ -88,12 +106,23 @@ def train_from_yaml(
     )
 
 
-# What a MAPPO or IPPO run writes into its folder, which a new run there would overwrite.
+def _train_rllib(data: dict, run_dir: Path, resume_from: str | None, progress: bool, address: str | None) -> Path:
+    from masp.algos.rllib.config import RLlibConfig
+    from masp.algos.rllib.trainer import train_rllib
+
+    config = build_section(RLlibConfig, data.get("rllib", {}), "rllib")
+    return train_rllib(config, data.get("env", {}), run_dir, resume_from, progress, address)
+
+
+# What a MAPPO, IPPO or RLlib run writes into its folder, which a new run there would overwrite.
 RUN_OUTPUTS = {
     "mappo": ("update_*.pt", "last.pt", "mappo_final.pt", "pretrain.json", "mappo_curves.csv"),
     "ippo": ("ippo_final.zip",),
+    "rllib": ("checkpoint_*", "masp_policy.pt", "rllib_curves.csv"),
 }
-RUN_NAMES = {"mappo": "a MAPPO", "ippo": "an IPPO"}
+RUN_NAMES = {"mappo": "a MAPPO", "ippo": "an IPPO", "rllib": "an RLlib"}
+# the checkpoint a resume continues from: its usual name, else the newest of those with this prefix
+LATEST = {"mappo": ("last.pt", "update_"), "rllib": ("checkpoint_final", "checkpoint_")}
 
 
 def _check_run_dir(trainer: str, run_dir: Path, resume_from: str | None) -> None:
@@ -104,8 +133,9 @@ def _check_run_dir(trainer: str, run_dir: Path, resume_from: str | None) -> None
         return
     found = sorted(p.name for pattern in RUN_OUTPUTS[trainer] for p in run_dir.glob(pattern))
     if found:
-        latest = (["last.pt"] if "last.pt" in found else [n for n in found if n.startswith("update_")])[-1:]
-        advice = f"pass --resume {run_dir / latest[0]} to continue it, or " if trainer == "mappo" and latest else ""
+        last, prefix = LATEST.get(trainer, (None, None))
+        latest = ([last] if last in found else [n for n in found if prefix and n.startswith(prefix)])[-1:]
+        advice = f"pass --resume {run_dir / latest[0]} to continue it, or " if latest else ""
         raise ValueError(
             f"{run_dir} already holds {RUN_NAMES[trainer]} run ({', '.join(found[:3])}"
             f"{', ...' if len(found) > 3 else ''}); {advice}choose another run dir"

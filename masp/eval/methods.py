@@ -76,6 +76,7 @@ TAKES_PATH = {
     "policy": "runs/<run>/ppo_final.zip",
     "mappo": "runs/<run>/mappo_final.pt",
     "ippo": "runs/<run>/ippo_final.zip",
+    "rllib": "runs/<run>/masp_policy.pt",
 }
 
 
@@ -123,6 +124,13 @@ def _mappo(options: dict) -> Policy:
     return MAPPOPolicy.from_checkpoint(path, deterministic=options.get("deterministic", True))
 
 
+def _rllib(options: dict) -> Policy:
+    from masp.algos.rllib.policy import RLlibPolicy  # reads masp's policy file, never RLlib's pickles
+
+    path = _needs_path("rllib", options)
+    return RLlibPolicy.load(path, deterministic=options.get("deterministic", True))
+
+
 def _ippo(options: dict) -> Policy:
     from masp.algos.checkpoints import load_ppo  # reads the file without unpickling it
 
@@ -136,6 +144,7 @@ ONLINE: dict[str, tuple[Callable[[dict], Policy], dict]] = {
     "policy": (_learned, {}),
     "mappo": (_mappo, {}),
     "ippo": (_ippo, {}),
+    "rllib": (_rllib, {}),
 }
 
 
