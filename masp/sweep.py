@@ -345,8 +345,12 @@ def _start_ray(address: str | None) -> None:
         return
     if address is None:  # a local instance, which Ray sizes to this machine's cores (container limits included)
         ray.init(include_dashboard=False)
-    else:
+        return
+    try:
         ray.init(address=address)
+    except ConnectionError as exc:  # no cluster there: one line, as for any bad argument
+        reason = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise ValueError(f"--address {address}: cannot connect to a Ray cluster ({reason})") from None
 
 
 def experiment_path(sweep: SweepConfig) -> str:
