@@ -249,3 +249,16 @@ def test_an_uninterrupted_sweep_gets_the_resumed_sweeps_numbers(resumed_sweep, t
         }
 
     assert numbers(tmp_path) == pytest.approx(numbers(resumed_sweep.folder), rel=0, abs=0, nan_ok=True)
+
+
+def test_a_trial_restored_after_its_final_report_reports_it_again_without_training(tmp_path, monkeypatch):
+    from ray import tune
+
+    _, plan = load_sweep(ROOT / "configs/sweep_smoke.yaml")
+    (tmp_path / "metrics.json").write_text(json.dumps({"mean_service": 12.5}))
+    reported = []
+    monkeypatch.setattr(tune, "get_checkpoint", lambda: tune.Checkpoint.from_directory(tmp_path))
+    monkeypatch.setattr(tune, "report", lambda metrics, **kwargs: reported.append((metrics, kwargs)))
+    monkeypatch.setattr(sweep_module, "train_from_yaml", lambda *a, **k: pytest.fail("it trained again"))
+    sweep_module.run_trial({"mappo.actor_lr": 1e-4, "seed": 0}, plan)
+    assert reported == [({"mean_service": 12.5}, {})]
