@@ -103,8 +103,10 @@ class SweepConfig:
         for name in (*swept, *self.overrides):
             if not isinstance(name, str) or not all(name.split(".")):
                 validation.fail("grid, search and overrides fields", "dotted paths such as mappo.actor_lr", name)
-        if set(swept) & set(SEED_FIELDS.values()):
-            raise ValueError(f"sweep the training seed with seeds: [...], not as a field ({sorted(swept)})")
+        for section in ("grid", "search", "overrides"):
+            for name, value in getattr(self, section).items():
+                if name in SEED_FIELDS.values():  # seeds: [...] sets it in every trial
+                    validation.fail(f"{section}.{name}", "left out: seeds: [...] sets the training seed", value)
         validation.integer("num_samples", self.num_samples, 1)
         validation.integer("search_seed", self.search_seed, 0)
         validation.choice("mode", self.mode, ("min", "max"))
