@@ -195,7 +195,9 @@ class SweepPlan:
         for name, value in {**self.overrides, **params}.items():
             if name not in ("base", "seed"):
                 set_field(data, name, _plain(value))
-        set_field(data, SEED_FIELDS[data.get("trainer", "gail")], params["seed"])
+        trainer = data.get("trainer", "gail")
+        validation.choice("trainer", trainer, SEED_FIELDS)  # the trainers a trial runs in its own process
+        set_field(data, SEED_FIELDS[trainer], params["seed"])
         return data
 
 
@@ -218,7 +220,10 @@ def load_sweep(path: str | Path) -> tuple[SweepConfig, SweepPlan]:
     )
     for params in _trials_to_check(sweep):
         where = f"{path} (trial {', '.join(f'{k}={v}' for k, v in params.items())})"
-        data = plan.trial_config(params)
+        try:
+            data = plan.trial_config(params)
+        except ValueError as exc:
+            raise ValueError(f"{where}: {exc}") from None
         check_data(data, where)  # also requires the trainer's extra
         _check_methods(sweep.evaluation, data.get("env", {}), where)
     return sweep, plan

@@ -151,6 +151,7 @@ def test_the_docs_show_the_smoke_sweep_as_shipped():
         ({"grid": {"mappo.actor_lr": [-1.0]}}, "mappo.actor_lr must be a finite number > 0, got -1.0"),
         ({"grid": {"mappo.actor_lrr": [1.0]}}, "unknown mappo option(s): actor_lrr"),
         ({"grid": {"mappo.seed": [1, 2]}}, "grid.mappo.seed must be left out: seeds: [...] sets the training seed"),
+        ({"grid": {"trainer": ["mappo", "rllib"]}}, "trainer must be one of 'gail', 'mappo', 'ippo', got 'rllib'"),
         ({"overrides": {"mappo.seed": 3}}, "overrides.mappo.seed must be left out: seeds: [...] sets the training"),
         ({"search": {"mappo.ent_coef": {"loguniform": [0, 1]}}}, "search.mappo.ent_coef.loguniform must be"),
         ({"search": {"mappo.ent_coef": {"normal": [0, 1]}}}, "search.mappo.ent_coef must be one of {choice: ..."),
