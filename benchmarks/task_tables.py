@@ -4,19 +4,18 @@ For each task it runs ``masp.eval.tasks.table_methods`` (plus any ``--also`` met
 on the task's seeds through the one evaluator, writes the full report to ``RESULTS/<task>/`` and prints a
 Markdown table: mean W, IV and W+IV over served passengers, the share served, the paired W+IV difference to
 the task's baseline (the last method: the exact bound on one shuttle, rolling-horizon OR-Tools on fleets)
-with its 95% CI, and the wall seconds per episode on this machine.
+with its 95% CI, and the wall milliseconds per decision on this machine (mean, and 99th percentile: the
+mean over episodes of each one's; an offline method makes one decision, its whole schedule).
 
     python benchmarks/task_tables.py [--tasks paper corrected fleet_n2 fleet_n4 fleet_n8 fleet_n16]
         [--also fleet_n4:mappo=mappo:pretrained:fleet_n4] [--episodes N] [--workers 2] [--results results/tasks]
 
-Every column but the seconds is the same on a rerun (the OR-Tools rows run on step budgets, not time).
+Every column but the milliseconds is the same on a rerun (the OR-Tools rows run on step budgets, not time).
 """
 
 from __future__ import annotations
 
 import argparse
-
-import pandas as pd
 
 from masp.envs.shuttle.tasks import TASKS
 from masp.eval import episodes_from_seeds, evaluate, write_report
@@ -25,14 +24,14 @@ from masp.eval.tasks import table_methods
 from masp.outputs import replacing_folder
 
 
-def compact_table(rows: list[dict], summary: dict) -> str:
+def compact_table(summary: dict) -> str:
     """One line per method: W, IV, W+IV (± 95% CI), served %, episodes ended early (left out of the means),
-    paired W+IV - baseline, s / episode."""
-    seconds = pd.DataFrame(rows).groupby("method", sort=False)["seconds"].mean()
+    paired W+IV - baseline, ms per decision (mean, p99)."""
     baseline = summary["baseline"]
     lines = [
-        f"| method | W | IV | W+IV | served % | ended early | W+IV - {baseline}, paired (95% CI) | s / episode |",
-        "|---|---|---|---|---|---|---|---|",
+        f"| method | W | IV | W+IV | served % | ended early | W+IV - {baseline}, paired (95% CI) | ms / decision "
+        "| p99 ms |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for method, stats in summary["methods"].items():
         service = stats["mean_service"]
@@ -46,9 +45,14 @@ def compact_table(rows: list[dict], summary: dict) -> str:
         lines.append(
             f"| {method} | {stats['mean_wait']['mean']:.2f} | {stats['mean_in_vehicle']['mean']:.2f} "
             f"| {service['mean']:.2f} ± {half:.2f} | {100 * stats['served_rate']:.2f} "
-            f"| {stats['episodes_ended_early']} | {vs} | {seconds[method]:.3f} |"
+            f"| {stats['episodes_ended_early']} | {vs} | {_ms(stats['decision_ms']['mean'])} "
+            f"| {_ms(stats['decision_ms_p99']['mean'])} |"
         )
     return "\n".join(lines)
+
+
+def _ms(value: float) -> str:
+    return f"{value:.3g}" if value < 100 else f"{value:,.0f}"
 
 
 def run_task(name: str, also: list[str], episodes: int | None, workers: int, results: str) -> str:
@@ -61,7 +65,7 @@ def run_task(name: str, also: list[str], episodes: int | None, workers: int, res
     with replacing_folder(f"{results}/{name}") as staging:
         summary = write_report(rows, staging, meta=meta)
     header = f"### `{name}`: {task.summary}\n\n{episodes} episodes, seeds {task.seed:,} + i\n\n"
-    return header + compact_table(rows, summary)
+    return header + compact_table(summary)
 
 
 def parse_also(items: list[str]) -> dict[str, list[str]]:

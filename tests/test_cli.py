@@ -11,7 +11,7 @@ from masp.eval import report
 
 
 def env_args(*items: str, config: str | None = None) -> argparse.Namespace:
-    return argparse.Namespace(env=list(items), env_config=config)
+    return argparse.Namespace(env=list(items), env_config=config, task=None)
 
 
 def error_of(capsys, argv: list[str]) -> str:
@@ -44,7 +44,16 @@ def test_env_config_takes_a_training_configs_env_section_through_extends(tmp_pat
 
 def test_shipped_training_config_works_as_env_config():
     kwargs = env_kwargs_from_args(env_args(config="configs/mappo_n4.yaml"))
-    assert kwargs["n_shuttles"] == 4 and "mappo" not in kwargs
+    assert kwargs == {"task": "fleet_n4"}
+
+
+def test_the_task_comes_first_and_the_env_config_and_env_options_override_it():
+    args = env_args("capacity=2", config="configs/mappo_n4_turn.yaml")
+    args.task = "fleet_n8"
+    assert env_kwargs_from_args(args) == {"task": "fleet_n4", "action_mode": "turn", "capacity": 2}
+    args = env_args("capacity=2")
+    args.task = "fleet_n8"
+    assert env_kwargs_from_args(args) == {"task": "fleet_n8", "capacity": 2}
 
 
 @pytest.mark.parametrize(
@@ -201,4 +210,7 @@ def test_version_and_help_with_defaults(capsys):
     with pytest.raises(SystemExit):
         main(["evaluate", "--help"])
     help_text = " ".join(capsys.readouterr().out.split())
-    assert "episode i uses seed SEED + i (default: 0)" in help_text and "(default: results/evaluate)" in help_text
+    assert (
+        "episode i uses seed SEED + i (default: a --task's table seed, else 0)" in help_text
+        and "(default: results/evaluate)" in help_text
+    )

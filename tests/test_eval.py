@@ -10,6 +10,7 @@ import scipy.stats
 from masp.cli import main
 from masp.eval import Episode, episodes_from_seeds, evaluate, write_report
 from masp.eval.paper import paper_validation_episodes
+from masp.eval.runner import WALL_TIME_COLUMNS
 from masp.eval.stats import compare, frame, paired_differences, summarize
 
 METHODS = ["nearest", "dispatch", "guided", "exact_bound"]
@@ -31,7 +32,7 @@ def test_same_seeds_same_numbers_in_one_process_or_a_pool(rows):
     again = evaluate(
         METHODS, {"preset": "paper"}, episodes_from_seeds(12, base_seed=100), workers=2, chunk_size=5, progress=False
     )
-    strip = lambda rs: [{k: v for k, v in r.items() if k != "seconds"} for r in rs]  # noqa: E731
+    strip = lambda rs: [{k: v for k, v in r.items() if k not in WALL_TIME_COLUMNS} for r in rs]  # noqa: E731
     assert strip(rows) == strip(again)
 
 
@@ -111,16 +112,16 @@ def test_ray_backend_gives_the_same_rows(rows):
         chunk_size=4,
         progress=False,
     )
-    strip = lambda rs: [{k: v for k, v in r.items() if k != "seconds"} for r in rs]  # noqa: E731
+    strip = lambda rs: [{k: v for k, v in r.items() if k not in WALL_TIME_COLUMNS} for r in rs]  # noqa: E731
     assert strip(rows) == strip(on_ray)
 
 
 PAPER_FAITHFUL = {"preset": "paper", "faithful": True}
 
 
-def without_seconds(csv_path) -> pd.DataFrame:
+def without_wall_time(csv_path) -> pd.DataFrame:
     df = pd.read_csv(csv_path)
-    return df.drop(columns=[c for c in df.columns if "seconds" in c])
+    return df.drop(columns=[c for c in df.columns if c in WALL_TIME_COLUMNS])
 
 
 def test_identical_runs_give_identical_episode_files_with_every_method(tmp_path):
@@ -155,7 +156,7 @@ def test_identical_runs_give_identical_episode_files_with_every_method(tmp_path)
             )
             == 0
         )
-        files.append(without_seconds(out / "episodes.csv"))
+        files.append(without_wall_time(out / "episodes.csv"))
     assert len(files[0]) == 4 * len(methods.split(","))
     pd.testing.assert_frame_equal(files[0], files[1])
     pd.testing.assert_frame_equal(files[0], files[2])
@@ -213,6 +214,17 @@ def test_a_learned_policy_gives_the_same_rows_on_two_workers(tmp_path):
         )
         for workers in (1, 2)
     ]
-    one, two = (pd.DataFrame(rows).drop(columns="seconds") for rows in runs)
+    one, two = (pd.DataFrame(rows).drop(columns=list(WALL_TIME_COLUMNS)) for rows in runs)
     pd.testing.assert_frame_equal(one, two)
     assert len(one) == 8
+
+
+def test_every_row_times_its_method_s_decisions():
+    """Online methods: the mean and 99th percentile of each act() call's wall time; an offline method makes
+    one decision, its schedule. Both are wall-time columns, the only ones a rerun may change."""
+    rows = evaluate(["nearest", "rolling_exact", "exact_bound"], PAPER_FAITHFUL, episodes_from_seeds(2), progress=False)
+    for row in rows:
+        assert 0 < row["decision_ms"] <= row["decision_ms_p99"] <= 1000 * row["seconds"], row["method"]
+    offline = [row for row in rows if row["method"] == "exact_bound"]
+    assert all(row["decision_ms"] == row["decision_ms_p99"] for row in offline)
+    assert set(WALL_TIME_COLUMNS) <= set(rows[0])

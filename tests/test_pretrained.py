@@ -7,6 +7,7 @@ import pytest
 
 from masp.data import PRETRAINED_MODELS, data_path
 from masp.eval import episodes_from_seeds, evaluate
+from masp.eval.runner import WALL_TIME_COLUMNS
 
 MODELS = json.loads(PRETRAINED_MODELS.read_text())
 
@@ -21,7 +22,7 @@ def test_a_pretrained_model_by_name_is_the_shipped_file():
     env, episodes = {"preset": "paper", "faithful": True}, episodes_from_seeds(3, 1_000_000)
     by_name = evaluate(["policy:pretrained:paper_full"], env, episodes, progress=False)
     by_path = evaluate([f"policy:{path}"], env, episodes, progress=False)
-    strip = lambda rows: [{k: v for k, v in r.items() if k != "seconds"} for r in rows]  # noqa: E731
+    strip = lambda rows: [{k: v for k, v in r.items() if k not in WALL_TIME_COLUMNS} for r in rows]  # noqa: E731
     assert strip(by_name) == strip(by_path)
 
 

@@ -169,7 +169,8 @@ def box_plots(df: pd.DataFrame, out: Path) -> None:
 
 def results_table(summary: dict) -> pd.DataFrame:
     """One row per method: mean W, IV, W+IV, end time (with 95% CI half-widths) over the episodes that
-    ran to their end, the share of all requests served, and how many episodes ended early."""
+    ran to their end, the share of all requests served, how many episodes ended early, and the wall
+    milliseconds per decision (mean, and the mean over episodes of each one's 99th percentile)."""
     rows = []
     for method, entry in summary.items():
         row = {"method": method}
@@ -180,6 +181,9 @@ def results_table(summary: dict) -> pd.DataFrame:
         row["served %"] = 100 * entry["served_rate"]
         row["episodes"] = entry["episodes"]
         row["ended early"] = entry["episodes_ended_early"]
+        if "decision_ms" in entry:
+            row["ms / decision"] = entry["decision_ms"]["mean"]
+            row["p99 ms"] = entry["decision_ms_p99"]["mean"]
         rows.append(row)
     return pd.DataFrame(rows)
 

@@ -15,6 +15,8 @@ from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 
+import numpy as np
+
 from masp.envs.episode import Policy, play_episode
 from masp.envs.shuttle.env import ShuttleParallelEnv
 from masp.extras import require
@@ -52,11 +54,39 @@ def _reset(env: ShuttleParallelEnv, episode: Episode):
     return env.reset(seed=episode.seed, options=_options(episode))
 
 
+# Columns that measure this machine's wall time, not the method: the only ones a rerun may change.
+WALL_TIME_COLUMNS = ("seconds", "decision_ms", "decision_ms_p99")
+
+
+class _TimedPolicy:
+    """The policy it wraps, with the wall time of each decision (one ``act`` call) recorded."""
+
+    def __init__(self, policy: Policy) -> None:
+        self.policy, self.seconds = policy, []
+
+    def reset(self, env, seed: int | None = None) -> None:
+        self.seconds = []
+        self.policy.reset(env, seed)
+
+    def act(self, observations: dict, infos: dict) -> dict:
+        start = time.perf_counter()
+        actions = self.policy.act(observations, infos)
+        self.seconds.append(time.perf_counter() - start)
+        return actions
+
+
+def _decision_times(seconds: list[float]) -> dict:
+    """Mean and 99th-percentile milliseconds per decision over one episode."""
+    ms = 1000 * np.asarray(seconds) if seconds else np.full(1, np.nan)
+    return {"decision_ms": float(ms.mean()), "decision_ms_p99": float(np.percentile(ms, 99))}
+
+
 def run_online(env: ShuttleParallelEnv, policy: Policy, episode: Episode) -> dict:
-    report = play_episode(env, policy, seed=episode.seed, options=_options(episode)).report
+    timed = _TimedPolicy(policy)
+    report = play_episode(env, timed, seed=episode.seed, options=_options(episode)).report
     metrics = dict(report["metrics"])
     metrics["return"] = report["r"]
-    return metrics
+    return {**metrics, **_decision_times(timed.seconds)}
 
 
 def run_offline(env: ShuttleParallelEnv, solve, options: dict, episode: Episode) -> dict:
@@ -65,13 +95,14 @@ def run_offline(env: ShuttleParallelEnv, solve, options: dict, episode: Episode)
 
     _reset(env, episode)
     passengers = env.world.passengers
+    start = time.perf_counter()
     try:
         schedule = solve(passengers, env.config, options)
     except (DarpSolveError, InfeasibleError) as exc:
         schedule = OfflineSchedule(None, None, math.nan, status=f"no solution: {exc}")
     metrics = schedule_metrics(passengers, schedule)
     metrics["status"] = schedule.status
-    return metrics
+    return {**metrics, **_decision_times([time.perf_counter() - start])}  # one decision: the whole schedule
 
 
 def _online_policy(spec: MethodSpec):

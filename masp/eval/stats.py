@@ -63,7 +63,7 @@ def describe(values: np.ndarray) -> dict:
     }
 
 
-def summarize(df: pd.DataFrame, metrics=(*TIME_METRICS, "distance")) -> dict:
+def summarize(df: pd.DataFrame, metrics=(*TIME_METRICS, "distance", "decision_ms", "decision_ms_p99")) -> dict:
     """Per method: statistics of each metric over the episodes that ran to their end, the same
     statistics of the early-ended ones apart (under ``ended_early``), and served counts over every
     request of every episode."""
