@@ -60,26 +60,19 @@ def test_train_resume_and_evaluate_a_2_shuttle_fleet(tmp_path, capsys):
     assert "| rllib |" in capsys.readouterr().out
 
 
-def test_the_env_scales_rewards_and_the_module_masks_actions_and_its_critic_reads_the_state():
+def test_the_module_masks_actions_and_its_critic_reads_the_state():
     from ray.rllib.core.columns import Columns
     from ray.rllib.models.torch.torch_distributions import TorchCategorical
 
     from masp.algos.rllib.module import SharedMaskedModule
     from masp.algos.rllib.trainer import ShuttleFleetEnv
-    from masp.envs.shuttle.env import ShuttleParallelEnv
 
-    env = ShuttleFleetEnv({"env": {"task": "fleet_n2"}, "reward_scale": 0.5})
+    env = ShuttleFleetEnv({"task": "fleet_n2"})
     observations, _ = env.reset(seed=0)
     agent = sorted(observations)[0]
     space = env.observation_space[agent]
     assert set(space.spaces) == {"observation", "action_mask", "state"}
     assert np.array_equal(observations[agent]["state"], env.par_env.state())
-    plain = ShuttleParallelEnv(task="fleet_n2")
-    plain.reset(seed=0)
-    actions = {a: int(np.flatnonzero(o["action_mask"])[0]) for a, o in observations.items()}
-    _, expected, *_ = plain.step(actions)
-    _, rewards, *_ = env.step(actions)
-    assert rewards == {a: 0.5 * r for a, r in expected.items()}  # RLlib sees the rewards scaled
     module = SharedMaskedModule(
         observation_space=space,
         action_space=env.action_space[agent],

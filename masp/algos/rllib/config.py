@@ -26,10 +26,6 @@ class RLlibConfig:
     minibatch_size: int = 1000  # shuttle samples per SGD minibatch
     num_epochs: int = 5
     lr: float = 3e-4
-    # RLlib's rewards are the env's times this. masp's service reward gives returns in the hundreds, and RLlib,
-    # which does not normalize values as MAPPO does, clips the squared value error at vf_clip (10): unscaled, the
-    # critic would hardly learn, and its loss would swamp the actor's gradient under max_grad_norm.
-    reward_scale: float = 0.01
     gamma: float = 0.99
     gae_lambda: float = 0.95
     clip_coef: float = 0.2
@@ -71,7 +67,7 @@ def _check(config: RLlibConfig) -> None:
     validation.number("rllib.num_gpus_per_learner", config.num_gpus_per_learner, 0)
     for name in ("gamma", "gae_lambda"):
         validation.number(f"rllib.{name}", getattr(config, name), 0.0, 1.0)
-    for name in ("lr", "clip_coef", "vf_clip", "max_grad_norm", "reward_scale"):
+    for name in ("lr", "clip_coef", "vf_clip", "max_grad_norm"):
         validation.number(f"rllib.{name}", getattr(config, name), 0.0, open_low=True)
     for name in ("vf_coef", "ent_coef", "kl_coef"):
         validation.number(f"rllib.{name}", getattr(config, name), 0.0)

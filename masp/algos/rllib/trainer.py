@@ -77,17 +77,10 @@ class WithState(BaseParallelWrapper):
 
 
 class ShuttleFleetEnv(ParallelPettingZooEnv):
-    """The masp env as RLlib's ``MultiAgentEnv``. ``config``: ``env``, the training config's env options, and
-    ``reward_scale``, what RLlib's rewards are multiplied by (the env's metrics stay as they are)."""
+    """The masp env as RLlib's ``MultiAgentEnv``; ``config``: the env options of the training config."""
 
     def __init__(self, config: dict) -> None:
-        super().__init__(WithState(ShuttleParallelEnv(**config["env"])))
-        self.reward_scale = config.get("reward_scale", 1.0)
-
-    def step(self, action_dict: dict):
-        observations, rewards, terminations, truncations, infos = super().step(action_dict)
-        rewards = {agent: reward * self.reward_scale for agent, reward in rewards.items()}
-        return observations, rewards, terminations, truncations, infos
+        super().__init__(WithState(ShuttleParallelEnv(**dict(config))))
 
 
 def shared_policy(agent_id, episode, **kwargs) -> str:
@@ -109,7 +102,7 @@ def ppo_config(config: RLlibConfig, env_options: dict) -> PPOConfig:
     learners = max(1, config.num_learners)  # 0: the driver is the one learner
     return (
         PPOConfig()
-        .environment(ShuttleFleetEnv, env_config={"env": env_options, "reward_scale": config.reward_scale})
+        .environment(ShuttleFleetEnv, env_config=env_options)
         .multi_agent(policies={POLICY}, policy_mapping_fn=shared_policy)
         .rl_module(rl_module_spec=MultiRLModuleSpec(rl_module_specs={POLICY: module}))
         .env_runners(
