@@ -16,6 +16,7 @@ nav:
   - Baselines: baselines.md
   - Training: training.md
   - Sweeps: sweeps.md
+  - RLlib: rllib.md
   - Evaluation: evaluation.md
   - API reference: api.md
   - The published env: published-env.md

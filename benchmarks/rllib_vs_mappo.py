@@ -1,0 +1,108 @@
+"""RLlib's multi-agent PPO against masp's MAPPO on the N = 4 fleet: the same env steps from scratch, W+IV
+on the same seeded episodes, and training throughput, RLlib at 1 and 2 env runners.
+
+Both train on the env of configs/rllib_n4.yaml (the fleet_n4 task): RLlib with that config's PPO settings,
+MAPPO with those of configs/mappo_n4_scratch.yaml (the same batch, minibatches, epochs, learning rate,
+clip, entropy and network widths), each for ``--env-steps``. masp's evaluator then plays every trained
+policy (greedy), and the dispatcher as a reference, on the same ``--episodes`` seeded episodes. Throughput
+is env steps (one step moves all 4 shuttles: 4 samples) per second of training, sampling and updates
+together; RLlib's excludes starting Ray and building its actors, given apart. ``rllib_RxE`` is RLlib with R
+env runners of E env copies each.
+
+Needs the rllib extra (pip install 'masp[rllib]'):
+
+    python benchmarks/rllib_vs_mappo.py                         # 4 to 8 minutes on 2 CPU cores
+    python benchmarks/rllib_vs_mappo.py --env-steps 100000 --episodes 200
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import time
+from pathlib import Path
+
+from masp.algos.fleet import build_section, train_mappo
+from masp.algos.rllib.config import RLlibConfig
+from masp.algos.rllib.trainer import train_rllib
+from masp.envs.shuttle.config import build_config
+from masp.eval import episodes_from_seeds, evaluate, write_report
+from masp.eval.report import markdown_table, results_table
+from masp.yaml_config import load_yaml
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def run_mappo(env: dict, env_steps: int, out: Path) -> dict:
+    """MAPPO from scratch with configs/mappo_n4_scratch.yaml's settings, on ``env``."""
+    settings = {**load_yaml(ROOT / "configs" / "mappo_n4_scratch.yaml")["mappo"], "total_timesteps": env_steps}
+    start = time.perf_counter()
+    final = train_mappo({"env": env, "mappo": {**settings, "checkpoint_every": 0}}, out, None, progress=False)
+    wall = time.perf_counter() - start
+    # each update's seconds (rollout and learning) from its samples and samples/s; a sample is a shuttle's step
+    records, shuttles = curves(out / "mappo_curves.csv"), build_config(**env).n_shuttles
+    steps = [b["global_step"] - a["global_step"] for a, b in zip([{"global_step": 0}, *records], records)]
+    seconds = sum(n * shuttles / r["charts/samples_per_s"] for n, r in zip(steps, records))
+    return {"method": f"mappo:{final}", "wall_s": wall, "train_s": seconds, "env_steps": records[-1]["global_step"]}
+
+
+def run_rllib(env: dict, settings: dict, env_runners: int, env_steps: int, out: Path) -> dict:
+    """RLlib PPO with ``settings`` (configs/rllib_n4.yaml's) and ``env_runners`` env runners."""
+    values = {**settings, "total_timesteps": env_steps, "num_env_runners": env_runners, "checkpoint_every": 0}
+    start = time.perf_counter()
+    final = train_rllib(build_section(RLlibConfig, values, "rllib"), env, out, None, progress=False, address=None)
+    wall = time.perf_counter() - start
+    records = curves(out / "rllib_curves.csv")
+    seconds = sum(r["iteration_s"] for r in records)
+    return {"method": f"rllib:{final}", "wall_s": wall, "train_s": seconds, "env_steps": records[-1]["env_steps"]}
+
+
+def curves(path: Path) -> list[dict]:
+    with open(path, newline="") as handle:
+        return [{k: float(v) for k, v in row.items() if v != ""} for row in csv.DictReader(handle)]
+
+
+def throughput_table(runs: dict, shuttles: int) -> str:
+    lines = [
+        "| method | env steps | wall s | training s | env steps/s | shuttle samples/s |",
+        "|---|---|---|---|---|---|",
+    ]
+    for label, run in runs.items():
+        rate = run["env_steps"] / run["train_s"]
+        lines.append(
+            f"| {label} | {run['env_steps']:.0f} | {run['wall_s']:.0f} | {run['train_s']:.0f} | {rate:.0f} "
+            f"| {rate * shuttles:.0f} |"
+        )
+    return "\n".join(lines)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--env-steps", type=int, default=50_000, help="env steps each method trains for")
+    parser.add_argument("--episodes", type=int, default=100, help="seeded evaluation episodes")
+    parser.add_argument("--seed", type=int, default=0, help="episode i uses seed SEED + i")
+    parser.add_argument("--envs-per-runner", type=int, help="env copies per RLlib env runner (default: the config's)")
+    parser.add_argument("--out", default="results/rllib_vs_mappo", help="runs and the evaluation report")
+    args = parser.parse_args()
+    out = Path(args.out)
+    rllib_yaml = load_yaml(ROOT / "configs" / "rllib_n4.yaml")
+    env, settings = rllib_yaml["env"], rllib_yaml["rllib"]
+    if args.envs_per_runner is not None:
+        settings = {**settings, "num_envs_per_env_runner": args.envs_per_runner}
+    copies = settings.get("num_envs_per_env_runner", 1)
+    runs = {"mappo": run_mappo(env, args.env_steps, out / "mappo")}
+    for runners in (1, 2):
+        label = f"rllib_{runners}x{copies}"  # env runners x env copies in each
+        runs[label] = run_rllib(env, settings, runners, args.env_steps, out / label)
+    methods = [f"{label}={run['method']}" for label, run in runs.items()] + ["dispatch"]
+    rows = evaluate(methods, env, episodes_from_seeds(args.episodes, args.seed), progress=False)
+    table = results_table(write_report(rows, out / "eval", baseline="dispatch")["methods"])
+    shuttles = build_config(**env).n_shuttles
+    print(f"Training, {args.env_steps} env steps each:\n\n{throughput_table(runs, shuttles)}\n")
+    print(f"Greedy policies on {args.episodes} seeded episodes (seeds {args.seed}...):\n\n{markdown_table(table)}")
+    (out / "throughput.json").write_text(json.dumps(runs, indent=2))
+
+
+if __name__ == "__main__":
+    main()
