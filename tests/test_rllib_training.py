@@ -18,7 +18,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def small_config(folder: Path, total: int) -> Path:
-    """configs/rllib_n2.yaml at a few thousand env steps: 4 iterations of 500 on one env runner."""
+    """configs/rllib_n2.yaml at a few thousand env steps: iterations of 500 on one env runner (of 4 env copies)."""
     path = folder / "rllib_small.yaml"
     path.write_text(
         f"extends: {ROOT / 'configs' / 'rllib_n2.yaml'}\n"
@@ -49,7 +49,9 @@ def test_train_resume_and_evaluate_a_2_shuttle_fleet(tmp_path, capsys):
         records = list(csv.DictReader(handle))
     assert [int(r["iteration"]) for r in records] == [1, 2, 3, 4, 5, 6]
     assert [int(r["env_steps"]) for r in records] == [500, 1000, 1500, 2000, 2500, 3000]
-    assert all(np.isfinite(float(r["mean_service"])) for r in records)  # the env's W+IV reaches RLlib's results
+    # the env's W+IV reaches RLlib's results (an iteration in which no episode ended has none)
+    reported = [float(r["mean_service"]) for r in records if r["mean_service"]]
+    assert reported and np.isfinite(reported).all()
 
     capsys.readouterr()
     out = tmp_path / "eval"

@@ -188,7 +188,7 @@ def _record(result: dict, steps: int, seconds: float, env_steps_per_s: float) ->
     record = {"iteration": result["training_iteration"], "env_steps": steps, "iteration_s": seconds}
     record["env_steps_per_s"] = env_steps_per_s
     for key, name in (("episode_return_mean", "return"), ("mean_service", "mean_service"), ("served", "served")):
-        if key in runners:
+        if key in runners and math.isfinite(runners[key]):  # NaN: no episode ended in this iteration
             record[name] = float(runners[key])
     return record
 
