@@ -1,5 +1,6 @@
 """RLlib's multi-agent PPO on a 2-shuttle fleet, end to end: ``masp train`` a few thousand env steps,
-resume from a checkpoint, and ``masp evaluate`` the policy it exported. Needs the rllib extra, which cannot
+resume from a checkpoint, ``masp evaluate`` the policy it exported, and the same run joining a two-node
+cluster with ``--address``. Needs the rllib extra, which cannot
 sit beside the README's test venv (gail pins gymnasium 0.29): ``pytest -m rllib``, run by .ci/run step 4."""
 
 import csv
@@ -60,6 +61,24 @@ def test_train_resume_and_evaluate_a_2_shuttle_fleet(tmp_path, capsys):
     summary = json.loads((out / "summary.json").read_text())["methods"]
     assert summary["rllib"]["episodes"] == 3 and summary["nearest"]["episodes"] == 3
     assert "| rllib |" in capsys.readouterr().out
+
+
+def test_address_joins_a_running_cluster(tmp_path):
+    """Two nodes of one core each (Ray's local test cluster) and 2 env runners: --address joins it, the
+    config's num_cpus is left to the cluster, and the run writes its checkpoints and policy as at home."""
+    from ray.cluster_utils import Cluster
+
+    cluster = Cluster(initialize_head=True, head_node_args={"num_cpus": 1})
+    cluster.add_node(num_cpus=1)
+    config = small_config(tmp_path, 1000)
+    config.write_text(config.read_text().replace("num_env_runners: 1", "num_env_runners: 2"))
+    run = tmp_path / "run"
+    try:
+        argv = ["train", "--config", str(config), "--run-dir", str(run), "--address", cluster.address, "--quiet"]
+        assert main(argv) == 0
+    finally:
+        cluster.shutdown()
+    assert (run / "masp_policy.pt").is_file() and (run / "checkpoint_000002" / "masp_policy.pt").is_file()
 
 
 def test_the_module_masks_actions_and_its_critic_reads_the_state():
