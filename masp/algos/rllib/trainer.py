@@ -176,7 +176,7 @@ def _train(algo: Algorithm, config: RLlibConfig, env_options: dict, run_dir: Pat
         record = _record(result, steps, seconds, (steps - before) / seconds)
         history.append(record)
         if progress:
-            print(", ".join(f"{key} {value:.4g}" for key, value in record.items()), flush=True)
+            print(", ".join(f"{key} {_short(value)}" for key, value in record.items()), flush=True)
         if config.checkpoint_every and record["iteration"] % config.checkpoint_every == 0:
             save_checkpoint(algo, config, env_options, run_dir / f"checkpoint_{record['iteration']:06d}")
     return history
@@ -191,6 +191,10 @@ def _record(result: dict, steps: int, seconds: float, env_steps_per_s: float) ->
         if key in runners and math.isfinite(runners[key]):  # NaN: no episode ended in this iteration
             record[name] = float(runners[key])
     return record
+
+
+def _short(value: float) -> str:
+    return str(value) if isinstance(value, int) else f"{value:.4g}"
 
 
 def save_checkpoint(algo: Algorithm, config: RLlibConfig, env_options: dict, folder: Path) -> Path:
