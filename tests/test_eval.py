@@ -223,8 +223,9 @@ def test_every_row_times_its_method_s_decisions():
     """Online methods: the mean and 99th percentile of each act() call's wall time; an offline method makes
     one decision, its schedule. Both are wall-time columns, the only ones a rerun may change."""
     rows = evaluate(["nearest", "rolling_exact", "exact_bound"], PAPER_FAITHFUL, episodes_from_seeds(2), progress=False)
-    for row in rows:
-        assert 0 < row["decision_ms"] <= row["decision_ms_p99"] <= 1000 * row["seconds"], row["method"]
+    for row in rows:  # (a mean can exceed the 99th percentile: one slow first call in 500)
+        assert 0 < row["decision_ms"] <= 1000 * row["seconds"], row["method"]
+        assert 0 < row["decision_ms_p99"] <= 1000 * row["seconds"], row["method"]
     offline = [row for row in rows if row["method"] == "exact_bound"]
     assert all(row["decision_ms"] == row["decision_ms_p99"] for row in offline)
     assert set(WALL_TIME_COLUMNS) <= set(rows[0])
