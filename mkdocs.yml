@@ -13,6 +13,7 @@ nav:
   - Home: index.md
   - Getting started: getting-started.md
   - The environment: env.md
+  - Benchmark tasks: tasks.md
   - Baselines: baselines.md
   - Training: training.md
   - Sweeps: sweeps.md

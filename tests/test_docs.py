@@ -1,4 +1,4 @@
-"""Every example in the docs runs: each ```python block of docs/*.md is executed (a ```python no-run block,
+"""Every example in the docs runs: each ```python block of docs/*.md and the README is executed (a ```python no-run block,
 such as a long training run, is only compiled), each ```yaml block parses, and a shell block shows only
 commands that a test or CI runs. The site itself is built by CI (`mkdocs build --strict`); this test needs
 no mkdocs."""
@@ -31,13 +31,13 @@ OTHER_COMMANDS = {*README_COMMANDS, "mkdocs build --strict"}
 
 
 def blocks() -> list[tuple[str, int, str, str]]:
-    """(page, line, info string, code) of every fenced block in the docs."""
+    """(page, line, info string, code) of every fenced block in the docs and the README."""
     found = []
-    for page in sorted(DOCS.glob("*.md")):
+    for page in [*sorted(DOCS.glob("*.md")), ROOT / "README.md"]:
         text = page.read_text()
         for match in FENCE.finditer(text):
             line = text.count("\n", 0, match.start()) + 1
-            found.append((page.name, line, match.group(1).strip(), match.group(2)))
+            found.append((page.relative_to(ROOT).as_posix(), line, match.group(1).strip(), match.group(2)))
     return found
 
 
@@ -46,7 +46,7 @@ BLOCKS = blocks()
 
 def of_language(language: str) -> list:
     return [
-        pytest.param(code, f"docs/{page}:{line}", id=f"{page}:{line}")
+        pytest.param(code, f"{page}:{line}", id=f"{page}:{line}")
         for page, line, info, code in BLOCKS
         if info == language
     ]

@@ -1,29 +1,48 @@
 """Models that ship with masp load by name, through the safe loaders, and reproduce their README rows."""
 
 import json
+from pathlib import Path
 
 import pandas as pd
 import pytest
 
 from masp.data import PRETRAINED_MODELS, data_path
+from masp.envs.shuttle.tasks import TASKS
 from masp.eval import episodes_from_seeds, evaluate
 from masp.eval.runner import WALL_TIME_COLUMNS
 
 MODELS = json.loads(PRETRAINED_MODELS.read_text())
+README = (Path(__file__).resolve().parents[1] / "README.md").read_text()
 
 
-def test_every_listed_model_ships():
+def test_every_listed_model_ships_for_a_task_and_the_readme_shows_its_row():
     for name, model in MODELS.items():
         assert data_path(f"pretrained/{model['file']}").stat().st_size > 0, name
+        assert model["task"] in TASKS, name
+        row = next(line for line in README.splitlines() if f"`{model['method']}:pretrained:{name}`" in line)
+        assert f"{model['expected']['mean_service']:.2f}" in row, f"{name}: the README row shows another W+IV"
 
 
 def test_a_pretrained_model_by_name_is_the_shipped_file():
     path = data_path("pretrained/paper_full.zip")
-    env, episodes = {"preset": "paper", "faithful": True}, episodes_from_seeds(3, 1_000_000)
+    env, episodes = {"task": "paper"}, episodes_from_seeds(3, 1_000_000)
     by_name = evaluate(["policy:pretrained:paper_full"], env, episodes, progress=False)
     by_path = evaluate([f"policy:{path}"], env, episodes, progress=False)
     strip = lambda rows: [{k: v for k, v in r.items() if k not in WALL_TIME_COLUMNS} for r in rows]  # noqa: E731
     assert strip(by_name) == strip(by_path)
+
+
+@pytest.mark.parametrize("name", sorted(MODELS))
+def test_each_pretrained_model_plays_its_task(name):
+    model = MODELS[name]
+    task = TASKS[model["task"]]
+    (row,) = evaluate(
+        [f"{model['method']}:pretrained:{name}"],
+        {"task": model["task"]},
+        episodes_from_seeds(1, task.seed),
+        progress=False,
+    )
+    assert row["served"] == row["requests"]
 
 
 def test_an_unknown_pretrained_model_names_the_shipped_ones():
@@ -36,12 +55,13 @@ def test_an_unknown_pretrained_model_names_the_shipped_ones():
 @pytest.mark.slow
 @pytest.mark.parametrize("name", sorted(MODELS))
 def test_a_pretrained_model_reproduces_its_readme_row(name):
-    """The README's row, on the README's 1000 seeds (about a minute per model)."""
+    """The README's row, on its task's seeds (a minute or two per model on 2 cores)."""
     model = MODELS[name]
+    task = TASKS[model["task"]]
     rows = evaluate(
         [f"{model['method']}:pretrained:{name}"],
-        model["env"],
-        episodes_from_seeds(1000, 1_000_000),
+        {"task": model["task"]},
+        episodes_from_seeds(task.episodes, task.seed),
         workers=2,
         progress=False,
     )

@@ -116,7 +116,7 @@ _TASKS = (
         "16 shuttles, 20x20, ~96 Poisson requests (0.8 per step for 100 steps)",
         MappingProxyType(_fleet(16, 20, 0.8, 250, _spread((2, 7, 12, 17)))),
         seed=100_000,
-        episodes=100,
+        episodes=20,  # ~1,900 passengers in all; an OR-Tools re-planning episode takes ~10 s here
     ),
 )
 TASKS: MappingProxyType = MappingProxyType({task.name: task for task in _TASKS})
