@@ -1,6 +1,6 @@
-"""Every example in the docs runs: each ```python block of docs/*.md and the README is executed (a ```python no-run block,
-such as a long training run, is only compiled), each ```yaml block parses, and a shell block shows only
-commands that a test or CI runs. The site itself is built by CI (`mkdocs build --strict`); this test needs
+"""Every example in the docs runs: each ```python block of docs/*.md and the README is executed (a ```python
+no-run block, such as a long training run, is only compiled), each ```yaml block parses, and a shell block shows
+only commands that a test or CI runs. The site itself is built by CI (`mkdocs build --strict`); this test needs
 no mkdocs."""
 
 import re
