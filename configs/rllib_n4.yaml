@@ -1,10 +1,8 @@
 # RLlib's multi-agent PPO (one policy shared by the shuttles, action masks honoured, a critic on the global
-# state beside the shuttle's observation) for the 4-shuttle fleet of the fleet_n4 task, from scratch, with
-# the PPO settings of configs/mappo_n4_scratch.yaml (1000 env steps = 4000 shuttle samples per update, four
-# minibatches, 5 epochs): the RLlib side of benchmarks/rllib_vs_mappo.py. rllib_n2.yaml extends it.
-# Run: masp train --config configs/rllib_n4.yaml [--address auto]; about 35 minutes on 2 busy cores (450k env
-# steps took 21 minutes here; docs/rllib.md).
-# Evaluate: masp evaluate --task fleet_n4 --methods rllib:runs/rllib_n4,dispatch
+# state beside the shuttle's observation) for the fleet_n4 task, from scratch, with the PPO settings of
+# configs/mappo_n4_scratch.yaml (1000 env steps = 4000 shuttle samples per update, 4 minibatches, 5 epochs).
+# Run: masp train --config configs/rllib_n4.yaml [--address auto]; about 35 minutes on 2 busy cores.
+# Evaluate: masp evaluate --task fleet_n4 --methods rllib:runs/rllib_n4,dispatch; results: docs/rllib.md.
 trainer: rllib
 env:
   task: fleet_n4

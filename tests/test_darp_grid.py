@@ -172,7 +172,10 @@ def test_rolling_replanner_is_deterministic():
     env = ShuttleParallelEnv(
         preset="paper", n_shuttles=2, start_cells=[(2, 2), (7, 7)], start_headings=["north", "north"], **env_overrides
     )
+    from masp.eval.runner import WALL_TIME_COLUMNS
+
     runs = [run_online(env, make({}), Episode(0, seed=3)) for _ in range(2)]
+    runs = [{key: value for key, value in run.items() if key not in WALL_TIME_COLUMNS} for run in runs]
     assert runs[0] == runs[1] and runs[0]["served"] == runs[0]["requests"]
 
 

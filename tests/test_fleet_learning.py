@@ -15,6 +15,7 @@ from masp.algos.mappo import MAPPO, MAPPOConfig, MAPPOPolicy, evaluate_policy
 from masp.algos.recording import make_expert, record_fleet
 from masp.envs.episode import RandomPolicy
 from masp.envs.shuttle.env import ShuttleParallelEnv
+from masp.extras import EXTRAS, MissingExtraError
 from masp.train import check_config
 from masp.yaml_config import load_yaml
 
@@ -182,13 +183,19 @@ def test_bc_loss_keeps_a_cloned_actor_closer_to_its_expert_and_needs_data():
 
 
 CONFIGS = sorted((Path(__file__).resolve().parents[1] / "configs").glob("*.yaml"))
+TRAINING_CONFIGS = [path for path in CONFIGS if not path.name.startswith("sweep_")]  # sweeps: tests/test_sweep.py
 
 
-@pytest.mark.parametrize("path", CONFIGS, ids=[p.name for p in CONFIGS])
+@pytest.mark.parametrize("path", TRAINING_CONFIGS, ids=[p.name for p in TRAINING_CONFIGS])
 def test_every_shipped_config_validates(path):
-    if load_yaml(path).get("trainer", "gail") == "gail" and importlib.util.find_spec("imitation") is None:
+    trainer = load_yaml(path).get("trainer", "gail")
+    if trainer == "gail" and importlib.util.find_spec("imitation") is None:
         pytest.skip("a GAIL config: the gail extra is not in this stack (CI's current-releases run)")
-    assert check_config(path) in ("gail", "mappo", "ippo")
+    if trainer == "rllib" and not all(importlib.util.find_spec(module) for module in EXTRAS["rllib"]):
+        with pytest.raises(MissingExtraError, match="needs the 'rllib' extra"):  # checked in .ci/run's RLlib venv
+            check_config(path)
+        return
+    assert check_config(path) == trainer
 
 
 def test_config_with_a_misspelt_section_or_bad_value_names_it(tmp_path):

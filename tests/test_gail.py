@@ -243,13 +243,7 @@ def test_paper_config_is_table_1():
     )
     assert sum(s.timesteps for s in quick.stages) <= 400_000  # the README's few-minute main job
     corrected = TrainConfig.from_yaml(CONFIGS / "corrected_full.yaml")
-    assert corrected.env == {
-        "observation": "full",
-        "observation_frame": "heading",
-        "guidance": "off",
-        "stay_action": True,
-        "reward": "service",
-    }
+    assert corrected.env == {"task": "corrected"}  # its settings: tests/test_tasks.py
     assert corrected.expert.policy == "reinsert" and [s.algo for s in corrected.stages] == ["bc", "dagger"]
 
 

@@ -42,6 +42,16 @@ def reports(trial: Path) -> list[dict]:
     return [json.loads(line) for line in (trial / "result.json").read_text().splitlines()]
 
 
+def reported_finished_trials(experiment: Path) -> set[str]:
+    """The finished trials whose report has reached their result.json too (Tune saves the two apart, so on a
+    busy machine a trial can be recorded as finished a moment before its report is on disk)."""
+    return {
+        trial
+        for trial in finished_trials(experiment)
+        if (experiment / trial / "result.json").is_file() and reports(experiment / trial)
+    }
+
+
 @pytest.fixture(scope="module")
 def resumed_sweep(tmp_path_factory):
     """The smoke sweep killed (SIGKILL, Ray and all) once a trial has finished, then run again to its end. Yields
@@ -50,11 +60,13 @@ def resumed_sweep(tmp_path_factory):
     with open(folder / "killed.log", "w") as log:
         killed = subprocess.Popen(SWEEP, cwd=folder, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
         deadline = time.monotonic() + 240
-        while not finished_trials(folder / EXPERIMENT) and killed.poll() is None and time.monotonic() < deadline:
+        while (
+            not reported_finished_trials(folder / EXPERIMENT) and killed.poll() is None and time.monotonic() < deadline
+        ):
             time.sleep(0.5)
         os.killpg(killed.pid, signal.SIGKILL)
         killed.wait()
-    finished = finished_trials(folder / EXPERIMENT)
+    finished = reported_finished_trials(folder / EXPERIMENT)
     assert finished, (folder / "killed.log").read_text()[-3000:]
     assert len(finished) < 4, "every trial finished before the kill: nothing was left to resume"
     assert not (folder / "out").exists()  # results are written once, complete

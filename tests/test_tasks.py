@@ -20,6 +20,12 @@ def test_the_tasks_are_the_paper_env_the_corrected_env_and_four_fleet_sizes():
     assert build_config(task="paper") == build_config(preset="paper", faithful=True)
     corrected = build_config(task="corrected")
     assert not any(vars(corrected.quirks).values()) and corrected.guidance == "off"
+    assert (corrected.observation, corrected.observation_frame, corrected.stay_action, corrected.reward) == (
+        "full",
+        "heading",
+        True,
+        "service",
+    )
     assert [build_config(task=name).n_shuttles for name in FLEETS] == [2, 4, 8, 16]
 
 

@@ -78,11 +78,14 @@ BASES = {
     "mappo_n4_scratch.yaml": None,
     "ippo_n4.yaml": None,
     "ippo_n4_turn.yaml": "ippo_n4.yaml",
+    "rllib_n4.yaml": None,
+    "rllib_n2.yaml": "rllib_n4.yaml",
 }
 
 
 def config_names() -> list[str]:
-    return sorted(p.relative_to(CONFIGS).as_posix() for p in CONFIGS.rglob("*.yaml"))
+    """The training configs (a sweep config names its training config as `base`: tests/test_sweep.py)."""
+    return sorted(p.relative_to(CONFIGS).as_posix() for p in CONFIGS.rglob("*.yaml") if not p.name.startswith("sweep_"))
 
 
 def raw(name: str) -> dict:
@@ -130,7 +133,9 @@ def test_a_config_starts_with_a_short_header_and_holds_no_notebook(name):
     assert f"configs/{name}" in text and "Run:" in text, f"{name}: the header says how to run it"
     assert "minutes" in text or "not timed" in text, f"{name}: the header says how long it takes"
     sections = re.findall(r'docs/experiments\.md, "([^"]+)"', text)
-    assert sections, f"{name}: the header names its section of docs/experiments.md"
+    pages = set(re.findall(r"docs/([\w-]+\.md)", text)) - {"experiments.md"}
+    assert sections or pages, f"{name}: the header names its section of docs/experiments.md, or its docs page"
+    assert all((ROOT / "docs" / page).is_file() for page in pages), f"{name}: no such docs page"
     headings = {
         line.lstrip("#").strip()
         for line in (ROOT / "docs" / "experiments.md").read_text().splitlines()
