@@ -12,7 +12,7 @@ from masp.envs.shuttle import build_config
 from masp.envs.shuttle.tasks import TASKS
 from masp.eval.tasks import table_methods
 
-FLEETS = [name for name, task in TASKS.items() if task.options.get("n_shuttles", 1) > 1]
+FLEETS = [name for name in TASKS if build_config(task=name).n_shuttles > 1]
 
 
 def test_the_tasks_are_the_paper_env_the_corrected_env_and_four_fleet_sizes():

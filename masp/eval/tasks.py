@@ -7,7 +7,7 @@ settings, seeds, episode counts) are ``masp.envs.shuttle.tasks.TASKS``.
 
 from __future__ import annotations
 
-from masp.envs.shuttle.tasks import TASKS
+from masp.envs.shuttle.config import build_config
 
 from .methods import MethodSpec
 
@@ -26,8 +26,8 @@ _FLEET_SOLVERS = (
 
 def table_methods(task: str) -> list[str | MethodSpec]:
     """The methods of ``task``'s results table, the paired comparisons' baseline last."""
-    options = TASKS[task].options
-    if options.get("n_shuttles", 1) > 1:
+    config = build_config(task=task)  # the task's settings over the env's defaults
+    if config.n_shuttles > 1:
         return [*_FLEET, *_FLEET_SOLVERS]
-    guided = ["guided"] if options.get("guidance", "paper") == "paper" else []
+    guided = ["guided"] if config.guidance == "paper" else []
     return [*_SINGLE[:1], *guided, *_SINGLE[1:], *_SINGLE_SOLVERS]
