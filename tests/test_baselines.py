@@ -127,6 +127,8 @@ BUSY_PAIR = dict(n_shuttles=2, grid_size=10, demand="poisson", poisson_rate=0.5,
         ("reinsert", BUSY_PAIR, True),
         ("reinsert_6", BUSY_PAIR, True),
         ("rolling_exact", dict(preset="paper"), True),
+        ("lookahead_exact", dict(preset="paper"), True),
+        ("lookahead_insert", BUSY_PAIR, True),
         ("dispatch", BUSY_PAIR, False),  # keeps the routes it made: a fresh one plans differently
     ],
 )

@@ -21,8 +21,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from masp.envs.shuttle.env import ShuttleParallelEnv
-from masp.envs.shuttle.steering import steer
-from masp.envs.shuttle.types import SERVED, WAITING, Cell, Passenger, Shuttle
+from masp.envs.shuttle.steering import steer, steps_to_reach
+from masp.envs.shuttle.types import SERVED, UNRELEASED, WAITING, Cell, Passenger, Shuttle
 
 PICKUP, DROPOFF = "pickup", "dropoff"
 
@@ -141,14 +141,24 @@ def WaitAwarePolicy() -> GreedyPolicy:
 # -- route-based planners --------------------------------------------------------------------
 
 
-def route_cost(start: Cell, t: int, stops: list[Stop], onboard: int, capacity: int) -> float | None:
+def route_cost(
+    start: Cell, t: int, stops: list[Stop], onboard: int, capacity: int, heading: int | None = None
+) -> float | None:
     """Total completion time (sum of drop-off ETAs) of ``stops`` from ``start`` at ``t``, or None
-    if the load would exceed capacity on the way."""
+    if the load would exceed capacity on the way.
+
+    A request not made yet (in a look-ahead planner's sampled future) boards from the step after it is
+    made. Given the shuttle's ``heading``, the first leg counts the U-turn it may need.
+    """
     cell, clock, load, total = start, t, onboard, 0
+    if heading is not None and stops:
+        clock += steps_to_reach(start, heading, stops[0].cell) - manhattan(start, stops[0].cell)
     for stop in stops:
         clock += manhattan(cell, stop.cell)
         cell = stop.cell
         if stop.kind == PICKUP:
+            if stop.passenger.status == UNRELEASED:
+                clock = max(clock, stop.passenger.request_time + 1)
             load += 1
             if load > capacity:
                 return None

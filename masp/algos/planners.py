@@ -53,6 +53,19 @@ def _rolling(solver: str) -> Callable[..., Policy]:
     return make
 
 
+def _lookahead(solver: str) -> Callable[..., Policy]:
+    def make(markov: bool = False, scenarios: int = 8, horizon: int = 10, rule: str = "consensus") -> Policy:
+        """Plans on ``scenarios`` sampled futures of ``horizon`` steps at every step, so it is Markov
+        either way (``masp.algos.anticipation``)."""
+        from . import replan
+        from .anticipation import LookaheadPolicy
+
+        solve = replan.exact_replanner() if solver == "exact" else replan.insertion_replanner()
+        return LookaheadPolicy(solve, f"lookahead_{solver}", scenarios, horizon, rule)
+
+    return make
+
+
 PLANNERS: dict[str, Planner] = {
     "random": Planner(_fixed(RandomPolicy)),
     "guided": Planner(_fixed(GuidedPolicy)),  # follows the paper's guidance, so it drives with it on
@@ -63,6 +76,8 @@ PLANNERS: dict[str, Planner] = {
     "reinsert_6": Planner(_fixed(lambda: ReinsertionDispatcher(orders=6)), PLANNER_ENV),  # best of 6 orders
     "rolling_exact": Planner(_rolling("exact"), PLANNER_ENV),  # one shuttle only
     "rolling_ortools": Planner(_rolling("ortools"), PLANNER_ENV),
+    "lookahead_exact": Planner(_lookahead("exact"), PLANNER_ENV),  # one shuttle only
+    "lookahead_insert": Planner(_lookahead("insert"), PLANNER_ENV),
 }
 
 

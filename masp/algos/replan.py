@@ -1,28 +1,33 @@
-"""Re-planners for the rolling-horizon policy: the present state of the world in, routes out.
+"""Re-planners for the rolling-horizon and look-ahead policies: the present state of the world in, routes out.
 
-Each call sees only what has happened: every shuttle's cell, its onboard passengers and the waiting
-requests. An onboard passenger becomes a request that starts at its shuttle's cell right now and must
-be "picked up" at once (``max_wait=0``), so the solvers need no notion of a half-served request.
-Routes minimise the total remaining passenger time from now on.
+Each call sees what has happened: every shuttle's cell, its onboard passengers and the waiting requests,
+plus, for a look-ahead planner, one sampled future (requests not made yet, ``demand.sample_future``),
+which can board from the step after they are made. An onboard passenger becomes a request that starts
+at its shuttle's cell right now and must be "picked up" at once (``max_wait=0``), so the solvers need
+no notion of a half-served request. Routes minimise the total remaining passenger time from now on.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 from masp.envs.shuttle.types import WAITING, EpisodeState, Passenger
 
-from .baselines import DROPOFF, PICKUP, Stop
+from .baselines import DROPOFF, PICKUP, Stop, cheapest_insertion, insert_requests, oldest_first
 from .darp.requests import GridRequest
 
-Replanner = Callable[[EpisodeState, int], list[list[Stop]]]
+# (world, capacity, future) -> one stop list per shuttle; ``future`` is optional (default: none)
+Replanner = Callable[..., list[list[Stop]]]
 # Ruin-and-recreate steps per OR-Tools re-plan: about the 0.5 s a re-plan used to get on a paper-size
 # demand, as a step count so that re-plans are reproducible.
 REPLAN_LNS_ITERATIONS = 20
 
 
-def _present(world: EpisodeState) -> tuple[list[Passenger], list[GridRequest], list[int | None]]:
-    """Passengers still to serve, as solver requests relative to now, with the shuttle each rides."""
+def _present(
+    world: EpisodeState, future: Sequence[Passenger] = ()
+) -> tuple[list[Passenger], list[GridRequest], list[int | None]]:
+    """Passengers still to serve (and the ``future`` ones), as solver requests relative to now, with the
+    shuttle each rides."""
     passengers, requests, carrier = [], [], []
     for s in world.shuttles:
         for p in s.onboard:
@@ -34,6 +39,10 @@ def _present(world: EpisodeState) -> tuple[list[Passenger], list[GridRequest], l
             passengers.append(p)
             requests.append(GridRequest(p.origin, p.destination, 0))
             carrier.append(None)
+    for p in future:
+        passengers.append(p)
+        requests.append(GridRequest(p.origin, p.destination, p.request_time + 1 - world.t))
+        carrier.append(None)
     return passengers, requests, carrier
 
 
@@ -46,13 +55,16 @@ def _stops(passengers: list[Passenger], carrier: list[int | None], sequence) -> 
 
 
 def exact_replanner() -> Replanner:
-    """Optimal single-shuttle re-planning with the exact label-setting solver (small instances)."""
-    from .darp.exact import solve_exact
+    """Optimal single-shuttle re-planning with the exact label-setting solver (small instances). A
+    sampled future is cut to its earliest requests where the whole would exceed the solver's limit."""
+    from .darp.exact import MAX_REQUESTS, solve_exact
 
-    def solve(world: EpisodeState, capacity: int) -> list[list[Stop]]:
+    def solve(world: EpisodeState, capacity: int, future: Sequence[Passenger] = ()) -> list[list[Stop]]:
         if len(world.shuttles) != 1:
             raise ValueError("rolling_exact plans for one shuttle; use rolling_ortools for a fleet")
-        passengers, requests, carrier = _present(world)
+        passengers, requests, carrier = _present(world, future)
+        keep = max(MAX_REQUESTS, len(requests) - len(future))  # the present in full: too many is an error
+        passengers, requests, carrier = passengers[:keep], requests[:keep], carrier[:keep]
         if not requests:
             return [[]]
         solution = solve_exact(requests, world.shuttles[0].cell, capacity, objective="service_time")
@@ -78,8 +90,8 @@ def ortools_replanner(
         lns_iterations=lns_iterations, solution_limit=solution_limit, time_limit_s=time_limit_s, scale=1
     )
 
-    def solve(world: EpisodeState, capacity: int) -> list[list[Stop]]:
-        passengers, requests, carrier = _present(world)
+    def solve(world: EpisodeState, capacity: int, future: Sequence[Passenger] = ()) -> list[list[Stop]]:
+        passengers, requests, carrier = _present(world, future)
         if not requests:
             return [[] for _ in world.shuttles]
         solution = solve_grid_darp(
@@ -91,5 +103,23 @@ def ortools_replanner(
             config=config,
         )
         return [_stops(passengers, carrier, sequence) for sequence in solution.sequences]
+
+    return solve
+
+
+def insertion_replanner() -> Replanner:
+    """Cheapest insertion from scratch, any fleet: each shuttle's onboard drop-offs, then the waiting
+    requests and the future ones by request time (as the ``reinsert`` planner does for the present)."""
+
+    def solve(world: EpisodeState, capacity: int, future: Sequence[Passenger] = ()) -> list[list[Stop]]:
+        routes = []
+        for s in world.shuttles:
+            route: list[Stop] = []
+            for p in s.onboard:
+                route = cheapest_insertion(s, world.t, route, [Stop(p, DROPOFF)], capacity)
+            routes.append(route)
+        waiting = [p for p in world.waiting if p.status == WAITING]
+        insert_requests(routes, world, capacity, oldest_first(waiting) + list(future))
+        return routes
 
     return solve

@@ -10,6 +10,7 @@ expected count keeps draws far below that, so the cut only guarantees that reset
 
 from __future__ import annotations
 
+from collections import Counter
 from collections.abc import Sequence
 
 import numpy as np
@@ -32,6 +33,35 @@ def generate_demand(config: ShuttleConfig, rng: np.random.Generator) -> list[Pas
     for index, t in enumerate(times):
         origin, destination = _draw_trip(rng, config.grid_size)
         passengers.append(Passenger(index, origin, destination, int(t), config.max_wait, config.max_ride))
+    return passengers
+
+
+def sample_future(config: ShuttleConfig, t: int, released: int, horizon: int, draw: int) -> list[Passenger]:
+    """Requests the demand model could still make in steps ``t + 1 .. t + horizon``, given that
+    ``released`` requests were made up to ``t``: a sample from the env's own demand distribution, for
+    planners that look ahead. It never reads an episode's actual future (an explicit scenario is the
+    exception: it is known in advance by definition).
+
+    ``draw`` numbers the sample. Each future step's requests come from a generator seeded by
+    ``(draw, step)``, so a planner that asks again at a later step sees the same future for the steps
+    still ahead: its plans do not flip between steps on sampling noise alone.
+    """
+    if config.demand == "scenario":
+        return [p for p in parse_scenario(config.scenario, config) if t < p.request_time <= t + horizon]
+    if config.demand == "paper":
+        schedule = paper_request_times(config.initial_requests, config.request_interval, config.total_requests)
+        counts = Counter(schedule[released:])
+    passengers: list[Passenger] = []
+    for step in range(t + 1, t + horizon + 1):
+        rng = np.random.default_rng((draw, step))
+        if config.demand == "paper":
+            count = counts[step]
+        else:
+            count = int(rng.poisson(config.poisson_rate)) if step <= config.poisson_horizon else 0
+        for _ in range(count):
+            origin, destination = _draw_trip(rng, config.grid_size)
+            index = released + len(passengers)
+            passengers.append(Passenger(index, origin, destination, step, config.max_wait, config.max_ride))
     return passengers
 
 

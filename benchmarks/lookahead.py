@@ -1,0 +1,69 @@
+"""Look-ahead planners against the myopic ones, on a task's fixed seeds: W+IV and milliseconds per decision.
+
+Runs the task's strongest myopic planners and the look-ahead planner (``masp.algos.anticipation``) for
+every number of sampled scenarios in ``--scenarios`` and every decision ``--rules``, on the same seeded
+episodes through the one evaluator, writes the full report to ``RESULTS/<task>/`` and prints the
+compact table of ``task_tables.py``: paired W+IV differences to the task's rolling-horizon planner (the
+last method), and ms per decision on this machine.
+
+    python benchmarks/lookahead.py --task corrected [--episodes 200] [--scenarios 4 8 16 32]
+        [--rules consensus expectation] [--horizon 10] [--workers 2] [--results results/lookahead]
+
+``expectation`` re-plans every scenario for every move (one shuttle: exact solver); ``consensus`` plans
+each scenario once. On fleets only ``consensus`` is practical (insertion per scenario). Every column but
+the milliseconds is the same on a rerun.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from task_tables import compact_table
+
+from masp.envs.shuttle.config import build_config
+from masp.envs.shuttle.tasks import TASKS
+from masp.eval import episodes_from_seeds, evaluate, write_report
+from masp.eval.methods import MethodSpec
+from masp.outputs import replacing_folder
+
+MYOPIC_SINGLE = ("nearest", "reinsert", "reinsert_6")
+MYOPIC_FLEET = ("dispatch", "reinsert", "reinsert_6")
+ROLLING_SINGLE = MethodSpec("rolling_exact")
+ROLLING_FLEET = MethodSpec("rolling_ortools", {"lns_iterations": 0}, "rolling_ortools")  # as in the task tables
+
+
+def methods(task: str, scenarios: list[int], rules: list[str], horizon: int) -> list[str | MethodSpec]:
+    single = build_config(task=task).n_shuttles == 1
+    planner = "lookahead_exact" if single else "lookahead_insert"
+    lookahead = [
+        MethodSpec(planner, {"scenarios": k, "horizon": horizon, "rule": rule}, f"{planner} {rule} K={k}")
+        for rule in rules
+        for k in scenarios
+    ]
+    if single:
+        return [*MYOPIC_SINGLE, *lookahead, ROLLING_SINGLE]
+    return [*MYOPIC_FLEET, *lookahead, ROLLING_FLEET]
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--task", choices=sorted(TASKS), default="corrected")
+    parser.add_argument("--episodes", type=int, default=200)
+    parser.add_argument("--scenarios", type=int, nargs="+", default=[4, 8, 16, 32])
+    parser.add_argument("--rules", nargs="+", choices=("consensus", "expectation"), default=["consensus"])
+    parser.add_argument("--horizon", type=int, default=10)
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--results", default="results/lookahead")
+    args = parser.parse_args()
+    task = TASKS[args.task]
+    specs = methods(args.task, args.scenarios, args.rules, args.horizon)
+    rows = evaluate(specs, {"task": args.task}, episodes_from_seeds(args.episodes, task.seed), workers=args.workers)
+    meta = {"task": args.task, "episodes": args.episodes, "base_seed": task.seed, "horizon": args.horizon}
+    with replacing_folder(f"{args.results}/{args.task}") as out:
+        summary = write_report(rows, out, meta=meta)
+    print(f"\n{args.task}: {args.episodes} episodes from seed {task.seed}, horizon {args.horizon}\n")
+    print(compact_table(summary))
+
+
+if __name__ == "__main__":
+    main()
