@@ -7,10 +7,11 @@ compact table of ``task_tables.py``: paired W+IV differences to the task's rolli
 last method), and ms per decision on this machine.
 
     python benchmarks/lookahead.py --task corrected [--episodes 200] [--scenarios 4 8 16 32]
-        [--rules consensus expectation] [--horizon 10] [--workers 2] [--results results/lookahead]
+        [--rules consensus expectation] [--horizon 10] [--orders 1] [--workers 2] [--results results/lookahead]
 
 ``expectation`` re-plans every scenario for every move (one shuttle: exact solver); ``consensus`` plans
-each scenario once. On fleets only ``consensus`` is practical (insertion per scenario). Every column but
+each scenario once. On fleets only ``consensus`` is practical: cheapest insertion per scenario, the best of
+``--orders`` insertion orders (``reinsert_6`` uses 6 for the present alone). Every column but
 the milliseconds is the same on a rerun.
 """
 
@@ -32,11 +33,14 @@ ROLLING_SINGLE = MethodSpec("rolling_exact")
 ROLLING_FLEET = MethodSpec("rolling_ortools", {"lns_iterations": 0}, "rolling_ortools")  # as in the task tables
 
 
-def methods(task: str, scenarios: list[int], rules: list[str], horizon: int) -> list[str | MethodSpec]:
+def methods(task: str, scenarios: list[int], rules: list[str], horizon: int, orders: int) -> list[str | MethodSpec]:
     single = build_config(task=task).n_shuttles == 1
-    planner = "lookahead_exact" if single else "lookahead_insert"
+    planner, solver = ("lookahead_exact", {}) if single else ("lookahead_insert", {"orders": orders})
+    suffix = "" if single else f" orders={orders}"
     lookahead = [
-        MethodSpec(planner, {"scenarios": k, "horizon": horizon, "rule": rule}, f"{planner} {rule} K={k}")
+        MethodSpec(
+            planner, {"scenarios": k, "horizon": horizon, "rule": rule, **solver}, f"{planner} {rule} K={k}{suffix}"
+        )
         for rule in rules
         for k in scenarios
     ]
@@ -52,13 +56,15 @@ def main() -> None:
     parser.add_argument("--scenarios", type=int, nargs="+", default=[4, 8, 16, 32])
     parser.add_argument("--rules", nargs="+", choices=("consensus", "expectation"), default=["consensus"])
     parser.add_argument("--horizon", type=int, default=10)
+    parser.add_argument("--orders", type=int, default=1, help="fleets: insertion orders per scenario plan")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--results", default="results/lookahead")
     args = parser.parse_args()
     task = TASKS[args.task]
-    specs = methods(args.task, args.scenarios, args.rules, args.horizon)
+    specs = methods(args.task, args.scenarios, args.rules, args.horizon, args.orders)
     rows = evaluate(specs, {"task": args.task}, episodes_from_seeds(args.episodes, task.seed), workers=args.workers)
     meta = {"task": args.task, "episodes": args.episodes, "base_seed": task.seed, "horizon": args.horizon}
+    meta["orders"] = args.orders
     with replacing_folder(f"{args.results}/{args.task}") as out:
         summary = write_report(rows, out, meta=meta)
     print(f"\n{args.task}: {args.episodes} episodes from seed {task.seed}, horizon {args.horizon}\n")

@@ -279,28 +279,34 @@ class ReinsertionDispatcher(RoutePolicy):
         self.name = "reinsert" if orders == 1 else f"reinsert_{orders}"
 
     def plan(self, new: list[Passenger]) -> None:
-        world, capacity = self.env.world, self.env.config.capacity
+        world = self.env.world
         waiting = oldest_first([p for p in world.waiting if p.status == WAITING])
-        orders = [waiting]
-        if len(waiting) > 1:  # with fewer, every order is the same
-            rng = np.random.default_rng(world.t)
-            orders += [
-                waiting[::-1],
-                *([waiting[i] for i in rng.permutation(len(waiting))] for _ in range(self.orders - 2)),
-            ]
-            orders = orders[: self.orders]
-        best = None
-        for order in orders:
-            self.routes = [[] for _ in world.shuttles]
-            self._reconcile()  # puts every onboard drop-off back, by cheapest insertion
-            insert_requests(self.routes, world, capacity, order)
-            cost = sum(
-                route_cost(s.cell, world.t, route, len(s.onboard), capacity)
-                for s, route in zip(world.shuttles, self.routes)
-            )
-            if best is None or cost < best[0]:
-                best = (cost, self.routes)
-        self.routes = best[1]
+        self.routes = insertion_plan(world, self.env.config.capacity, waiting, self.orders)
+
+
+def insertion_plan(world, capacity: int, requests: list[Passenger], orders: int = 1) -> list[list[Stop]]:
+    """Every shuttle's route from scratch: its onboard drop-offs by cheapest insertion, then ``requests`` in
+    the order given. With ``orders`` > 1 also newest first and in ``orders - 2`` shuffled orders (from a
+    generator seeded by the clock, so the plan depends on the present state only), keeping the fleet plan
+    with the least total completion time."""
+    sequences = [requests]
+    if len(requests) > 1:  # with fewer, every order is the same
+        rng = np.random.default_rng(world.t)
+        shuffled = ([requests[i] for i in rng.permutation(len(requests))] for _ in range(orders - 2))
+        sequences = [requests, requests[::-1], *shuffled][:orders]
+    best = None
+    for sequence in sequences:
+        routes = []
+        for s in world.shuttles:
+            route: list[Stop] = []
+            for p in s.onboard:
+                route = cheapest_insertion(s, world.t, route, [Stop(p, DROPOFF)], capacity)
+            routes.append(route)
+        insert_requests(routes, world, capacity, sequence)
+        cost = sum(route_cost(s.cell, world.t, r, len(s.onboard), capacity) for s, r in zip(world.shuttles, routes))
+        if best is None or cost < best[0]:
+            best = (cost, routes)
+    return best[1]
 
 
 def cheapest_insertion(

@@ -54,14 +54,16 @@ def _rolling(solver: str) -> Callable[..., Policy]:
 
 
 def _lookahead(solver: str) -> Callable[..., Policy]:
-    def make(markov: bool = False, scenarios: int = 8, horizon: int = 10, rule: str = "consensus") -> Policy:
+    def make(
+        markov: bool = False, scenarios: int = 8, horizon: int = 10, rule: str = "consensus", **solver_options
+    ) -> Policy:
         """Plans on ``scenarios`` sampled futures of ``horizon`` steps at every step, so it is Markov
-        either way (``masp.algos.anticipation``)."""
+        either way (``masp.algos.anticipation``); ``solver_options``: ``orders`` for the insertion one."""
         from . import replan
         from .anticipation import LookaheadPolicy
 
-        solve = replan.exact_replanner() if solver == "exact" else replan.insertion_replanner()
-        return LookaheadPolicy(solve, f"lookahead_{solver}", scenarios, horizon, rule)
+        make_solver = replan.exact_replanner if solver == "exact" else replan.insertion_replanner
+        return LookaheadPolicy(make_solver(**solver_options), f"lookahead_{solver}", scenarios, horizon, rule)
 
     return make
 

@@ -13,7 +13,7 @@ from collections.abc import Callable, Sequence
 
 from masp.envs.shuttle.types import WAITING, EpisodeState, Passenger
 
-from .baselines import DROPOFF, PICKUP, Stop, cheapest_insertion, insert_requests, oldest_first
+from .baselines import DROPOFF, PICKUP, Stop, insertion_plan, oldest_first
 from .darp.requests import GridRequest
 
 # (world, capacity, future) -> one stop list per shuttle; ``future`` is optional (default: none)
@@ -107,19 +107,15 @@ def ortools_replanner(
     return solve
 
 
-def insertion_replanner() -> Replanner:
+def insertion_replanner(orders: int = 1) -> Replanner:
     """Cheapest insertion from scratch, any fleet: each shuttle's onboard drop-offs, then the waiting
-    requests and the future ones by request time (as the ``reinsert`` planner does for the present)."""
+    requests and the future ones by request time, best of ``orders`` insertion orders (as the
+    ``reinsert`` planners do for the present)."""
+    if not isinstance(orders, int) or orders < 1:
+        raise ValueError(f"orders must be an integer >= 1, got {orders!r}")
 
     def solve(world: EpisodeState, capacity: int, future: Sequence[Passenger] = ()) -> list[list[Stop]]:
-        routes = []
-        for s in world.shuttles:
-            route: list[Stop] = []
-            for p in s.onboard:
-                route = cheapest_insertion(s, world.t, route, [Stop(p, DROPOFF)], capacity)
-            routes.append(route)
         waiting = [p for p in world.waiting if p.status == WAITING]
-        insert_requests(routes, world, capacity, oldest_first(waiting) + list(future))
-        return routes
+        return insertion_plan(world, capacity, oldest_first(waiting) + list(future), orders)
 
     return solve
