@@ -8,9 +8,10 @@ step it
    (``demand.sample_future``: never the episode's real future);
 2. plans each scenario, the present requests plus that future, with a re-planner of
    ``masp.algos.replan`` (the exact solver for one shuttle, cheapest insertion for a fleet);
-3. moves each shuttle to the next cell whose cost summed over the scenarios is least, each scenario's
-   route re-timed from that cell: the regret approximation of the expectation algorithm, which would
-   re-solve every scenario for every move.
+3. moves each shuttle by ``rule``: ``consensus`` takes the move most scenarios' plans make first (each
+   plan re-timed from every candidate cell), ``expectation`` the move after which the re-planned
+   scenarios cost least in total (one plan per scenario and move). Summing the re-timed costs instead
+   (the regret approximation) stalls: between plans pulling opposite ways, staying costs each one step.
 
 A shuttle with nothing to do heads where the sampled requests are likely to be served from (idle
 repositioning), and a route can leave room for a request that is likely to appear. The futures are the
@@ -22,6 +23,7 @@ from __future__ import annotations
 
 from dataclasses import replace
 
+from masp import validation
 from masp.envs.shuttle.demand import sample_future
 from masp.envs.shuttle.dynamics import FORWARD_ACTION, LEFT_ACTION, RIGHT_ACTION, STAY_ACTION, target_cell
 from masp.envs.shuttle.env import ShuttleParallelEnv
@@ -40,11 +42,9 @@ class LookaheadPolicy:
     def __init__(
         self, replan: Replanner, name: str, scenarios: int = 8, horizon: int = 10, rule: str = "consensus"
     ) -> None:
-        for key, value in (("scenarios", scenarios), ("horizon", horizon)):
-            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
-                raise ValueError(f"{key} must be an integer >= 1, got {value!r}")
-        if rule not in RULES:
-            raise ValueError(f"rule must be one of {', '.join(RULES)}, got {rule!r}")
+        validation.integer("scenarios", scenarios, 1)
+        validation.integer("horizon", horizon, 1)
+        validation.choice("rule", rule, RULES)
         self.replan = replan
         self.name = name
         self.scenarios = scenarios
@@ -79,7 +79,8 @@ class LookaheadPolicy:
             [route_cost(cell, world.t + 1, route, onboard, capacity, heading) for _, cell, heading in moves]
             for route in routes
         ]
-        votes = [sum(row[m] == min(row) for row in costs) for m in range(len(moves))]
+        least = [min(row) for row in costs]
+        votes = [sum(row[m] == low for row, low in zip(costs, least)) for m in range(len(moves))]
         goals = [route[0].cell if route else idle_cell(self.env, shuttle) for route in routes]
         keys = [
             (-votes[m], sum(row[m] for row in costs), sum(steps_to_reach(cell, heading, g) for g in goals))

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from masp import validation
 from masp.envs.shuttle.env import ShuttleParallelEnv
 from masp.envs.shuttle.steering import steer, steps_to_reach
 from masp.envs.shuttle.types import SERVED, UNRELEASED, WAITING, Cell, Passenger, Shuttle
@@ -273,8 +274,7 @@ class ReinsertionDispatcher(RoutePolicy):
     every_step = True
 
     def __init__(self, orders: int = 1) -> None:
-        if not isinstance(orders, int) or orders < 1:
-            raise ValueError(f"orders must be an integer >= 1, got {orders!r}")
+        validation.integer("orders", orders, 1)
         self.orders = orders
         self.name = "reinsert" if orders == 1 else f"reinsert_{orders}"
 
@@ -294,14 +294,15 @@ def insertion_plan(world, capacity: int, requests: list[Passenger], orders: int 
         rng = np.random.default_rng(world.t)
         shuffled = ([requests[i] for i in rng.permutation(len(requests))] for _ in range(orders - 2))
         sequences = [requests, requests[::-1], *shuffled][:orders]
+    drop_offs = []  # the same for every order; insert_requests replaces routes, never edits them
+    for s in world.shuttles:
+        route: list[Stop] = []
+        for p in s.onboard:
+            route = cheapest_insertion(s, world.t, route, [Stop(p, DROPOFF)], capacity)
+        drop_offs.append(route)
     best = None
     for sequence in sequences:
-        routes = []
-        for s in world.shuttles:
-            route: list[Stop] = []
-            for p in s.onboard:
-                route = cheapest_insertion(s, world.t, route, [Stop(p, DROPOFF)], capacity)
-            routes.append(route)
+        routes = list(drop_offs)
         insert_requests(routes, world, capacity, sequence)
         cost = sum(route_cost(s.cell, world.t, r, len(s.onboard), capacity) for s, r in zip(world.shuttles, routes))
         if best is None or cost < best[0]:

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 
+from masp import validation
 from masp.envs.shuttle.types import WAITING, EpisodeState, Passenger
 
 from .baselines import DROPOFF, PICKUP, Stop, insertion_plan, oldest_first
@@ -111,8 +112,7 @@ def insertion_replanner(orders: int = 1) -> Replanner:
     """Cheapest insertion from scratch, any fleet: each shuttle's onboard drop-offs, then the waiting
     requests and the future ones by request time, best of ``orders`` insertion orders (as the
     ``reinsert`` planners do for the present)."""
-    if not isinstance(orders, int) or orders < 1:
-        raise ValueError(f"orders must be an integer >= 1, got {orders!r}")
+    validation.integer("orders", orders, 1)
 
     def solve(world: EpisodeState, capacity: int, future: Sequence[Passenger] = ()) -> list[list[Stop]]:
         waiting = [p for p in world.waiting if p.status == WAITING]
