@@ -7,7 +7,7 @@ compact table of ``task_tables.py``: paired W+IV differences to the task's rolli
 last method), and ms per decision on this machine.
 
     python benchmarks/lookahead.py --task corrected [--episodes 200] [--scenarios 4 8 16 32]
-        [--rules consensus expectation] [--horizon 10] [--orders 1] [--workers 2] [--results results/lookahead]
+        [--rules consensus expectation] [--horizon 10] [--orders 1] [--seed S] [--workers 2] [--results results/lookahead]
 
 ``expectation`` re-plans every scenario for every move (one shuttle: exact solver); ``consensus`` plans
 each scenario once. On fleets only ``consensus`` is practical: cheapest insertion per scenario, the best of
@@ -57,17 +57,18 @@ def main() -> None:
     parser.add_argument("--rules", nargs="+", choices=("consensus", "expectation"), default=["consensus"])
     parser.add_argument("--horizon", type=int, default=10)
     parser.add_argument("--orders", type=int, default=1, help="fleets: insertion orders per scenario plan")
+    parser.add_argument("--seed", type=int, help="first episode's seed (default: the task table's)")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--results", default="results/lookahead")
     args = parser.parse_args()
-    task = TASKS[args.task]
+    seed = TASKS[args.task].seed if args.seed is None else args.seed
     specs = methods(args.task, args.scenarios, args.rules, args.horizon, args.orders)
-    rows = evaluate(specs, {"task": args.task}, episodes_from_seeds(args.episodes, task.seed), workers=args.workers)
-    meta = {"task": args.task, "episodes": args.episodes, "base_seed": task.seed, "horizon": args.horizon}
+    rows = evaluate(specs, {"task": args.task}, episodes_from_seeds(args.episodes, seed), workers=args.workers)
+    meta = {"task": args.task, "episodes": args.episodes, "base_seed": seed, "horizon": args.horizon}
     meta["orders"] = args.orders
     with replacing_folder(f"{args.results}/{args.task}") as out:
         summary = write_report(rows, out, meta=meta)
-    print(f"\n{args.task}: {args.episodes} episodes from seed {task.seed}, horizon {args.horizon}\n")
+    print(f"\n{args.task}: {args.episodes} episodes from seed {seed}, horizon {args.horizon}\n")
     print(compact_table(summary))
 
 

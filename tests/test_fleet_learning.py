@@ -118,6 +118,17 @@ def test_fleet_recording_with_worker_processes_equals_one_process():
         record_fleet(SMALL_FLEET, make_expert("reinsert"), 5, seed=3, workers=2)
 
 
+def test_an_expert_with_options_labels_with_them_in_every_worker():
+    env = {**SMALL_FLEET, "poisson_rate": 0.3, "poisson_horizon": 10}  # a future to look ahead at
+    look = {"scenarios": 4, "horizon": 20}
+    one = record_fleet(env, "lookahead_insert", 3, seed=3, noise=0.3, expert_options=look)
+    two = record_fleet(env, "lookahead_insert", 3, seed=3, noise=0.3, workers=2, expert_options=look)
+    for key in one:
+        np.testing.assert_array_equal(one[key], two[key])
+    short = record_fleet(env, "lookahead_insert", 3, seed=3, noise=0.3, expert_options={"scenarios": 1, "horizon": 1})
+    assert one["actions"].shape != short["actions"].shape or (one["actions"] != short["actions"]).any()
+
+
 def test_annealed_clone_rate_falls_linearly_to_zero_over_its_epochs(monkeypatch):
     data = record_fleet(SMALL_FLEET, "reinsert", 2, seed=0)
     trainer = MAPPO(shuttle_env_factory(SMALL_FLEET), small_config())
@@ -163,6 +174,10 @@ def test_bad_pretrain_values_name_the_field():
         FleetPretrainConfig(expert="oracle")
     with pytest.raises(ValueError, match=r"pretrain\.noise"):
         FleetPretrainConfig(noise=1.0)
+    with pytest.raises(ValueError, match=r"pretrain\.expert_options: .*scenarios"):
+        FleetPretrainConfig(expert="lookahead_insert", expert_options={"scenarios": 0})
+    with pytest.raises(ValueError, match=r"pretrain\.expert_options"):
+        FleetPretrainConfig(expert="reinsert", expert_options={"orders": 6})
 
 
 def test_bc_loss_keeps_a_cloned_actor_closer_to_its_expert_and_needs_data():

@@ -5,7 +5,7 @@ planner into the actor, then DAgger rounds; ``masp.algos.cloning``)."""
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import partial
 from pathlib import Path
 
@@ -32,6 +32,7 @@ class FleetPretrainConfig:
     drives, the planner labels every shuttle's action, clone again on all data so far)."""
 
     expert: str = "nearest"
+    expert_options: dict = field(default_factory=dict)  # the planner's options, e.g. {scenarios: 4}
     n_episodes: int = 300
     noise: float = 0.2  # DART: executed actions randomised with this probability, labels the expert's
     seed: int = 10_000  # apart from training (mappo.seed) and evaluation seeds
@@ -46,8 +47,14 @@ class FleetPretrainConfig:
 
     def __post_init__(self) -> None:
         from masp.algos.planners import PLANNERS
+        from masp.algos.recording import make_expert
 
         validation.choice("pretrain.expert", self.expert, sorted(PLANNERS))
+        validation.mapping("pretrain.expert_options", self.expert_options)
+        try:
+            make_expert(self.expert, self.expert_options)  # a bad option fails here, not in a worker
+        except (TypeError, ValueError) as error:
+            raise ValueError(f"pretrain.expert_options: {error}") from None
         for name in ("n_episodes", "epochs", "batch_size", "dagger_episodes", "dagger_epochs", "workers"):
             validation.integer(f"pretrain.{name}", getattr(self, name), 1)
         for name in ("dagger_rounds", "seed"):
@@ -63,6 +70,8 @@ def pretrain_mappo(trainer, config: FleetPretrainConfig, env_kwargs: dict, progr
     from masp.algos import cloning
     from masp.algos.recording import record_fleet
 
+    options = config.expert_options
+
     def clone(data: dict, epochs: int) -> float:
         return trainer.clone(
             data["obs"],
@@ -75,7 +84,9 @@ def pretrain_mappo(trainer, config: FleetPretrainConfig, env_kwargs: dict, progr
         )
 
     def record(learner, episodes: int, seed: int) -> dict:
-        return record_fleet(env_kwargs, config.expert, episodes, seed, config.noise, learner, progress=progress)
+        return record_fleet(
+            env_kwargs, config.expert, episodes, seed, config.noise, learner, progress=progress, expert_options=options
+        )
 
     data = record_fleet(
         env_kwargs,
@@ -85,9 +96,11 @@ def pretrain_mappo(trainer, config: FleetPretrainConfig, env_kwargs: dict, progr
         config.noise,
         workers=config.workers,
         progress=progress,
+        expert_options=options,
     )
     record_of_run = {
         "expert": config.expert,
+        "expert_options": config.expert_options,
         "expert_mean_service": float(np.mean(data["mean_service"])),
         "agreement": clone(data, config.epochs),
     }

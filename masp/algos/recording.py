@@ -24,10 +24,10 @@ from masp.envs.shuttle.env import ShuttleParallelEnv
 RECORD_CHUNK_EPISODES = 25  # record_fleet hands its workers this many episodes at a time
 
 
-def make_expert(name: str) -> Policy:
-    """The planner ``name`` as an expert: its variant that acts on the present state only, so that its
-    labels on states a learner visited are its own (see ``masp.algos.planners``)."""
-    return make_planner(name, markov=True)
+def make_expert(name: str, options: dict | None = None) -> Policy:
+    """The planner ``name`` (with its ``options``) as an expert: its variant that acts on the present
+    state only, so that its labels on states a learner visited are its own (see ``masp.algos.planners``)."""
+    return make_planner(name, markov=True, **(options or {}))
 
 
 def observation_part(observation: Any) -> Any:
@@ -96,6 +96,7 @@ def record_fleet(
     executor: Policy | None = None,
     workers: int = 1,
     progress: bool = False,
+    expert_options: dict | None = None,
 ) -> dict[str, np.ndarray]:
     """Every shuttle's observation, action mask and ``policy``'s action at every step of ``n_episodes``
     episodes of ``ShuttleParallelEnv(**env_kwargs)`` (any fleet size), for cloning a shared actor.
@@ -104,7 +105,8 @@ def record_fleet(
     and ``actions`` (steps, shuttles), plus ``mean_service``, the W+IV of each episode. ``noise`` and
     ``executor``: see ``LabellingPolicy`` (``policy`` labels). Episode ``i`` is seeded ``seed + i``
     (demand and noise), so ``workers`` processes (a planner named by its registry name, no executor)
-    record exactly what one does. ``progress``: a bar over episodes.
+    record exactly what one does. ``progress``: a bar over episodes. ``expert_options``: the options
+    of the planner named by ``policy`` (e.g. a look-ahead planner's ``scenarios``).
     """
     if not isinstance(workers, int) or workers < 1:
         raise ValueError(f"workers must be an integer >= 1, got {workers!r}")
@@ -118,8 +120,9 @@ def record_fleet(
         leave=False,
     )
     if workers > 1 and n_episodes > 1:
-        return _record_fleet_in_workers(env_kwargs, policy, n_episodes, seed, noise, workers, bar)
-    driver = LabellingPolicy(make_expert(policy) if isinstance(policy, str) else policy, executor, noise)
+        return _record_fleet_in_workers(env_kwargs, policy, expert_options, n_episodes, seed, noise, workers, bar)
+    expert = make_expert(policy, expert_options) if isinstance(policy, str) else policy
+    driver = LabellingPolicy(expert, executor, noise)
     env = ShuttleParallelEnv(**env_kwargs)
     all_allowed = np.ones(env.config.n_actions, np.int8)
     obs_rows, mask_rows, action_rows, services = [], [], [], []
@@ -151,7 +154,7 @@ def record_fleet(
 
 
 def _record_fleet_in_workers(
-    env_kwargs: dict, expert: str, n_episodes: int, seed: int, noise: float, workers: int, bar
+    env_kwargs: dict, expert: str, options: dict | None, n_episodes: int, seed: int, noise: float, workers: int, bar
 ) -> dict[str, np.ndarray]:
     from concurrent.futures import ProcessPoolExecutor
 
@@ -168,6 +171,10 @@ def _record_fleet_in_workers(
             sizes,
             [seed + first for first, _ in chunks],
             [noise] * len(chunks),
+            [None] * len(chunks),  # executor
+            [1] * len(chunks),  # workers
+            [False] * len(chunks),  # progress: the bar here
+            [options] * len(chunks),
         )
         for size, part in zip(sizes, recorded, strict=True):
             parts.append(part)
