@@ -7,7 +7,8 @@ compact table of ``task_tables.py``: paired W+IV differences to the task's rolli
 last method), and ms per decision on this machine.
 
     python benchmarks/lookahead.py --task corrected [--episodes 200] [--scenarios 4 8 16 32]
-        [--rules consensus expectation] [--horizon 10] [--orders 1] [--seed S] [--workers 2] [--results results/lookahead]
+        [--rules consensus expectation] [--horizon 10] [--orders 1] [--seed S] [--workers 2]
+        [--results results/lookahead]
 
 ``expectation`` re-plans every scenario for every move (one shuttle: exact solver); ``consensus`` plans
 each scenario once. On fleets only ``consensus`` is practical: cheapest insertion per scenario, the best of

@@ -264,7 +264,8 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument(
         "--same-env",
         action="store_true",
-        help="run planners in exactly the given env (default: with the paper's guidance off)",
+        help="run planners and shipped models in exactly the given env (default: planners with the paper's "
+        "guidance off, shipped models in the action interface they were trained in)",
     )
     ev.add_argument("--workers", type=_at_least(1), default=1, help="processes (or Ray tasks) playing episodes")
     ev.add_argument("--backend", choices=["process", "ray"], default="process", help="where the workers run")

@@ -45,6 +45,23 @@ def test_each_pretrained_model_plays_its_task(name):
     assert row["served"] == row["requests"]
 
 
+def test_a_model_that_names_its_env_options_drives_in_them_beside_planners():
+    # corrected_stop acts with stop actions; the corrected task steers by turns. The evaluator drives the
+    # model in its own options, as it drives planners in theirs, on the same seeded demand.
+    assert MODELS["corrected_stop"]["env"] == {"action_mode": "stop", "action_masks": True}
+    episodes = episodes_from_seeds(2, 1_000_000)
+    rows = evaluate(
+        ["mappo:pretrained:corrected_stop", "rolling_exact"], {"task": "corrected"}, episodes, progress=False
+    )
+    model, planner = rows[0::2], rows[1::2]
+    assert [r["served"] for r in model] == [r["requests"] for r in model] == [r["requests"] for r in planner]
+    with pytest.raises(
+        ValueError,
+        match="16 actions with action masks, but this env has 1 agent, observations of size 80, 4 actions without",
+    ):
+        evaluate(["mappo:pretrained:corrected_stop"], {"task": "corrected"}, episodes, same_env=True, progress=False)
+
+
 def test_an_unknown_pretrained_model_names_the_shipped_ones():
     with pytest.raises(ValueError, match=r"no pretrained policy model 'paper_fast'; shipped: policy:pretrained:"):
         evaluate(["policy:pretrained:paper_fast"], {"preset": "paper"}, episodes_from_seeds(1), progress=False)

@@ -69,6 +69,8 @@ BASES = {
     "paper.yaml": None,
     "paper_quick.yaml": "paper.yaml",
     "corrected_full.yaml": None,
+    "corrected_stop.yaml": None,
+    "corrected_stop_seed1.yaml": "corrected_stop.yaml",
     "mappo_n4.yaml": None,
     "mappo_n2.yaml": "mappo_n4.yaml",
     "mappo_n8.yaml": "mappo_n4.yaml",

@@ -23,11 +23,20 @@ def data_path(relative: str) -> Path:
     return path
 
 
-def pretrained_model(name: str, method: str) -> Path:
-    """The shipped model ``name`` (``pretrained:NAME`` on the command line) for ``method``; ValueError naming
-    the ones there are when it is not shipped or is a model of another method."""
+def _pretrained_entry(name: str, method: str) -> dict:
     models = json.loads(PRETRAINED_MODELS.read_text())
     if name not in models or models[name]["method"] != method:
         known = ", ".join(f"{model['method']}:pretrained:{shipped}" for shipped, model in models.items())
         raise ValueError(f"no pretrained {method} model {name!r}; shipped: {known}")
-    return data_path(f"pretrained/{models[name]['file']}")
+    return models[name]
+
+
+def pretrained_model(name: str, method: str) -> Path:
+    """The shipped model ``name`` (``pretrained:NAME`` on the command line) for ``method``; ValueError naming
+    the ones there are when it is not shipped or is a model of another method."""
+    return data_path(f"pretrained/{_pretrained_entry(name, method)['file']}")
+
+
+def pretrained_env(name: str, method: str) -> dict:
+    """The env options the shipped model ``name`` acts in over its task's (its action interface), if any."""
+    return dict(_pretrained_entry(name, method).get("env", {}))

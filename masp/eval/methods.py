@@ -17,7 +17,7 @@ from typing import Any
 
 from masp.algos.darp.requests import GridRequest
 from masp.algos.planners import PLANNERS, make_planner
-from masp.data import pretrained_model
+from masp.data import pretrained_env, pretrained_model
 from masp.envs.episode import Policy
 from masp.envs.shuttle.config import ShuttleConfig
 from masp.envs.shuttle.types import Passenger
@@ -220,6 +220,17 @@ OFFLINE: dict[str, Callable[[list[Passenger], ShuttleConfig, dict], OfflineSched
     "offline_service": offline_service,
     "exact_bound": exact_bound,
 }
+
+
+def method_env(spec: MethodSpec) -> dict:
+    """The env options a method drives in over the evaluated env's: a planner's defaults, or those a shipped
+    model was trained in (its entry's ``env`` in ``models.json``, e.g. stop actions)."""
+    if spec.name in OFFLINE:
+        return {}
+    path = spec.options.get("path", "")
+    if path.startswith(PRETRAINED):
+        return pretrained_env(path.removeprefix(PRETRAINED), spec.name)
+    return ONLINE[spec.name][1]
 
 
 def available_methods() -> list[str]:

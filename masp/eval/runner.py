@@ -21,7 +21,7 @@ from masp.envs.episode import Policy, play_episode
 from masp.envs.shuttle.env import ShuttleParallelEnv
 from masp.extras import require
 
-from .methods import OFFLINE, ONLINE, MethodSpec, OfflineSchedule, check_offline, schedule_metrics
+from .methods import OFFLINE, ONLINE, MethodSpec, OfflineSchedule, check_offline, method_env, schedule_metrics
 
 
 @dataclass(frozen=True)
@@ -42,7 +42,7 @@ def episodes_from_scenarios(scenarios: Sequence[list[dict]]) -> list[Episode]:
 
 
 def _env_for(env_kwargs: dict, spec: MethodSpec, same_env: bool) -> ShuttleParallelEnv:
-    overrides = {} if same_env or spec.name in OFFLINE else ONLINE[spec.name][1]
+    overrides = {} if same_env else method_env(spec)
     return ShuttleParallelEnv(**{**env_kwargs, **overrides})
 
 
@@ -161,8 +161,9 @@ def evaluate(
     """Rows of per-episode metrics for every method on every episode, ordered by method then episode.
 
     ``backend`` is "process" (a local process pool when ``workers > 1``) or "ray" (needs the
-    ``ray`` extra; uses the running cluster, or starts a local one). ``same_env=True`` runs planners
-    in exactly ``env_kwargs`` instead of with their default overrides (guidance off).
+    ``ray`` extra; uses the running cluster, or starts a local one). Planners drive with their
+    default env overrides (guidance off, turn actions) and shipped models in the options their entry
+    names (``methods.method_env``); ``same_env=True`` runs every method in exactly ``env_kwargs``.
     """
     specs = [MethodSpec.parse(m) for m in methods]
     titles = [s.title for s in specs]

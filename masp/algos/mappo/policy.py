@@ -16,15 +16,30 @@ from ..checkpoints import one_line
 from .checkpoint import checkpoint_spec, read_checkpoint
 from .config import MAPPOConfig
 from .networks import Actor
-from .vec_env import EnvFn, EnvSpec, read_observations
+from .vec_env import EnvFn, EnvSpec, inspect_env, read_observations
+
+
+def check_env_fits(trained: EnvSpec, env: EnvSpec, source: str) -> None:
+    """Raise ValueError unless an env's agents observe and act as those an actor was trained on."""
+
+    def interface(spec: EnvSpec) -> str:
+        agents = f"{spec.n_agents} agent{'s' if spec.n_agents != 1 else ''}"
+        masks = "with" if spec.has_action_mask else "without"
+        return f"{agents}, observations of size {spec.obs_dim}, {spec.n_actions} actions {masks} action masks"
+
+    if interface(trained) != interface(env):
+        raise ValueError(f"{source} was trained for {interface(trained)}, but this env has {interface(env)}")
 
 
 class MAPPOPolicy:
     """Drives a ParallelEnv with a trained shared actor: ``reset(env, seed)``, then ``act(obs, infos)``."""
 
-    def __init__(self, actor: Actor, spec: EnvSpec, agent_id: bool, deterministic: bool = False):
+    def __init__(
+        self, actor: Actor, spec: EnvSpec, agent_id: bool, deterministic: bool = False, source: str = "the actor"
+    ):
         self.actor = actor.eval()
         self.spec = spec
+        self.source = source
         self.agent_id = agent_id
         self.deterministic = deterministic
         self.rng = torch.Generator().manual_seed(0)
@@ -44,10 +59,12 @@ class MAPPOPolicy:
             actor.load_state_dict(checkpoint["actor"])
         except (RuntimeError, TypeError, AttributeError) as err:
             raise ValueError(f"checkpoint {path} is damaged ({one_line(err)})") from None
-        return cls(actor, spec, config.actor_agent_id, deterministic)
+        return cls(actor, spec, config.actor_agent_id, deterministic, str(path))
 
     def reset(self, env: Any, seed: int | None = None) -> None:
-        # The actor needs nothing of the env beyond its observations: only the sampling is seeded.
+        """``env``: a ParallelEnv whose agents observe and act as the actor was trained to."""
+        check_env_fits(self.spec, inspect_env(env), self.source)
+        # The actor needs nothing else of the env: only the sampling is seeded.
         self.rng.manual_seed(0 if seed is None else seed)
         self.t = 0
 
