@@ -9,6 +9,7 @@ SB3 or imitation.
 
 from __future__ import annotations
 
+import functools
 import itertools
 import math
 from typing import Any
@@ -164,18 +165,8 @@ def _record_fleet_in_workers(
     sizes = [end - first for first, end in chunks]
     parts = []
     with ProcessPoolExecutor(min(workers, len(chunks))) as pool, bar:
-        recorded = pool.map(
-            record_fleet,
-            [env_kwargs] * len(chunks),
-            [expert] * len(chunks),
-            sizes,
-            [seed + first for first, _ in chunks],
-            [noise] * len(chunks),
-            [None] * len(chunks),  # executor
-            [1] * len(chunks),  # workers
-            [False] * len(chunks),  # progress: the bar here
-            [options] * len(chunks),
-        )
+        record_chunk = functools.partial(record_fleet, env_kwargs, expert, noise=noise, expert_options=options)
+        recorded = pool.map(record_chunk, sizes, [seed + first for first, _ in chunks])
         for size, part in zip(sizes, recorded, strict=True):
             parts.append(part)
             bar.update(size)
