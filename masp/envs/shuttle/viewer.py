@@ -2,7 +2,8 @@
 
 The RGB frame is painted straight into a numpy array (no matplotlib figure per step), so recording
 an episode costs little more than playing it. Cell (0, 0) is bottom-left and y grows upward, as in
-the environment; a thin header strip above the grid carries the clock and the passenger counts.
+the environment. Above the grid a dark strip carries the caption (the method and seed, when the caller
+names them) and the clock and passenger counts, and a light band the legend of the symbols.
 
 What a frame shows, back to front: each shuttle's guidance (the cells it may enter next) tinted in
 its colour, grid lines, waiting passengers' origins as discs from yellow (just requested) to red
@@ -28,7 +29,8 @@ from .types import WAITING, EpisodeState, Passenger, Shuttle
 
 MAX_IMAGE_SIDE = 800  # the grid's longer side in pixels, up to the cell size limits below
 MIN_CELL, MAX_CELL = 4, 64
-HEADER = 20  # pixels of the status strip above the grid
+TEXT_LINE = 18  # pixels per line of the header strip and per row of the legend band
+SYMBOL = 12  # side of a legend symbol in pixels
 TINT_ALPHA = 0.18  # guidance tint of a cell allowed to one shuttle ...
 MAX_TINT = 0.4  # ... and at most, however many allow it
 
@@ -36,6 +38,8 @@ BACKGROUND = (255, 255, 255)
 GRID_LINE = (205, 205, 205)
 HEADER_BACKGROUND = (45, 45, 45)
 HEADER_TEXT = (240, 240, 240)
+LEGEND_BACKGROUND = (242, 242, 242)
+LEGEND_TEXT = (50, 50, 50)
 FRESH_REQUEST = np.array((255, 205, 0), float)  # yellow ...
 LONG_WAIT = np.array((215, 25, 25), float)  # ... to red
 OUTLINE = (60, 60, 60)
@@ -57,12 +61,23 @@ TAB10 = (
 HEADING_GLYPHS = "^>v<"  # north, east, south, west
 
 # The optional packages each render mode draws with (import name: pip name); "ansi" needs none.
-RENDER_PACKAGES = {"rgb_array": {"PIL": "pillow"}, "human": {"PIL": "pillow", "matplotlib": "matplotlib"}, "ansi": {}}
+RENDER_PACKAGES = {"human": {"PIL": "pillow", "matplotlib": "matplotlib"}, "rgb_array": {"PIL": "pillow"}, "ansi": {}}
+
+
+def missing_render_packages(mode: str) -> list[str]:
+    """The import names of ``mode``'s packages that are not installed (looked up, not imported)."""
+    return [module for module in RENDER_PACKAGES[mode] if importlib.util.find_spec(module) is None]
+
+
+def installed_render_modes() -> list[str]:
+    """The render modes this install can draw: what the env's metadata advertises, so that Gymnasium's
+    ``check_env`` and PettingZoo's ``render_test``, which try every advertised mode, pass on the core install."""
+    return [mode for mode in RENDER_PACKAGES if not missing_render_packages(mode)]
 
 
 def require_render_packages(mode: str, purpose: str) -> None:
     """Fail before drawing, naming the extra that installs them, if ``mode``'s packages are missing."""
-    missing = [module for module in RENDER_PACKAGES[mode] if importlib.util.find_spec(module) is None]
+    missing = missing_render_packages(mode)
     if missing:
         packages = " and ".join(RENDER_PACKAGES[mode][module] for module in missing)
         raise ModuleNotFoundError(
@@ -94,6 +109,11 @@ def status_line(state: EpisodeState) -> str:
     return f"t={state.t}  waiting={len(waiting_passengers(state))}  onboard={onboard}  served={len(state.served)}"
 
 
+def episode_caption(method: str, seed: int | None) -> str:
+    """The caption of a recorded episode's frames: what drove it and the seed that replays it."""
+    return f"{method}   seed={seed if seed is not None else 'none (unseeded)'}"
+
+
 # -- shapes: boolean masks, cached per size ------------------------------------------------------
 @functools.cache
 def triangle_mask(size: int, heading: int) -> np.ndarray:
@@ -122,18 +142,32 @@ def ring_mask(size: int, thickness: int) -> np.ndarray:
     return mask
 
 
-class Viewer:
-    """Renders :class:`EpisodeState` of one config as "rgb_array", "human" or "ansi"."""
+def legend_tile(*layers: tuple[np.ndarray, Any]) -> np.ndarray:
+    """A legend symbol: each (mask, colour) layer painted centred, in order, on the legend's background."""
+    tile = np.empty((SYMBOL, SYMBOL, 3), np.uint8)
+    tile[:] = LEGEND_BACKGROUND
+    for mask, colour in layers:
+        row, col = (SYMBOL - mask.shape[0]) // 2, (SYMBOL - mask.shape[1]) // 2
+        tile[row : row + mask.shape[0], col : col + mask.shape[1]][mask] = colour
+    return tile
 
-    def __init__(self, config: ShuttleConfig, fps: int = 4) -> None:
+
+class Viewer:
+    """Renders :class:`EpisodeState` of one config as "rgb_array", "human" or "ansi".
+
+    ``caption`` (e.g. :func:`episode_caption`'s method and seed) heads every RGB frame, above the status line.
+    """
+
+    def __init__(self, config: ShuttleConfig, fps: int = 4, caption: str = "") -> None:
         if config.render_mode is not None:
             require_render_packages(config.render_mode, f"render_mode={config.render_mode!r}")
         self.config = config
         self.fps = fps
+        self.caption = caption
         self.width, self.height = config.grid_size
         self.cell = cell_size(config.grid_size)
         self.colours = shuttle_colours(config.n_shuttles)
-        self.shape = (HEADER + self.height * self.cell + 1, self.width * self.cell + 1, 3)
+        self.header = TEXT_LINE * (2 if caption else 1)
         # A wait this long is drawn fully red: the abandonment limit if there is one, else the time
         # to cross the grid, beyond which a request has clearly been neglected.
         self.long_wait = config.max_wait or (self.width + self.height)
@@ -160,10 +194,16 @@ class Viewer:
 
     # -- rgb_array -----------------------------------------------------------------------------
     def rgb_array(self, state: EpisodeState) -> np.ndarray:
-        image = np.empty(self.shape, np.uint8)
-        image[:HEADER] = HEADER_BACKGROUND
-        self._draw_header_text(image[:HEADER], status_line(state))
-        body = image[HEADER:]
+        legend = self._legend
+        top = self.header + legend.shape[0]
+        image = np.empty((top + self.height * self.cell + 1, self.width * self.cell + 1, 3), np.uint8)
+        image[: self.header] = HEADER_BACKGROUND
+        lines = [self.caption, status_line(state)] if self.caption else [status_line(state)]
+        self._draw_text(
+            image[: self.header], [(6, 2 + TEXT_LINE * i, line) for i, line in enumerate(lines)], HEADER_TEXT
+        )
+        image[self.header : top] = legend
+        body = image[top:]
         body[:-1, :-1] = self._guidance_layer(state.shuttles)
         body[:: self.cell, :] = GRID_LINE
         body[:, :: self.cell] = GRID_LINE
@@ -262,14 +302,66 @@ class Viewer:
             body[bar_row : bar_row + bar, col + 1 : col + size - 1] = LOAD_EMPTY
             body[bar_row : bar_row + bar, col + 1 : col + 1 + full] = LOAD_FULL
 
-    def _draw_header_text(self, header: np.ndarray, text: str) -> None:
-        from PIL import Image, ImageDraw, ImageFont  # pillow only when someone renders
+    @property
+    def font(self):
+        from PIL import ImageFont  # pillow only when someone renders
 
         if self._font is None:
             self._font = ImageFont.load_default(size=13)
-        strip = Image.fromarray(header)
-        ImageDraw.Draw(strip).text((6, 3), text, fill=HEADER_TEXT, font=self._font)
-        header[:] = np.asarray(strip)
+        return self._font
+
+    def _draw_text(self, strip: np.ndarray, texts: list[tuple[int, int, str]], colour) -> None:
+        """Write each (x, y, text) into ``strip`` in place."""
+        from PIL import Image, ImageDraw
+
+        picture = Image.fromarray(strip)
+        draw = ImageDraw.Draw(picture)
+        for x, y, text in texts:
+            draw.text((x, y), text, fill=colour, font=self.font)
+        strip[:] = np.asarray(picture)
+
+    # -- the legend ----------------------------------------------------------------------------
+    def _legend_symbols(self) -> list[tuple[np.ndarray, str]]:
+        """Each symbol of a frame as a small RGB picture, in shuttle 0's colour, with what it means."""
+        colour = self.colours[0]
+        load = legend_tile((np.ones((4, SYMBOL), bool), LOAD_EMPTY))
+        load[4:8, : SYMBOL // 2] = LOAD_FULL
+        tint = np.array(BACKGROUND) + TINT_ALPHA * (np.array(colour) - np.array(BACKGROUND))
+        guidance = legend_tile((np.ones((SYMBOL, SYMBOL), bool), tint.round()), (ring_mask(SYMBOL, 1), GRID_LINE))
+        fresh, long_wait = (
+            legend_tile((disc_mask(SYMBOL), OUTLINE), (disc_mask(SYMBOL - 2), fill.round()))
+            for fill in (FRESH_REQUEST, LONG_WAIT)
+        )
+        return [
+            (legend_tile((triangle_mask(SYMBOL, 0), colour)), "shuttle, pointing where it heads"),
+            (load, "its load (dark: seats taken)"),
+            (legend_tile((ring_mask(SYMBOL, 2), colour)), "its passengers' drop-offs"),
+            (guidance, "cells its guidance allows"),
+            (fresh, "new request"),
+            (long_wait, "request that waited long"),
+        ]
+
+    @functools.cached_property
+    def _legend(self) -> np.ndarray:
+        """The legend band, the same for every frame of this viewer: drawn once, copied into each."""
+        width = self.width * self.cell + 1
+        symbols = self._legend_symbols()
+        places, x, row = [], 6, 0
+        for _, label in symbols:  # left to right, a new row when the next entry would not fit
+            entry = SYMBOL + 4 + round(self.font.getlength(label))
+            if x > 6 and x + entry > width - 6:
+                x, row = 6, row + 1
+            places.append((row, x))
+            x += entry + 14
+        band = np.empty((TEXT_LINE * (row + 1), width, 3), np.uint8)
+        band[:] = LEGEND_BACKGROUND
+        texts = []
+        for (tile, label), (row, x) in zip(symbols, places):
+            top = row * TEXT_LINE + (TEXT_LINE - SYMBOL) // 2
+            band[top : top + SYMBOL, x : x + SYMBOL] = tile
+            texts.append((x + SYMBOL + 4, row * TEXT_LINE + 2, label))
+        self._draw_text(band, texts, LEGEND_TEXT)
+        return band
 
     # -- human ---------------------------------------------------------------------------------
     def show(self, frame: np.ndarray) -> None:
@@ -347,27 +439,35 @@ def save_gif(frames: list[np.ndarray], path: str | Path, fps: float = 4) -> Path
 
 
 def record_episode(
-    env: Any, policy: Policy | None, path: str | Path, seed: int | None = None, max_steps: int | None = None
+    env: Any,
+    policy: Policy | None,
+    path: str | Path,
+    seed: int | None = None,
+    max_steps: int | None = None,
+    method: str | None = None,
 ) -> dict | None:
-    """Play one episode with ``policy`` (the contract of ``masp.envs.episode``; None: uniform random
-    actions seeded from ``seed``) and save its frames, the reset one first, as a GIF.
+    """Play one episode of a shuttle env with ``policy`` (the contract of ``masp.envs.episode``; None: uniform
+    random actions seeded from ``seed``) and save its frames, the reset one first, as a GIF.
 
-    Returns the env's end-of-episode report (``infos[agent]["episode"]`` of the first agent), or None
-    if ``max_steps`` cut the episode short.
+    Every frame is captioned with ``method`` (default: "random", or the policy's class name) and ``seed``, so
+    a GIF says what it shows and how to replay it. The frames are drawn from the env's state whatever its
+    ``render_mode``. Returns the env's end-of-episode report (``infos[agent]["episode"]`` of the first
+    agent), or None if ``max_steps`` cut the episode short.
     """
-    if getattr(env, "render_mode", None) != "rgb_array":
-        raise ValueError(
-            f"record_episode needs an env made with render_mode='rgb_array', "
-            f"got render_mode={getattr(env, 'render_mode', None)!r}"
-        )
+    if not isinstance(getattr(env, "config", None), ShuttleConfig):
+        raise ValueError(f"record_episode draws a shuttle env (shuttle_v0.parallel_env), got {type(env).__name__}")
+    require_render_packages("rgb_array", "record_episode")
+    if method is None:
+        method = "random" if policy is None else type(policy).__name__
+    viewer = Viewer(env.config, caption=episode_caption(method, seed))
     frames: list[np.ndarray] = []
     result = play_episode(
         env,
         policy or RandomPolicy(),
         seed=seed,
         max_steps=max_steps,
-        on_reset=lambda observations, infos: frames.append(env.render()),
-        on_step=lambda step: frames.append(env.render()),
+        on_reset=lambda observations, infos: frames.append(viewer.rgb_array(env.world)),
+        on_step=lambda step: frames.append(viewer.rgb_array(env.world)),
     )
     save_gif(frames, path, fps=env.metadata.get("render_fps", 4))
     return result.report if result.finished else None
