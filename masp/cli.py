@@ -115,7 +115,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
 
     env_kwargs = env_kwargs_from_args(args)
     methods, episodes = _evaluation_plan(args)
-    with replacing_folder(args.out) as staging:
+    with replacing_folder(args.out, force=args.force, written_by="masp evaluate") as staging:
         rows = evaluate(
             methods,
             env_kwargs,
@@ -147,20 +147,18 @@ def cmd_render(args: argparse.Namespace) -> int:
     from masp.envs.shuttle.env import ShuttleParallelEnv
     from masp.envs.shuttle.viewer import record_episode
     from masp.eval.methods import ONLINE, MethodSpec
-    from masp.outputs import check_output_folder
+    from masp.outputs import atomic_write, check_output_file
 
     spec = MethodSpec.parse(args.method if not args.policy else f"policy:{args.policy}")
     if spec.name not in ONLINE:
         raise SystemExit(f"render needs an online method (one that drives the env), got {spec.name!r}")
-    out = Path(args.out)
-    if out.is_dir():
-        raise ValueError(f"--out {out} is a folder; name the GIF file to write")
-    check_output_folder(out.parent)
+    out = check_output_file(args.out, (".gif",), what="GIF file")  # exactly the file named, checked first
     factory, overrides = ONLINE[spec.name]
     env = ShuttleParallelEnv(**{**env_kwargs_from_args(args), **overrides, "render_mode": "rgb_array"})
     policy = factory(spec.options)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    report = record_episode(env, policy, out, seed=args.seed)
+    reports = []
+    atomic_write(out, lambda tmp: reports.append(record_episode(env, policy, tmp, seed=args.seed)))
+    report = reports[0]
     print(json.dumps(report["metrics"] if report else {}, indent=2, default=str))
     print(f"wrote {args.out}")
     return 0
@@ -171,7 +169,12 @@ def cmd_train(args: argparse.Namespace) -> int:
     from masp.train import train_from_yaml
 
     final = train_from_yaml(
-        args.config, args.run_dir, resume_from=args.resume, progress=not args.quiet, address=args.address
+        args.config,
+        args.run_dir,
+        resume_from=args.resume,
+        progress=not args.quiet,
+        address=args.address,
+        force=args.force,
     )
     print(f"final model: {final}")
     return 0
@@ -181,7 +184,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     require("learn", "masp sweep")  # the trials train; run_sweep checks the 'ray' extra after the config
     from masp.sweep import run_sweep
 
-    summary = run_sweep(args.config, args.out, address=args.address)
+    summary = run_sweep(args.config, args.out, address=args.address, force=args.force)
     failed = summary["failed"]
     for row in failed:
         print(f"trial {row['trial']} failed: {row['error']}", file=sys.stderr)
@@ -197,7 +200,7 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
         require(extra, "masp reproduce")
     from masp.reproduce import reproduce
 
-    reproduce(quick=args.quick, out=args.out, episodes=args.episodes, workers=args.workers)
+    reproduce(quick=args.quick, out=args.out, episodes=args.episodes, workers=args.workers, force=args.force)
     return 0
 
 
@@ -207,6 +210,15 @@ def cmd_play(args: argparse.Namespace) -> int:
 
     play(env_kwargs_from_args(args), args.out, n_episodes=args.episodes, seed=args.seed)
     return 0
+
+
+def _add_force_arg(parser: argparse.ArgumentParser, flag: str) -> None:
+    parser.add_argument(
+        "--force",
+        action="store_true",
+        help=f"replace {flag} even if it holds files masp did not write (default: only an empty folder or one "
+        "masp wrote is replaced)",
+    )
 
 
 DEFAULT_METHODS = "rolling_exact,dispatch,nearest,wait_aware,guided,exact_bound,offline_darp"
@@ -270,6 +282,7 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--workers", type=_at_least(1), default=1, help="processes (or Ray tasks) playing episodes")
     ev.add_argument("--backend", choices=["process", "ray"], default="process", help="where the workers run")
     ev.add_argument("--out", default="results/evaluate", help="the results folder, replaced once complete")
+    _add_force_arg(ev, "--out")
     ev.add_argument("--quiet", action="store_true", help="no progress bar")
     ev.set_defaults(func=cmd_evaluate)
 
@@ -278,12 +291,13 @@ def build_parser() -> argparse.ArgumentParser:
     rd.add_argument("--method", default="rolling_exact")
     rd.add_argument("--policy", help="a trained SB3 model (.zip) instead of --method")
     rd.add_argument("--seed", type=_at_least(0), default=0)
-    rd.add_argument("--out", default="results/episode.gif", help="the GIF to write")
+    rd.add_argument("--out", default="results/episode.gif", help="the GIF file to write (it must end in .gif)")
     rd.set_defaults(func=cmd_render)
 
     tr = sub.add_parser("train", help="train from a YAML config")
     tr.add_argument("--config", required=True)
     tr.add_argument("--run-dir", help="default: runs/<config name>")
+    _add_force_arg(tr, "--run-dir")
     tr.add_argument(
         "--resume",
         help="a checkpoint of this run to resume from: a GAIL/PPO stage .zip, a MAPPO "
@@ -299,6 +313,7 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--config", required=True, help="a sweep config, e.g. configs/sweep_smoke.yaml (docs/sweeps.md)")
     sw.add_argument("--address", help="a running Ray cluster: 'auto' or ray://HOST:PORT (default: start one here)")
     sw.add_argument("--out", help="the results folder, replaced once complete (default: results/sweeps/<name>)")
+    _add_force_arg(sw, "--out")
     sw.set_defaults(func=cmd_sweep)
 
     rp = sub.add_parser("reproduce", help="demonstrations -> GAIL -> PPO -> evaluation -> tables and figures")
@@ -317,11 +332,14 @@ def build_parser() -> argparse.ArgumentParser:
         help="seeded evaluation episodes (default 1000; 100 with --quick)",
     )
     rp.add_argument("--workers", type=_at_least(1), default=2, help="processes playing evaluation episodes")
+    _add_force_arg(rp, "--out")
     rp.set_defaults(func=cmd_reproduce)
 
     pl = sub.add_parser("play", help="drive the shuttle from the keyboard and record demonstrations")
     _add_env_args(pl)
-    pl.add_argument("--out", default="demos/human.npz", help="the demonstration file to write")
+    pl.add_argument(
+        "--out", default="demos/human.npz", help="the demonstration file to write (.npz; its .json sidecar beside it)"
+    )
     pl.add_argument("--episodes", type=_at_least(1), default=1, help="episodes to drive")
     pl.add_argument("--seed", type=_at_least(0), default=0)
     pl.set_defaults(func=cmd_play)

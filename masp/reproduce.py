@@ -20,11 +20,16 @@ COMPARED = ["nearest", "wait_aware", "dispatch", "rolling_exact", "guided", "exa
 
 
 def reproduce(
-    quick: bool = False, out: str | Path | None = None, episodes: int | None = None, workers: int = 2
+    quick: bool = False,
+    out: str | Path | None = None,
+    episodes: int | None = None,
+    workers: int = 2,
+    force: bool = False,
 ) -> dict:
     """Everything goes under ``out``: the training run in ``training/``, the curves, and the evaluations in
     ``paper_episodes/`` and ``seeded/``. The folder is built under a temporary name and replaces ``out`` only
-    once complete, so an earlier reproduction there stays whole until a new one has finished."""
+    once complete, so an earlier reproduction there stays whole until a new one has finished. ``out`` must be
+    absent, empty or a folder masp wrote, unless ``force``."""
     from masp.algos.gail import TrainConfig, train
     from masp.eval import episodes_from_seeds, evaluate, write_report
     from masp.eval.paper import paper_side_by_side, paper_validation_episodes
@@ -38,7 +43,7 @@ def reproduce(
     if episodes < 1:
         raise ValueError(f"episodes must be at least 1, got {episodes}")
 
-    with replacing_folder(out) as results:
+    with replacing_folder(out, force=force, written_by="masp reproduce") as results:
         console.rule(f"[bold]1-2. demonstrations and GAIL -> PPO ({name})")
         final = train(config, results / "training")
         for suffix in (".csv", ".png"):  # the trainer's curves.csv / curves.png

@@ -33,7 +33,7 @@ from typing import Any
 
 from masp import validation
 from masp.extras import require
-from masp.outputs import check_output_folder, replacing_folder
+from masp.outputs import check_replaceable, mark_output, replacing_folder
 from masp.train import check_data, train_from_yaml
 from masp.yaml_config import config_path, load_yaml
 
@@ -288,6 +288,7 @@ def run_trial(params: dict, plan: SweepPlan) -> None:
     data = plan.trial_config(params)
     with tempfile.TemporaryDirectory(prefix="masp_trial_") as folder:
         run_dir = Path(folder)
+        mark_output(run_dir, "masp sweep")  # masp's own run folder, which train_from_yaml then writes into
         config = run_dir / "config.yaml"  # the trial's whole config: `masp train --config` it to rerun it alone
         config.write_text(_yaml(data))
         started = time.time()
@@ -327,13 +328,14 @@ def evaluate_model(data: dict, model: Path, evaluation: EvaluationConfig, out: P
     return metrics
 
 
-def run_sweep(path: str | Path, out: str | Path | None = None, address: str | None = None) -> dict:
+def run_sweep(path: str | Path, out: str | Path | None = None, address: str | None = None, force: bool = False) -> dict:
     """The sweep of config ``path`` on Ray (``address``: a running cluster, ``auto`` or ``ray://host:port``;
     None: a local instance on this machine's cores), resumed if its experiment folder already holds it;
-    its results written into ``out`` (default ``results/sweeps/<name>``). Returns the gathered summary."""
+    its results written into ``out`` (default ``results/sweeps/<name>``), which must be absent, empty or a
+    folder masp wrote, unless ``force``. Returns the gathered summary."""
     sweep, plan = load_sweep(path)
     require("ray", "masp sweep")
-    out = check_output_folder(out or Path("results") / "sweeps" / sweep.name)
+    out = check_replaceable(out or Path("results") / "sweeps" / sweep.name, force)
     experiment = experiment_path(sweep)
     resuming = _resumable(experiment, _describe(sweep, plan))  # another sweep's folder is refused here
     _start_ray(address)
@@ -341,7 +343,7 @@ def run_sweep(path: str | Path, out: str | Path | None = None, address: str | No
     from masp.sweep_results import gather, write_results
 
     rows = gather(grid, sweep)
-    with replacing_folder(out) as staging:
+    with replacing_folder(out, force=force, written_by="masp sweep") as staging:
         return write_results(rows, sweep, staging)
 
 
@@ -373,6 +375,7 @@ def _resumable(experiment: str, described: str) -> bool:
     from ray import tune
 
     if not tune.Tuner.can_restore(experiment):
+        _check_new_experiment(experiment)
         _write_text(f"{experiment}/{SWEEP_FILE}", described)
         return False
     if _read_text(f"{experiment}/{SWEEP_FILE}") != described:
@@ -381,6 +384,24 @@ def _resumable(experiment: str, described: str) -> bool:
             "remove that folder to start it anew, or give this sweep another name (name: in its config)"
         )
     return True
+
+
+def _check_new_experiment(experiment: str) -> None:
+    """A new sweep's experiment folder is absent, empty or masp's (a sweep stopped before Tune saved it holds
+    ``SWEEP_FILE``): Tune never writes among files masp did not write."""
+    from pyarrow import fs
+
+    filesystem, where = fs.FileSystem.from_uri(experiment)
+    kind = filesystem.get_file_info(where).type
+    if kind == fs.FileType.NotFound:
+        return
+    if kind != fs.FileType.Directory:
+        raise ValueError(f"{experiment}: the sweep's experiment folder is a file")
+    names = {info.base_name for info in filesystem.get_file_info(fs.FileSelector(where))}
+    if names and SWEEP_FILE not in names:
+        raise ValueError(
+            f"{experiment} holds files masp did not write: give this sweep another name or storage_path in its config"
+        )
 
 
 def _tuner(sweep: SweepConfig, plan: SweepPlan, experiment: str, resuming: bool):

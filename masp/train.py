@@ -15,6 +15,7 @@ from pathlib import Path
 from masp import validation
 from masp.algos.fleet import FleetPretrainConfig, build_section, shuttle_env_factory, train_mappo
 from masp.extras import require
+from masp.outputs import check_masp_folder, check_output_folder, empty_folder, mark_output
 from masp.yaml_config import load_yaml
 
 TRAINERS = ("gail", "mappo", "ippo", "rllib")
@@ -79,16 +80,17 @@ def train_from_yaml(
     resume_from: str | None = None,
     progress: bool = True,
     address: str | None = None,
+    force: bool = False,
 ) -> Path:
-    """Train config ``path`` in ``run_dir``; ``address``: the Ray cluster an RLlib run joins (rllib only)."""
+    """Train config ``path`` in ``run_dir``; ``address``: the Ray cluster an RLlib run joins (rllib only).
+    ``run_dir`` must be new, empty or masp's own without an earlier run (``prepare_run_dir``); ``force``
+    replaces it whatever it holds."""
     data = load_yaml(path)
     trainer = check_data(data, path)
     if address is not None and trainer != "rllib":
         raise ValueError(f"--address joins a Ray cluster, which only trainer 'rllib' uses (this is {trainer!r})")
     run_dir = Path(run_dir or Path("runs") / Path(path).stem)
-    if trainer != "gail":  # gail.train checks its own run folder and resume
-        _check_run_dir(trainer, run_dir, resume_from)
-    run_dir.mkdir(parents=True, exist_ok=True)
+    prepare_run_dir(trainer, run_dir, resume_from, force)
     if trainer == "gail":
         from masp.algos.gail import TrainConfig, train
 
@@ -114,23 +116,39 @@ def _train_rllib(data: dict, run_dir: Path, resume_from: str | None, progress: b
     return train_rllib(config, data.get("env", {}), run_dir, resume_from, progress, address)
 
 
-# What a MAPPO, IPPO or RLlib run writes into its folder, which a new run there would overwrite.
+# What a run writes into its folder, which a new run there would overwrite.
 RUN_OUTPUTS = {
+    "gail": ("progress.json", "stage_*.zip", "ppo_final.zip"),
     "mappo": ("update_*.pt", "last.pt", "mappo_final.pt", "pretrain.json", "mappo_curves.csv"),
     "ippo": ("ippo_final.zip",),
     "rllib": ("checkpoint_*", "masp_policy.pt", "rllib_curves.csv"),
 }
-RUN_NAMES = {"mappo": "a MAPPO", "ippo": "an IPPO", "rllib": "an RLlib"}
+RUN_NAMES = {"gail": "a GAIL/PPO", "mappo": "a MAPPO", "ippo": "an IPPO", "rllib": "an RLlib"}
 # the checkpoint a resume continues from: its usual name, else the newest of those with this prefix
 LATEST = {"mappo": ("last.pt", "update_"), "rllib": ("checkpoint_final", "checkpoint_")}
 
 
-def _check_run_dir(trainer: str, run_dir: Path, resume_from: str | None) -> None:
-    """Refuse, before any work, to start a run over an earlier one's outputs (or to resume IPPO)."""
-    if resume_from is not None:
-        if trainer == "ippo":
-            raise ValueError("IPPO training cannot resume: train it into a new run dir")
+def prepare_run_dir(trainer: str, run_dir: Path, resume_from: str | None, force: bool = False) -> None:
+    """Check ``run_dir`` before any work and make it a marked masp folder. A resume from a checkpoint inside it
+    continues there; otherwise it must be writable, hold no earlier run and no files masp did not write, or
+    ``force`` empties it first."""
+    if resume_from is not None and trainer == "ippo":
+        raise ValueError("IPPO training cannot resume: train it into a new run dir")
+    if resume_from is not None and Path(resume_from).resolve().is_relative_to(run_dir.resolve()):
+        check_output_folder(run_dir)  # the run's own folder, perhaps an older masp's without the marker
+    elif force:
+        empty_folder(run_dir, "masp train", force=True)
         return
+    else:
+        if resume_from is None:
+            _check_earlier_run(trainer, run_dir)
+        check_masp_folder(run_dir)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    mark_output(run_dir, "masp train")
+
+
+def _check_earlier_run(trainer: str, run_dir: Path) -> None:
+    """Refuse to start a run over an earlier one's outputs, naming the checkpoint to resume from."""
     found = sorted(p.name for pattern in RUN_OUTPUTS[trainer] for p in run_dir.glob(pattern))
     if found:
         last, prefix = LATEST.get(trainer, (None, None))
@@ -138,5 +156,5 @@ def _check_run_dir(trainer: str, run_dir: Path, resume_from: str | None) -> None
         advice = f"pass --resume {run_dir / latest[0]} to continue it, or " if latest else ""
         raise ValueError(
             f"{run_dir} already holds {RUN_NAMES[trainer]} run ({', '.join(found[:3])}"
-            f"{', ...' if len(found) > 3 else ''}); {advice}choose another run dir"
+            f"{', ...' if len(found) > 3 else ''}); {advice}choose another run dir, or pass --force to replace it"
         )

@@ -7,7 +7,8 @@ import json
 import pytest
 
 from masp.cli import env_kwargs_from_args, main
-from masp.eval import report
+from masp.eval import report, runner
+from masp.outputs import MARKER, mark_output
 
 
 def env_args(*items: str, config: str | None = None) -> argparse.Namespace:
@@ -154,12 +155,89 @@ def test_a_failure_while_writing_leaves_the_previous_results_whole(tmp_path, mon
 
 def test_a_new_run_replaces_the_folder_whole(tmp_path):
     out = tmp_path / "results"
-    out.mkdir()
+    mark_output(out, "masp evaluate")  # a folder an earlier run wrote
     (out / "stale_table.md").write_text("from an older run")
     assert run_evaluate(out) == 0
     assert not (out / "stale_table.md").exists()
     summary = json.loads((out / "summary.json").read_text())
     assert summary["meta"]["episodes"] == 3 and set(summary["methods"]) == {"nearest", "dispatch"}
+
+
+def test_a_folder_of_someone_elses_files_is_refused_before_any_episode_unless_forced(tmp_path, capsys, monkeypatch):
+    out = tmp_path / "results"
+    out.mkdir()
+    (out / "notes.txt").write_text("my own work")
+    played = []
+    real_chunk = runner.run_chunk
+    monkeypatch.setattr(runner, "run_chunk", lambda *a, **k: played.append(a) or real_chunk(*a, **k))
+    line = error_of(capsys, ["evaluate", "--methods", "nearest", "--episodes", "1", "--quiet", "--out", str(out)])
+    assert line.endswith(f"{out} holds files masp did not write; pass --force to replace it")
+    assert not played and [p.name for p in out.iterdir()] == ["notes.txt"]
+    assert run_evaluate(out, "--force") == 0
+    assert played and not (out / "notes.txt").exists() and (out / "summary.json").is_file()
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["train", "--config", "configs/mappo_n4.yaml", "--run-dir"],
+        ["train", "--config", "configs/paper_quick.yaml", "--run-dir"],
+        ["sweep", "--config", "configs/sweep_smoke.yaml", "--out"],
+        ["reproduce", "--quick", "--out"],
+    ],
+)
+def test_every_command_that_replaces_a_folder_refuses_one_of_someone_elses_files_before_its_work(
+    tmp_path, capsys, monkeypatch, argv
+):
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "notes.txt").write_text("my own work")
+    for where in ("masp.train.train_mappo", "masp.algos.gail.train", "masp.sweep._resumable", "masp.sweep._start_ray"):
+        monkeypatch.setattr(where, lambda *a, **k: pytest.fail("the work started"))
+    line = error_of(capsys, [*argv, str(mine)])
+    assert line.endswith(f"{mine} holds files masp did not write; pass --force to replace it")
+    assert [p.name for p in mine.iterdir()] == ["notes.txt"]
+
+
+def test_train_force_replaces_the_run_dir_and_a_resume_continues_in_its_own(tmp_path, monkeypatch):
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "notes.txt").write_text("my own work")
+    (run / "last.pt").write_bytes(b"an earlier run")
+    trained = []
+    monkeypatch.setattr("masp.train.train_mappo", lambda data, run_dir, resume, progress: trained.append(resume))
+    assert main(["train", "--config", "configs/mappo_n4.yaml", "--run-dir", str(run), "--force", "--quiet"]) == 0
+    assert trained == [None] and [p.name for p in run.iterdir()] == [MARKER]
+    (run / "last.pt").write_bytes(b"this run")
+    (run / MARKER).unlink()  # a run folder of an older masp: resuming in it still works
+    resume = ["--resume", str(run / "last.pt"), "--quiet"]
+    assert main(["train", "--config", "configs/mappo_n4.yaml", "--run-dir", str(run), *resume]) == 0
+    assert trained == [None, str(run / "last.pt")] and (run / "last.pt").read_bytes() == b"this run"
+
+
+@pytest.mark.parametrize(
+    ("name", "message"),
+    [
+        ("a_folder", "a_folder is a folder; name the demonstration file to write"),
+        ("human.json", "--out must be a demonstration file ending in '.npz' or no suffix, got"),
+        ("a_file/human.npz", "a_file is a file"),
+    ],
+)
+def test_play_checks_its_output_before_the_human_plays(tmp_path, capsys, monkeypatch, name, message):
+    (tmp_path / "a_folder").mkdir()
+    (tmp_path / "a_file").write_text("x")
+    monkeypatch.setattr("builtins.input", lambda *a: pytest.fail("the human was asked to play"))
+    line = error_of(capsys, ["play", "--out", str(tmp_path / name)])
+    assert message in line
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a_file", "a_folder"]
+
+
+def test_render_checks_its_output_before_the_episode(tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr("masp.envs.shuttle.viewer.record_episode", lambda *a, **k: pytest.fail("it played"))
+    for name in ("episode.png", "episode"):
+        line = error_of(capsys, ["render", "--method", "nearest", "--out", str(tmp_path / name)])
+        assert line.endswith(f"--out must be a GIF file ending in '.gif', got {str(tmp_path / name)!r}")
+    assert not list(tmp_path.iterdir())
 
 
 def test_render_creates_the_folder_it_writes_into(tmp_path, capsys):

@@ -49,7 +49,7 @@ from masp.envs.episode import Policy, Step, play_episode
 from masp.envs.gym import ShuttleGymEnv
 from masp.envs.shuttle.config import build_config
 from masp.envs.shuttle.env import ShuttleParallelEnv
-from masp.outputs import atomic_write
+from masp.outputs import atomic_write, check_output_file
 from masp.validation import read_json
 
 FORMAT_NAME = "masp-demonstrations"
@@ -146,6 +146,16 @@ def _paths(path: str | Path) -> tuple[Path, Path]:
     path = Path(path)
     stem = path.with_suffix("") if path.suffix in (".npz", ".json") else path
     return stem.with_name(stem.name + ".npz"), stem.with_name(stem.name + ".json")
+
+
+def check_demonstration_path(path: str | Path, flag: str = "--out") -> Path:
+    """The ``.npz`` file that ``save_demonstrations(path)`` writes (its ``.json`` sidecar beside it), or a
+    ValueError when ``path`` is a folder, has another suffix or cannot be written."""
+    check_output_file(path, (".npz", ""), what="demonstration file", flag=flag)
+    for target in _paths(path):
+        if target.is_dir():
+            raise ValueError(f"{flag} {path}: {target} is a folder")
+    return _paths(path)[0]
 
 
 def _json_default(value: Any) -> Any:
@@ -442,8 +452,11 @@ def play(
 
     Each step shows the ansi rendering and reads one command (``read_key``, by default ``input()``).
     The file is rewritten after every finished episode, so quitting (q, Ctrl-D) or a crash keeps the
-    episodes already played; an unfinished episode is dropped. Returns the recorded trajectories.
+    episodes already played; an unfinished episode is dropped. ``out_path`` names the ``.npz`` file written
+    exactly (or a name without suffix, to which ``.npz`` is added), never a folder; it is checked before the
+    first episode. Returns the recorded trajectories.
     """
+    check_demonstration_path(out_path)  # before the human plays: a bad path must not lose the recording
     env_kwargs = {k: v for k, v in env_kwargs.items() if k != "render_mode"}
     env = ShuttleGymEnv(render_mode="ansi", **env_kwargs)
     human = KeyboardPolicy(read_key or (lambda: input("> ")), write)

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from masp import validation
-from masp.outputs import write_curves
+from masp.outputs import atomic_write, write_curves
 from masp.validation import build_section  # masp.train and the tests import it from here
 
 SAMPLE_KEYS = ("obs", "masks", "actions")  # what a fleet recording holds per joint step
@@ -137,8 +137,8 @@ def train_mappo(data: dict, run_dir: Path, resume_from: str | None, progress: bo
     try:
         if pretrain is not None and resume_from is None:
             record, clone_data = pretrain_mappo(trainer, pretrain, data.get("env", {}), progress)
-            (run_dir / "pretrain.json").write_text(json.dumps(record, indent=2))
-            np.savez_compressed(run_dir / "pretrain_data.npz", **clone_data)
+            _write_json(run_dir / "pretrain.json", record)
+            atomic_write(run_dir / "pretrain_data.npz", lambda tmp: _savez(tmp, clone_data))
         elif pretrain is not None and config.bc_coef:  # the checkpoint holds the cloned actor, not its data
             saved = Path(resume_from).parent / "pretrain_data.npz"
             if not saved.exists():
@@ -152,8 +152,17 @@ def train_mappo(data: dict, run_dir: Path, resume_from: str | None, progress: bo
     finally:
         trainer.close()
     write_mappo_curves(history, run_dir / "mappo_curves")
-    (run_dir / "config.json").write_text(json.dumps(data, indent=2))
+    _write_json(run_dir / "config.json", data)
     return final
+
+
+def _write_json(path: Path, data) -> None:
+    atomic_write(path, lambda tmp: tmp.write_text(json.dumps(data, indent=2)))
+
+
+def _savez(path: Path, arrays: dict) -> None:
+    with open(path, "wb") as handle:  # np.savez adds ".npz" to a name that lacks it: give it the file
+        np.savez_compressed(handle, **arrays)
 
 
 def write_mappo_curves(history: list[dict], stem: Path) -> None:

@@ -847,8 +847,7 @@ def train(
         # After every stage, so that a resume from its checkpoint finds the curves up to it.
         write_curves(run.curves, run_dir / "curves", "timesteps", CURVE_PANELS, CURVE_FIELDS, phase="algo")
         _write_json(run_dir / "progress.json", {"config": _config_dump(config), "stages": run.completed})
-    final = run_dir / "ppo_final.zip"
-    run.model.save(final)
+    final = atomic_write(run_dir / "ppo_final.zip", run.model.save)
     if config.eval.n_episodes:
         _write_json(run_dir / "eval.json", evaluate(config, final))
     return final
@@ -877,7 +876,8 @@ def _start_run(config: TrainConfig, run_dir: Path, resume_from: Path | None) -> 
         (run_dir / "curves.csv").unlink(missing_ok=True)
         run = _Run(config, run_dir, build_model(config, make_venv(config, clock, for_gail=False)), probe, clock=clock)
     run_dir.mkdir(parents=True, exist_ok=True)
-    (run_dir / "config.yaml").write_text(yaml.safe_dump(_config_dump(config), sort_keys=False))
+    dump = yaml.safe_dump(_config_dump(config), sort_keys=False)
+    atomic_write(run_dir / "config.yaml", lambda tmp: tmp.write_text(dump))
     return run
 
 
@@ -916,8 +916,7 @@ def _learning_stage(run: _Run, index: int, progress: bool) -> dict:
         model.learn(rounds * per_round, callback=monitor, reset_num_timesteps=False)
     bar.close()
     venv.close()
-    checkpoint = run.run_dir / f"{name}.zip"
-    model.save(checkpoint)
+    checkpoint = atomic_write(run.run_dir / f"{name}.zip", model.save)
     record = {
         "index": index,
         "algo": stage.algo,
@@ -934,7 +933,7 @@ def _learning_stage(run: _Run, index: int, progress: bool) -> dict:
         "probe_end": action_probabilities(model, run.probe).tolist(),
     }
     if run.disc_state is not None:
-        th.save(run.disc_state, run.run_dir / f"{name}_discriminator.pt")
+        atomic_write(run.run_dir / f"{name}_discriminator.pt", lambda tmp: th.save(run.disc_state, tmp))
         record["discriminator"] = f"{name}_discriminator.pt"
     return record
 
@@ -978,8 +977,7 @@ def _cloning_stage(run: _Run, index: int, progress: bool) -> dict:
             run.expert,
             {"env": config.env, "expert": config.expert.policy, "dagger_stage": index},
         )
-    checkpoint = run.run_dir / f"{name}.zip"
-    model.save(checkpoint)
+    checkpoint = atomic_write(run.run_dir / f"{name}.zip", model.save)
     return {
         "index": index,
         "algo": stage.algo,

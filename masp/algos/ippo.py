@@ -20,6 +20,7 @@ from masp import validation
 from masp.algos.ppo_settings import ppo_settings
 from masp.algos.recording import observation_part, observation_space_part
 from masp.envs.shuttle.env import ShuttleParallelEnv
+from masp.outputs import atomic_write
 
 
 @dataclass
@@ -97,9 +98,8 @@ def train_ippo(config: IPPOConfig, run_dir: str | Path, progress: bool = True) -
         verbose=0,
     )
     model.learn(total_timesteps=config.total_timesteps, progress_bar=progress, tb_log_name="ippo")
-    path = run_dir / "ippo_final.zip"
-    model.save(path)
-    (run_dir / "ippo_config.json").write_text(json.dumps(asdict(config), indent=2))
+    path = atomic_write(run_dir / "ippo_final.zip", model.save)
+    atomic_write(run_dir / "ippo_config.json", lambda tmp: tmp.write_text(json.dumps(asdict(config), indent=2)))
     vec.close()
     return path
 

@@ -15,6 +15,8 @@ from typing import Any
 import numpy as np
 import torch
 
+from masp.outputs import atomic_write
+
 from ..checkpoints import CONVERT_HINT, PickledObjectsError, existing_file, load_tensors, one_line
 from .vec_env import EnvSpec
 
@@ -47,9 +49,7 @@ def write_checkpoint(path: str | Path, checkpoint: dict) -> None:
         "config": json.dumps(checkpoint["config"], default=_plain),
         "history": json.dumps(checkpoint["history"], default=_plain),
     }
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    torch.save(checkpoint, path)
+    atomic_write(path, lambda tmp: torch.save(checkpoint, tmp))  # a kill mid-save leaves the previous one
 
 
 def read_checkpoint(path: str | Path) -> dict:

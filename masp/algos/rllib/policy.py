@@ -17,6 +17,8 @@ import numpy as np
 import torch
 from torch import nn
 
+from masp.outputs import atomic_write
+
 from ..checkpoints import load_tensors, one_line
 
 POLICY_FILE = "masp_policy.pt"
@@ -40,11 +42,8 @@ def masked_logits(logits: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
 def write_policy(folder: str | Path, actor: dict[str, torch.Tensor], header: dict) -> Path:
     """``folder/masp_policy.pt``: the actor's state dict and ``header`` (obs_dim, n_actions, hidden_sizes,
     activation), as tensors and a JSON string."""
-    path = Path(folder) / POLICY_FILE
-    path.parent.mkdir(parents=True, exist_ok=True)
     blob = {"format": POLICY_FORMAT, "version": POLICY_VERSION, "header": json.dumps(header), "actor": actor}
-    torch.save(blob, path)
-    return path
+    return atomic_write(Path(folder) / POLICY_FILE, lambda tmp: torch.save(blob, tmp))
 
 
 def policy_file(path: str | Path) -> Path:
