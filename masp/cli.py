@@ -149,7 +149,8 @@ def cmd_render(args: argparse.Namespace) -> int:
     from masp.eval.methods import ONLINE, MethodSpec
     from masp.outputs import atomic_write, check_output_file
 
-    spec = MethodSpec.parse(args.method if not args.policy else f"policy:{args.policy}")
+    method = args.method if not args.policy else f"policy:{args.policy}"
+    spec = MethodSpec.parse(method)
     if spec.name not in ONLINE:
         raise SystemExit(f"render needs an online method (one that drives the env), got {spec.name!r}")
     out = check_output_file(args.out, (".gif",), what="GIF file")  # exactly the file named, checked first
@@ -157,7 +158,7 @@ def cmd_render(args: argparse.Namespace) -> int:
     env = ShuttleParallelEnv(**{**env_kwargs_from_args(args), **overrides, "render_mode": "rgb_array"})
     policy = factory(spec.options)
     reports = []
-    atomic_write(out, lambda tmp: reports.append(record_episode(env, policy, tmp, seed=args.seed)))
+    atomic_write(out, lambda tmp: reports.append(record_episode(env, policy, tmp, seed=args.seed, method=method)))
     report = reports[0]
     print(json.dumps(report["metrics"] if report else {}, indent=2, default=str))
     print(f"wrote {args.out}")

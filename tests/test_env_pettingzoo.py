@@ -193,3 +193,80 @@ def test_gymnasium_make_builds_the_single_shuttle_view():
         step, direct_step = env.step(action), direct.step(action)
         np.testing.assert_array_equal(step[0], direct_step[0])
         assert step[1:4] == direct_step[1:4]
+
+
+# An install without the render extra, as import sees it; then Gymnasium's full checker (every advertised render
+# mode made and drawn, through the registry's spec) and PettingZoo's parallel API test. In a subprocess, as the
+# env's metadata is fixed when the package is imported.
+CORE_INSTALL_CHECK = """
+import sys
+if {blocked}:
+    sys.modules["PIL"] = sys.modules["matplotlib"] = None
+import gymnasium
+from gymnasium.utils.env_checker import check_env
+from pettingzoo.test import parallel_api_test
+from masp.envs import shuttle_v0
+print(shuttle_v0.parallel_env().metadata["render_modes"])
+check_env(gymnasium.make("masp/Shuttle-v0", preset="paper").unwrapped)
+parallel_api_test(shuttle_v0.parallel_env(preset="paper"), num_cycles=100)
+"""
+
+
+@pytest.mark.parametrize(
+    "blocked, advertised", [(True, "['ansi']"), (False, "['human', 'rgb_array', 'ansi']")], ids=["core", "render"]
+)
+def test_gymnasium_check_env_with_its_render_check_passes_with_and_without_the_render_extra(blocked, advertised):
+    import os
+    import subprocess
+    import sys
+
+    code = CORE_INSTALL_CHECK.format(blocked=blocked)
+    done = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, env={**os.environ, "MPLBACKEND": "Agg"}
+    )
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert done.stdout.splitlines()[0] == advertised
+
+
+def requests(passengers) -> list[tuple]:
+    return [(p.origin, p.destination, p.request_time) for p in passengers]
+
+
+def test_np_random_is_the_generator_the_demand_is_drawn_from():
+    from masp.envs.shuttle.demand import generate_demand
+
+    env = shuttle_v0.parallel_env(n_shuttles=2, demand="poisson", poisson_rate=0.3)
+    env.reset(seed=5)
+    expected = np.random.default_rng(5)
+    assert requests(env.world.passengers) == requests(generate_demand(env.config, expected))
+    assert isinstance(env.np_random, np.random.Generator) and env.np_random_seed == 5
+    assert env.np_random.bit_generator.state == expected.bit_generator.state
+    env.reset()  # a reset without a seed draws on from the same generator
+    assert requests(env.world.passengers) == requests(generate_demand(env.config, expected))
+    assert env.np_random_seed == 5
+    env.np_random = np.random.default_rng(9)  # an assigned generator draws the next episode; its seed is unknown
+    env.reset()
+    assert requests(env.world.passengers) == requests(generate_demand(env.config, np.random.default_rng(9)))
+    assert env.np_random_seed == -1
+
+
+def test_an_unseeded_first_episode_replays_from_np_random_seed():
+    env = shuttle_v0.parallel_env(demand="poisson", poisson_rate=0.3)
+    env.reset()
+    seed = env.np_random_seed
+    assert isinstance(seed, int) and seed >= 0
+    replay = shuttle_v0.parallel_env(demand="poisson", poisson_rate=0.3)
+    replay.reset(seed=seed)
+    assert requests(replay.world.passengers) == requests(env.world.passengers)
+
+
+def test_the_gym_view_shares_the_parallel_envs_generator_and_takes_a_numpy_seed():
+    env = ShuttleGymEnv(demand="poisson", poisson_rate=0.3)
+    env.reset(seed=np.int64(4))  # Gymnasium's own seeding refuses numpy integers
+    assert env.np_random is env.parallel.np_random and env.np_random_seed == 4
+    assert env.unwrapped._np_random is env.parallel.np_random  # what Gymnasium's check_env compares
+    direct = shuttle_v0.parallel_env(demand="poisson", poisson_rate=0.3)
+    direct.reset(seed=4)
+    assert requests(env.parallel.world.passengers) == requests(direct.world.passengers)
+    env.np_random = np.random.default_rng(1)
+    assert env.parallel.np_random_seed == -1

@@ -1,7 +1,8 @@
-"""The shuttle env's renderer: RGB frames, the text grid, the headless window, GIF recording, and
-the error that names the extra to install when pillow or matplotlib is missing."""
+"""The shuttle env's renderer: RGB frames with their legend and caption, the text grid, the headless window,
+GIF recording, and the error that names the extra to install when pillow or matplotlib is missing."""
 
 import sys
+import types
 
 import matplotlib
 import numpy as np
@@ -9,7 +10,7 @@ import pytest
 from PIL import Image
 
 from masp.envs import shuttle_v0
-from masp.envs.shuttle import ShuttleConfig
+from masp.envs.shuttle import ShuttleConfig, viewer
 from masp.envs.shuttle.viewer import Viewer, record_episode, save_gif
 
 matplotlib.use("Agg")
@@ -185,10 +186,76 @@ def test_record_episode_is_reproducible_from_its_seed(tmp_path):
     assert (tmp_path / "a.gif").read_bytes() == (tmp_path / "b.gif").read_bytes()
 
 
-@pytest.mark.parametrize("kwargs", [{"render_mode": "ansi"}, {}])
-def test_record_episode_needs_an_rgb_env(tmp_path, kwargs):
-    with pytest.raises(ValueError, match="render_mode='rgb_array'"):
-        record_episode(shuttle_v0.parallel_env(**kwargs), None, tmp_path / "x.gif")
+def recorded_frames(monkeypatch, env, policy=None, **kwargs) -> list[np.ndarray]:
+    """The frames record_episode hands to save_gif (before the GIF's palette changes their colours)."""
+    frames = []
+    monkeypatch.setattr(viewer, "save_gif", lambda recorded, path, fps: frames.extend(recorded))
+    record_episode(env, policy, "unused.gif", **kwargs)
+    return frames
+
+
+@pytest.mark.parametrize("render_mode", ["ansi", None])
+def test_record_episode_draws_a_shuttle_env_of_any_render_mode(monkeypatch, render_mode):
+    rgb = recorded_frames(monkeypatch, shuttle_v0.parallel_env(render_mode="rgb_array", max_cycles=5), seed=2)
+    other = recorded_frames(monkeypatch, shuttle_v0.parallel_env(render_mode=render_mode, max_cycles=5), seed=2)
+    assert len(rgb) == 6 and all(np.array_equal(a, b) for a, b in zip(rgb, other, strict=True))
+
+
+def test_record_episode_refuses_an_env_that_is_not_a_shuttle_env(tmp_path):
+    other = types.SimpleNamespace(render_mode="rgb_array", possible_agents=["a"], agents=[])
+    with pytest.raises(ValueError, match=r"record_episode draws a shuttle env.*got SimpleNamespace"):
+        record_episode(other, None, tmp_path / "x.gif")
+
+
+def grid_top(env, frame) -> int:
+    return frame.shape[0] - env.config.grid_size[1] * viewer.cell_size(env.config.grid_size) - 1
+
+
+def holds(pixels, colour) -> bool:
+    return bool((pixels == np.asarray(colour).round()).all(axis=-1).any())
+
+
+@pytest.mark.parametrize("grid_size", [10, 3])
+def test_every_frame_shows_a_legend_of_its_symbols_above_the_grid(grid_size):
+    env = reset_env(render_mode="rgb_array", grid_size=grid_size)
+    env.world.waiting = []  # nothing on the grid, so each symbol's colour above it comes from the legend
+    frame = env.render()
+    above = frame[: grid_top(env, frame)]
+    symbols = [env._viewer.colours[0], viewer.FRESH_REQUEST, viewer.LONG_WAIT, viewer.LOAD_FULL, viewer.OUTLINE]
+    for colour in symbols:
+        assert holds(above, colour), colour
+    legend = above[viewer.TEXT_LINE :]
+    assert (legend != viewer.LEGEND_BACKGROUND).any(axis=-1).mean() > 0.05  # symbols and their labels
+    np.testing.assert_array_equal(legend, env._viewer._legend)
+
+
+def test_a_caption_heads_the_frame_and_leaves_the_rest_alone():
+    env = reset_env(render_mode="rgb_array")
+    plain = Viewer(env.config).rgb_array(env.world)
+    first = Viewer(env.config, caption=viewer.episode_caption("rolling_exact", 7)).rgb_array(env.world)
+    second = Viewer(env.config, caption=viewer.episode_caption("nearest", 8)).rgb_array(env.world)
+    assert first.shape[0] == plain.shape[0] + viewer.TEXT_LINE  # the caption takes a line of its own
+    np.testing.assert_array_equal(first[viewer.TEXT_LINE :], plain)  # status line, legend and grid as before
+    assert not np.array_equal(first[: viewer.TEXT_LINE], second[: viewer.TEXT_LINE])
+    assert holds(first[: viewer.TEXT_LINE], viewer.HEADER_TEXT)
+
+
+def test_episode_caption_names_the_method_and_the_seed():
+    assert viewer.episode_caption("rolling_exact", 7) == "rolling_exact   seed=7"
+    assert viewer.episode_caption("random", None) == "random   seed=none (unseeded)"
+
+
+def test_record_episode_captions_every_frame_with_its_method_and_seed(monkeypatch):
+    env = shuttle_v0.parallel_env(render_mode="rgb_array", max_cycles=3)
+    frames = recorded_frames(monkeypatch, env, seed=4, method="nearest")
+    expected = Viewer(env.config, caption="nearest   seed=4")
+    env.reset(seed=4)
+    np.testing.assert_array_equal(frames[0], expected.rgb_array(env.world))
+    caption = frames[0][: viewer.TEXT_LINE]
+    assert all(np.array_equal(frame[: viewer.TEXT_LINE], caption) for frame in frames)
+    unnamed = recorded_frames(monkeypatch, env, seed=4)  # no method: "random" drives it
+    env.reset(seed=4)
+    np.testing.assert_array_equal(unnamed[0], Viewer(env.config, caption="random   seed=4").rgb_array(env.world))
 
 
 def test_record_episode_refuses_a_bad_max_steps(tmp_path):
@@ -226,3 +293,15 @@ def test_without_pillow_ansi_and_rgb_free_envs_still_work_and_save_gif_names_the
 def test_rgb_array_without_matplotlib_still_renders(monkeypatch):
     monkeypatch.setitem(sys.modules, "matplotlib", None)
     assert reset_env(render_mode="rgb_array").render().dtype == np.uint8
+
+
+def test_masp_render_captions_its_gif_with_the_method_and_the_seed(tmp_path, monkeypatch, capsys):
+    from masp.cli import main
+
+    captions, caption = [], viewer.episode_caption
+    monkeypatch.setattr(
+        viewer, "episode_caption", lambda method, seed: captions.append((method, seed)) or caption(method, seed)
+    )
+    out = tmp_path / "e.gif"
+    assert main(["render", "--method", "nearest", "--seed", "3", "--env", "max_cycles=20", "--out", str(out)]) == 0
+    assert captions == [("nearest", 3)]

@@ -5,6 +5,7 @@ from __future__ import annotations
 from typing import Any
 
 import gymnasium
+import numpy as np
 
 from .shuttle.env import ShuttleParallelEnv
 
@@ -15,6 +16,7 @@ class ShuttleGymEnv(gymnasium.Env):
     The info of ``reset`` and of every step carries ``action_mask`` (int8, see ``observation.action_mask``),
     the Gymnasium convention for masks; ``action_masks()``, which sb3-contrib's MaskablePPO calls, returns
     the same array. The last step's info also carries ``episode`` (see ``metrics.episode_report``).
+    ``np_random`` and ``np_random_seed`` are the parallel env's: the generator the demand is drawn from.
     """
 
     metadata = {
@@ -31,8 +33,25 @@ class ShuttleGymEnv(gymnasium.Env):
         self.observation_space = self.parallel.observation_space(self.agent)
         self.action_space = self.parallel.action_space(self.agent)
 
+    # The env's one generator is the parallel env's (Gymnasium's would draw nothing), so Env.reset's seeding
+    # is not called; check_env reads the private attribute.
+    @property
+    def np_random(self) -> np.random.Generator:
+        return self.parallel.np_random
+
+    @np_random.setter
+    def np_random(self, generator: np.random.Generator) -> None:
+        self.parallel.np_random = generator
+
+    @property
+    def np_random_seed(self) -> int:
+        return self.parallel.np_random_seed
+
+    @property
+    def _np_random(self) -> np.random.Generator | None:
+        return self.parallel._np_random
+
     def reset(self, *, seed: int | None = None, options: dict | None = None):
-        super().reset(seed=seed)
         obs, infos = self.parallel.reset(seed=seed, options=options)
         return obs[self.agent], self._with_mask(infos[self.agent])
 

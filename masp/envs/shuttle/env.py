@@ -16,6 +16,7 @@ from .metrics import episode_report
 from .reward import step_rewards
 from .steering import steer
 from .types import EpisodeState, Guidance, Shuttle
+from .viewer import installed_render_modes
 
 
 class ShuttleParallelEnv(ParallelEnv):
@@ -30,7 +31,7 @@ class ShuttleParallelEnv(ParallelEnv):
 
     metadata = {
         "name": "shuttle_v0",
-        "render_modes": ["human", "rgb_array", "ansi"],
+        "render_modes": installed_render_modes(),  # "ansi"; "human" and "rgb_array" with the render extra
         "render_fps": 4,
         "is_parallelizable": True,
     }
@@ -50,7 +51,8 @@ class ShuttleParallelEnv(ParallelEnv):
         self.state_space = observation.state_space(self.config)
         self._observation_spaces = [observation.observation_space(self.config) for _ in self.possible_agents]
         self._action_spaces = [spaces.Discrete(self.config.n_actions) for _ in self.possible_agents]
-        self._rng: np.random.Generator | None = None
+        self._np_random: np.random.Generator | None = None
+        self._np_random_seed: int | None = None
         self._state: EpisodeState | None = None
         self._returns = [0.0] * self.config.n_shuttles
         self._viewer = None
@@ -76,11 +78,9 @@ class ShuttleParallelEnv(ParallelEnv):
     def reset(self, seed: int | None = None, options: dict | None = None):
         cfg = self.config
         if seed is not None:
-            self._rng = np.random.default_rng(seed)
-        elif self._rng is None:
-            self._rng = np.random.default_rng()
+            self._seed(seed)
         scenario = (options or {}).get("scenario")
-        passengers = parse_scenario(scenario, cfg) if scenario is not None else generate_demand(cfg, self._rng)
+        passengers = parse_scenario(scenario, cfg) if scenario is not None else generate_demand(cfg, self.np_random)
         shuttles = [Shuttle(i, cell[0], cell[1], heading) for i, (cell, heading) in enumerate(cfg.shuttle_starts())]
         self._state = state = EpisodeState(t=0, passengers=passengers, shuttles=shuttles)
         dynamics.release(state, cfg)
@@ -97,6 +97,32 @@ class ShuttleParallelEnv(ParallelEnv):
         self._any_max_wait = any(p.max_wait is not None for p in passengers)
         self._returns = [0.0] * cfg.n_shuttles
         return self._observations(), {agent: {} for agent in self.agents}
+
+    # -- randomness, as Gymnasium and PettingZoo envs have it ----------------------------------
+    @property
+    def np_random(self) -> np.random.Generator:
+        """The generator the demand is drawn from: ``reset(seed=s)`` makes it ``np.random.default_rng(s)``, and
+        a reset without a seed draws on from it. Before any seed it starts from fresh entropy."""
+        self._start_np_random()
+        return self._np_random
+
+    @np_random.setter
+    def np_random(self, generator: np.random.Generator) -> None:
+        self._np_random, self._np_random_seed = generator, -1  # a given generator's seed is unknown (Gymnasium's -1)
+
+    @property
+    def np_random_seed(self) -> int:
+        """The seed ``np_random`` was made from (the entropy drawn if no reset had a seed; -1 if a generator
+        was assigned), as Gymnasium's ``Env.np_random_seed``."""
+        self._start_np_random()
+        return self._np_random_seed
+
+    def _start_np_random(self) -> None:
+        if self._np_random is None:  # no seed yet: fresh entropy, kept so that np_random_seed replays it
+            self._seed(int(np.random.SeedSequence().entropy))
+
+    def _seed(self, seed: int) -> None:
+        self._np_random, self._np_random_seed = np.random.default_rng(seed), int(seed)
 
     def step(self, actions: dict):
         state, cfg = self._state, self.config
