@@ -1,0 +1,255 @@
+"""Mutation score of one core module at a time, with mutmut (``pip install -e .[dev]``; docs/mutation.md).
+
+Each module is mutated alone, against only the test files that cover it (``TESTS_BY_MODULE``), so a module
+takes minutes rather than the whole suite times every mutant. Every module gets its own scratch root,
+``mutants/<module>/``, holding mutmut's cache (``mutants/<module>/mutants/``): a second run of the same
+module re-tests only the functions that changed since. The base settings are ``[tool.mutmut]`` in
+pyproject.toml; this script adds the module and its tests. Survivors argued equivalent are listed in
+``benchmarks/mutation_equivalent.json`` (mutant name -> the mutated line and why); an entry whose line no
+longer matches its mutant is stale and counts as a survivor.
+
+    python benchmarks/mutation.py masp/eval/stats.py [masp/outputs.py ...] [--max-children 1]
+    python benchmarks/mutation.py --all          # every module of TESTS_BY_MODULE, in order
+    python benchmarks/mutation.py --list
+
+Writes ``results/mutation/<module>.json`` (counts, score, survivors with their diffs) and appends a row to
+``results/mutation/scores.csv``; prints the row.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import datetime
+import json
+import os
+import subprocess
+import sys
+import tomllib
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+SCRATCH = ROOT / "mutants"
+RESULTS = ROOT / "results" / "mutation"
+EQUIVALENT_FILE = ROOT / "benchmarks" / "mutation_equivalent.json"
+
+# module -> the test files (or node ids) that exercise it and run in seconds; mutmut runs, per mutant, only
+# those of them that call the mutated function
+ENV_TESTS = [
+    "tests/test_env_rules.py",
+    "tests/test_env_reference.py",
+    "tests/test_env_inputs.py",
+    "tests/test_env_properties.py",
+]
+CHECKER_TESTS = [
+    f"tests/test_darp_cordeau.py::{name}"
+    for name in (
+        "test_checker_accepts_every_proven_optimum",
+        "test_checker_lets_vehicles_leave_late",
+        "test_rejects_pickup_after_dropoff",
+        "test_rejects_capacity_excess",
+        "test_rejects_ride_time_excess",
+        "test_rejects_broken_time_window",
+        "test_rejects_route_duration_excess",
+        "test_rejects_long_ride_that_waiting_cannot_fix",
+        "test_rejects_assignment_errors",
+        "test_empty_routes_are_not_vehicles_in_use",
+    )
+]
+TESTS_BY_MODULE = {
+    "masp/eval/stats.py": ["tests/test_stats_mutants.py"],
+    "masp/outputs.py": ["tests/test_outputs_mutants.py"],
+    "masp/algos/darp/check.py": ["tests/test_darp_inputs.py", *CHECKER_TESTS, "tests/test_darp_check_mutants.py"],
+    "masp/algos/checkpoints.py": ["tests/test_checkpoints_mutants.py"],
+    "masp/envs/shuttle/dynamics.py": [*ENV_TESTS, "tests/test_dynamics_mutants.py"],
+    "masp/envs/shuttle/reward.py": ENV_TESTS,
+    "masp/envs/shuttle/observation.py": ENV_TESTS,
+    "masp/algos/mappo/trainer.py": ["tests/test_ppo_loss.py"],
+    "masp/algos/darp/exact.py": ["tests/test_darp_exact.py"],
+    "masp/algos/baselines.py": ["tests/test_baselines.py"],
+    "masp/algos/anticipation.py": ["tests/test_lookahead.py"],
+}
+# modules whose tests import torch, which is not fork-safe: their mutants run in mutmut's fork server
+FORKSERVER = {"masp/algos/checkpoints.py", "masp/algos/mappo/trainer.py"}
+# status names as mutmut's results give them -> the columns of the score table
+COUNTED = ("killed", "survived", "timeout", "no tests", "suspicious", "segfault", "not checked")
+CSV_FIELDS = (
+    "module",
+    "date",
+    "commit",
+    "total",
+    "killed",
+    "survived",
+    "equivalent",
+    "timeout",
+    "no_tests",
+    "other",
+    "killed_pct",
+    "non_equivalent_killed_pct",
+)
+
+
+def toml_value(value) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int | float):
+        return repr(value)
+    if isinstance(value, str):
+        return json.dumps(value)
+    if isinstance(value, list):
+        return "[" + ", ".join(toml_value(v) for v in value) + "]"
+    raise ValueError(f"pyproject value must be a string, number, bool or list, got {value!r}")
+
+
+def scratch_pyproject(module: str, tests: list[str]) -> str:
+    """pyproject.toml of a module's scratch root: the repository's mutmut and pytest settings, the module
+    as the one file to mutate, and its tests as the selection."""
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text())
+    mutmut = dict(project["tool"]["mutmut"])
+    mutmut["only_mutate"] = [module]
+    mutmut["pytest_add_cli_args_test_selection"] = tests
+    if module in FORKSERVER:
+        mutmut["process_isolation"] = "forkserver"
+    lines = ["[tool.mutmut]"]
+    lines += [f"{key} = {toml_value(value)}" for key, value in mutmut.items()]
+    lines += ["", "[tool.pytest.ini_options]"]
+    lines += [f"{key} = {toml_value(value)}" for key, value in project["tool"]["pytest"]["ini_options"].items()]
+    return "\n".join(lines) + "\n"
+
+
+def prepare_scratch(module: str) -> Path:
+    """mutants/<module>/: links to the repository's folders and files mutmut copies, and the pyproject."""
+    scratch = SCRATCH / slug(module)
+    scratch.mkdir(parents=True, exist_ok=True)
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text())
+    linked = {"masp", "tests", *project["tool"]["mutmut"].get("also_copy", [])}
+    for name in sorted(linked):
+        link = scratch / name.rstrip("/")
+        if not link.is_symlink() and (ROOT / name).exists():
+            link.parent.mkdir(parents=True, exist_ok=True)
+            link.symlink_to(ROOT / name.rstrip("/"))
+    (scratch / "pyproject.toml").write_text(scratch_pyproject(module, TESTS_BY_MODULE[module]))
+    return scratch
+
+
+def mutmut(scratch: Path, *args: str, log: Path | None = None) -> subprocess.CompletedProcess:
+    """mutmut's command line in the scratch root; its progress (a spinner per mutant) goes to ``log``."""
+    command = [str(Path(sys.executable).with_name("mutmut")), *args]
+    if log is None:
+        return subprocess.run(command, cwd=scratch, text=True, capture_output=True, check=False)
+    with log.open("w") as out:
+        return subprocess.run(command, cwd=scratch, text=True, stdout=out, stderr=subprocess.STDOUT, check=False)
+
+
+def equivalents() -> dict:
+    return json.loads(EQUIVALENT_FILE.read_text()) if EQUIVALENT_FILE.exists() else {}
+
+
+def mutated_lines(diff: str) -> str:
+    """The added lines of a mutant's diff, stripped: what an equivalence entry must match."""
+    added = [line[1:].strip() for line in diff.splitlines() if line.startswith("+") and not line.startswith("+++")]
+    return "\n".join(added)
+
+
+def score(module: str, scratch: Path) -> dict:
+    """Counts of the module's mutants by status and the survivors' diffs, from mutmut's meta file."""
+    from mutmut.stats import status_by_exit_code
+
+    meta = json.loads((scratch / "mutants" / (module + ".meta")).read_text())
+    statuses = {name: status_by_exit_code[code] for name, code in meta["exit_code_by_key"].items()}
+    argued = equivalents()
+    survivors, equivalent = [], []
+    for name in sorted(n for n, s in statuses.items() if s == "survived"):
+        diff = mutmut(scratch, "show", name).stdout
+        entry = argued.get(name)
+        if entry and entry["line"].strip() == mutated_lines(diff):
+            equivalent.append({"mutant": name, "why": entry["why"], "diff": diff})
+        else:
+            survivors.append({"mutant": name, "diff": diff})
+    counts = {status: sum(s == status for s in statuses.values()) for status in COUNTED}
+    total = len(statuses)
+    killed = counts["killed"] + counts["timeout"]  # a mutant that hangs the tests is caught
+    non_equivalent = total - len(equivalent)
+    return {
+        "module": module,
+        "date": datetime.date.today().isoformat(),
+        "commit": subprocess.run(
+            ["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, text=True, capture_output=True
+        ).stdout.strip(),
+        "tests": TESTS_BY_MODULE[module],
+        "total": total,
+        "killed": counts["killed"],
+        "survived": len(survivors),
+        "equivalent": len(equivalent),
+        "timeout": counts["timeout"],
+        "no_tests": counts["no tests"],
+        "other": total - killed - len(survivors) - len(equivalent) - counts["no tests"],
+        "killed_pct": round(100 * killed / total, 1) if total else None,
+        "non_equivalent_killed_pct": round(100 * killed / non_equivalent, 1) if non_equivalent else None,
+        "survivors": survivors,
+        "equivalent_survivors": equivalent,
+    }
+
+
+def slug(module: str) -> str:
+    return module.replace("/", ".").removesuffix(".py")
+
+
+def run_module(module: str, max_children: int) -> dict:
+    scratch = prepare_scratch(module)
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    log = RESULTS / (slug(module) + ".log")
+    print(f"{module}: mutating against {' '.join(TESTS_BY_MODULE[module])} (progress in {log})", flush=True)
+    done = mutmut(scratch, "run", "--max-children", str(max_children), log=log)
+    if done.returncode != 0:
+        tail = log.read_text()[-3000:]
+        raise SystemExit(f"{tail}\nmutmut run failed for {module} (exit {done.returncode}); the log is {log}")
+    result = score(module, scratch)
+    (RESULTS / (slug(module) + ".json")).write_text(json.dumps(result, indent=2))
+    scores = RESULTS / "scores.csv"
+    new_file = not scores.exists()
+    with scores.open("a", newline="") as f:
+        writer = csv.DictWriter(f, CSV_FIELDS, extrasaction="ignore")
+        if new_file:
+            writer.writeheader()
+        writer.writerow(result)
+    return result
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("modules", nargs="*", help="source files, e.g. masp/eval/stats.py")
+    parser.add_argument("--all", action="store_true", help="every module of TESTS_BY_MODULE")
+    parser.add_argument("--list", action="store_true", help="print the modules and their tests")
+    parser.add_argument("--max-children", type=int, default=1, help="mutmut's worker processes (default 1)")
+    args = parser.parse_args(argv)
+    if args.list:
+        for module, tests in TESTS_BY_MODULE.items():
+            print(f"{module}: {' '.join(tests)}")
+        return
+    modules = list(TESTS_BY_MODULE) if args.all else args.modules
+    unknown = [m for m in modules if m not in TESTS_BY_MODULE]
+    if unknown or not modules:
+        parser.error(f"modules must be among {sorted(TESTS_BY_MODULE)}, got {unknown or modules!r}")
+    if args.max_children < 1:
+        parser.error(f"--max-children must be >= 1, got {args.max_children!r}")
+    os.environ.setdefault("MASP_HYPOTHESIS_PROFILE", "ci")
+    for module in modules:
+        result = run_module(module, args.max_children)
+        print(",".join(str(result[field]) for field in CSV_FIELDS))
+        for survivor in result["survivors"]:
+            print(one_line(survivor))
+
+
+def one_line(survivor: dict) -> str:
+    """``function__mutmut_N: - old | + new``, the survivor's diff on one line."""
+    changed = [
+        line[0] + " " + line[1:].strip()
+        for line in survivor["diff"].splitlines()
+        if line[:1] in "+-" and not line.startswith(("+++", "---"))
+    ]
+    return survivor["mutant"].rsplit(".", 1)[-1] + ": " + " | ".join(changed)
+
+
+if __name__ == "__main__":
+    main()
