@@ -1,10 +1,14 @@
 """Every example in the docs runs: each ```python block of docs/*.md and the README is executed (a ```python
-no-run block, such as a long training run, is only compiled), each ```yaml block parses, and a shell block shows
-only commands that a test or CI runs. The site itself is built by CI (`mkdocs build --strict`); this test needs
-no mkdocs."""
+{.no-run} block, such as a long training run, is only compiled), each ```yaml block parses, and a shell block
+shows only commands that a test or CI runs. CI builds the site (`mkdocs build --strict`) and checks that every
+page renders as its markdown says (.ci/check_docs.py); the test of that check here needs the docs extra."""
 
+import importlib.util
+import os
 import re
 import shlex
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -14,7 +18,8 @@ from masp.yaml_config import parse_yaml
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs"
 FENCE = re.compile(r"^```([^\n`]*)\n(.*?)^```[ \t]*$", re.DOTALL | re.MULTILINE)
-LANGUAGES = {"python", "python no-run", "bash", "yaml", "text"}
+NO_RUN = "python {.no-run}"  # an attribute list, which the docs' superfences render (a bare "python no-run" not)
+LANGUAGES = {"python", NO_RUN, "bash", "yaml", "text"}
 MAX_NO_RUN = 3  # blocks that must not run stay few
 
 # The shell commands the docs may show. The README's two commands: CI runs the second (.ci/run).
@@ -64,7 +69,7 @@ def test_the_docs_have_examples_in_known_fences():
     assert sum(info == "python" for _, _, info, _ in BLOCKS) >= 10
     unknown = [f"{page}:{line} ```{info}" for page, line, info, _ in BLOCKS if info not in LANGUAGES]
     assert not unknown, f"fences this test does not know: {unknown}"
-    assert sum(info == "python no-run" for _, _, info, _ in BLOCKS) <= MAX_NO_RUN
+    assert sum(info == NO_RUN for _, _, info, _ in BLOCKS) <= MAX_NO_RUN
 
 
 @pytest.mark.parametrize(("code", "where"), of_language("python"))
@@ -74,7 +79,7 @@ def test_python_example_runs(code, where, tmp_path, monkeypatch):
     exec(compile(code, where, "exec"), {"__name__": "__docs__"})
 
 
-@pytest.mark.parametrize(("code", "where"), of_language("python no-run"))
+@pytest.mark.parametrize(("code", "where"), of_language(NO_RUN))
 def test_python_no_run_example_compiles(code, where):
     compile(code, where, "exec")
 
@@ -160,3 +165,39 @@ def test_a_stale_command_is_caught():
         check_masp_command("masp evaluate --env-config configs/env/fleet_n4.yaml --methods dispatch")
     with pytest.raises(AssertionError):
         check_masp_command("masp evaluate --task fleet_n5")
+
+
+def docs_check():
+    """.ci/check_docs.py as a module; it needs mkdocs' markdown library, which the docs extra installs."""
+    pytest.importorskip(
+        "mkdocs", reason="the docs extra is not installed (pip install -e '.[docs]'); CI runs the check"
+    )
+    spec = importlib.util.spec_from_file_location("check_docs", ROOT / ".ci" / "check_docs.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_the_docs_check_catches_a_fence_that_does_not_render():
+    check = docs_check()
+    source = "# Page\n\n```python no-run\nx = 1\n```\n\n## Between `it`\n\n```python\ny = 2\n```\n"
+    extensions = ["pymdownx.highlight", "pymdownx.superfences"]
+    broken = check.markdown.markdown(source, extensions=extensions)
+    problems = check.page_problems("page.md", source, broken)
+    assert any("heading ## 'Between it'" in problem for problem in problems), problems
+    assert any("2 fenced blocks, but the page shows 1" in problem for problem in problems), problems
+    fixed = source.replace("python no-run", NO_RUN)
+    assert check.page_problems("page.md", fixed, check.markdown.markdown(fixed, extensions=extensions)) == []
+
+
+def test_every_page_of_the_built_site_renders_as_its_markdown_says(tmp_path):
+    check = docs_check()
+    built = subprocess.run(
+        [sys.executable, "-m", "mkdocs", "build", "--strict", "--quiet", "--site-dir", str(tmp_path)],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        env={**os.environ, "NO_MKDOCS_2_WARNING": "1"},
+    )
+    assert built.returncode == 0, built.stderr[-3000:]
+    assert check.site_problems(tmp_path) == []
