@@ -201,3 +201,14 @@ def test_every_page_of_the_built_site_renders_as_its_markdown_says(tmp_path):
     )
     assert built.returncode == 0, built.stderr[-3000:]
     assert check.site_problems(tmp_path) == []
+
+
+def test_the_readmes_cordeau_figures_name_the_set_and_budget_of_the_baselines_table():
+    baselines = (DOCS / "baselines.md").read_text()
+    rows = re.findall(r"^\| '(\w+)', [^|]*, 100 steps \| ([\d.]+%) \| ([\d.]+%)", baselines, re.MULTILINE)
+    assert {name for name, _, _ in rows} == {"a", "b"}, rows
+    readme = " ".join((ROOT / "README.md").read_text().split())
+    claim = readme[readme.index("Cordeau's") :][:300]
+    assert "100 search steps" in claim
+    for name, mean, worst in rows:  # each set's mean and worst gap, in that order, after the set's name
+        assert re.search(rf"'{name}'[^%]*{re.escape(mean)}[^%]*{re.escape(worst)}", claim), (name, mean, worst)
