@@ -1,4 +1,8 @@
-"""The named benchmark tasks: created by name everywhere, overridable, at the loads they state."""
+"""The named benchmark tasks: created by name everywhere, overridable, at the loads they state (and the docs state)."""
+
+import ast
+import re
+from pathlib import Path
 
 import gymnasium
 import numpy as np
@@ -80,3 +84,69 @@ def test_masp_evaluate_on_a_task_uses_its_env_and_seeds(tmp_path, capsys):
     summary = json.loads((out / "summary.json").read_text())
     assert summary["meta"]["env"] == {"task": "fleet_n2"} and summary["meta"]["base_seed"] == TASKS["fleet_n2"].seed
     assert summary["methods"]["nearest"]["episodes"] == 2
+
+
+# docs/tasks.md states each task's seeds, episode count and settings twice: in the overview table and above its
+# results table. A task changed in tasks.py with the page left stale would mislabel every number on it.
+TASKS_PAGE = Path(__file__).resolve().parents[1] / "docs" / "tasks.md"
+OVERVIEW_ROW = re.compile(r"^\| `(\w+)` \| (.+) \| (\d[\d,]*) episodes, seeds (\d[\d,]*) \+ i \|$", re.MULTILINE)
+RESULTS_HEADER = re.compile(r"^### `(\w+)`: (.+)\n\n(\d[\d,]*) episodes, seeds (\d[\d,]*) \+ i$", re.MULTILINE)
+# (pattern, config field, value from the match) for each setting the page's prose states
+STATED = [
+    (r"\b(\d+|one) shuttles?\b", "n_shuttles", lambda m: 1 if m[1] == "one" else int(m[1])),
+    (r"\b(\d+)[\N{MULTIPLICATION SIGN}x](\d+)\b", "grid_size", lambda m: (int(m[1]), int(m[2]))),
+    (r"capacity (\d+)", "capacity", lambda m: int(m[1])),
+    (r"Poisson[ (](\d*\.\d+)", "poisson_rate", lambda m: float(m[1])),
+    (r"(\d*\.\d+) per step", "poisson_rate", lambda m: float(m[1])),
+    (r"per step for (\d+) steps", "poisson_horizon", lambda m: int(m[1])),
+    (r"\b(\d+) requests at t = 0", "initial_requests", lambda m: int(m[1])),
+    (r"\b(\d+) requests \((\d+) at t = 0", "total_requests", lambda m: int(m[1])),
+    (r"\((\d+) at t = 0", "initial_requests", lambda m: int(m[1])),
+    (r"one every (\d+) steps", "request_interval", lambda m: int(m[1])),
+    (r"a (\d+)-step limit", "max_cycles", lambda m: int(m[1])),
+]
+OPTION = re.compile(r"(\w+)=(\"\w+\"|True|False|\d+)")
+
+
+def number(text: str) -> int:
+    return int(text.replace(",", ""))
+
+
+def check_stated_settings(name: str, text: str) -> None:
+    config = build_config(task=name)
+    for pattern, field, value in STATED:
+        for match in re.finditer(pattern, text):
+            assert value(match) == getattr(config, field), (
+                f"docs/tasks.md, {name}: {match[0]!r} but {field} is {getattr(config, field)!r}"
+            )
+    for match in re.finditer(r"~(\d+)", text):  # the expected request count
+        expected = config.initial_requests + config.poisson_rate * config.poisson_horizon
+        assert int(match[1]) == round(expected), f"docs/tasks.md, {name}: {match[0]!r}, expected ~{round(expected)}"
+    for key, value in OPTION.findall(text):
+        assert TASKS[name].options.get(key) == ast.literal_eval(value), f"docs/tasks.md, {name}: {key}={value}"
+
+
+def test_the_tasks_page_states_each_tasks_seeds_episodes_and_settings():
+    page = TASKS_PAGE.read_text()
+    rows = OVERVIEW_ROW.findall(page)
+    headers = RESULTS_HEADER.findall(page)
+    assert [row[0] for row in rows] == list(TASKS), "the overview table lists every task, in order"
+    assert [header[0] for header in headers] == list(TASKS), "a results table for every task, in order"
+    for name, description, episodes, seed in rows:
+        task = TASKS[name]
+        assert (number(episodes), number(seed)) == (task.episodes, task.seed), f"docs/tasks.md overview, {name}"
+        check_stated_settings(name, description)
+    for name, summary, episodes, seed in headers:
+        task = TASKS[name]
+        assert summary == task.summary, f"docs/tasks.md results header, {name}"
+        assert (number(episodes), number(seed)) == (task.episodes, task.seed), f"docs/tasks.md results, {name}"
+        check_stated_settings(name, summary)
+
+
+def test_a_stale_tasks_page_is_caught():
+    with pytest.raises(AssertionError, match="grid_size"):
+        check_stated_settings("fleet_n8", "8 shuttles, 10\N{MULTIPLICATION SIGN}10")
+    with pytest.raises(AssertionError, match="~44"):
+        check_stated_settings("fleet_n2", "2 shuttles, ~44 requests")
+    with pytest.raises(AssertionError, match="faithful"):
+        check_stated_settings("corrected", '`preset="paper", faithful=True`')
