@@ -199,6 +199,19 @@ def test_every_command_that_replaces_a_folder_refuses_one_of_someone_elses_files
     assert [p.name for p in mine.iterdir()] == ["notes.txt"]
 
 
+def test_a_new_sweep_never_writes_its_experiment_among_someone_elses_files(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    experiment = tmp_path / "runs" / "sweeps" / "sweep_smoke"  # the smoke sweep's storage_path and name
+    experiment.mkdir(parents=True)
+    (experiment / "notes.txt").write_text("my own work")
+    monkeypatch.setattr("masp.sweep._start_ray", lambda *a, **k: pytest.fail("the sweep started"))
+    line = error_of(capsys, ["sweep", "--config", "configs/sweep_smoke.yaml", "--out", "out"])
+    assert line.endswith(
+        f"{experiment} holds files masp did not write: give this sweep another name or storage_path in its config"
+    )
+    assert [p.name for p in experiment.iterdir()] == ["notes.txt"]
+
+
 def test_train_force_replaces_the_run_dir_and_a_resume_continues_in_its_own(tmp_path, monkeypatch):
     run = tmp_path / "run"
     run.mkdir()
