@@ -82,7 +82,6 @@ def _evaluation_plan(args: argparse.Namespace) -> tuple[list[str], list]:
     """The methods and episodes to run, with every argument checked before any episode is played."""
     from masp.envs.shuttle.tasks import TASKS
     from masp.eval import MethodSpec, episodes_from_seeds
-    from masp.eval.paper import paper_validation_episodes
     from masp.eval.tasks import table_methods
 
     task = TASKS[args.task] if args.task else None
@@ -99,6 +98,8 @@ def _evaluation_plan(args: argparse.Namespace) -> tuple[list[str], list]:
         if name is not None and name not in titles:
             raise ValueError(f"{flag} {name!r} is not among the evaluated methods {titles}")
     if args.scenarios == "paper":
+        from masp.eval.paper import paper_validation_episodes  # pandas: only for the logged episodes
+
         if args.episodes is not None:
             raise ValueError("--episodes does not apply to --scenarios paper (its 10 logged episodes)")
         return methods, paper_validation_episodes()
@@ -109,12 +110,12 @@ def _evaluation_plan(args: argparse.Namespace) -> tuple[list[str], list]:
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
     require("eval", "masp evaluate")
+    env_kwargs = env_kwargs_from_args(args)
+    methods, episodes = _evaluation_plan(args)  # a misspelt method is refused now, before the heavy imports
     from masp.eval import evaluate, write_report
     from masp.eval.paper import paper_side_by_side
     from masp.outputs import replacing_folder
 
-    env_kwargs = env_kwargs_from_args(args)
-    methods, episodes = _evaluation_plan(args)
     with replacing_folder(args.out, force=args.force, written_by="masp evaluate") as staging:
         rows = evaluate(
             methods,
@@ -146,17 +147,17 @@ def cmd_render(args: argparse.Namespace) -> int:
     require("render", "masp render")
     from masp.envs.shuttle.env import ShuttleParallelEnv
     from masp.envs.shuttle.viewer import record_episode
-    from masp.eval.methods import ONLINE, MethodSpec
+    from masp.eval.methods import ONLINE, MethodSpec, method_env
     from masp.outputs import atomic_write, check_output_file
 
     method = args.method if not args.policy else f"policy:{args.policy}"
     spec = MethodSpec.parse(method)
     if spec.name not in ONLINE:
-        raise SystemExit(f"render needs an online method (one that drives the env), got {spec.name!r}")
+        raise ValueError(f"render needs an online method (one that drives the env), got {spec.name!r}")
     out = check_output_file(args.out, (".gif",), what="GIF file")  # exactly the file named, checked first
-    factory, overrides = ONLINE[spec.name]
+    overrides = {} if args.same_env else method_env(spec)  # the env evaluate drives the method in
     env = ShuttleParallelEnv(**{**env_kwargs_from_args(args), **overrides, "render_mode": "rgb_array"})
-    policy = factory(spec.options)
+    policy = ONLINE[spec.name][0](spec.options)
     reports = []
     atomic_write(out, lambda tmp: reports.append(record_episode(env, policy, tmp, seed=args.seed, method=method)))
     report = reports[0]
@@ -292,6 +293,12 @@ def build_parser() -> argparse.ArgumentParser:
     rd.add_argument("--method", default="rolling_exact")
     rd.add_argument("--policy", help="a trained SB3 model (.zip) instead of --method")
     rd.add_argument("--seed", type=_at_least(0), default=0)
+    rd.add_argument(
+        "--same-env",
+        action="store_true",
+        help="drive the method in exactly the given env (default: as evaluate does, planners with the paper's "
+        "guidance off, shipped models in the action interface they were trained in)",
+    )
     rd.add_argument("--out", default="results/episode.gif", help="the GIF file to write (it must end in .gif)")
     rd.set_defaults(func=cmd_render)
 

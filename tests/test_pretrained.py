@@ -1,11 +1,14 @@
 """Models that ship with masp load by name, through the safe loaders, and reproduce their README rows."""
 
 import json
+import subprocess
+import sys
 from pathlib import Path
 
 import pandas as pd
 import pytest
 
+from masp.cli import main
 from masp.data import PRETRAINED_MODELS, data_path
 from masp.envs.shuttle.tasks import TASKS
 from masp.eval import episodes_from_seeds, evaluate
@@ -86,3 +89,37 @@ def test_a_pretrained_model_reproduces_its_readme_row(name):
     df = df[~df["ended_early"]]
     for metric, expected in model["expected"].items():
         assert round(float(df[metric].mean()), 2 if metric != "end_time" else 1) == expected, metric
+
+
+def test_render_drives_a_shipped_model_in_the_env_evaluate_does(tmp_path, capsys):
+    gif = tmp_path / "episode.gif"
+    argv = ["render", "--task", "corrected", "--method", "mappo:pretrained:corrected_stop", "--out", str(gif)]
+    assert main(argv) == 0  # in its stop actions with masks, as evaluate drives it
+    assert gif.read_bytes()[:6] in (b"GIF87a", b"GIF89a")
+    capsys.readouterr()
+    assert main([*argv, "--same-env"]) == 2  # exactly the task's env: turn actions, which the model does not know
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("masp render: error:") and "16 actions with action masks, but this env has" in err, err
+
+
+# What each refusal below may have imported: none of the heavy modules (seconds to import on a busy machine).
+REFUSAL_PROBE = """
+import sys
+from masp.cli import main
+code = main(sys.argv[1:])
+print(code, *sorted(m for m in ("pandas", "scipy", "matplotlib", "torch", "ortools") if m in sys.modules))
+"""
+
+
+@pytest.mark.parametrize(
+    "methods, message",
+    [
+        ("nearest,nearst", "unknown method 'nearst' in 'nearst'; did you mean 'nearest'?"),
+        ("mappo:pretrained:corrected_stop,mappo:pretrained:corected_stop", "no pretrained mappo model 'corected_stop'"),
+    ],
+)
+def test_a_misspelt_method_is_refused_before_anything_heavy_is_imported(methods, message, tmp_path):
+    argv = ["evaluate", "--task", "fleet_n4", "--methods", methods, "--out", str(tmp_path / "out")]
+    done = subprocess.run([sys.executable, "-c", REFUSAL_PROBE, *argv], capture_output=True, text=True, timeout=120)
+    assert done.stdout.split() == ["2"], done.stdout  # refused, and none of the heavy modules imported
+    assert message in done.stderr and len(done.stderr.strip().splitlines()) == 1, done.stderr

@@ -4,10 +4,12 @@ keep their work. The crafted files carry a payload that creates a marker file wh
 from __future__ import annotations
 
 import base64
+import builtins
 import csv
 import dataclasses
 import io
 import json
+import os
 import pickle
 import shutil
 import zipfile
@@ -26,7 +28,8 @@ from masp.algos.checkpoints import load_ppo
 from masp.algos.demonstrations import load_demonstrations, record_expert, save_demonstrations
 from masp.algos.fleet import shuttle_env_factory
 from masp.algos.gail import TrainConfig, train
-from masp.algos.mappo import MAPPO, MAPPOConfig, MAPPOPolicy
+from masp.algos.mappo import MAPPO, MAPPOConfig, MAPPOPolicy, convert_legacy_checkpoint
+from masp.algos.rllib.policy import read_policy, write_policy
 from masp.cli import main
 from masp.envs.shuttle.env import ShuttleParallelEnv
 from masp.eval import episodes_from_seeds, evaluate
@@ -438,3 +441,173 @@ def test_load_tensors_refuses_pickles_without_running_them(tmp_path, marker):
     with pytest.raises(ValueError):
         checkpoints.load_tensors(path)
     assert not marker.exists()
+
+
+# -- bounds, formats and unreadable files -----------------------------------------------------------
+
+
+def torch_blob(path: Path) -> dict:
+    return torch.load(path, map_location="cpu", weights_only=True)
+
+
+def test_a_checkpoint_whose_spec_asks_for_a_huge_network_is_refused_before_it_is_built(mappo_trainer, tmp_path):
+    # Each spec below would allocate hundreds of GB: the old loaders tried (and died in the allocator).
+    _, good = mappo_trainer
+    blob = torch_blob(good)
+    huge = tmp_path / "huge_mappo.pt"
+    torch.save({**blob, "spec": {**blob["spec"], "obs_dim": 10**10}}, huge)
+    with pytest.raises(ValueError, match=r"spec asks for networks of [\d,]+ parameters \(\d+\.\d GiB\), over masp's"):
+        MAPPOPolicy.from_checkpoint(huge)
+    header = {"obs_dim": 10**6, "n_actions": 4, "hidden_sizes": [10**6], "activation": "relu"}
+    folder = tmp_path / "rllib"
+    write_policy(folder, {}, header)
+    with pytest.raises(ValueError, match=r"policy file .*masp_policy\.pt: its spec asks for networks .* over masp's"):
+        read_policy(folder)
+    write_policy(folder, {}, {**header, "hidden_sizes": [8] * 65})
+    with pytest.raises(ValueError, match="its actor has 65 hidden layers, over masp's limit of 64"):
+        read_policy(folder)
+
+
+def test_an_sb3_zip_whose_spec_asks_for_a_huge_network_is_refused_before_it_is_built(gail_run, tmp_path):
+    source = gail_run / "ppo_final.zip"
+    with zipfile.ZipFile(source) as archive:
+        data = json.loads(archive.read("data"))
+    wide = {**data, "policy_kwargs": {**data["policy_kwargs"], "net_arch": [300_000, 300_000]}}
+    huge_input = {**data, "observation_space": {**data["observation_space"], "_shape": [2**40]}}
+    for name, crafted in (("wide", wide), ("huge_input", huge_input)):
+        path = rewrite_zip(source, tmp_path / f"{name}.zip", {"data": json.dumps(crafted).encode()})
+        with pytest.raises(ValueError, match=r"spec asks for networks of [\d,]+ parameters .* over masp's limit"):
+            load_ppo(path)
+
+
+@pytest.fixture(scope="module")
+def inflating_entry(gail_run, tmp_path_factory) -> Path:
+    """A trained model's SB3 zip with its policy.pth replaced by one that inflates to 1.5 GB (of zeros, from
+    6.5 MB on disk)."""
+    source = gail_run / "ppo_final.zip"
+    path = tmp_path_factory.mktemp("bomb") / "bomb.zip"
+    with zipfile.ZipFile(source) as src, zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED, compresslevel=1) as dst:
+        for name in src.namelist():
+            if name != "policy.pth":
+                dst.writestr(name, src.read(name))
+        with dst.open("policy.pth", "w", force_zip64=True) as entry:
+            for _ in range(90):
+                entry.write(bytes(2**24))
+    return path
+
+
+def test_zip_entries_are_bounded_before_they_are_inflated(inflating_entry, tmp_path):
+    with pytest.raises(ValueError, match=r"entry 'policy\.pth' inflates to 1\.4 GiB, over masp's limit of 1\.0 GiB"):
+        load_ppo(inflating_entry)
+    # A torch.save file is a zip too: the same bound holds for MAPPO checkpoints and RLlib policy files.
+    with pytest.raises(ValueError, match=r"entry 'policy\.pth' inflates to 1\.4 GiB"):
+        MAPPOPolicy.from_checkpoint(inflating_entry)
+
+
+def test_a_model_of_another_kind_is_named_for_what_it_is(gail_run, mappo_trainer, tmp_path):
+    _, mappo_file = mappo_trainer
+    sb3_file = gail_run / "ppo_final.zip"
+    with pytest.raises(
+        ValueError,
+        match=r"ppo_final\.zip is a Stable-Baselines3 model, not a MAPPO checkpoint; to evaluate it, use policy",
+    ):
+        MAPPOPolicy.from_checkpoint(sb3_file)
+    with pytest.raises(ValueError, match="is a Stable-Baselines3 model, not a masp RLlib policy file"):
+        read_policy(sb3_file)
+    with pytest.raises(ValueError, match=r"mappo\.pt is a torch\.save file, not a Stable-Baselines3 model; a MAPPO"):
+        load_ppo(mappo_file)
+
+
+def test_a_pickle_is_called_one_and_never_run(tmp_path, marker, mappo_trainer):
+    pickled = tmp_path / "pickled.pt"
+    pickled.write_bytes(pickle.dumps({"actor": WritesMarker(marker)}))
+    with pytest.raises(ValueError, match=r"is a plain pickle, not a MAPPO checkpoint: it holds pickled objects, which"):
+        MAPPOPolicy.from_checkpoint(pickled)
+    with pytest.raises(ValueError, match=r"holds pickled objects, which masp will not load \(io\.open\)"):
+        read_policy(pickled)
+    garbage = tmp_path / "garbage.pt"
+    garbage.write_bytes(b"\x80\x04 not a pickle either")
+    with pytest.raises(ValueError, match="corrupt or truncated"):
+        MAPPOPolicy.from_checkpoint(garbage)
+    _, good = mappo_trainer
+    truncated = tmp_path / "truncated.pt"
+    truncated.write_bytes(good.read_bytes()[:3000])
+    with pytest.raises(ValueError, match="corrupt or truncated"):
+        MAPPOPolicy.from_checkpoint(truncated)
+    assert not marker.exists()
+
+
+def test_convert_mappo_runs_nothing_from_the_file(mappo_trainer, gail_run, tmp_path, marker, capsys):
+    trainer, current = mappo_trainer
+    legacy = legacy_checkpoint(trainer, tmp_path / "old.pt", marker)
+    blob = torch.load(legacy, map_location="cpu", weights_only=False)  # the test's own file: only numpy in it
+    crafted = tmp_path / "crafted.pt"
+    torch.save({**blob, "counters": WritesMarker(marker)}, crafted)  # a legacy file with a payload beside
+    cases = {
+        crafted: "holds pickled objects other than tensors and plain containers, which masp will not load",
+        gail_run / "ppo_final.zip": "is a Stable-Baselines3 model, not a MAPPO checkpoint",
+        current: "already a checkpoint of format 'masp-mappo', nothing to convert",
+        tmp_path / "missing.pt": "does not exist",
+    }
+    for path, problem in cases.items():
+        with pytest.raises(SystemExit):
+            checkpoints.main(["convert-mappo", str(path), str(tmp_path / "new.pt")])
+        err = capsys.readouterr().err.strip()
+        assert problem in err and "\n" not in err, err
+    assert not marker.exists() and not (tmp_path / "new.pt").exists()
+    assert checkpoints.main(["convert-mappo", str(legacy), str(tmp_path / "new.pt")]) == 0  # numpy arrays rebuilt
+    assert not marker.exists()  # its cloudpickled env snapshots dropped undecoded
+
+
+@pytest.fixture
+def unreadable(tmp_path, monkeypatch) -> Path:
+    """A file without read permission. Root reads any file, so there open() refuses it as the OS would."""
+    path = tmp_path / "unreadable.pt"
+    path.write_bytes(b"x")
+    path.chmod(0)
+    if os.geteuid() == 0:
+        real_open = io.open
+
+        def refusing(file, *args, **kwargs):
+            if isinstance(file, str | os.PathLike) and Path(file) == path:
+                raise PermissionError(13, "Permission denied", str(file))
+            return real_open(file, *args, **kwargs)
+
+        monkeypatch.setattr(builtins, "open", refusing)
+        monkeypatch.setattr(io, "open", refusing)
+    return path
+
+
+LOADERS = {
+    "load_ppo": load_ppo,
+    "load_tensors": checkpoints.load_tensors,
+    "mappo": MAPPOPolicy.from_checkpoint,
+    "rllib": read_policy,
+    "arrays": lambda path: checkpoints.load_arrays(path, ("obs",), "demonstration file"),
+    "convert": lambda path: convert_legacy_checkpoint(path, path.parent / "converted.pt"),
+}
+
+
+@pytest.mark.parametrize("loader", sorted(LOADERS))
+def test_every_loader_names_an_unreadable_file_a_folder_or_a_missing_file_in_one_line(loader, unreadable, tmp_path):
+    folder = tmp_path / "a_folder.pt"
+    folder.mkdir()
+    cases = {
+        unreadable: "cannot be read (Permission denied)",
+        # rllib:PATH may name a run's folder, and looks for the policy file in it
+        folder: "masp_policy.pt does not exist" if loader == "rllib" else "is a folder, not a file",
+        tmp_path / "missing.pt": "does not exist",
+    }
+    for path, problem in cases.items():
+        with pytest.raises(ValueError) as info:
+            LOADERS[loader](path)
+        assert problem in str(info.value) and str(path) in str(info.value) and "\n" not in str(info.value)
+
+
+def test_a_one_shuttle_sb3_model_refuses_a_fleet(gail_run):
+    final = gail_run / "ppo_final.zip"
+    two = {**PAPER, "n_shuttles": 2}
+    with pytest.raises(ValueError, match=r"ppo_final\.zip is a one-shuttle SB3 model, but this env has 2 shuttles"):
+        evaluate([f"policy:{final}"], two, episodes_from_seeds(1, 0), progress=False)
+    rows = evaluate([f"ippo:{final}"], two, episodes_from_seeds(1, 0), progress=False)  # one policy per shuttle
+    assert [r["status"] for r in rows] == ["ok"]

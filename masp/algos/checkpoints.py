@@ -10,10 +10,14 @@ their ``data``) and ``torch.save`` files are pickles. Every masp loader goes thr
   its ``.pth`` state dicts read by ``load_tensors``.
 * ``load_arrays``: a ``.npz`` read with ``allow_pickle=False``.
 
-Each raises a one-line ``ValueError`` naming the file and what is wrong with it.
+Each raises a one-line ``ValueError`` naming the file and what is wrong with it. What a file may make
+masp allocate is bounded before it is read or its networks are built: the file's size, each zip entry's
+inflated size (``ZipInfo.file_size``) and the parameters of the networks its header describes
+(``MAX_*`` below).
 
 MAPPO checkpoints written before this module existed hold numpy arrays and cloudpickled env
-snapshots. If you trust such a file, convert it once (this unpickles it, on your request only)::
+snapshots. Convert such a file once (its numpy arrays are rebuilt, nothing else in it is unpickled and
+its env snapshots are dropped unread)::
 
     python -m masp.algos.checkpoints convert-mappo OLD.pt NEW.pt
 """
@@ -22,8 +26,13 @@ from __future__ import annotations
 
 import argparse
 import io
+import itertools
 import json
 import pickle
+import pickletools
+import re
+import reprlib
+import warnings
 import zipfile
 import zlib
 from pathlib import Path
@@ -33,6 +42,8 @@ import gymnasium
 import numpy as np
 import torch
 from torch import nn
+
+from masp.validation import LAYERS, is_int
 
 CONVERT_HINT = "python -m masp.algos.checkpoints convert-mappo OLD.pt NEW.pt"
 
@@ -52,6 +63,19 @@ _REBUILT_AS_NONE = (
 _REBUILT = {*_REBUILT_AS_NONE, "clip_range", "policy_kwargs", "observation_space", "action_space", "policy_class"}
 _ACTIVATIONS = {str(cls): cls for cls in (nn.Tanh, nn.ReLU)}
 _PPO_STATE_DICTS = ("policy", "policy.optimizer")
+_SB3_HINT = "to evaluate it, use policy:PATH (one shuttle) or ippo:PATH (every shuttle)"
+_TORCH_HINT = "a MAPPO checkpoint is evaluated with mappo:PATH, an RLlib policy file with rllib:PATH"
+
+# What a file may make masp allocate, checked before it is read or its networks are built. masp's models
+# are a few MiB (the shipped ones under 3 MiB): these leave room for networks a hundred times larger,
+# and refuse a damaged or crafted file in one line before it exhausts memory.
+MIB, GIB = 2**20, 2**30
+MAX_NETWORK_BYTES = 512 * MIB  # the float32 parameters of the networks one file describes (validation.MAX_BYTES
+# bounds a configured network's parameters, gradients and Adam moments: the same 512 MiB of parameters)
+MAX_FILE_BYTES = 2 * GIB  # a model file, read whole
+MAX_ZIP_ENTRY_BYTES = 1 * GIB  # one entry of a model zip, inflated: a 512 MiB network's two Adam moments
+MAX_ZIP_BYTES = 2 * GIB  # all the entries of a model zip, inflated
+MAX_ARRAYS_BYTES = 16 * GIB  # all the arrays of a .npz (recorded data sets are bigger than models)
 
 
 class PickledObjectsError(ValueError):
@@ -63,27 +87,140 @@ def one_line(exc: BaseException) -> str:
     return " ".join(f"{type(exc).__name__}: {exc}".split())[:300]
 
 
+def size_text(n_bytes: int) -> str:
+    return f"{n_bytes / GIB:.1f} GiB" if n_bytes >= GIB else f"{n_bytes / MIB:.1f} MiB"
+
+
 def existing_file(path: str | Path, what: str) -> Path:
+    """``path`` if it is a file this process can open; else a one-line ValueError naming ``what`` and why."""
     path = Path(path)
-    if not path.is_file():
-        raise ValueError(f"{what} {path} does not exist" if not path.exists() else f"{what} {path} is not a file")
+    try:
+        if path.is_dir():
+            raise ValueError(f"{what} {path} is a folder, not a file")
+        if not path.is_file():
+            raise ValueError(f"{what} {path} is not a file" if path.exists() else f"{what} {path} does not exist")
+        with open(path, "rb"):
+            pass
+    except OSError as exc:  # no read permission, or an unreadable folder above it
+        raise ValueError(f"{what} {path} cannot be read ({exc.strerror or one_line(exc)})") from None
     return path
 
 
-def load_tensors(source: str | Path | bytes, name: str | None = None) -> Any:
+def read_bytes(path: str | Path, what: str) -> bytes:
+    """The content of a model file, refused unread when it is over ``MAX_FILE_BYTES``."""
+    path = existing_file(path, what)
+    try:
+        size = path.stat().st_size
+        if size > MAX_FILE_BYTES:
+            raise ValueError(
+                f"{what} {path} is {size_text(size)}, over masp's limit of {size_text(MAX_FILE_BYTES)} for a model file"
+            )
+        return path.read_bytes()
+    except OSError as exc:
+        raise ValueError(f"{what} {path} cannot be read ({exc.strerror or one_line(exc)})") from None
+
+
+def check_zip_sizes(
+    archive: zipfile.ZipFile, name: str, entry_limit: int = MAX_ZIP_ENTRY_BYTES, total_limit: int = MAX_ZIP_BYTES
+) -> None:
+    """Refuse a zip whose entries would inflate past the limits, from the sizes its directory declares
+    (Python's zipfile and torch's reader never inflate an entry past its declared size)."""
+    infos = archive.infolist()
+    for info in infos:
+        if info.file_size > entry_limit:
+            raise ValueError(
+                f"{name}: its entry {info.filename!r} inflates to {size_text(info.file_size)}, over masp's limit "
+                f"of {size_text(entry_limit)} per entry (the file is damaged or not one masp wrote)"
+            )
+    total = sum(info.file_size for info in infos)
+    if total > total_limit:
+        raise ValueError(
+            f"{name}: its entries inflate to {size_text(total)} in all, over masp's limit of {size_text(total_limit)}"
+        )
+
+
+def check_network_size(source: str, networks: dict[str, list]) -> None:
+    """Refuse, before any is built, networks (name -> layer widths from input to output) with more than
+    ``validation.LAYERS`` hidden layers or more than ``MAX_NETWORK_BYTES`` of float32 parameters in all."""
+    for name, widths in networks.items():
+        if len(widths) - 2 > LAYERS.value:
+            raise ValueError(
+                f"{source}: its {name} has {len(widths) - 2} hidden layers, over masp's limit of {LAYERS.value}"
+            )
+        if not all(is_int(w) and w >= 1 for w in widths):
+            raise ValueError(f"{source}: its {name} layer widths must be integers >= 1, got {reprlib.repr(widths)}")
+    n_params = sum((int(a) + 1) * int(b) for widths in networks.values() for a, b in itertools.pairwise(widths))
+    if 4 * n_params > MAX_NETWORK_BYTES:
+        raise ValueError(
+            f"{source}: its spec asks for networks of {n_params:,} parameters ({size_text(4 * n_params)}), over "
+            f"masp's limit of {size_text(MAX_NETWORK_BYTES)} (the file is damaged or not one masp wrote)"
+        )
+
+
+def _is_sb3_zip(archive: zipfile.ZipFile) -> bool:
+    names = set(archive.namelist())
+    return "data" in names and "policy.pth" in names
+
+
+def _refused_object(message: str) -> str:
+    """What torch's weights-only loader refused, from its message: a global's name or a class."""
+    found = re.search(r"Unsupported global: GLOBAL (\S+)|but got (<class '[^']+'>)", message)
+    return next(group for group in found.groups() if group) if found else "objects other than tensors"
+
+
+def _pickle_globals(data: bytes) -> list[str] | None:
+    """The globals (classes, functions) a pickle names, read from its opcodes without executing any (the
+    names are followed through the memo as far as messages need); None when ``data`` is no whole pickle."""
+    found, strings, memo = [], [], {}
+    try:
+        for opcode, arg, _ in pickletools.genops(io.BytesIO(data)):
+            if opcode.name in ("GLOBAL", "INST"):
+                found.append(arg.replace(" ", "."))
+            elif opcode.name == "STACK_GLOBAL":
+                found.append(".".join(map(str, strings[-2:])))
+            elif opcode.name == "MEMOIZE":
+                memo[len(memo)] = strings[-1] if strings else None
+            elif opcode.name in ("PUT", "BINPUT", "LONG_BINPUT"):
+                memo[arg] = strings[-1] if strings else None
+            elif opcode.name in ("GET", "BINGET", "LONG_BINGET"):
+                strings.append(memo.get(arg))
+            elif isinstance(arg, str):
+                strings.append(arg)
+    except (ValueError, EOFError, UnicodeDecodeError):  # pickletools' errors on what is not a pickle
+        return None
+    return sorted(set(found))
+
+
+def load_tensors(source: str | Path | bytes, name: str | None = None, what: str = "torch.save file") -> Any:
     """``torch.load`` of a file (or its bytes, then ``name`` names it) that may hold only tensors and
-    plain containers; anything else is refused unread."""
+    plain containers; anything else is refused unread. ``what``: the kind of file expected, for messages."""
     name = name or str(source)
     if not isinstance(source, bytes):
-        source = existing_file(source, "file").read_bytes()
+        source = read_bytes(source, what)
+    if zipfile.is_zipfile(io.BytesIO(source)):  # torch.save's format, or another zip given in its place
+        try:
+            with zipfile.ZipFile(io.BytesIO(source)) as archive:
+                check_zip_sizes(archive, name)
+                if _is_sb3_zip(archive):
+                    raise ValueError(f"{name} is a Stable-Baselines3 model, not a {what}; {_SB3_HINT}")
+        except (zipfile.BadZipFile, zlib.error, OSError, EOFError) as exc:
+            raise ValueError(f"{name}: corrupt or truncated ({one_line(exc)})") from None
     try:
-        return torch.load(io.BytesIO(source), map_location="cpu", weights_only=True)
+        with warnings.catch_warnings():  # torch warns of a pickle protocol it did not write, then refuses it
+            warnings.filterwarnings("ignore", "Detected pickle protocol", UserWarning)
+            return torch.load(io.BytesIO(source), map_location="cpu", weights_only=True)
     except pickle.UnpicklingError as exc:
-        if "Unsupported global" not in str(exc):  # an opcode torch does not expect: not a torch file
-            raise ValueError(f"{name}: corrupt or truncated (not a torch file torch.load can read)") from None
+        if "Unsupported operand" not in str(exc):  # the pickle was read up to an object torch does not allow
+            raise PickledObjectsError(
+                f"{name} holds pickled objects other than tensors and plain containers, which masp will not "
+                f"load ({_refused_object(str(exc))}): unpickling them could run code"
+            ) from None
+        names = _pickle_globals(source)  # an opcode torch.save never writes: a plain pickle, or not a pickle
+        if names is None:
+            raise ValueError(f"{name}: corrupt or truncated (not a {what} torch.load can read)") from None
         raise PickledObjectsError(
-            f"{name} holds pickled objects other than tensors and plain containers; masp "
-            "does not unpickle them, since loading them could run code"
+            f"{name} is a plain pickle, not a {what}: it holds pickled objects, which masp will not load"
+            f"{' (' + ', '.join(names[:3]) + ')' if names else ''}: unpickling them could run code"
         ) from None
     except (EOFError, RuntimeError, OSError, ValueError, TypeError, IndexError) as exc:
         raise ValueError(f"{name}: corrupt or truncated ({one_line(exc)})") from None
@@ -94,6 +231,8 @@ def load_arrays(path: str | Path, keys: tuple[str, ...], what: str) -> dict[str,
     path = existing_file(path, what)
     try:
         with np.load(path, allow_pickle=False) as data:
+            if isinstance(data, np.lib.npyio.NpzFile):
+                check_zip_sizes(data.zip, str(path), MAX_ARRAYS_BYTES, MAX_ARRAYS_BYTES)
             return {k: data[k] for k in keys}
     except ValueError as exc:
         if "allow_pickle" in str(exc):
@@ -119,22 +258,29 @@ def load_ppo(
     must have the file's sizes. Without them the model gets a Box of the file's shape and dtype with
     infinite bounds, which is all that acting with a Discrete policy reads.
     """
-    path = existing_file(path, "checkpoint")
+    content = read_bytes(path, "checkpoint")
+    path = Path(path)
     try:
-        with zipfile.ZipFile(path) as archive:
+        with zipfile.ZipFile(io.BytesIO(content)) as archive:
+            check_zip_sizes(archive, str(path))  # before any entry is inflated
             names = set(archive.namelist())
             if "data" not in names:
-                raise ValueError(f"{path}: not an SB3 checkpoint (no `data` entry in the zip)")
+                torch_file = any(n.endswith("/data.pkl") for n in names)
+                raise ValueError(
+                    f"{path} is a torch.save file, not a Stable-Baselines3 model; {_TORCH_HINT}"
+                    if torch_file
+                    else f"{path}: not an SB3 checkpoint (no `data` entry in the zip)"
+                )
             data = json.loads(archive.read("data").decode())
+            if not isinstance(data, dict):
+                raise ValueError(f"{path}: not an SB3 checkpoint (its `data` is not a JSON object)")
             missing = [f"{n}.pth" for n in _PPO_STATE_DICTS if f"{n}.pth" not in names]
             if missing:
                 raise ValueError(f"{path}: not an SB3 PPO checkpoint (no {', '.join(missing)} in the zip)")
+            data = _plain_ppo_data(data, path, observation_space, action_space)  # sizes checked: then the weights
             params = {n: load_tensors(archive.read(f"{n}.pth"), f"{path}:{n}.pth") for n in _PPO_STATE_DICTS}
     except (zipfile.BadZipFile, zlib.error, EOFError, OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise ValueError(f"{path}: not a readable SB3 checkpoint ({one_line(exc)})") from None
-    if not isinstance(data, dict):
-        raise ValueError(f"{path}: not an SB3 checkpoint (its `data` is not a JSON object)")
-    data = _plain_ppo_data(data, path, observation_space, action_space)
     return _build_ppo(data, params, path)
 
 
@@ -148,16 +294,36 @@ def _plain_ppo_data(data: dict, path: Path, observation_space, action_space) -> 
     for key in _REBUILT_AS_NONE:
         plain[key] = None
     plain["clip_range"] = 0.2  # SB3's default; masp's training stages set their own
-    plain["policy_kwargs"] = _policy_kwargs(data.get("policy_kwargs", {}), path)
-    plain["observation_space"] = _observation_space(data.get("observation_space"), path, observation_space)
-    plain["action_space"] = _action_space(data.get("action_space"), path, action_space)
     unknown = sorted(k for k, v in data.items() if _serialized(v) and k not in _REBUILT)
     if unknown:
         raise ValueError(
             f"{path}: holds pickled entries masp does not rebuild ({', '.join(unknown)}); "
             "masp does not unpickle them, since loading them could run code"
         )
+    plain["policy_kwargs"] = _policy_kwargs(data.get("policy_kwargs", {}), path)
+    plain["action_space"] = _action_space(data.get("action_space"), path, action_space)
+    _check_ppo_size(
+        plain["policy_kwargs"], _stored_shape(data.get("observation_space"), path), plain["action_space"], path
+    )
+    plain["observation_space"] = _observation_space(data.get("observation_space"), path, observation_space)
     return plain
+
+
+def _check_ppo_size(kwargs: dict, obs_shape: tuple[int, ...], action_space, path: Path) -> None:
+    """The policy and value networks a file describes, bounded before any is built (SB3's MlpPolicy: an
+    MLP per head over the flattened observation, then the action logits and the value)."""
+    arch = kwargs.get("net_arch", {"pi": [64, 64], "vf": [64, 64]})  # SB3's default for PPO
+    heads = arch if isinstance(arch, dict) else {"pi": arch, "vf": arch}
+    if not (isinstance(heads.get("pi", []), list) and isinstance(heads.get("vf", []), list)):
+        raise ValueError(f"{path}: policy_kwargs.net_arch must be a list of widths or pi/vf lists, got {arch!r}")
+    n_inputs = int(np.prod(obs_shape, dtype=object))  # Python ints: a crafted shape cannot overflow
+    check_network_size(
+        str(path),
+        {
+            "policy network": [n_inputs, *heads.get("pi", []), int(action_space.n)],
+            "value network": [n_inputs, *heads.get("vf", []), 1],
+        },
+    )
 
 
 def _policy_kwargs(stored: Any, path: Path) -> dict:
@@ -180,14 +346,21 @@ def _stored_type(stored: Any) -> str:
     return stored.get(":type:", "?") if isinstance(stored, dict) else type(stored).__name__
 
 
-def _observation_space(stored: Any, path: Path, given: gymnasium.spaces.Box | None) -> gymnasium.spaces.Box:
+def _stored_shape(stored: Any, path: Path) -> tuple[int, ...]:
     if _stored_type(stored) != str(gymnasium.spaces.Box) or not isinstance(stored.get("_shape"), list):
         raise ValueError(
             f"{path}: observation space {_stored_type(stored)} is not a Box (masp loads Box observations only)"
         )
+    if not all(is_int(n) and n >= 1 for n in stored["_shape"]):
+        raise ValueError(f"{path}: its observation shape must be integers >= 1, got {stored['_shape']!r}")
+    return tuple(stored["_shape"])
+
+
+def _observation_space(stored: Any, path: Path, given: gymnasium.spaces.Box | None) -> gymnasium.spaces.Box:
+    shape = _stored_shape(stored, path)
     if stored.get("dtype") not in ("float32", "float64"):
         raise ValueError(f"{path}: observations of dtype {stored.get('dtype')!r} (masp loads float32 or float64)")
-    shape, dtype = tuple(stored["_shape"]), np.dtype(stored["dtype"])
+    dtype = np.dtype(stored["dtype"])
     if given is None:
         return gymnasium.spaces.Box(-np.inf, np.inf, shape, dtype)
     if given.shape != shape:
@@ -241,8 +414,8 @@ def main(argv: list[str] | None = None) -> int:
     sub = parser.add_subparsers(dest="command", required=True)
     convert = sub.add_parser(
         "convert-mappo",
-        help="rewrite a trusted MAPPO checkpoint of an older masp "
-        "(this unpickles it) as one masp loads without unpickling",
+        help="rewrite a MAPPO checkpoint of an older masp as one masp loads without unpickling (its numpy "
+        "arrays are rebuilt; any other pickled object is refused unread)",
     )
     convert.add_argument("old")
     convert.add_argument("new")

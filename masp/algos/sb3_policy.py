@@ -43,7 +43,13 @@ class LearnedPolicy:
         return cls(load_ppo(path), deterministic, str(path))
 
     def reset(self, env, seed: int | None = None) -> None:
-        """``env``: a ShuttleParallelEnv (or ShuttleGymEnv); its spaces must match the model's."""
+        """``env``: a one-shuttle ShuttleParallelEnv (or a ShuttleGymEnv); its spaces must match the model's."""
+        n_agents = len(env.possible_agents) if hasattr(env, "possible_agents") else 1
+        if n_agents != 1:  # the model sees one shuttle's observation: it would drive each shuttle as if alone
+            raise ValueError(
+                f"{self.source} is a one-shuttle SB3 model, but this env has {n_agents} shuttles; "
+                "ippo:PATH applies one SB3 policy to every shuttle"
+            )
         agent = env.possible_agents[0] if hasattr(env, "possible_agents") else None
         obs_space = env.observation_space(agent) if agent is not None else env.observation_space
         act_space = env.action_space(agent) if agent is not None else env.action_space

@@ -9,6 +9,7 @@ string ``"policy:runs/x/ppo_final.zip"``.
 
 from __future__ import annotations
 
+import difflib
 import functools
 import math
 from collections.abc import Callable
@@ -46,11 +47,17 @@ class MethodSpec:
             raise ValueError(f"method {text!r} has an empty label before '='")
         name, has_arg, arg = rest.partition(":")
         if name not in ONLINE and name not in OFFLINE:
-            raise ValueError(f"unknown method {name!r} in {text!r}; available: {', '.join(available_methods())}")
+            close = difflib.get_close_matches(name, available_methods(), n=1)
+            guess = f"; did you mean {close[0]!r}?" if close else ""
+            raise ValueError(
+                f"unknown method {name!r} in {text!r}{guess} (available: {', '.join(available_methods())})"
+            )
         if has_arg and name not in TAKES_PATH:
             raise ValueError(f"method {name!r} takes no argument, got {text!r}")
         if name in TAKES_PATH and not arg:
             raise ValueError(f"method {name!r} needs a model path: {name}:{TAKES_PATH[name]}")
+        if arg.startswith(PRETRAINED):  # a shipped model's name is checked now, before any model is loaded
+            pretrained_model(arg.removeprefix(PRETRAINED), name)
         return MethodSpec(name, {"path": arg} if arg else {}, label)
 
 

@@ -15,12 +15,31 @@ from typing import Any
 import numpy as np
 import torch
 
+from masp import validation
 from masp.outputs import atomic_write
+
+try:
+    from numpy._core import multiarray as _multiarray
+except ImportError:  # numpy 1
+    from numpy.core import multiarray as _multiarray
 
 from ..checkpoints import CONVERT_HINT, PickledObjectsError, existing_file, load_tensors, one_line
 from .vec_env import EnvSpec
 
 CHECKPOINT_FORMAT, CHECKPOINT_VERSION = "masp-mappo", 2
+# What a version 1 checkpoint pickled besides tensors: numpy arrays and scalars (its rollout's last
+# observations, its counters). These rebuild numbers from bytes and run nothing else; any other object
+# (the ``object`` dtype included) is refused by torch's weights-only loader.
+_LEGACY_GLOBALS = [
+    np.ndarray,
+    np.dtype,
+    *(type(np.dtype(code)) for code in "?bBhHiIlLqQefdgFDG"),
+    *(
+        (getattr(_multiarray, name), f"{module}.{name}")  # the name numpy 1 or numpy 2 pickled them under
+        for module in ("numpy.core.multiarray", "numpy._core.multiarray")
+        for name in ("_reconstruct", "scalar")
+    ),
+]
 CHECKPOINT_KEYS = (
     "config",
     "spec",
@@ -55,16 +74,15 @@ def write_checkpoint(path: str | Path, checkpoint: dict) -> None:
 def read_checkpoint(path: str | Path) -> dict:
     """A checkpoint ``MAPPO.save`` wrote, read without unpickling; config and records decoded."""
     try:
-        checkpoint = load_tensors(existing_file(path, "checkpoint"))
+        checkpoint = load_tensors(path, what="MAPPO checkpoint")
     except PickledObjectsError as err:
         raise ValueError(
-            f"{err}. A MAPPO checkpoint of an older masp holds such objects: if you trust the "
-            f"file, convert it with {CONVERT_HINT}"
+            f"{err}. A MAPPO checkpoint of an older masp holds numpy arrays: "
+            f"convert it with {CONVERT_HINT} (which refuses any other object unread)"
         ) from None
     if not isinstance(checkpoint, dict) or "format" not in checkpoint:
         raise ValueError(
-            f"{path}: not a MAPPO checkpoint of this masp (if it is an older masp's and you "
-            f"trust it, convert it with {CONVERT_HINT})"
+            f"{path}: not a MAPPO checkpoint of this masp (if it is an older masp's, convert it with {CONVERT_HINT})"
         )
     if checkpoint["format"] != CHECKPOINT_FORMAT or checkpoint.get("version") != CHECKPOINT_VERSION:
         raise ValueError(
@@ -85,23 +103,31 @@ def read_checkpoint(path: str | Path) -> dict:
 
 def checkpoint_spec(checkpoint: dict, path: str | Path) -> EnvSpec:
     try:
-        return EnvSpec(**{**checkpoint["spec"], "agents": tuple(checkpoint["spec"]["agents"])})
+        spec = EnvSpec(**{**checkpoint["spec"], "agents": tuple(checkpoint["spec"]["agents"])})
     except (TypeError, KeyError) as err:
         raise ValueError(f"checkpoint {path} is damaged ({one_line(err)})") from None
+    for name, minimum in (("obs_dim", 1), ("n_actions", 1), ("state_dim", 0)):
+        validation.integer(f"checkpoint {path}: spec.{name}", getattr(spec, name), minimum)
+    return spec
 
 
 def convert_legacy_checkpoint(old: str | Path, new: str | Path) -> None:
-    """Rewrite a checkpoint of an older masp (format version 1) as this version's. This unpickles
-    ``old``, which runs any code stored in it: convert only files you trust. Its env snapshots are
-    dropped (a resume restarts episodes), and its update records are read back from the
-    ``mappo_curves.csv`` beside it, where there is one."""
+    """Rewrite a checkpoint of an older masp (format version 1) as this version's. Its numpy arrays and
+    scalars are rebuilt; anything else it pickled is refused unread (no code in the file runs), and its
+    cloudpickled env snapshots are dropped undecoded (a resume restarts episodes). Its update records are
+    read back from the ``mappo_curves.csv`` beside it, where there is one."""
     old = existing_file(old, "checkpoint")
-    try:
-        legacy = torch.load(old, map_location="cpu", weights_only=False)
-    except Exception as err:  # any unpickling failure: the file is not what it claims
-        raise ValueError(f"{old}: not a readable torch checkpoint ({one_line(err)})") from None
-    if not isinstance(legacy, dict) or "format" in legacy:
+    with torch.serialization.safe_globals(_LEGACY_GLOBALS):
+        try:
+            legacy = load_tensors(old, what="MAPPO checkpoint")
+        except PickledObjectsError as err:
+            raise ValueError(
+                f"{err}; a MAPPO checkpoint of an older masp holds only tensors and numpy arrays"
+            ) from None
+    if not isinstance(legacy, dict):
         raise ValueError(f"{old}: not a legacy (version 1) MAPPO checkpoint")
+    if "format" in legacy:
+        raise ValueError(f"{old}: already a checkpoint of format {legacy['format']!r}, nothing to convert")
     missing = [k for k in CHECKPOINT_KEYS if k != "history" and k not in legacy]
     if missing:
         raise ValueError(f"{old}: not a MAPPO checkpoint (no {', '.join(missing)})")

@@ -12,7 +12,7 @@ import torch
 
 from masp.envs.episode import Policy, Step, play_episode
 
-from ..checkpoints import one_line
+from ..checkpoints import check_network_size, one_line
 from .checkpoint import checkpoint_spec, read_checkpoint
 from .config import MAPPOConfig
 from .networks import Actor
@@ -54,6 +54,7 @@ class MAPPOPolicy:
             raise ValueError(f"checkpoint {path} is damaged ({one_line(err)})") from None
         spec = checkpoint_spec(checkpoint, path)
         in_dim = spec.obs_dim + (spec.n_agents if config.actor_agent_id else 0)
+        check_network_size(f"checkpoint {path}", {"actor": [in_dim, *config.hidden_sizes, spec.n_actions]})
         actor = Actor(in_dim, spec.n_actions, config.hidden_sizes, config.activation)
         try:
             actor.load_state_dict(checkpoint["actor"])

@@ -19,7 +19,7 @@ from torch import nn
 
 from masp.outputs import atomic_write
 
-from ..checkpoints import load_tensors, one_line
+from ..checkpoints import check_network_size, load_tensors, one_line
 
 POLICY_FILE = "masp_policy.pt"
 POLICY_FORMAT, POLICY_VERSION = "masp-rllib-policy", 1
@@ -59,13 +59,18 @@ def policy_file(path: str | Path) -> Path:
 def read_policy(path: str | Path) -> tuple[nn.Sequential, dict]:
     """The actor and header of a policy file, read without unpickling."""
     path = policy_file(path)
-    blob = load_tensors(path)
+    blob = load_tensors(path, what="masp RLlib policy file")
     if not isinstance(blob, dict) or blob.get("format") != POLICY_FORMAT:
         raise ValueError(f"{path}: not an RLlib policy file of masp")
     if blob.get("version") != POLICY_VERSION:
         raise ValueError(f"{path}: version {blob.get('version')!r}; this code reads version {POLICY_VERSION}")
     try:
         header = json.loads(blob["header"])
+        layers = [header["obs_dim"], *header["hidden_sizes"], header["n_actions"]]
+    except (KeyError, TypeError, ValueError) as err:
+        raise ValueError(f"policy file {path} is damaged ({one_line(err)})") from None
+    check_network_size(f"policy file {path}", {"actor": layers})  # before the layers are allocated
+    try:
         actor = mlp(header["obs_dim"], header["n_actions"], tuple(header["hidden_sizes"]), header["activation"])
         actor.load_state_dict(blob["actor"])
     except (KeyError, TypeError, ValueError, RuntimeError) as err:
