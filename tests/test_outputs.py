@@ -235,3 +235,48 @@ def test_a_folder_that_cannot_be_written_is_refused(tmp_path, monkeypatch):
         check_output_folder(locked / "sub" / "out")
     with pytest.raises(ValueError, match="is not writable"):
         check_output_file(locked / "episode.gif", (".gif",))
+
+
+# -- checkpoints are written atomically ----------------------------------------------------------------
+
+
+def half_a_save_then_killed(obj, file) -> None:
+    with open(file, "wb") as handle:
+        handle.write(b"half a checkpoint")
+    raise KeyboardInterrupt
+
+
+@pytest.mark.parametrize("which", ["mappo", "rllib"])
+def test_a_checkpoint_interrupted_while_saved_leaves_the_previous_one_whole(tmp_path, monkeypatch, which):
+    torch = pytest.importorskip("torch")
+    from masp.algos.mappo.checkpoint import write_checkpoint
+    from masp.algos.rllib.policy import POLICY_FILE, write_policy
+
+    def save():
+        if which == "mappo":
+            write_checkpoint(tmp_path / "last.pt", {"config": {}, "history": []})
+        else:
+            write_policy(tmp_path, {"0.weight": torch.zeros(1)}, {"obs_dim": 1})
+
+    save()
+    path = tmp_path / ("last.pt" if which == "mappo" else POLICY_FILE)
+    before = path.read_bytes()
+    monkeypatch.setattr(torch, "save", half_a_save_then_killed)
+    with pytest.raises(KeyboardInterrupt):
+        save()
+    assert path.read_bytes() == before
+    assert [p.name for p in tmp_path.iterdir()] == [path.name]
+
+
+def test_an_sb3_model_saves_through_atomic_write_to_exactly_the_named_file(tmp_path):
+    pytest.importorskip("stable_baselines3")
+    from stable_baselines3 import PPO
+
+    from masp.algos.checkpoints import load_ppo
+    from masp.envs.gym import ShuttleGymEnv
+
+    model = PPO("MlpPolicy", ShuttleGymEnv(), n_steps=64, batch_size=64, device="cpu")
+    path = atomic_write(tmp_path / "stage_0_ppo.zip", model.save)
+    assert [p.name for p in tmp_path.iterdir()] == ["stage_0_ppo.zip"]  # SB3 added no second .zip
+    loaded = load_ppo(path).policy.state_dict()
+    assert all((loaded[name] == weights).all() for name, weights in model.policy.state_dict().items())
