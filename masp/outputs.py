@@ -59,7 +59,7 @@ def check_output_file(out: str | Path, suffixes: Sequence[str], what: str = "fil
     out = Path(out)
     if out.is_dir():
         raise ValueError(f"{flag} {out} is a folder; name the {what} to write")
-    if out.suffix.lower() not in suffixes:
+    if out.suffix not in suffixes:  # in these letters: a reader may add its own suffix to another spelling
         endings = " or ".join(repr(s) if s else "no suffix" for s in suffixes)
         raise ValueError(f"{flag} must be a {what} ending in {endings}, got {str(out)!r}")
     check_output_folder(out.parent)

@@ -233,6 +233,7 @@ def test_train_force_replaces_the_run_dir_and_a_resume_continues_in_its_own(tmp_
     [
         ("a_folder", "a_folder is a folder; name the demonstration file to write"),
         ("human.json", "--out must be a demonstration file ending in '.npz' or no suffix, got"),
+        ("human.NPZ", "--out must be a demonstration file ending in '.npz' or no suffix, got"),  # not human.NPZ.npz
         ("a_file/human.npz", "a_file is a file"),
     ],
 )

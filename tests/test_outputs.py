@@ -221,7 +221,7 @@ def test_output_files_are_checked_for_what_they_name(tmp_path):
         check_output_file(tmp_path / "episode.png", (".gif",), what="GIF file")
     with pytest.raises(ValueError, match=r"a_file is a file$"):
         check_output_file(tmp_path / "a_file" / "episode.gif", (".gif",), what="GIF file")
-    assert check_output_file(tmp_path / "new" / "Episode.GIF", (".gif",)) == tmp_path / "new" / "Episode.GIF"
+    assert check_output_file(tmp_path / "new" / "episode.gif", (".gif",)) == tmp_path / "new" / "episode.gif"
 
 
 def test_a_folder_that_cannot_be_written_is_refused(tmp_path, monkeypatch):
