@@ -58,17 +58,19 @@ CHECKER_TESTS = [
 ]
 TESTS_BY_MODULE = {
     "masp/eval/stats.py": ["tests/test_stats_mutants.py"],
-    "masp/outputs.py": ["tests/test_outputs_mutants.py"],
+    "masp/outputs.py": ["tests/test_outputs.py"],
     "masp/algos/darp/check.py": ["tests/test_darp_inputs.py", *CHECKER_TESTS, "tests/test_darp_check_mutants.py"],
     "masp/algos/checkpoints.py": ["tests/test_checkpoints_mutants.py"],
     "masp/envs/shuttle/dynamics.py": [*ENV_TESTS, "tests/test_dynamics_mutants.py"],
-    "masp/envs/shuttle/reward.py": ENV_TESTS,
+    "masp/envs/shuttle/reward.py": [*ENV_TESTS, "tests/test_reward_mutants.py"],
     "masp/envs/shuttle/observation.py": ENV_TESTS,
     "masp/algos/mappo/trainer.py": ["tests/test_ppo_loss.py"],
     "masp/algos/darp/exact.py": ["tests/test_darp_exact.py"],
     "masp/algos/baselines.py": ["tests/test_baselines.py"],
     "masp/algos/anticipation.py": ["tests/test_lookahead.py"],
 }
+# functions left out of a module's score: drawing, whose mutants change only how a figure looks
+NOT_SCORED = {"masp/outputs.py": ("_plot_curves", "_shade_phases")}
 # modules whose tests import torch, which is not fork-safe: their mutants run in mutmut's fork server
 FORKSERVER = {"masp/algos/checkpoints.py", "masp/algos/mappo/trainer.py"}
 # status names as mutmut's results give them -> the columns of the score table
@@ -151,12 +153,22 @@ def mutated_lines(diff: str) -> str:
     return "\n".join(added)
 
 
+def function_of(mutant: str) -> str:
+    """The function a mutant's name points to: ``masp.outputs.x__plot_curves__mutmut_3`` -> ``_plot_curves``
+    (a method's name is ``xǁClassǁmethod__mutmut_N``)."""
+    qualified = mutant.rsplit(".", 1)[-1].split("__mutmut_")[0]
+    return qualified.split("ǁ")[-1] if "ǁ" in qualified else qualified.removeprefix("x_")
+
+
 def score(module: str, scratch: Path) -> dict:
     """Counts of the module's mutants by status and the survivors' diffs, from mutmut's meta file."""
     from mutmut.stats import status_by_exit_code
 
     meta = json.loads((scratch / "mutants" / (module + ".meta")).read_text())
     statuses = {name: status_by_exit_code[code] for name, code in meta["exit_code_by_key"].items()}
+    unscored = [name for name in statuses if function_of(name) in NOT_SCORED.get(module, ())]
+    for name in unscored:
+        del statuses[name]
     argued = equivalents()
     survivors, equivalent = [], []
     for name in sorted(n for n, s in statuses.items() if s == "survived"):
@@ -177,6 +189,7 @@ def score(module: str, scratch: Path) -> dict:
             ["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, text=True, capture_output=True
         ).stdout.strip(),
         "tests": TESTS_BY_MODULE[module],
+        "not_scored": {"functions": list(NOT_SCORED.get(module, ())), "mutants": len(unscored)},
         "total": total,
         "killed": counts["killed"],
         "survived": len(survivors),

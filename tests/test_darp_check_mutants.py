@@ -168,3 +168,15 @@ def test_assignment_errors_say_exactly_what_is_wrong(tmp_path, routes, message):
 def test_schedule_is_a_float_array_of_the_path(tmp_path):
     begin = route_schedule(late(tmp_path), [0, 1, 3, 5])
     assert isinstance(begin, np.ndarray) and begin.shape == (4,)
+
+
+def test_a_limit_holds_with_its_tolerance(tmp_path):
+    """Each limit is checked with EPS (1e-6) of slack for rounding: a value at limit + EPS is accepted."""
+    eps = 1e-6
+    routes = [[1, 3], [2, 4]]
+    assert check_routes(late(tmp_path, duration=93 - eps), routes) == pytest.approx(16)  # vehicle 0: 10 -> 103
+    inst = late(tmp_path)
+    assert check_routes(dataclasses.replace(inst, max_ride_time=1 - eps), routes) == pytest.approx(16)  # rides of 1
+    tw_end = inst.tw_end.copy()
+    tw_end[4] = 7 - eps  # node 4 is served at 7
+    assert check_routes(dataclasses.replace(inst, tw_end=tw_end), routes) == pytest.approx(16)

@@ -4,6 +4,7 @@ changed operator, bound or count in masp/eval/stats.py fails a test (docs/mutati
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
 import pandas as pd
@@ -40,7 +41,13 @@ def row(method, episode, wait, served=2, requests=2, **extra):
 
 
 def test_frame_makes_numbers_of_text_and_flags_of_ended_early():
-    df = frame([row("a", 0, "3.5", ended_early=0, released="2"), row("a", 1, "broken", ended_early=1, released=2)])
+    df = frame(
+        [
+            row("a", 0, "3.5", ended_early=0, released="2", distance="7"),
+            row("a", 1, "broken", ended_early=1, released=2, distance=8),
+        ]
+    )
+    assert df["distance"].tolist() == [7, 8]
     assert df["mean_wait"].tolist()[0] == 3.5 and math.isnan(df["mean_wait"].tolist()[1])
     assert df["released"].tolist() == [2, 2] and df["released"].dtype.kind in "if"
     assert df["ended_early"].tolist() == [False, True] and df["ended_early"].dtype == bool
@@ -81,6 +88,12 @@ def test_describe_of_one_value_has_no_spread():
     }
 
 
+def test_describe_of_two_values_has_their_spread():
+    out = describe(np.array([1.0, 3.0]))
+    half = scipy.stats.t.ppf(0.975, 1) * math.sqrt(2) / math.sqrt(2)
+    assert out["std"] == pytest.approx(math.sqrt(2)) and out["ci95"] == pytest.approx([2.0 - half, 2.0 + half])
+
+
 def test_describe_gives_the_t_interval_of_the_mean():
     values = np.array([1.0, 2.0, 6.0, np.nan])
     out = describe(values)
@@ -99,11 +112,10 @@ def test_summarize_counts_every_kind_of_episode_apart():
         row("a", 2, 100.0, ended_early=True, requests=3, served=1),
         row("a", 3, math.nan, requests=0, served=0),
         row("a", 4, math.nan, served=0, status="no solution (time limit)"),
-        row("b", 0, 1.0),
     ]
-    out = summarize(frame(rows), metrics=("mean_wait", "missing_metric"))
+    out = summarize(frame([row("b", 0, 1.0), *rows]), metrics=("mean_wait", "missing_metric"))
     a = out["a"]
-    assert list(out) == ["a", "b"] and "missing_metric" not in a
+    assert list(out) == ["b", "a"] and "missing_metric" not in a  # in the order the methods were evaluated
     # only the complete episodes with requests enter the statistics: 2, 4 and the unsolved NaN
     assert a["mean_wait"]["n"] == 2 and a["mean_wait"]["mean"] == 3.0
     assert (a["requests"], a["served"], a["unserved"]) == (2 + 2 + 3 + 0 + 2, 2 + 1 + 1 + 0 + 0, 0 + 1 + 2 + 0 + 2)
@@ -116,6 +128,16 @@ def test_summarize_counts_every_kind_of_episode_apart():
     assert "missing_metric" not in a["ended_early"]
     assert "ended_early" not in out["b"]
     assert out["b"]["episodes_fully_served"] == 1 and out["b"]["served_rate"] == 1.0
+
+
+def test_a_metric_no_episode_measured_has_empty_statistics():
+    # decision times are not among the columns frame() converts: a method that took no decision has None
+    rows = [row("a", e, 1.0, decision_ms=None, ended_early=e == 1) for e in range(3)]
+    rows += [row("b", e, 2.0, decision_ms=None) for e in range(3)]
+    out = summarize(frame(rows), metrics=("decision_ms",))
+    assert out["a"]["decision_ms"]["n"] == 0 and out["a"]["ended_early"]["decision_ms"]["n"] == 0
+    versus = compare(frame(rows), "b", metrics=("decision_ms",))["a"]["decision_ms"]
+    assert versus["episodes"] == 0 and versus["pct_diff"]["n"] == 0 and math.isnan(versus["diff_ci95"][0])
 
 
 def test_summarize_of_episodes_without_requests_has_no_rate():
@@ -137,7 +159,10 @@ def test_paired_differences_pair_by_episode_and_only_same_passengers():
         row("b", 3, 0.0, released=2),  # a zero baseline has no relative difference
         row("b", 4, 1.0, released=2),
     ]
-    pairs = paired_differences(frame(rows), "m", "b", "mean_wait")
+    rows += [row("b", 9, 1.0, released=2), row("m", 8, 1.0, released=2)]  # episodes one method alone played
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # pairing by episode, not by row order, warns of nothing
+        pairs = paired_differences(frame(rows), "m", "b", "mean_wait")
     assert pairs.index.tolist() == [0, 1, 3]
     assert pairs["method"].tolist() == [3.0, 5.0, 2.0] and pairs["baseline"].tolist() == [2.0, 4.0, 0.0]
     assert pairs["pct_diff"].tolist()[:2] == pytest.approx([0.5, 0.25]) and math.isnan(pairs["pct_diff"].tolist()[2])

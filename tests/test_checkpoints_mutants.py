@@ -1,0 +1,363 @@
+"""masp/algos/checkpoints.py's safe loaders on small files made here, with every limit at its boundary and
+every refusal's whole message (docs/mutation.md); tests/test_safe_loading.py runs them on trained models."""
+
+from __future__ import annotations
+
+import collections
+import io
+import pickle
+import re
+import zipfile
+
+import gymnasium
+import numpy as np
+import pytest
+import torch
+
+from masp.algos import checkpoints
+from masp.algos.checkpoints import (
+    GIB,
+    MIB,
+    PickledObjectsError,
+    check_network_size,
+    check_zip_sizes,
+    existing_file,
+    load_arrays,
+    load_tensors,
+    one_line,
+    read_bytes,
+    size_text,
+)
+from masp.validation import LAYERS
+
+BOX = str(gymnasium.spaces.Box)
+DISCRETE = str(gymnasium.spaces.Discrete)
+
+
+def exactly(message: str) -> str:
+    return "^" + re.escape(message) + "$"
+
+
+def zip_of(path, entries: dict[str, bytes]):
+    with zipfile.ZipFile(path, "w") as archive:
+        for name, data in entries.items():
+            archive.writestr(name, data)
+    return path
+
+
+def test_one_line_joins_lines_and_cuts_long_messages():
+    assert one_line(ValueError("bad\n   value ")) == "ValueError: bad value"
+    assert one_line(OSError("x" * 400)) == "OSError: " + "x" * 291
+
+
+def test_sizes_read_in_mib_below_a_gib_and_in_gib_from_one():
+    assert size_text(GIB) == "1.0 GiB"
+    assert size_text(GIB - MIB) == "1023.0 MiB"
+    assert size_text(3 * MIB // 2) == "1.5 MiB"
+    assert size_text(5 * GIB // 2) == "2.5 GiB"
+
+
+def test_existing_file_says_why_a_path_is_not_one(tmp_path, monkeypatch):
+    (tmp_path / "folder").mkdir()
+    with pytest.raises(ValueError, match=exactly(f"model {tmp_path / 'folder'} is a folder, not a file")):
+        existing_file(tmp_path / "folder", "model")
+    with pytest.raises(ValueError, match=exactly(f"model {tmp_path / 'gone.pt'} does not exist")):
+        existing_file(tmp_path / "gone.pt", "model")
+    with pytest.raises(ValueError, match=exactly("model /dev/null is not a file")):
+        existing_file("/dev/null", "model")
+    path = tmp_path / "model.pt"
+    path.write_bytes(b"x")
+    assert existing_file(str(path), "model") == path
+
+    def refused(*args, **kwargs):
+        raise PermissionError(13, "Permission denied")
+
+    monkeypatch.setattr(checkpoints, "open", refused, raising=False)
+    with pytest.raises(ValueError, match=exactly(f"model {path} cannot be read (Permission denied)")):
+        existing_file(path, "model")
+
+
+def test_a_file_over_the_size_limit_is_refused_unread(tmp_path, monkeypatch):
+    monkeypatch.setattr(checkpoints, "MAX_FILE_BYTES", 2 * MIB)
+    path = tmp_path / "model.pt"
+    path.write_bytes(b"x" * (2 * MIB))
+    assert read_bytes(path, "model") == b"x" * (2 * MIB)  # at the limit: read
+    path.write_bytes(b"x" * (2 * MIB + 1))
+    with pytest.raises(
+        ValueError, match=exactly(f"model {path} is 2.0 MiB, over masp's limit of 2.0 MiB for a model file")
+    ):
+        read_bytes(path, "model")
+
+
+def test_zip_entries_are_bounded_one_by_one_and_in_all(tmp_path):
+    path = zip_of(tmp_path / "m.zip", {"a": b"x" * 100, "b": b"y" * 50})
+    with zipfile.ZipFile(path) as archive:
+        check_zip_sizes(archive, "m.zip", entry_limit=100, total_limit=150)  # both at their limit
+        with pytest.raises(ValueError) as entry:
+            check_zip_sizes(archive, "m.zip", entry_limit=99, total_limit=150)
+        with pytest.raises(ValueError) as total:
+            check_zip_sizes(archive, "m.zip", entry_limit=100, total_limit=149)
+    assert str(entry.value) == (
+        "m.zip: its entry 'a' inflates to 0.0 MiB, over masp's limit of 0.0 MiB per entry "
+        "(the file is damaged or not one masp wrote)"
+    )
+    assert str(total.value) == "m.zip: its entries inflate to 0.0 MiB in all, over masp's limit of 0.0 MiB"
+
+
+def test_network_sizes_are_counted_before_any_is_built(monkeypatch):
+    networks = {"policy network": [3, 4, 2]}  # (3 + 1) * 4 + (4 + 1) * 2 = 26 parameters, 104 bytes
+    monkeypatch.setattr(checkpoints, "MAX_NETWORK_BYTES", 104)
+    check_network_size("m.pt", networks)
+    monkeypatch.setattr(checkpoints, "MAX_NETWORK_BYTES", 103)
+    with pytest.raises(ValueError) as big:
+        check_network_size("m.pt", networks)
+    assert str(big.value) == (
+        "m.pt: its spec asks for networks of 26 parameters (0.0 MiB), over masp's limit of 0.0 MiB "
+        "(the file is damaged or not one masp wrote)"
+    )
+    monkeypatch.setattr(checkpoints, "MAX_NETWORK_BYTES", 2**40)
+    check_network_size("m.pt", {"policy network": [3, *[1] * LAYERS.value, 2]})  # as deep as allowed
+    deep = [3, *[1] * (LAYERS.value + 1), 2]
+    with pytest.raises(
+        ValueError,
+        match=exactly(f"m.pt: its critic has {LAYERS.value + 1} hidden layers, over masp's limit of {LAYERS.value}"),
+    ):
+        check_network_size("m.pt", {"critic": deep})
+    for widths in ([3, 0, 2], [3, 2.5, 2], [3, True, 2]):
+        with pytest.raises(ValueError, match=r"^m.pt: its actor layer widths must be integers >= 1, got \[3, "):
+            check_network_size("m.pt", {"actor": widths})
+    check_network_size("m.pt", {"actor": [np.int64(3), 1, 2]})  # numpy integers are integers
+
+
+def test_tensors_and_plain_containers_load(tmp_path):
+    path = tmp_path / "weights.pt"
+    torch.save({"w": torch.ones(2), "steps": [1, 2], "name": "x"}, path)
+    loaded = load_tensors(path)
+    assert torch.equal(loaded["w"], torch.ones(2)) and loaded["steps"] == [1, 2] and loaded["name"] == "x"
+    assert load_tensors(path.read_bytes(), name="given")["name"] == "x"
+
+
+def test_an_sb3_zip_is_named_for_what_it_is(tmp_path):
+    path = zip_of(tmp_path / "policy.zip", {"data": b"{}", "policy.pth": b""})
+    with pytest.raises(ValueError) as refused:
+        load_tensors(path, what="MAPPO checkpoint")
+    assert str(refused.value) == (
+        f"{path} is a Stable-Baselines3 model, not a MAPPO checkpoint; "
+        "to evaluate it, use policy:PATH (one shuttle) or ippo:PATH (every shuttle)"
+    )
+    only_data = zip_of(tmp_path / "other.zip", {"data": b"{}"})
+    with pytest.raises(ValueError, match=r"^\S+other.zip: corrupt or truncated \("):
+        load_tensors(only_data)  # a zip, but neither SB3's nor torch's
+
+
+def test_a_zip_entry_over_the_limit_is_refused_before_torch_reads_it(tmp_path, monkeypatch):
+    path = tmp_path / "weights.pt"
+    torch.save({"w": torch.zeros(1000)}, path)
+    monkeypatch.setattr(checkpoints, "MAX_ZIP_ENTRY_BYTES", 100)
+    monkeypatch.setattr(checkpoints.check_zip_sizes, "__defaults__", (100, checkpoints.MAX_ZIP_BYTES))
+    with pytest.raises(ValueError, match=r"inflates to 0\.0 MiB, over masp's limit of 0\.0 MiB per entry"):
+        load_tensors(path)
+
+
+class Payload:
+    def __reduce__(self):
+        return (print, ("ran",))
+
+
+def test_pickled_objects_are_refused_and_named(tmp_path, capsys):
+    path = tmp_path / "objects.pt"
+    torch.save({"ordered": collections.OrderedDict(a=1), "payload": Payload()}, path)
+    with pytest.raises(PickledObjectsError) as refused:
+        load_tensors(path, what="MAPPO checkpoint")
+    message = str(refused.value)
+    assert message.startswith(f"{path} holds pickled objects other than tensors and plain containers, which masp ")
+    assert message.endswith("load (print): unpickling them could run code")
+    assert capsys.readouterr().out == ""
+
+
+@pytest.mark.parametrize(("protocol", "builtins"), [(0, "__builtin__"), (4, "builtins")])
+def test_a_plain_pickle_is_called_one_and_its_globals_named(tmp_path, capsys, protocol, builtins):
+    path = tmp_path / f"plain{protocol}.pt"
+    path.write_bytes(pickle.dumps([collections.OrderedDict(), Payload(), Payload()], protocol=protocol))
+    with pytest.raises(PickledObjectsError) as refused:
+        load_tensors(path, what="MAPPO checkpoint")
+    assert str(refused.value) == (
+        f"{path} is a plain pickle, not a MAPPO checkpoint: it holds pickled objects, which masp will not "
+        f"load ({builtins}.print, collections.OrderedDict): unpickling them could run code"
+    )
+    assert capsys.readouterr().out == ""
+
+
+def test_bytes_that_are_no_pickle_are_corrupt(tmp_path):
+    path = tmp_path / "noise.pt"
+    path.write_bytes(b"\x80\x04\x95garbage that is not a pickle at all")
+    with pytest.raises(
+        ValueError, match=exactly(f"{path}: corrupt or truncated (not a checkpoint torch.load can read)")
+    ):
+        load_tensors(path, what="checkpoint")
+    truncated = tmp_path / "half.pt"
+    buffer = io.BytesIO()
+    torch.save({"w": torch.ones(3)}, buffer)
+    truncated.write_bytes(buffer.getvalue()[:100])
+    with pytest.raises(ValueError, match=r"^\S+half.pt: corrupt or truncated \("):
+        load_tensors(truncated)
+
+
+def test_refused_objects_are_named_from_torchs_message():
+    assert checkpoints._refused_object("Unsupported global: GLOBAL os.system was not an allowed global") == "os.system"
+    assert checkpoints._refused_object("Expected a tensor but got <class 'set'> instead") == "<class 'set'>"
+    assert checkpoints._refused_object("something else") == "objects other than tensors"
+
+
+def test_arrays_load_without_pickles(tmp_path):
+    path = tmp_path / "demos.npz"
+    np.savez(path, obs=np.arange(3), actions=np.ones(2))
+    loaded = load_arrays(path, ("obs",), "demonstrations")
+    assert list(loaded) == ["obs"] and loaded["obs"].tolist() == [0, 1, 2]
+    with pytest.raises(
+        ValueError,
+        match=exactly(f"{path}: corrupt or truncated demonstrations (KeyError: 'masks is not a file in the archive')"),
+    ):
+        load_arrays(path, ("masks",), "demonstrations")
+    objects = tmp_path / "objects.npz"
+    np.savez(objects, obs=np.array([{"a": 1}], dtype=object))
+    with pytest.raises(
+        PickledObjectsError, match=exactly(f"{objects}: holds pickled object arrays, which masp does not load")
+    ):
+        load_arrays(objects, ("obs",), "demonstrations")
+    noise = tmp_path / "noise.npz"
+    noise.write_bytes(b"PK\x03\x04 not really a zip")
+    with pytest.raises(ValueError, match=r"^\S+noise.npz: corrupt or truncated demonstrations \("):
+        load_arrays(noise, ("obs",), "demonstrations")
+
+
+def test_the_arrays_of_a_npz_are_bounded(tmp_path, monkeypatch):
+    path = tmp_path / "demos.npz"
+    np.savez(path, obs=np.zeros(1000))
+    monkeypatch.setattr(checkpoints, "MAX_ARRAYS_BYTES", 1000)
+    with pytest.raises(ValueError, match=r"demos.npz: its entry 'obs.npy' inflates to"):
+        load_arrays(path, ("obs",), "demonstrations")
+
+
+# -- the readable part of an SB3 zip ----------------------------------------------------------------
+
+
+def box(shape=(11,), dtype="float32"):
+    return {":type:": BOX, "_shape": list(shape), "dtype": dtype}
+
+
+def discrete(n=4, **extra):
+    return {":type:": DISCRETE, "n": n, **extra}
+
+
+def plain(data, observation_space=None, action_space=None):
+    return checkpoints._plain_ppo_data(data, "m.zip", observation_space, action_space)
+
+
+def test_pickled_entries_are_rebuilt_and_unknown_ones_refused():
+    data = {
+        "lr_schedule": {":serialized:": "gAR..."},
+        "clip_range": {":serialized:": "gAR..."},
+        "n_steps": 8,
+        "observation_space": box(),
+        "action_space": discrete(),
+        "policy_kwargs": {"net_arch": [8], ":serialized:": "x", "device": "cpu", "activation_fn": str(torch.nn.ReLU)},
+    }
+    rebuilt = plain(data)
+    assert rebuilt["lr_schedule"] is None and rebuilt["_last_obs"] is None and rebuilt["clip_range"] == 0.2
+    assert rebuilt["n_steps"] == 8
+    assert rebuilt["policy_kwargs"] == {"net_arch": [8], "activation_fn": torch.nn.ReLU}
+    assert rebuilt["observation_space"] == gymnasium.spaces.Box(-np.inf, np.inf, (11,), np.float32)
+    assert rebuilt["action_space"] == gymnasium.spaces.Discrete(4)
+    with pytest.raises(ValueError) as refused:
+        plain({**data, "env": {":serialized:": "x"}, "zz": {":serialized:": "y"}})
+    assert str(refused.value) == (
+        "m.zip: holds pickled entries masp does not rebuild (env, zz); masp does not unpickle them, since "
+        "loading them could run code"
+    )
+
+
+def test_policy_options_masp_cannot_build_are_refused():
+    with pytest.raises(ValueError, match=exactly("m.zip: policy_kwargs is not a mapping")):
+        checkpoints._policy_kwargs([1], "m.zip")
+    with pytest.raises(
+        ValueError, match=exactly("m.zip: policy option(s) a, ortho_init are not supported by masp's loader")
+    ):
+        checkpoints._policy_kwargs({"ortho_init": False, "a": 1, "net_arch": []}, "m.zip")
+    with pytest.raises(ValueError) as activation:
+        checkpoints._policy_kwargs({"activation_fn": "<class 'torch.nn.GELU'>"}, "m.zip")
+    assert str(activation.value) == (
+        "m.zip: unsupported activation \"<class 'torch.nn.GELU'>\" (masp loads "
+        "<class 'torch.nn.modules.activation.Tanh'>, <class 'torch.nn.modules.activation.ReLU'>)"
+    )
+    assert checkpoints._policy_kwargs({}, "m.zip") == {}
+
+
+def test_observation_spaces_are_boxes_of_the_envs_shape():
+    with pytest.raises(
+        ValueError, match=exactly("m.zip: observation space ? is not a Box (masp loads Box observations only)")
+    ):
+        checkpoints._stored_shape({"_shape": [3]}, "m.zip")
+    with pytest.raises(
+        ValueError, match=exactly("m.zip: observation space list is not a Box (masp loads Box observations only)")
+    ):
+        checkpoints._stored_shape([3], "m.zip")
+    with pytest.raises(ValueError, match=re.escape(f"m.zip: observation space {BOX} is not a Box")):
+        checkpoints._stored_shape({":type:": BOX, "_shape": "3"}, "m.zip")
+    with pytest.raises(ValueError, match=exactly("m.zip: its observation shape must be integers >= 1, got [3, 0]")):
+        checkpoints._stored_shape(box((3, 0)), "m.zip")
+    assert checkpoints._stored_shape(box((2, 1)), "m.zip") == (2, 1)
+    with pytest.raises(
+        ValueError, match=exactly("m.zip: observations of dtype 'int8' (masp loads float32 or float64)")
+    ):
+        checkpoints._observation_space(box(dtype="int8"), "m.zip", None)
+    assert checkpoints._observation_space(box(dtype="float64"), "m.zip", None).dtype == np.float64
+    env_space = gymnasium.spaces.Box(0, 1, (11,), np.float32)
+    assert checkpoints._observation_space(box(), "m.zip", env_space) is env_space
+    with pytest.raises(
+        ValueError, match=exactly("m.zip was trained for observations of shape (11,), but this env observes (12,)")
+    ):
+        checkpoints._observation_space(box(), "m.zip", gymnasium.spaces.Box(0, 1, (12,), np.float32))
+
+
+def test_action_spaces_are_discrete_of_the_envs_size():
+    with pytest.raises(
+        ValueError, match=exactly(f"m.zip: action space {BOX} is not Discrete (masp loads Discrete actions only)")
+    ):
+        checkpoints._action_space(box(), "m.zip", None)
+    for stored in ({":type:": DISCRETE}, discrete(n=None), discrete(n="four")):
+        with pytest.raises(ValueError, match=exactly("m.zip: its Discrete action space has no readable size")):
+            checkpoints._action_space(stored, "m.zip", None)
+    assert checkpoints._action_space(discrete(5, start=1), "m.zip", None) == gymnasium.spaces.Discrete(5, start=1)
+    env_space = gymnasium.spaces.Discrete(4)
+    assert checkpoints._action_space(discrete(4), "m.zip", env_space) is env_space
+    with pytest.raises(ValueError, match=exactly("m.zip was trained for 4 actions, but this env has 5")):
+        checkpoints._action_space(discrete(4), "m.zip", gymnasium.spaces.Discrete(5))
+    with pytest.raises(ValueError, match=exactly("m.zip was trained for 4 actions, but this env has 4")):
+        checkpoints._action_space(discrete(4), "m.zip", gymnasium.spaces.Discrete(4, start=1))
+
+
+def test_the_networks_an_sb3_file_describes_are_bounded(monkeypatch):
+    # 11 inputs, pi [8], vf [8, 8], 4 actions: (12 * 8 + 9 * 4) + (12 * 8 + 9 * 8 + 9 * 1) = 132 + 177 = 309
+    kwargs = {"net_arch": {"pi": [8], "vf": [8, 8]}}
+    monkeypatch.setattr(checkpoints, "MAX_NETWORK_BYTES", 4 * 309)
+    checkpoints._check_ppo_size(kwargs, (11,), gymnasium.spaces.Discrete(4), "m.zip")
+    monkeypatch.setattr(checkpoints, "MAX_NETWORK_BYTES", 4 * 309 - 1)
+    with pytest.raises(ValueError, match="networks of 309 parameters"):
+        checkpoints._check_ppo_size(kwargs, (11,), gymnasium.spaces.Discrete(4), "m.zip")
+    # a list is both heads' widths; SB3's default is [64, 64] for each
+    with pytest.raises(ValueError, match=f"networks of {2 * (12 * 8 + 9 * 8) + 9 * 4 + 9:,} parameters"):
+        checkpoints._check_ppo_size({"net_arch": [8, 8]}, (11,), gymnasium.spaces.Discrete(4), "m.zip")
+    default = 12 * 64 + 65 * 64 + 65 * 4 + 12 * 64 + 65 * 64 + 65
+    with pytest.raises(ValueError, match=f"networks of {default:,} parameters"):
+        checkpoints._check_ppo_size({}, (11,), gymnasium.spaces.Discrete(4), "m.zip")
+    monkeypatch.setattr(checkpoints, "MAX_NETWORK_BYTES", 4 * 65 - 1)
+    with pytest.raises(ValueError, match="networks of 65 parameters"):  # 2 x 3 x 2 = 12 inputs: 13 * 4 + 13 * 1
+        checkpoints._check_ppo_size({"net_arch": []}, (2, 3, 2), gymnasium.spaces.Discrete(4), "m.zip")
+    with pytest.raises(
+        ValueError,
+        match=exactly("m.zip: policy_kwargs.net_arch must be a list of widths or pi/vf lists, got {'pi': 8}"),
+    ):
+        checkpoints._check_ppo_size({"net_arch": {"pi": 8}}, (11,), gymnasium.spaces.Discrete(4), "m.zip")
+    with pytest.raises(ValueError, match="pi/vf lists"):
+        checkpoints._check_ppo_size({"net_arch": {"vf": 8}}, (11,), gymnasium.spaces.Discrete(4), "m.zip")
