@@ -17,6 +17,7 @@ import torch
 from masp.algos import checkpoints
 from masp.algos.checkpoints import (
     GIB,
+    MAX_LAYERS,
     MIB,
     PickledObjectsError,
     check_network_size,
@@ -28,7 +29,6 @@ from masp.algos.checkpoints import (
     read_bytes,
     size_text,
 )
-from masp.validation import LAYERS
 
 BOX = str(gymnasium.spaces.Box)
 DISCRETE = str(gymnasium.spaces.Discrete)
@@ -116,11 +116,11 @@ def test_network_sizes_are_counted_before_any_is_built(monkeypatch):
         "(the file is damaged or not one masp wrote)"
     )
     monkeypatch.setattr(checkpoints, "MAX_NETWORK_BYTES", 2**40)
-    check_network_size("m.pt", {"policy network": [3, *[1] * LAYERS.value, 2]})  # as deep as allowed
-    deep = [3, *[1] * (LAYERS.value + 1), 2]
+    check_network_size("m.pt", {"policy network": [3, *[1] * MAX_LAYERS, 2]})  # as deep as allowed
+    deep = [3, *[1] * (MAX_LAYERS + 1), 2]
     with pytest.raises(
         ValueError,
-        match=exactly(f"m.pt: its critic has {LAYERS.value + 1} hidden layers, over masp's limit of {LAYERS.value}"),
+        match=exactly(f"m.pt: its critic has {MAX_LAYERS + 1} hidden layers, over masp's limit of {MAX_LAYERS}"),
     ):
         check_network_size("m.pt", {"critic": deep})
     for widths in ([3, 0, 2], [3, 2.5, 2], [3, True, 2]):
