@@ -112,14 +112,18 @@ print(code, *sorted(m for m in ("pandas", "scipy", "matplotlib", "torch", "ortoo
 
 
 @pytest.mark.parametrize(
-    "methods, message",
+    "task, methods, message",
     [
-        ("nearest,nearst", "unknown method 'nearst' in 'nearst'; did you mean 'nearest'?"),
-        ("mappo:pretrained:corrected_stop,mappo:pretrained:corected_stop", "no pretrained mappo model 'corected_stop'"),
+        ("fleet_n4", "nearest,nearst", "unknown method 'nearst' in 'nearst'; did you mean 'nearest'?"),
+        (
+            "corrected",
+            "a=mappo:pretrained:corrected_stop,b=mappo:pretrained:corected_stop",
+            "no pretrained mappo model 'corected_stop'",
+        ),
     ],
 )
-def test_a_misspelt_method_is_refused_before_anything_heavy_is_imported(methods, message, tmp_path):
-    argv = ["evaluate", "--task", "fleet_n4", "--methods", methods, "--out", str(tmp_path / "out")]
+def test_a_misspelt_method_is_refused_before_anything_heavy_is_imported(task, methods, message, tmp_path):
+    argv = ["evaluate", "--task", task, "--methods", methods, "--out", str(tmp_path / "out")]
     done = subprocess.run([sys.executable, "-c", REFUSAL_PROBE, *argv], capture_output=True, text=True, timeout=120)
     assert done.stdout.split() == ["2"], done.stdout  # refused, and none of the heavy modules imported
     assert message in done.stderr and len(done.stderr.strip().splitlines()) == 1, done.stderr

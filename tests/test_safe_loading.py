@@ -504,6 +504,17 @@ def test_zip_entries_are_bounded_before_they_are_inflated(inflating_entry, tmp_p
         MAPPOPolicy.from_checkpoint(inflating_entry)
 
 
+def test_npz_arrays_are_bounded_before_they_are_inflated(tmp_path, monkeypatch):
+    # The real limit (16 GiB, for recorded data sets) lowered, so that a 2 MiB array stands for a bigger one.
+    monkeypatch.setattr(checkpoints, "MAX_ARRAYS_BYTES", 2**20, raising=False)
+    path = tmp_path / "data.npz"
+    np.savez_compressed(path, obs=np.zeros(2**19))
+    with pytest.raises(
+        ValueError, match=r"data\.npz: its entry 'obs\.npy' inflates to 4\.0 MiB, over masp's limit of 1\.0"
+    ):
+        checkpoints.load_arrays(path, ("obs",), "demonstration file")
+
+
 def test_a_model_of_another_kind_is_named_for_what_it_is(gail_run, mappo_trainer, tmp_path):
     _, mappo_file = mappo_trainer
     sb3_file = gail_run / "ppo_final.zip"
