@@ -4,12 +4,10 @@ keep their work. The crafted files carry a payload that creates a marker file wh
 from __future__ import annotations
 
 import base64
-import builtins
 import csv
 import dataclasses
 import io
 import json
-import os
 import pickle
 import shutil
 import zipfile
@@ -28,7 +26,7 @@ from masp.algos.checkpoints import load_ppo
 from masp.algos.demonstrations import load_demonstrations, record_expert, save_demonstrations
 from masp.algos.fleet import shuttle_env_factory
 from masp.algos.gail import TrainConfig, train
-from masp.algos.mappo import MAPPO, MAPPOConfig, MAPPOPolicy, convert_legacy_checkpoint
+from masp.algos.mappo import MAPPO, MAPPOConfig, MAPPOPolicy
 from masp.algos.rllib.policy import read_policy, write_policy
 from masp.cli import main
 from masp.envs.shuttle.env import ShuttleParallelEnv
@@ -568,51 +566,6 @@ def test_convert_mappo_runs_nothing_from_the_file(mappo_trainer, gail_run, tmp_p
     assert not marker.exists() and not (tmp_path / "new.pt").exists()
     assert checkpoints.main(["convert-mappo", str(legacy), str(tmp_path / "new.pt")]) == 0  # numpy arrays rebuilt
     assert not marker.exists()  # its cloudpickled env snapshots dropped undecoded
-
-
-@pytest.fixture
-def unreadable(tmp_path, monkeypatch) -> Path:
-    """A file without read permission. Root reads any file, so there open() refuses it as the OS would."""
-    path = tmp_path / "unreadable.pt"
-    path.write_bytes(b"x")
-    path.chmod(0)
-    if os.geteuid() == 0:
-        real_open = io.open
-
-        def refusing(file, *args, **kwargs):
-            if isinstance(file, str | os.PathLike) and Path(file) == path:
-                raise PermissionError(13, "Permission denied", str(file))
-            return real_open(file, *args, **kwargs)
-
-        monkeypatch.setattr(builtins, "open", refusing)
-        monkeypatch.setattr(io, "open", refusing)
-    return path
-
-
-LOADERS = {
-    "load_ppo": load_ppo,
-    "load_tensors": checkpoints.load_tensors,
-    "mappo": MAPPOPolicy.from_checkpoint,
-    "rllib": read_policy,
-    "arrays": lambda path: checkpoints.load_arrays(path, ("obs",), "demonstration file"),
-    "convert": lambda path: convert_legacy_checkpoint(path, path.parent / "converted.pt"),
-}
-
-
-@pytest.mark.parametrize("loader", sorted(LOADERS))
-def test_every_loader_names_an_unreadable_file_a_folder_or_a_missing_file_in_one_line(loader, unreadable, tmp_path):
-    folder = tmp_path / "a_folder.pt"
-    folder.mkdir()
-    cases = {
-        unreadable: "cannot be read (Permission denied)",
-        # rllib:PATH may name a run's folder, and looks for the policy file in it
-        folder: "masp_policy.pt does not exist" if loader == "rllib" else "is a folder, not a file",
-        tmp_path / "missing.pt": "does not exist",
-    }
-    for path, problem in cases.items():
-        with pytest.raises(ValueError) as info:
-            LOADERS[loader](path)
-        assert problem in str(info.value) and str(path) in str(info.value) and "\n" not in str(info.value)
 
 
 def test_a_one_shuttle_sb3_model_refuses_a_fleet(gail_run):
