@@ -60,6 +60,38 @@ def standardize_advantages(advantages: torch.Tensor) -> torch.Tensor:
     return (advantages - advantages.mean()) / (advantages.std() + 1e-8)
 
 
+def clipped_policy_loss(ratio: torch.Tensor, advantages: torch.Tensor, clip_coef: float) -> torch.Tensor:
+    """PPO's clipped surrogate, negated to be minimised: the mean of
+    ``-min(ratio * A, clip(ratio, 1 - clip_coef, 1 + clip_coef) * A)``. The clipped term is the smaller one
+    only for a ratio above the range on a positive advantage or below it on a negative one: there the
+    loss stops rewarding a further move."""
+    clipped = ratio.clamp(1 - clip_coef, 1 + clip_coef)
+    return -torch.min(ratio * advantages, clipped * advantages).mean()
+
+
+def value_loss(
+    values: torch.Tensor,
+    old_values: torch.Tensor,
+    targets: torch.Tensor,
+    clip_coef: float | None,
+    huber_delta: float | None,
+) -> torch.Tensor:
+    """The critic's loss, averaged: Huber with ``huber_delta`` (half the squared error when None) of values -
+    targets. With ``clip_coef`` (value clipping) each sample takes the larger of that and the loss of the old
+    value moved toward the new one by at most ``clip_coef``, so one update gains nothing by moving far."""
+    loss = _error_loss(values - targets, huber_delta)
+    if clip_coef is not None:
+        clipped = old_values + (values - old_values).clamp(-clip_coef, clip_coef)
+        loss = torch.max(loss, _error_loss(clipped - targets, huber_delta))
+    return loss.mean()
+
+
+def _error_loss(error: torch.Tensor, huber_delta: float | None) -> torch.Tensor:
+    if huber_delta is None:
+        return 0.5 * error.pow(2)
+    return F.huber_loss(error, torch.zeros_like(error), reduction="none", delta=huber_delta)
+
+
 class Rollout(NamedTuple):
     """One rollout, flattened to samples (n_steps * n_envs * n_agents) for the update."""
 
@@ -253,11 +285,6 @@ class MAPPO:
 
     # ---- update ---------------------------------------------------------------------------------
 
-    def _value_loss(self, error: torch.Tensor) -> torch.Tensor:
-        if self.config.huber_delta is None:
-            return 0.5 * error.pow(2)
-        return F.huber_loss(error, torch.zeros_like(error), reduction="none", delta=self.config.huber_delta)
-
     def learn(self, rollout: Rollout) -> dict[str, float]:
         """PPO epochs over one rollout. Returns the update's mean losses and diagnostics."""
         cfg = self.config
@@ -268,6 +295,7 @@ class MAPPO:
         targets = self.value_normalizer.normalize(rollout.returns)
         old_values = self.value_normalizer.normalize(rollout.values)
         advantages = standardize_advantages(rollout.advantages) if cfg.normalize_advantages else rollout.advantages
+        value_clip = cfg.value_clip_coef if cfg.clip_value_loss else None
 
         sums = defaultdict(float)
         n_batches = 0
@@ -281,7 +309,7 @@ class MAPPO:
                 log_ratio = log_probs - rollout.log_probs[idx]
                 ratio = log_ratio.exp()
                 adv = advantages[idx]
-                policy_loss = -torch.min(ratio * adv, ratio.clamp(1 - cfg.clip_coef, 1 + cfg.clip_coef) * adv).mean()
+                policy_loss = clipped_policy_loss(ratio, adv, cfg.clip_coef)
                 actor_loss = policy_loss - cfg.ent_coef * entropy
                 if cfg.bc_coef:
                     demo = torch.randint(
@@ -300,21 +328,15 @@ class MAPPO:
                     self.actor_optimizer.step()
 
                 values = self.critic(rollout.critic_inputs[idx])
-                value_loss = self._value_loss(values - targets[idx])
-                if cfg.clip_value_loss:
-                    clipped = old_values[idx] + (values - old_values[idx]).clamp(
-                        -cfg.value_clip_coef, cfg.value_clip_coef
-                    )
-                    value_loss = torch.max(value_loss, self._value_loss(clipped - targets[idx]))
-                value_loss = value_loss.mean()
+                critic_loss = value_loss(values, old_values[idx], targets[idx], value_clip, cfg.huber_delta)
                 self.critic_optimizer.zero_grad()
-                value_loss.backward()
+                critic_loss.backward()
                 critic_grad = nn.utils.clip_grad_norm_(self.critic.parameters(), cfg.max_grad_norm)
                 self.critic_optimizer.step()
 
                 with torch.no_grad():
                     sums["policy_loss"] += policy_loss.item()
-                    sums["value_loss"] += value_loss.item()
+                    sums["value_loss"] += critic_loss.item()
                     sums["entropy"] += entropy.item()
                     sums["approx_kl"] += ((ratio - 1) - log_ratio).mean().item()  # Schulman's k3 estimator
                     sums["clip_fraction"] += ((ratio - 1).abs() > cfg.clip_coef).float().mean().item()
