@@ -13,7 +13,6 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from pathlib import Path
 
 from masp.extras import MissingExtraError, require
 
@@ -114,6 +113,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     methods, episodes = _evaluation_plan(args)  # a misspelt method is refused now, before the heavy imports
     from masp.eval import evaluate, write_report
     from masp.eval.paper import paper_side_by_side
+    from masp.eval.report import print_results
     from masp.outputs import replacing_folder
 
     with replacing_folder(args.out, force=args.force, written_by="masp evaluate") as staging:
@@ -136,10 +136,14 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         }
         summary = write_report(rows, staging, baseline=args.baseline, subject=args.subject, meta=meta)
         side_by_side = paper_side_by_side(rows, staging) if args.scenarios == "paper" else ""
-    print((Path(args.out) / "results.md").read_text())
+    console = print_results(summary)  # in the terminal's width; every column stays in the files
     if side_by_side:
-        print(side_by_side)
-    print(f"wrote {args.out}/ (episodes.csv, summary.json, tables, figures); baseline = {summary['baseline']}")
+        console.print(f"the paper's Table 2 rows 11-20 beside masp's: {args.out}/paper_rows_11_20.md", markup=False)
+    console.print(
+        f"wrote {args.out}/ (results.md with every column, episodes.csv, summary.json, tables, figures); "
+        f"baseline = {summary['baseline']}",
+        markup=False,
+    )
     return 0
 
 

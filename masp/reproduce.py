@@ -33,9 +33,10 @@ def reproduce(
     from masp.algos.gail import TrainConfig, train
     from masp.eval import episodes_from_seeds, evaluate, write_report
     from masp.eval.paper import paper_side_by_side, paper_validation_episodes
+    from masp.eval.report import print_results
     from masp.outputs import replacing_folder
 
-    console = Console()
+    console = Console(highlight=False)
     name = "paper_quick" if quick else "paper"
     config = TrainConfig.from_yaml(config_path(name))
     out = Path(out or Path("results") / f"reproduce_{name}")
@@ -54,7 +55,7 @@ def reproduce(
         methods = [f"learned=policy:{final}", *COMPARED]
         console.rule("[bold]3a. the paper's logged validation episodes (Table 2 rows 11-20)")
         rows = evaluate(methods, env_kwargs, paper_validation_episodes(), workers=workers)
-        write_report(
+        summary = write_report(
             rows,
             results / "paper_episodes",
             subject="learned",
@@ -62,7 +63,8 @@ def reproduce(
             meta={"env": env_kwargs, "episodes": "paper rows 11-20", "model": model},
         )
         paired = [r for r in rows if r["method"] in ("learned", "offline_darp", "exact_bound")]
-        console.print(paper_side_by_side(paired, results / "paper_episodes"))
+        paper_side_by_side(paired, results / "paper_episodes")
+        print_results(summary, console)  # fits the terminal; the wide tables are in the folder's .md files
 
         console.rule(f"[bold]3b. {episodes} seeded episodes")
         rows = evaluate(methods, env_kwargs, episodes_from_seeds(episodes, base_seed=config.eval.seed), workers=workers)
@@ -73,6 +75,6 @@ def reproduce(
             baseline="offline_darp",
             meta={"env": env_kwargs, "episodes": episodes, "base_seed": config.eval.seed, "model": model},
         )
-        console.print((results / "seeded" / "results.md").read_text())
+        print_results(summary, console)
     console.print(f"[bold green]done[/]: model {model}; tables, figures and curves in {out}/")
     return summary

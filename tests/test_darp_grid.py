@@ -117,9 +117,12 @@ def test_unreachable_pickup_is_infeasible():
         solve_grid_darp([GridRequest((0, 0), (1, 1), max_wait=3)], [(5, 5)], 1)
 
 
-def test_no_requests_is_an_error():
-    with pytest.raises(ValueError, match="no requests"):
-        solve_grid_darp([], [(5, 5)], 1)
+def test_no_requests_is_a_valid_demand_every_vehicle_stays():
+    # an episode without requests (a low Poisson rate, an empty scenario) is one the evaluator solves
+    for open_routes in (False, True):
+        solution = solve_grid_darp([], [(5, 5), (2, 2)], 4, objective="service_time", open_routes=open_routes)
+        assert (solution.sequences, solution.route_distance, solution.pickup_time) == ([[], []], 0, [])
+    assert paper_darp([]).route_distance == 0  # its horizon took max() of no release time
 
 
 def random_requests(n: int, seed: int, horizon: int = 40) -> list[GridRequest]:

@@ -60,7 +60,7 @@ def test_train_resume_and_evaluate_a_2_shuttle_fleet(tmp_path, capsys):
     assert main([*argv, "--quiet", "--out", str(out)]) == 0
     summary = json.loads((out / "summary.json").read_text())["methods"]
     assert summary["rllib"]["episodes"] == 3 and summary["nearest"]["episodes"] == 3
-    assert "| rllib |" in capsys.readouterr().out
+    assert "rllib" in capsys.readouterr().out.split()  # a row of the printed table
 
 
 def test_address_joins_a_running_cluster(tmp_path):

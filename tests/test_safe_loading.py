@@ -525,6 +525,10 @@ def test_a_model_of_another_kind_is_named_for_what_it_is(gail_run, mappo_trainer
         read_policy(sb3_file)
     with pytest.raises(ValueError, match=r"mappo\.pt is a torch\.save file, not a Stable-Baselines3 model; a MAPPO"):
         load_ppo(mappo_file)
+    arrays = tmp_path / "arrays.npz"
+    np.savez(arrays, obs=np.zeros(3))
+    with pytest.raises(ValueError, match=r"arrays\.npz is a zip archive but not a MAPPO checkpoint \(it holds no data"):
+        MAPPOPolicy.from_checkpoint(arrays)
 
 
 def test_a_pickle_is_called_one_and_never_run(tmp_path, marker, mappo_trainer):

@@ -150,3 +150,34 @@ def test_a_stale_tasks_page_is_caught():
         check_stated_settings("fleet_n2", "2 shuttles, ~44 requests")
     with pytest.raises(AssertionError, match="faithful"):
         check_stated_settings("corrected", '`preset="paper", faithful=True`')
+
+
+def test_a_task_table_starts_with_the_learned_model_shipped_for_it():
+    """The README's row of a shipped model is one `masp evaluate --task TASK` away: the model is among the
+    task's default methods, first, so the paper-style tables and figures compare it with the reference."""
+    import json
+
+    from masp.data import PRETRAINED_MODELS
+
+    models = json.loads(PRETRAINED_MODELS.read_text())
+    for name in TASKS:
+        methods = [str(m) if isinstance(m, str) else m.name for m in table_methods(name)]
+        shipped = [f"{model['method']}:pretrained:{key}" for key, model in models.items() if model["task"] == name]
+        assert methods[: len(shipped)] == shipped, name
+        assert methods[0] != "random" and len(set(methods)) == len(methods), name
+    assert str(table_methods("fleet_n4")[0]) == "mappo:pretrained:fleet_n4"
+    assert [table_methods(name)[0] for name in ("fleet_n2", "fleet_n8")] == ["reinsert_6", "reinsert_6"]
+
+
+@pytest.mark.slow
+def test_a_fleet_report_compares_the_shipped_model_with_the_reference(tmp_path):
+    """`masp evaluate --task fleet_n4`'s paper tables and figures: the shipped MAPPO model against
+    rolling-horizon OR-Tools (they compared `random` with it); about 30 s on 2 cores."""
+    import json
+
+    out = tmp_path / "n4"
+    assert main(["evaluate", "--task", "fleet_n4", "--episodes", "1", "--out", str(out), "--quiet"]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert (summary["subject"], summary["baseline"]) == ("mappo", "rolling_ortools")
+    assert "mappo" in summary["methods"] and (out / "figure3_mean_wait_vs_trip_distance.png").exists()
+    assert "Table 2: per-episode metrics, mappo vs rolling_ortools" in (out / "paper_tables.md").read_text()

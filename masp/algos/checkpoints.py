@@ -204,6 +204,8 @@ def load_tensors(source: str | Path | bytes, name: str | None = None, what: str 
                 check_zip_sizes(archive, name)
                 if _is_sb3_zip(archive):
                     raise ValueError(f"{name} is a Stable-Baselines3 model, not a {what}; {_SB3_HINT}")
+                if not any(entry.endswith("data.pkl") for entry in archive.namelist()):  # torch.save's pickle
+                    raise ValueError(f"{name} is a zip archive but not a {what} (it holds no data.pkl)")
         except (zipfile.BadZipFile, zlib.error, OSError, EOFError) as exc:
             raise ValueError(f"{name}: corrupt or truncated ({one_line(exc)})") from None
     try:

@@ -262,6 +262,7 @@ def schedule_metrics(passengers: list[Passenger], schedule: OfflineSchedule) -> 
         return {
             **known,
             "served": 0,
+            "unserved": n,
             "mean_wait": nan,
             "mean_in_vehicle": nan,
             "mean_service": nan,
@@ -271,13 +272,15 @@ def schedule_metrics(passengers: list[Passenger], schedule: OfflineSchedule) -> 
         }
     waits = [pick - p.request_time for p, pick in zip(passengers, schedule.pickup)]
     rides = [drop - pick for pick, drop in zip(schedule.pickup, schedule.dropoff)]
+    mean = lambda values: sum(values) / n if n else math.nan  # noqa: E731 - an episode may have no requests
     return {
         **known,
         "served": n,
-        "mean_wait": sum(waits) / n,
-        "mean_in_vehicle": sum(rides) / n,
-        "mean_service": (sum(waits) + sum(rides)) / n,
-        "end_time": max(schedule.dropoff),
+        "unserved": 0,
+        "mean_wait": mean(waits),
+        "mean_in_vehicle": mean(rides),
+        "mean_service": mean([w + r for w, r in zip(waits, rides)]),
+        "end_time": max(schedule.dropoff, default=math.nan),
         "distance": schedule.distance,
         "cumulative_trip_distance": sum(p.trip_distance for p in passengers),
     }

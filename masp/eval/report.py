@@ -5,14 +5,25 @@ the least-squares line and R²) and box plots of the metrics per method."""
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
-from .stats import LABELS, TIME_METRICS, compare, describe, ended_early, frame, paired_differences, summarize
+from masp import strict_json
+
+from .stats import (
+    LABELS,
+    TIME_METRICS,
+    compare,
+    describe,
+    ended_early,
+    frame,
+    paired_differences,
+    summarize,
+    without_requests,
+)
 
 FIGURE_METRICS = (("mean_wait", 3), ("mean_in_vehicle", 4), ("end_time", 5))
 STATISTICS = ("mean", "median", "min", "max")  # the rows of the paper's Tables 4 and 5
@@ -52,38 +63,53 @@ def _statistics(columns: dict[str, np.ndarray]) -> dict[str, dict[str, float]]:
     return {statistic: {name: d[statistic] for name, d in described.items()} for statistic in STATISTICS}
 
 
+def served_fewer(served: int, baseline_served: int, baseline: str) -> str:
+    """The note beside a time metric whose method served fewer passengers than the one it is compared with:
+    its means are over fewer passengers, so they can look better by stranding the hardest ones."""
+    return f"served {baseline_served - served} fewer than {baseline}" if served < baseline_served else ""
+
+
+def _served_beside(df: pd.DataFrame, method: str, baseline: str) -> pd.DataFrame:
+    """Per episode: the method's served passengers minus the baseline's, and the note where it is below."""
+    a = df[df["method"] == method].set_index("episode")["served"]
+    b = df[df["method"] == baseline].set_index("episode")["served"].reindex(a.index)
+    notes = [served_fewer(x, y, baseline) for x, y in zip(a, b)]
+    return pd.DataFrame({"served - baseline": a - b, "note": notes}, index=a.index)
+
+
 def paper_tables(df: pd.DataFrame, method: str, baseline: str, out: Path) -> str:
-    """Tables 2-5 of the paper with ``method`` in the DRL columns and ``baseline`` in the DARP ones."""
+    """Tables 2-5 of the paper with ``method`` in the DRL columns and ``baseline`` in the DARP ones, each
+    with the served and unserved passengers beside the means over served passengers."""
     trips = trip_distance(df)
-    columns = {m: LABELS[m] for m in TIME_METRICS}
+    served = _served_beside(df, method, baseline)
+    columns = {**{m: LABELS[m] for m in TIME_METRICS}, "served": "served", "unserved": "unserved"}
     a = df[df["method"] == method].set_index("episode")[list(columns)].rename(columns=columns)
     b = df[df["method"] == baseline].set_index("episode")[list(columns)].rename(columns=columns)
     table2 = pd.concat({method: a, baseline: b}, axis=1)
     table2.columns = [f"{m} {c}" for m, c in table2.columns]
-    table2 = table2.reset_index()
+    table2 = table2.join(served["note"]).reset_index()
     table2["episode"] += 1
 
     pct = pd.DataFrame(
         {f"% diff {LABELS[m]}": 100 * paired_differences(df, method, baseline, m)["pct_diff"] for m in TIME_METRICS}
     )
-    table3 = pct.join(
-        trips[["cumulative", "average"]].rename(
-            columns={"cumulative": "cumulative trip distance", "average": "avg trip distance"}
-        )
-    ).reset_index()
+    trips = trips[["cumulative", "average"]].rename(
+        columns={"cumulative": "cumulative trip distance", "average": "avg trip distance"}
+    )
+    table3 = pct.join(trips).join(served).reset_index()
     table3["episode"] += 1
 
-    complete = df[~ended_early(df)]
+    complete = df[~ended_early(df) & ~without_requests(df)]
     table4 = pd.DataFrame(
         [
             {"method": name, "statistic": statistic, **values}
             for name in df["method"].unique()
             for statistic, values in _statistics(
-                {LABELS[m]: complete[complete["method"] == name][m].to_numpy(float) for m in TIME_METRICS}
+                {columns[m]: complete[complete["method"] == name][m].to_numpy(float) for m in columns}
             ).items()
         ]
     )
-    numeric = table3.drop(columns=["episode", "avg trip distance"])
+    numeric = table3.drop(columns=["episode", "avg trip distance", "note"])
     table5 = pd.DataFrame(
         [
             {"statistic": statistic, **values}
@@ -167,10 +193,12 @@ def box_plots(df: pd.DataFrame, out: Path) -> None:
     plt.close(fig)
 
 
-def results_table(summary: dict) -> pd.DataFrame:
+def results_table(summary: dict, paired: dict | None = None, baseline: str | None = None) -> pd.DataFrame:
     """One row per method: mean W, IV, W+IV, end time (with 95% CI half-widths) over the episodes that
-    ran to their end, the share of all requests served, how many episodes ended early, and the wall
-    milliseconds per decision (mean, and the mean over episodes of each one's 99th percentile)."""
+    ran to their end and had requests, the passengers served and unserved over every request, how many
+    episodes ended early or had no requests, the wall milliseconds per decision (mean, and the mean over
+    episodes of each one's 99th percentile), and given the ``paired`` comparisons, a note where a method
+    served fewer passengers than ``baseline``."""
     rows = []
     for method, entry in summary.items():
         row = {"method": method}
@@ -178,14 +206,82 @@ def results_table(summary: dict) -> pd.DataFrame:
             d = entry[metric]
             row[LABELS[metric]] = d["mean"]
             row[f"±{LABELS[metric]}"] = (d["ci95"][1] - d["mean"]) if not math.isnan(d["mean"]) else math.nan
+        row["served"], row["unserved"] = entry["served"], entry["unserved"]
         row["served %"] = 100 * entry["served_rate"]
         row["episodes"] = entry["episodes"]
         row["ended early"] = entry["episodes_ended_early"]
+        row["no requests"] = entry["episodes_without_requests"]
         if "decision_ms" in entry:
             row["ms / decision"] = entry["decision_ms"]["mean"]
             row["p99 ms"] = entry["decision_ms_p99"]["mean"]
+        if paired:
+            counts = paired.get(method, {}).get("mean_service")
+            row["note"] = served_fewer(counts["served"], counts["baseline_served"], baseline) if counts else ""
         rows.append(row)
     return pd.DataFrame(rows)
+
+
+def console_table(summary: dict):
+    """The results at a glance for a terminal (a ``rich`` table that fits 80 columns): per method W+IV with
+    its 95% CI half-width, the passengers served and unserved, the paired W+IV difference to the baseline
+    (``!`` where the method served fewer passengers than the baseline) and ms per decision. The files hold
+    every column."""
+    from rich import box
+    from rich.table import Table
+
+    baseline = summary["baseline"]
+    episodes = next(iter(summary["methods"].values()))["episodes"]
+    fewer = any(entry.get("mean_service", {}).get("serves_fewer") for entry in summary["paired"].values())
+    table = Table(
+        title=f"Mean W+IV over served passengers, {episodes} episodes; Δ: paired, minus {baseline}",
+        caption=f"! served fewer passengers than {baseline}" if fewer else None,
+        box=box.SIMPLE_HEAD,
+        pad_edge=False,
+    )
+    for name in ("method", "W+IV ± 95% CI", "served", "unserved", "Δ W+IV", "ms/decision"):
+        table.add_column(name, justify="left" if name == "method" else "right", overflow="fold")
+    for method, entry in summary["methods"].items():
+        service = entry["mean_service"]
+        ms = entry.get("decision_ms", {}).get("mean", math.nan)
+        table.add_row(
+            method,
+            _number(service["mean"], f"{service['mean']:.2f} ± {service['ci95'][1] - service['mean']:.2f}"),
+            str(entry["served"]),
+            str(entry["unserved"]),
+            _versus(summary["paired"].get(method, {}).get("mean_service")),
+            _number(ms, f"{ms:.3g}" if ms < 100 else f"{ms:,.0f}"),
+        )
+    return table
+
+
+def _number(value: float, text: str) -> str:
+    return "-" if math.isnan(value) else text
+
+
+def _versus(paired: dict | None) -> str:
+    """The paired W+IV difference to the baseline, flagged where the method served fewer passengers."""
+    if paired is None:
+        return ""
+    flag = " !" if paired["serves_fewer"] else ""
+    return _number(paired["mean_diff"], f"{paired['mean_diff']:+.2f}") + flag
+
+
+def print_results(summary: dict, console=None):
+    """Print :func:`console_table` and the episodes the means leave out, on ``console`` (default: a new
+    ``rich`` Console, as wide as the terminal); returns the console."""
+    from rich.console import Console
+
+    console = console or Console(highlight=False)
+    console.print(console_table(summary))
+    for method, entry in summary["methods"].items():
+        apart = [
+            f"{entry[key]} {what}"
+            for key, what in (("episodes_ended_early", "ended early"), ("episodes_without_requests", "had no requests"))
+            if entry[key]
+        ]
+        if apart:
+            console.print(f"{method}: {', '.join(apart)} (counted apart, not in the means)", markup=False)
+    return console
 
 
 def write_report(
@@ -215,28 +311,27 @@ def write_report(
         "meta": meta or {},
         "methods": summarize(df),
         "baseline": baseline,
+        "subject": subject,  # the paper-style tables' and figures' method, against the baseline
         "paired": compare(df, baseline) if len(methods) > 1 else {},
     }
-    table = results_table(summary["methods"])
+    table = results_table(summary["methods"], summary["paired"], baseline)
     _write_table(
         table,
         out,
         "results",
-        f"Mean over {df['episode'].nunique()} episodes (± = 95% CI half-width; "
-        "episodes that ended before all their requests were released are counted apart)",
+        f"Mean over {df['episode'].nunique()} episodes (± = 95% CI half-width; means are over served passengers; "
+        "episodes that ended before all their requests were released, or had none, are counted apart)",
     )
     if subject != baseline:
         tables_md = paper_tables(df, subject, baseline, out)
         summary["figures"] = paper_figures(df, subject, baseline, out)
         (out / "paper_tables.md").write_text(tables_md)
     box_plots(df, out)
-    (out / "summary.json").write_text(json.dumps(summary, indent=2, default=_json_default))
+    (out / "summary.json").write_text(strict_json.dumps(summary, indent=2, default=_json_default))
     return summary
 
 
 def _json_default(value):
-    if isinstance(value, np.generic):
-        return value.item()
     if dataclasses.is_dataclass(value) and not isinstance(value, type):  # a MethodSpec with its options
         return dataclasses.asdict(value)
     raise TypeError(f"cannot serialise {type(value).__name__}")

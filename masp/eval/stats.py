@@ -17,15 +17,18 @@ LABELS = {
     "distance": "distance",
     "served": "served",
 }
+PASSENGER_COUNTS = ("requests", "served", "unserved")  # shown beside every W+IV: means are over served passengers
 
 
 def frame(rows: list[dict]) -> pd.DataFrame:
     df = pd.DataFrame(rows)
-    for column in (*TIME_METRICS, "distance", "served", "requests", "released"):
+    for column in (*TIME_METRICS, "distance", *PASSENGER_COUNTS, "released"):
         if column in df:
             df[column] = pd.to_numeric(df[column], errors="coerce")
     if "ended_early" in df:
         df["ended_early"] = df["ended_early"].astype(bool)
+    if "unserved" not in df:  # rows written before every row held it
+        df["unserved"] = df["requests"] - df["served"]
     return df
 
 
@@ -33,6 +36,12 @@ def ended_early(df: pd.DataFrame) -> pd.Series:
     """Rows whose episode ended while some of its requests were still to come (the faithful env ends
     once every request released so far is served): their means are over fewer passengers."""
     return df["ended_early"] if "ended_early" in df else pd.Series(False, index=df.index)
+
+
+def without_requests(df: pd.DataFrame) -> pd.Series:
+    """Rows whose episode had no request at all (a low Poisson rate, an empty scenario): valid episodes
+    with no passenger time to average, counted apart like the early-ended ones."""
+    return df["requests"] == 0
 
 
 def describe(values: np.ndarray) -> dict:
@@ -64,21 +73,23 @@ def describe(values: np.ndarray) -> dict:
 
 
 def summarize(df: pd.DataFrame, metrics=(*TIME_METRICS, "distance", "decision_ms", "decision_ms_p99")) -> dict:
-    """Per method: statistics of each metric over the episodes that ran to their end, the same
-    statistics of the early-ended ones apart (under ``ended_early``), and served counts over every
-    request of every episode."""
+    """Per method: statistics of each metric over the episodes that ran to their end and had requests,
+    the same statistics of the early-ended ones apart (under ``ended_early``), the episodes without
+    requests counted apart, and served and unserved counts over every request of every episode."""
     out = {}
     for method, group in df.groupby("method", sort=False):
-        early = ended_early(group)
-        complete, cut_short = group[~early], group[early]
+        early, empty = ended_early(group), without_requests(group)
+        complete, cut_short = group[~early & ~empty], group[early]
         entry = {m: describe(complete[m].to_numpy(float)) for m in metrics if m in group}
-        served = group["served"].sum()
-        requested = group["requests"].sum()
-        entry["served_rate"] = float(served / requested) if requested else math.nan
+        served = int(group["served"].sum())
+        requested = int(group["requests"].sum())
+        entry["requests"], entry["served"], entry["unserved"] = requested, served, int(group["unserved"].sum())
+        entry["served_rate"] = served / requested if requested else math.nan
         entry["episodes"] = len(group)
         entry["episodes_without_solution"] = int(group["status"].str.startswith("no solution").sum())
-        entry["episodes_fully_served"] = int((group["served"] == group["requests"]).sum())
+        entry["episodes_fully_served"] = int(((group["served"] == group["requests"]) & ~empty).sum())
         entry["episodes_ended_early"] = len(cut_short)
+        entry["episodes_without_requests"] = int(empty.sum())
         if len(cut_short):
             entry["ended_early"] = {m: describe(cut_short[m].to_numpy(float)) for m in metrics if m in group}
         out[method] = entry
@@ -101,10 +112,30 @@ def paired_differences(df: pd.DataFrame, method: str, baseline: str, metric: str
     return joined
 
 
+def served_counts(df: pd.DataFrame, method: str, baseline: str) -> dict:
+    """Served and unserved passengers of ``method`` and ``baseline`` over the episodes both played, and
+    whether the method served fewer (``serves_fewer``; per episode: ``episodes_serving_fewer``). A time
+    metric is a mean over served passengers only, so stranding a passenger can make it look better."""
+    a = df[df["method"] == method].set_index("episode")
+    b = df[df["method"] == baseline].set_index("episode")
+    common = a.index.intersection(b.index)
+    a, b = a.loc[common], b.loc[common]
+    counts = {
+        "served": int(a["served"].sum()),
+        "unserved": int(a["unserved"].sum()),
+        "baseline_served": int(b["served"].sum()),
+        "baseline_unserved": int(b["unserved"].sum()),
+        "episodes_serving_fewer": int((a["served"] < b["served"]).sum()),
+    }
+    counts["serves_fewer"] = counts["served"] < counts["baseline_served"]
+    return counts
+
+
 def compare(df: pd.DataFrame, baseline: str, metrics=TIME_METRICS) -> dict:
     """Every method against ``baseline`` on the same episodes: % difference statistics as the paper
     computes them ((A - B) / B per episode, then mean/median/min/max), win/tie/loss rates (lower
-    wins) and a paired Wilcoxon signed-rank test."""
+    wins), a paired Wilcoxon signed-rank test, and beside each metric the passengers both served
+    (``served_counts``)."""
     if baseline not in set(df["method"]):
         raise ValueError(f"baseline {baseline!r} is not among the evaluated methods {sorted(set(df['method']))}")
     out = {}
@@ -112,10 +143,9 @@ def compare(df: pd.DataFrame, baseline: str, metrics=TIME_METRICS) -> dict:
         if method == baseline:
             continue
         entry = {}
+        counts = served_counts(df, method, baseline)
         for metric in metrics:
-            pairs = paired_differences(df, method, baseline, metric)
-            if pairs.empty:
-                continue
+            pairs = paired_differences(df, method, baseline, metric)  # none: NaN statistics, counts still shown
             diff = pairs["method"] - pairs["baseline"]
             pct = pairs["pct_diff"].to_numpy(float)
             nonzero = diff[diff != 0]
@@ -129,6 +159,7 @@ def compare(df: pd.DataFrame, baseline: str, metrics=TIME_METRICS) -> dict:
                 "tie_rate": float((diff == 0).mean()),
                 "loss_rate": float((diff > 0).mean()),
                 "wilcoxon_p": p_value,
+                **counts,
             }
         out[method] = entry
     return out

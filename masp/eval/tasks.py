@@ -1,15 +1,20 @@
-"""What each named benchmark task's results table runs: every baseline that applies, with its search budget.
+"""What each named benchmark task's results table runs: the learned models shipped for it, then every
+baseline that applies, with its search budget.
 
 ``masp evaluate --task NAME`` runs these methods on the task's seeds unless told otherwise, and
 ``benchmarks/task_tables.py`` writes the tables of ``docs/tasks.md`` from them. The tasks themselves (env
-settings, seeds, episode counts) are ``masp.envs.shuttle.tasks.TASKS``.
+settings, seeds, episode counts) are ``masp.envs.shuttle.tasks.TASKS``; the shipped models are the entries
+of ``masp/data/pretrained/models.json``, named as the README's rows name them (``mappo:pretrained:fleet_n4``).
 """
 
 from __future__ import annotations
 
+import json
+
+from masp.data import PRETRAINED_MODELS
 from masp.envs.shuttle.config import build_config
 
-from .methods import MethodSpec
+from .methods import PRETRAINED, MethodSpec
 
 # Every single-shuttle method; `guided` only where the env guides (it follows the guidance).
 _SINGLE = ("random", "nearest", "wait_aware", "dispatch", "reinsert", "reinsert_6", "rolling_exact")
@@ -24,10 +29,29 @@ _FLEET_SOLVERS = (
 )
 
 
+# Without a shipped model, the report's subject is the strongest online planner (docs/tasks.md).
+_SINGLE_SUBJECT, _FLEET_SUBJECT = "rolling_exact", "reinsert_6"
+
+
+def shipped_models(task: str) -> list[str]:
+    """The learned models that ship for ``task``, as methods (``policy:pretrained:paper_full``), in the
+    order ``models.json`` lists them."""
+    models = json.loads(PRETRAINED_MODELS.read_text())
+    return [f"{model['method']}:{PRETRAINED}{name}" for name, model in models.items() if model["task"] == task]
+
+
 def table_methods(task: str) -> list[str | MethodSpec]:
-    """The methods of ``task``'s results table, the paired comparisons' baseline last."""
+    """The methods of ``task``'s results table: the report's subject first (its shipped learned model, else
+    its strongest online planner), then the other shipped models and baselines, the paired comparisons'
+    baseline (the task's reference method) last; the paper-style tables and figures compare the first with
+    the last."""
     config = build_config(task=task)  # the task's settings over the env's defaults
     if config.n_shuttles > 1:
-        return [*_FLEET, *_FLEET_SOLVERS]
-    guided = ["guided"] if config.guidance == "paper" else []
-    return [*_SINGLE[:1], *guided, *_SINGLE[1:], *_SINGLE_SOLVERS]
+        baselines, subject = [*_FLEET, *_FLEET_SOLVERS], _FLEET_SUBJECT
+    else:
+        guided = ["guided"] if config.guidance == "paper" else []
+        baselines, subject = [*_SINGLE[:1], *guided, *_SINGLE[1:], *_SINGLE_SOLVERS], _SINGLE_SUBJECT
+    learned = shipped_models(task)
+    if not learned:  # the planner moves to the front, the order of the rest is kept
+        return [subject, *(m for m in baselines if m != subject)]
+    return [*learned, *baselines]

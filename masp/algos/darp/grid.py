@@ -88,9 +88,7 @@ def solve_grid_darp(
     ``horizon`` bounds every service time (None: no bound). Raises DarpSolveError if no solution
     serves every request.
     """
-    requests = tuple(requests)
-    if not requests:
-        raise ValueError("no requests to route")
+    requests = tuple(requests)  # none is a valid demand: every vehicle stays at its start
     config = dataclasses.replace(config or GRID_CONFIG, objective=objective)
     problem = _grid_problem(requests, list(starts), capacity, open_routes, horizon)
     solution = solve_darp(problem, config)
@@ -123,7 +121,8 @@ def paper_darp(requests: Sequence[GridRequest], config: DarpSolverConfig | None 
     limits are not part of that model and are ignored.
     """
     plain = [GridRequest(r.origin, r.destination, r.release_time) for r in requests]
-    horizon = max(100, max(r.release_time for r in plain) + sum(r.trip_distance for r in plain) + 100)
+    last_release = max((r.release_time for r in plain), default=0)
+    horizon = max(100, last_release + sum(r.trip_distance for r in plain) + 100)
     return solve_grid_darp(plain, [PAPER_DEPOT], PAPER_CAPACITY, horizon=horizon, config=config)
 
 

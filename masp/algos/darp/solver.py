@@ -254,6 +254,8 @@ def solve_darp(problem: DarpProblem, config: DarpSolverConfig | None = None) -> 
         # The global span counts from the earliest departure; with late departures allowed, it is the
         # makespan only if starts are pinned, which would change what a route-duration limit means.
         raise ValueError("the makespan objective does not support a route-duration limit")
+    if not problem.n_requests:  # a valid demand (an episode with no requests): every vehicle stays at its start
+        return _solution_without_requests(problem)
     clock = _Clock(config.time_limit_s)
     model = _RoutingModel(problem, config)
     best, statuses = None, []
@@ -274,6 +276,22 @@ def solve_darp(problem: DarpProblem, config: DarpSolverConfig | None = None) -> 
     if config.lns and problem.n_requests:
         best = _ruin_and_recreate(model, best, clock)
     return dataclasses.replace(best, wall_time_s=clock.elapsed())
+
+
+def _solution_without_requests(problem: DarpProblem) -> DarpSolution:
+    """The optimum of a problem with no requests: empty routes, nothing driven, nothing to wait for."""
+    departures = [float(problem.tw_start[start]) for start in problem.starts]
+    return DarpSolution(
+        routes=[[] for _ in problem.starts],
+        begin={},
+        departure=departures,
+        finish=list(departures),
+        cost=0.0,
+        objective_value=0,
+        status="no requests",
+        dropped=[],
+        wall_time_s=0.0,
+    )
 
 
 class _Clock:

@@ -49,10 +49,13 @@ def write_policy(folder: str | Path, actor: dict[str, torch.Tensor], header: dic
 def policy_file(path: str | Path) -> Path:
     """The policy file that ``rllib:PATH`` names: the file itself, or the folder that holds it."""
     path = Path(path)
-    if path.is_dir():
-        path = path / POLICY_FILE
-    if not path.is_file():
-        raise ValueError(f"{path} does not exist: rllib:PATH names an RLlib run's {POLICY_FILE} or its folder")
+    try:
+        if path.is_dir():
+            path = path / POLICY_FILE
+        if not path.is_file():
+            raise ValueError(f"{path} does not exist: rllib:PATH names an RLlib run's {POLICY_FILE} or its folder")
+    except OSError as exc:  # a folder above it that cannot be read
+        raise ValueError(f"policy file {path} cannot be read ({exc.strerror or exc})") from None
     return path
 
 
