@@ -58,7 +58,7 @@ CHECKER_TESTS = [
 ]
 TESTS_BY_MODULE = {
     "masp/eval/stats.py": ["tests/test_stats_mutants.py"],
-    "masp/outputs.py": ["tests/test_outputs.py"],
+    "masp/outputs.py": ["tests/test_outputs.py", "tests/test_outputs_mutants.py"],
     "masp/algos/darp/check.py": ["tests/test_darp_inputs.py", *CHECKER_TESTS, "tests/test_darp_check_mutants.py"],
     "masp/algos/checkpoints.py": ["tests/test_checkpoints_mutants.py"],
     "masp/envs/shuttle/dynamics.py": [*ENV_TESTS, "tests/test_dynamics_mutants.py"],
@@ -160,34 +160,45 @@ def function_of(mutant: str) -> str:
     return qualified.split("ǁ")[-1] if "ǁ" in qualified else qualified.removeprefix("x_")
 
 
-def score(module: str, scratch: Path) -> dict:
-    """Counts of the module's mutants by status and the survivors' diffs, from mutmut's meta file."""
+def measured_commit(module: str) -> str:
+    """HEAD's short hash, with ``+changes`` when the module differs from it (the tree measured held edits)."""
+    git = ["git", "-C", str(ROOT)]
+    head = subprocess.run([*git, "rev-parse", "--short", "HEAD"], text=True, capture_output=True).stdout.strip()
+    edited = subprocess.run([*git, "diff", "--quiet", "HEAD", "--", module]).returncode != 0
+    return head + ("+changes" if edited else "")
+
+
+def statuses(module: str, scratch: Path) -> dict[str, str]:
+    """mutmut's verdict on each mutant of the module (killed, survived, timeout, no tests, ...)."""
     from mutmut.stats import status_by_exit_code
 
     meta = json.loads((scratch / "mutants" / (module + ".meta")).read_text())
-    statuses = {name: status_by_exit_code[code] for name, code in meta["exit_code_by_key"].items()}
-    unscored = [name for name in statuses if function_of(name) in NOT_SCORED.get(module, ())]
+    return {name: status_by_exit_code[code] for name, code in meta["exit_code_by_key"].items()}
+
+
+def score(module: str, scratch: Path) -> dict:
+    """Counts of the module's mutants by status and the survivors' diffs, from mutmut's meta file."""
+    verdicts = statuses(module, scratch)
+    unscored = [name for name in verdicts if function_of(name) in NOT_SCORED.get(module, ())]
     for name in unscored:
-        del statuses[name]
+        del verdicts[name]
     argued = equivalents()
     survivors, equivalent = [], []
-    for name in sorted(n for n, s in statuses.items() if s == "survived"):
+    for name in sorted(n for n, s in verdicts.items() if s == "survived"):
         diff = mutmut(scratch, "show", name).stdout
         entry = argued.get(name)
         if entry and entry["line"].strip() == mutated_lines(diff):
             equivalent.append({"mutant": name, "why": entry["why"], "diff": diff})
         else:
             survivors.append({"mutant": name, "diff": diff})
-    counts = {status: sum(s == status for s in statuses.values()) for status in COUNTED}
-    total = len(statuses)
+    counts = {status: sum(s == status for s in verdicts.values()) for status in COUNTED}
+    total = len(verdicts)
     killed = counts["killed"] + counts["timeout"]  # a mutant that hangs the tests is caught
     non_equivalent = total - len(equivalent)
     return {
         "module": module,
         "date": datetime.date.today().isoformat(),
-        "commit": subprocess.run(
-            ["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, text=True, capture_output=True
-        ).stdout.strip(),
+        "commit": measured_commit(module),
         "tests": TESTS_BY_MODULE[module],
         "not_scored": {"functions": list(NOT_SCORED.get(module, ())), "mutants": len(unscored)},
         "total": total,
@@ -214,6 +225,10 @@ def run_module(module: str, max_children: int) -> dict:
     log = RESULTS / (slug(module) + ".log")
     print(f"{module}: mutating against {' '.join(TESTS_BY_MODULE[module])} (progress in {log})", flush=True)
     done = mutmut(scratch, "run", "--max-children", str(max_children), log=log)
+    # mutmut keeps a survivor's verdict until asked again: re-test the survivors against today's tests
+    survivors = [name for name, status in statuses(module, scratch).items() if status == "survived"]
+    if done.returncode == 0 and survivors:
+        done = mutmut(scratch, "run", "--max-children", str(max_children), *survivors, log=log)
     if done.returncode != 0:
         tail = log.read_text()[-3000:]
         raise SystemExit(f"{tail}\nmutmut run failed for {module} (exit {done.returncode}); the log is {log}")
@@ -229,16 +244,40 @@ def run_module(module: str, max_children: int) -> dict:
     return result
 
 
+def markdown_table() -> str:
+    """The last score of each module measured, one row each, as docs/mutation.md shows them."""
+    lines = [
+        "| module | mutants | killed | survived | equivalent | killed % | non-equivalent killed % | commit |",
+        "|---|---:|---:|---:|---:|---:|---:|---|",
+    ]
+    for module in TESTS_BY_MODULE:
+        path = RESULTS / (slug(module) + ".json")
+        if not path.exists():
+            lines.append(f"| `{module}` | not run | | | | | | |")
+            continue
+        r = json.loads(path.read_text())
+        caught = r["killed"] + r["timeout"]
+        lines.append(
+            f"| `{module}` | {r['total']} | {caught} | {r['survived']} | {r['equivalent']} | {r['killed_pct']} "
+            f"| {r['non_equivalent_killed_pct']} | {r['commit']} |"
+        )
+    return "\n".join(lines)
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("modules", nargs="*", help="source files, e.g. masp/eval/stats.py")
     parser.add_argument("--all", action="store_true", help="every module of TESTS_BY_MODULE")
     parser.add_argument("--list", action="store_true", help="print the modules and their tests")
+    parser.add_argument("--table", action="store_true", help="print the last scores as a markdown table")
     parser.add_argument("--max-children", type=int, default=1, help="mutmut's worker processes (default 1)")
     args = parser.parse_args(argv)
     if args.list:
         for module, tests in TESTS_BY_MODULE.items():
             print(f"{module}: {' '.join(tests)}")
+        return
+    if args.table:
+        print(markdown_table())
         return
     modules = list(TESTS_BY_MODULE) if args.all else args.modules
     unknown = [m for m in modules if m not in TESTS_BY_MODULE]
