@@ -166,6 +166,7 @@ def test_paired_differences_pair_by_episode_and_only_same_passengers():
     assert pairs.index.tolist() == [0, 1, 3]
     assert pairs["method"].tolist() == [3.0, 5.0, 2.0] and pairs["baseline"].tolist() == [2.0, 4.0, 0.0]
     assert pairs["pct_diff"].tolist()[:2] == pytest.approx([0.5, 0.25]) and math.isnan(pairs["pct_diff"].tolist()[2])
+    assert pairs["pct_diff"].dtype == np.float64  # a number column, NaN where the baseline is 0
 
 
 def test_paired_differences_without_released_pair_every_common_episode():
