@@ -235,7 +235,7 @@ def test_a_failed_trial_is_reported_with_its_error_and_left_out_of_the_means(tmp
 def test_the_cli_names_failed_trials_and_exits_1(monkeypatch, capsys):
     failed = {"trial": "trial_c", "error": "ValueError: boom"}
     summary = {"sweep": "sweep_smoke", "metric": "mean_service", "trials": [{}, failed], "failed": [failed]}
-    monkeypatch.setattr(sweep_module, "run_sweep", lambda config, out, address: summary)
+    monkeypatch.setattr(sweep_module, "run_sweep", lambda config, out, address, force: summary)
     assert main(["sweep", "--config", "configs/sweep_smoke.yaml"]) == 1
     captured = capsys.readouterr()
     assert "trial trial_c failed: ValueError: boom" in captured.err
