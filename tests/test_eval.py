@@ -229,3 +229,13 @@ def test_every_row_times_its_method_s_decisions():
     offline = [row for row in rows if row["method"] == "exact_bound"]
     assert all(row["decision_ms"] == row["decision_ms_p99"] for row in offline)
     assert set(WALL_TIME_COLUMNS) <= set(rows[0])
+
+
+def test_the_paper_rows_show_the_passengers_each_method_served_beside_its_means(tmp_path):
+    from masp.eval.paper import paper_side_by_side
+
+    rows = evaluate(["nearest"], PAPER_FAITHFUL, paper_validation_episodes(), progress=False)
+    paper_side_by_side(rows, tmp_path)
+    table = pd.read_csv(tmp_path / "paper_rows_11_20.csv")
+    assert table["nearest served"].tolist() == [row["served"] for row in rows]
+    assert "nearest served" in (tmp_path / "paper_rows_11_20.md").read_text()

@@ -52,15 +52,16 @@ def paper_reference_table() -> pd.DataFrame:
 
 
 def paper_side_by_side(rows: list[dict], out: Path) -> str:
-    """The paper's Table 2 columns for rows 11-20 beside every evaluated method's W, IV and end time
-    (and the DARP route distance beside the published model's); written as CSV and Markdown."""
+    """The paper's Table 2 columns for rows 11-20 beside every evaluated method's W, IV, end time and
+    passengers served (the means are over them), and the DARP route distance beside the published model's;
+    written as CSV and Markdown."""
     from .report import markdown_table
 
     df = pd.DataFrame(rows)
     table = paper_reference_table()
     for method in df["method"].unique():
         part = df[df["method"] == method].sort_values("episode")
-        for metric, label in (("mean_wait", "W"), ("mean_in_vehicle", "IV"), ("end_time", "end")):
+        for metric, label in (("mean_wait", "W"), ("mean_in_vehicle", "IV"), ("end_time", "end"), ("served", "served")):
             table[f"{method} {label}"] = part[metric].to_numpy()
         if method.startswith("offline_darp"):
             table[f"{method} distance"] = part["distance"].to_numpy()
