@@ -534,8 +534,11 @@ def test_a_model_of_another_kind_is_named_for_what_it_is(gail_run, mappo_trainer
 def test_a_pickle_is_called_one_and_never_run(tmp_path, marker, mappo_trainer):
     pickled = tmp_path / "pickled.pt"
     pickled.write_bytes(pickle.dumps({"actor": WritesMarker(marker)}))
-    with pytest.raises(ValueError, match=r"is a plain pickle, not a MAPPO checkpoint: it holds pickled objects, which"):
+    with pytest.raises(
+        ValueError, match=r"is a plain pickle, not a MAPPO checkpoint: it holds pickled objects, which"
+    ) as info:
         MAPPOPolicy.from_checkpoint(pickled)
+    assert "convert-mappo" not in str(info.value)  # no masp wrote a plain pickle: there is nothing to convert
     with pytest.raises(ValueError, match=r"holds pickled objects, which masp will not load \(io\.open\)"):
         read_policy(pickled)
     garbage = tmp_path / "garbage.pt"

@@ -83,6 +83,10 @@ class PickledObjectsError(ValueError):
     """The file holds pickled objects, which masp refuses to load (loading them could run code)."""
 
 
+class PlainPickleError(PickledObjectsError):
+    """The file is a pickle, not a ``torch.save`` file (so not a checkpoint of any masp)."""
+
+
 def one_line(exc: BaseException) -> str:
     """``Type: message`` of an exception on one line, cut short, for one-line error messages."""
     return " ".join(f"{type(exc).__name__}: {exc}".split())[:300]
@@ -221,7 +225,7 @@ def load_tensors(source: str | Path | bytes, name: str | None = None, what: str 
         names = _pickle_globals(source)  # an opcode torch.save never writes: a plain pickle, or not a pickle
         if names is None:
             raise ValueError(f"{name}: corrupt or truncated (not a {what} torch.load can read)") from None
-        raise PickledObjectsError(
+        raise PlainPickleError(
             f"{name} is a plain pickle, not a {what}: it holds pickled objects, which masp will not load"
             f"{' (' + ', '.join(names[:3]) + ')' if names else ''}: unpickling them could run code"
         ) from None

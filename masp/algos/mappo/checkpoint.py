@@ -23,7 +23,7 @@ try:
 except ImportError:  # numpy 1
     from numpy.core import multiarray as _multiarray
 
-from ..checkpoints import CONVERT_HINT, PickledObjectsError, existing_file, load_tensors, one_line
+from ..checkpoints import CONVERT_HINT, PickledObjectsError, PlainPickleError, existing_file, load_tensors, one_line
 from .vec_env import EnvSpec
 
 CHECKPOINT_FORMAT, CHECKPOINT_VERSION = "masp-mappo", 2
@@ -75,6 +75,8 @@ def read_checkpoint(path: str | Path) -> dict:
     """A checkpoint ``MAPPO.save`` wrote, read without unpickling; config and records decoded."""
     try:
         checkpoint = load_tensors(path, what="MAPPO checkpoint")
+    except PlainPickleError as err:  # no masp ever wrote one: nothing to convert
+        raise ValueError(str(err)) from None
     except PickledObjectsError as err:
         raise ValueError(
             f"{err}. A MAPPO checkpoint of an older masp holds numpy arrays: "
