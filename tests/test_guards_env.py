@@ -191,3 +191,45 @@ def test_no_masked_action_ever_tries_to_leave_the_grid(kwargs, seed, action_seed
         for i, (agent, shuttle) in enumerate(zip(env.possible_agents, env.world.shuttles)):
             steps = abs(shuttle.x - before[i][0]) + abs(shuttle.y - before[i][1])
             assert steps == (1 if actions[agent] in HEADING_ACTIONS and moved[i][actions[agent]] else 0)
+
+
+def short_ride(**kwargs):
+    """Two shuttles, guidance off: A at (0, 0) facing north boards a request made at t = 0 at (0, 1) on step 1 and
+    drops it off at (0, 3) on step 3, while B holds at (5, 5)."""
+    return shuttle_v0.parallel_env(
+        n_shuttles=2,
+        grid_size=6,
+        start_cells=[(0, 0), (5, 5)],
+        guidance="off",
+        stay_action=True,
+        demand="scenario",
+        scenario=[{"origin": [0, 1], "destination": [0, 3], "request_time": 0}],
+        **kwargs,
+    )
+
+
+def drive_short_ride(env):
+    env.reset(seed=0)
+    for _ in range(3):
+        result = env.step({A: 0, "shuttle_1": 3})
+    return result
+
+
+def test_an_episode_that_ends_on_its_last_allowed_step_is_terminated_not_truncated():
+    _, _, terms, truncs, infos = drive_short_ride(short_ride(max_cycles=3))
+    assert (terms[A], truncs[A]) == (True, False)  # everyone served: the time limit did not cut it
+    assert infos[A]["episode"]["metrics"]["served"] == 1
+    env = short_ride(max_cycles=2)  # one step short: cut by the limit with the passenger on board
+    env.reset(seed=0)
+    for _ in range(2):
+        _, _, terms, truncs, _ = env.step({A: 0, "shuttle_1": 3})
+    assert (terms[A], truncs[A]) == (False, True)
+
+
+def test_mean_occupancy_is_per_shuttle_and_step():
+    """A carries the passenger after steps 1 and 2 (dropped off at step 3), B nobody: 2 passenger-steps over
+    3 steps of 2 shuttles."""
+    _, _, _, _, infos = drive_short_ride(short_ride())
+    metrics = infos[A]["episode"]["metrics"]
+    assert metrics["mean_occupancy"] == pytest.approx(2 / 6)
+    assert (metrics["episode_length"], metrics["mean_service"], metrics["distance"]) == (3, 3, 3)
