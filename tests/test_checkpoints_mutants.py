@@ -145,9 +145,11 @@ def test_an_sb3_zip_is_named_for_what_it_is(tmp_path):
         f"{path} is a Stable-Baselines3 model, not a MAPPO checkpoint; "
         "to evaluate it, use policy:PATH (one shuttle) or ippo:PATH (every shuttle)"
     )
-    only_data = zip_of(tmp_path / "other.zip", {"data": b"{}"})
-    with pytest.raises(ValueError, match=r"^\S+other.zip: corrupt or truncated \("):
-        load_tensors(only_data)  # a zip, but neither SB3's nor torch's
+    only_data = zip_of(tmp_path / "other.zip", {"data": b"{}"})  # a zip, but neither SB3's nor torch's
+    with pytest.raises(
+        ValueError, match=exactly(f"{only_data} is a zip archive but not a MAPPO checkpoint (it holds no data.pkl)")
+    ):
+        load_tensors(only_data, what="MAPPO checkpoint")
 
 
 def test_a_zip_entry_over_the_limit_is_refused_before_torch_reads_it(tmp_path, monkeypatch):

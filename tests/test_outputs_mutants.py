@@ -1,13 +1,40 @@
-"""Training curves as masp/outputs.py writes them (docs/mutation.md): the CSV's columns and values exactly,
-the figure beside it only when panels are asked for, and nothing for no records."""
+"""masp/outputs.py's details (docs/mutation.md): training curves' CSV columns and values exactly, the figure
+only when panels are asked for; each refused output path's whole message; the marker's content; the temporary
+names, and a live process's staging kept without signalling it. tests/test_outputs.py covers the folder moves."""
 
 from __future__ import annotations
 
+import json
 import math
+import os
+import re
+import socket
+import subprocess
+import sys
+from pathlib import Path
 
-from masp.outputs import _number, write_curves
+import pytest
+
+import masp
+from masp import outputs
+from masp.outputs import (
+    MARKER,
+    _number,
+    check_masp_folder,
+    check_output_file,
+    check_output_folder,
+    check_replaceable,
+    is_masp_output,
+    mark_output,
+    remove_stale_staging,
+    write_curves,
+)
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+
+
+def exactly(message: str) -> str:
+    return "^" + re.escape(message) + "$"
 
 
 def test_curves_are_a_csv_of_every_numeric_key_and_a_figure(tmp_path):
@@ -43,3 +70,99 @@ def test_many_records_are_drawn_with_their_moving_mean(tmp_path):
     rows[5]["loss"] = ""  # read back from a CSV: a missing value
     write_curves(rows, tmp_path / "curves", x="step", panels=["loss", "step", "loss"], phase="stage")
     assert (tmp_path / "curves.png").read_bytes().startswith(PNG_MAGIC)
+
+
+# -- output paths checked before any work ------------------------------------------------------------
+
+
+def test_a_file_where_the_folder_or_a_parent_should_be_is_named(tmp_path):
+    (tmp_path / "taken").write_text("x")
+    with pytest.raises(ValueError, match=exactly(f"output folder {tmp_path / 'taken'} is a file")):
+        check_output_folder(tmp_path / "taken")
+    with pytest.raises(
+        ValueError, match=exactly(f"cannot create {tmp_path / 'taken' / 'out'}: {tmp_path / 'taken'} is a file")
+    ):
+        check_output_folder(tmp_path / "taken" / "out")
+
+
+def test_a_folder_is_refused_when_it_cannot_be_written_into(tmp_path, monkeypatch):
+    locked = tmp_path / "locked"
+    locked.mkdir()
+    real = os.access
+    # as a read-only folder answers (root may write anywhere, so the answer is faked): W_OK is refused
+    monkeypatch.setattr(
+        os, "access", lambda path, mode: not (Path(path) == locked and mode & os.W_OK) and real(path, mode)
+    )
+    with pytest.raises(ValueError, match=exactly(f"output folder {locked} is not writable")):
+        check_output_folder(locked)
+
+
+def test_an_output_file_names_what_it_must_be_by_default(tmp_path):
+    (tmp_path / "out.csv").mkdir()
+    with pytest.raises(ValueError, match=exactly(f"--out {tmp_path / 'out.csv'} is a folder; name the file to write")):
+        check_output_file(tmp_path / "out.csv", (".csv",))
+    with pytest.raises(
+        ValueError,
+        match=exactly(f"--out must be a file ending in '.csv' or no suffix, got {str(tmp_path / 'x.txt')!r}"),
+    ):
+        check_output_file(tmp_path / "x.txt", (".csv", ""))
+    assert check_output_file(tmp_path / "plain", (".csv", "")) == tmp_path / "plain"
+
+
+def test_someone_elses_folder_is_refused_unless_forced(tmp_path):
+    out = tmp_path / "results"
+    out.mkdir()
+    (out / "notes.txt").write_text("mine")
+    for check in (check_masp_folder, check_replaceable):
+        with pytest.raises(
+            ValueError, match=exactly(f"{out} holds files masp did not write; pass --force to replace it")
+        ):
+            check(out)
+        assert check(out, force=True) == out
+
+
+def test_the_marker_names_what_wrote_the_folder_and_masps_version(tmp_path):
+    mark_output(tmp_path / "out", "masp evaluate")
+    assert json.loads((tmp_path / "out" / MARKER).read_text()) == {
+        "format": "masp-output",
+        "written_by": "masp evaluate",
+        "masp_version": masp.__version__,
+    }
+    assert is_masp_output(tmp_path / "out")
+
+
+# -- temporary names and the processes that own them -------------------------------------------------
+
+
+def test_temporary_names_hold_a_clean_host_name_and_the_process(monkeypatch):
+    monkeypatch.setattr(socket, "gethostname", lambda: "node_7.cluster")
+    assert outputs._host() == "node-7-cluster"
+    assert outputs._staging_prefix(Path("/x/results")) == f".results.node-7-cluster.{os.getpid()}."
+    monkeypatch.setattr(socket, "gethostname", lambda: "a" * 50)
+    assert outputs._host() == "a" * 40
+    monkeypatch.setattr(socket, "gethostname", lambda: "")
+    assert outputs._host() == "host"
+
+
+def test_a_live_process_staging_is_kept_and_left_running(tmp_path):
+    out = tmp_path / "results"
+    sleeper = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    try:
+        staging = tmp_path / f".results.{outputs._host()}.{sleeper.pid}.abc123.partial"
+        staging.mkdir()
+        assert remove_stale_staging(out) == []
+        assert staging.is_dir() and sleeper.poll() is None  # asked whether it runs, never signalled
+    finally:
+        sleeper.kill()
+        sleeper.wait()
+
+
+def test_a_staging_folder_of_another_users_process_is_kept(tmp_path, monkeypatch):
+    staging = tmp_path / f".results.{outputs._host()}.{os.getpid() + 1}.abc123.partial"
+    staging.mkdir()
+
+    def not_permitted(pid, signal):
+        raise PermissionError(1, "Operation not permitted")
+
+    monkeypatch.setattr(os, "kill", not_permitted)
+    assert remove_stale_staging(tmp_path / "results") == [] and staging.is_dir()
