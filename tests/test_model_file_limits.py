@@ -67,9 +67,8 @@ def test_the_network_limits_are_exact():
     checkpoints.check_network_size("f", {"net": [1, at_limit // 2]})
     with pytest.raises(ValueError, match=r"f: its spec asks for networks of [\d,]+ parameters \(512\.0 MiB\)"):
         checkpoints.check_network_size("f", {"net": [1, at_limit // 2 + 1]})
-    with pytest.raises(
-        ValueError, match="of 134,217,732 parameters"
-    ):  # two networks, each under the limit, together over
+    # two networks, each under the limit, together over it
+    with pytest.raises(ValueError, match="of 134,217,732 parameters"):
         checkpoints.check_network_size("f", {"a": [1, at_limit // 4 + 1], "b": [1, at_limit // 4 + 1]})
     checkpoints.check_network_size("f", {"net": [4, *[8] * MAX_LAYERS, 2]})
     with pytest.raises(ValueError, match=f"f: its net has {MAX_LAYERS + 1} hidden layers, over masp's limit"):
