@@ -11,9 +11,9 @@ masp play       drive the shuttle from the keyboard and record demonstrations
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 
+from masp import strict_json
 from masp.extras import MissingExtraError, require
 
 
@@ -165,7 +165,7 @@ def cmd_render(args: argparse.Namespace) -> int:
     reports = []
     atomic_write(out, lambda tmp: reports.append(record_episode(env, policy, tmp, seed=args.seed, method=method)))
     report = reports[0]
-    print(json.dumps(report["metrics"] if report else {}, indent=2, default=str))
+    print(strict_json.dumps(report["metrics"] if report else {}, indent=2, default=str))
     print(f"wrote {args.out}")
     return 0
 

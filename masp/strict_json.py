@@ -14,9 +14,9 @@ from typing import Any
 
 def finite_or_none(value: Any) -> Any:
     """``value`` with every NaN or infinite float replaced by None, through dicts, lists and tuples; numpy
-    scalars become Python ones first (duck-typed: this module does not import numpy)."""
-    if getattr(value, "ndim", None) == 0 and hasattr(value, "item"):
-        value = value.item()
+    scalars and arrays become Python numbers and lists first (duck-typed: this module does not import numpy)."""
+    if hasattr(value, "ndim") and hasattr(value, "tolist"):
+        value = value.tolist()
     if isinstance(value, dict):
         return {key: finite_or_none(item) for key, item in value.items()}
     if isinstance(value, (list, tuple)):

@@ -31,7 +31,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-from masp import validation
+from masp import strict_json, validation
 from masp.extras import require
 from masp.outputs import check_replaceable, mark_output, replacing_folder
 from masp.train import check_data, train_from_yaml
@@ -283,7 +283,8 @@ def run_trial(params: dict, plan: SweepPlan) -> None:
     saved = tune.get_checkpoint()
     if saved is not None:  # restored after its final report: report those numbers again, train nothing
         with saved.as_directory() as folder:
-            tune.report(json.loads((Path(folder) / "metrics.json").read_text()))
+            metrics = json.loads((Path(folder) / "metrics.json").read_text())
+            tune.report({name: math.nan if value is None else value for name, value in metrics.items()})  # JSON null
         return
     data = plan.trial_config(params)
     with tempfile.TemporaryDirectory(prefix="masp_trial_") as folder:
@@ -298,7 +299,7 @@ def run_trial(params: dict, plan: SweepPlan) -> None:
         metrics.update(
             training_started=started, train_seconds=trained - started, evaluate_seconds=time.time() - trained
         )
-        (run_dir / "metrics.json").write_text(json.dumps(metrics, indent=2))
+        (run_dir / "metrics.json").write_text(strict_json.dumps(metrics, indent=2))
         tune.report(metrics, checkpoint=tune.Checkpoint.from_directory(run_dir))
 
 

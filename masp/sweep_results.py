@@ -15,6 +15,7 @@ from pathlib import Path
 
 import pandas as pd
 
+from masp import strict_json
 from masp.eval.stats import describe
 from masp.sweep import SweepConfig, trial_metrics
 
@@ -99,7 +100,7 @@ def write_results(rows: list[dict], sweep: SweepConfig, out: Path) -> dict:
         "best": best,
         "failed": failed,
     }
-    (out / "results.json").write_text(json.dumps(summary, indent=2, default=str))
+    (out / "results.json").write_text(strict_json.dumps(summary, indent=2, default=str))
     if finished:
         plot_metric(finished, sweep.fields, sweep.metric, out / f"{sweep.metric}.png")
     return summary

@@ -103,7 +103,9 @@ def test_an_evaluation_of_only_empty_episodes_writes_strict_json(empty_rows, tmp
 def test_strict_json_writes_null_for_every_non_finite_number():
     np = pytest.importorskip("numpy")
     value = {"a": math.nan, "b": [math.inf, -math.inf, 1.5], "c": (np.float32("nan"), np.int64(3)), "d": "NaN"}
-    assert strict_loads(dumps(value)) == {"a": None, "b": [None, None, 1.5], "c": [None, 3], "d": "NaN"}
+    value["e"] = np.array([[1.0, np.nan]])
+    expected = {"a": None, "b": [None, None, 1.5], "c": [None, 3], "d": "NaN", "e": [[1.0, None]]}
+    assert strict_loads(dumps(value)) == expected
     assert finite_or_none(np.float64(2.0)) == 2.0
     with pytest.raises(ValueError, match="not JSON compliant"):
         dumps({"x": object()}, default=lambda _: math.nan)  # a number it cannot see is refused, never written
@@ -167,3 +169,12 @@ def test_the_printed_summary_fits_an_80_column_terminal(tmp_path, capsys, monkey
     assert "lookahead_insert" in printed and "served" in printed
     assert max(len(line) for line in printed.splitlines()) <= 80, printed
     assert "| method |" in (out / "results.md").read_text()  # the full markdown stays in the file
+
+
+def test_the_metrics_masp_render_prints_for_an_episode_without_requests_are_strict_json(tmp_path, capsys):
+    pytest.importorskip("PIL")  # the render extra
+    env = ["--env", "demand=poisson", "--env", "poisson_rate=0", "--env", "initial_requests=0", "--env", "max_cycles=3"]
+    assert main(["render", *env, "--method", "nearest", "--out", str(tmp_path / "empty.gif")]) == 0
+    printed = capsys.readouterr().out
+    metrics = strict_loads(printed[: printed.rindex("}") + 1])  # NaN before
+    assert (metrics["requests"], metrics["mean_service"], metrics["end_time"]) == (0, None, None)

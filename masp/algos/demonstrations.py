@@ -43,6 +43,7 @@ from typing import Any
 import numpy as np
 from imitation.data.types import TrajectoryWithRew
 
+from masp import strict_json
 from masp.algos.checkpoints import load_arrays
 from masp.algos.recording import LabellingPolicy, make_expert, observation_array, observation_space_part
 from masp.envs.episode import Policy, Step, play_episode
@@ -203,7 +204,7 @@ def save_demonstrations(path: str | Path, trajs: Sequence[TrajectoryWithRew], me
         "terminal": np.array([bool(t.terminal) for t in trajs]),
         "infos": np.array(
             [
-                json.dumps(list(t.infos) if t.infos is not None else [{}] * len(t.acts), default=_json_default)
+                strict_json.dumps(list(t.infos) if t.infos is not None else [{}] * len(t.acts), default=_json_default)
                 for t in trajs
             ]
         ),
@@ -226,7 +227,7 @@ def save_demonstrations(path: str | Path, trajs: Sequence[TrajectoryWithRew], me
             np.savez_compressed(f, **arrays)
 
     atomic_write(npz_path, write_npz)
-    atomic_write(json_path, lambda tmp: tmp.write_text(json.dumps(sidecar, indent=2, default=_json_default)))
+    atomic_write(json_path, lambda tmp: tmp.write_text(strict_json.dumps(sidecar, indent=2, default=_json_default)))
     return npz_path
 
 

@@ -4,14 +4,13 @@ planner into the actor, then DAgger rounds; ``masp.algos.cloning``)."""
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, field
 from functools import partial
 from pathlib import Path
 
 import numpy as np
 
-from masp import validation
+from masp import strict_json, validation
 from masp.outputs import atomic_write, write_curves
 from masp.validation import build_section  # masp.train and the tests import it from here
 
@@ -157,7 +156,7 @@ def train_mappo(data: dict, run_dir: Path, resume_from: str | None, progress: bo
 
 
 def _write_json(path: Path, data) -> None:
-    atomic_write(path, lambda tmp: tmp.write_text(json.dumps(data, indent=2)))
+    atomic_write(path, lambda tmp: tmp.write_text(strict_json.dumps(data, indent=2)))
 
 
 def _savez(path: Path, arrays: dict) -> None:

@@ -80,7 +80,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 from torch import nn
 from tqdm.auto import tqdm
 
-from masp import validation
+from masp import strict_json, validation
 from masp.envs.gym import ShuttleGymEnv
 from masp.envs.shuttle.config import build_config
 from masp.outputs import atomic_write, write_curves
@@ -718,7 +718,7 @@ def stage_name(index: int, stage: StageConfig) -> str:
 
 
 def _write_json(path: Path, data: Any) -> None:
-    atomic_write(path, lambda tmp: tmp.write_text(json.dumps(data, indent=2)))
+    atomic_write(path, lambda tmp: tmp.write_text(strict_json.dumps(data, indent=2)))
 
 
 def _config_dump(config: TrainConfig) -> dict:
