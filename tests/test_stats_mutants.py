@@ -160,9 +160,10 @@ def test_paired_differences_pair_by_episode_and_only_same_passengers():
         row("b", 4, 1.0, released=2),
     ]
     rows += [row("b", 9, 1.0, released=2), row("m", 8, 1.0, released=2)]  # episodes one method alone played
+    rows = rows[::-1]  # rows in any order (a pool returns them as its chunks finish)
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # pairing by episode, not by row order, warns of nothing
-        pairs = paired_differences(frame(rows), "m", "b", "mean_wait")
+        pairs = paired_differences(frame(rows), "m", "b", "mean_wait").sort_index()
     assert pairs.index.tolist() == [0, 1, 3]
     assert pairs["method"].tolist() == [3.0, 5.0, 2.0] and pairs["baseline"].tolist() == [2.0, 4.0, 0.0]
     assert pairs["pct_diff"].tolist()[:2] == pytest.approx([0.5, 0.25]) and math.isnan(pairs["pct_diff"].tolist()[2])
