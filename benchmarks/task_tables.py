@@ -1,6 +1,6 @@
 """The results table of each named benchmark task (docs/tasks.md): every baseline on the task's fixed seeds.
 
-For each task it runs ``masp.eval.tasks.table_methods`` (plus any ``--also`` method, e.g. a shipped model)
+For each task it runs ``masp.eval.tasks.table_methods`` (its shipped models first, plus any ``--also`` method)
 on the task's seeds through the one evaluator, writes the full report to ``RESULTS/<task>/`` and prints a
 Markdown table: mean W, IV and W+IV over served passengers, the share served, the paired W+IV difference to
 the task's baseline (the last method: the exact bound on one shuttle, rolling-horizon OR-Tools on fleets)
@@ -8,7 +8,7 @@ with its 95% CI, and the wall milliseconds per decision on this machine (mean, a
 mean over episodes of each one's; an offline method makes one decision, its whole schedule).
 
     python benchmarks/task_tables.py [--tasks paper corrected fleet_n2 fleet_n4 fleet_n8 fleet_n16]
-        [--also fleet_n4:mappo=mappo:pretrained:fleet_n4] [--episodes N] [--workers 2] [--results results/tasks]
+        [--also fleet_n4:mine=mappo:runs/mappo_n4/mappo_final.pt] [--episodes N] [--workers 2] [--results results/tasks]
 
 Every column but the milliseconds is the same on a rerun (the OR-Tools rows run on step budgets, not time).
 """
@@ -83,7 +83,7 @@ def parse_also(items: list[str]) -> dict[str, list[str]]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--tasks", nargs="+", choices=list(TASKS), default=list(TASKS))
-    parser.add_argument("--also", nargs="*", default=[], metavar="TASK:METHOD", help="e.g. a shipped model")
+    parser.add_argument("--also", nargs="*", default=[], metavar="TASK:METHOD", help="e.g. a model of your own")
     parser.add_argument("--episodes", type=int, default=None, help="default: each task's own count")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--results", default="results/tasks")

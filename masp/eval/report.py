@@ -233,7 +233,7 @@ def console_table(summary: dict):
     episodes = next(iter(summary["methods"].values()))["episodes"]
     fewer = any(entry.get("mean_service", {}).get("serves_fewer") for entry in summary["paired"].values())
     table = Table(
-        title=f"Mean W+IV over served passengers, {episodes} episodes; Δ: paired, minus {baseline}",
+        title=f"Mean W+IV over served passengers, {episodes} episode(s); Δ: paired, minus {baseline}",
         caption=f"! served fewer passengers than {baseline}" if fewer else None,
         box=box.SIMPLE_HEAD,
         pad_edge=False,

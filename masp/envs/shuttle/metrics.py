@@ -12,8 +12,9 @@ a Poisson draw, a scenario's length), made or not when the episode ended:
 * ``unserved``: ``requests - served``: abandoned, unreleased, or still waiting or onboard at the end.
 
 Means are over served passengers, as the paper's tables are; wait = pickup - request, in-vehicle =
-drop-off - pickup, service = W + IV = drop-off - request; end time = the last drop-off. The report's
-``passengers`` holds the released requests only.
+drop-off - pickup, service = W + IV = drop-off - request; end time = the last drop-off. An episode with no
+request (a valid one: a low Poisson rate, an empty scenario), or none served, has NaN means and no end time
+(None). The report's ``passengers`` holds the released requests only.
 """
 
 from __future__ import annotations
