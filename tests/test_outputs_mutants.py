@@ -24,6 +24,7 @@ from masp.outputs import (
     check_output_file,
     check_output_folder,
     check_replaceable,
+    empty_folder,
     is_masp_output,
     mark_output,
     remove_stale_staging,
@@ -131,6 +132,23 @@ def test_the_marker_names_what_wrote_the_folder_and_masps_version(tmp_path):
     assert is_masp_output(tmp_path / "out")
 
 
+def test_empty_folder_clears_a_folder_masp_wrote_and_refuses_anyone_elses(tmp_path):
+    run = tmp_path / "runs" / "a" / "run"
+    assert empty_folder(run, "masp train") == run  # made, parents too
+    (run / "old.csv").write_text("old")
+    empty_folder(run, "masp train")
+    assert sorted(p.name for p in run.iterdir()) == [MARKER]
+    assert json.loads((run / MARKER).read_text())["written_by"] == "masp train"
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "notes.txt").write_text("mine")
+    with pytest.raises(ValueError, match=exactly(f"{mine} holds files masp did not write; pass --force to replace it")):
+        empty_folder(mine, "masp train")
+    assert (mine / "notes.txt").read_text() == "mine"
+    empty_folder(mine, "masp train", force=True)
+    assert sorted(p.name for p in mine.iterdir()) == [MARKER]
+
+
 # -- temporary names and the processes that own them -------------------------------------------------
 
 
@@ -151,7 +169,9 @@ def test_a_live_process_staging_is_kept_and_left_running(tmp_path):
         staging = tmp_path / f".results.{outputs._host()}.{sleeper.pid}.abc123.partial"
         staging.mkdir()
         assert remove_stale_staging(out) == []
-        assert staging.is_dir() and sleeper.poll() is None  # asked whether it runs, never signalled
+        assert staging.is_dir()
+        with pytest.raises(subprocess.TimeoutExpired):  # asked whether it runs, never signalled: it runs on
+            sleeper.wait(timeout=1)
     finally:
         sleeper.kill()
         sleeper.wait()
