@@ -225,10 +225,15 @@ def run_module(module: str, max_children: int) -> dict:
     log = RESULTS / (slug(module) + ".log")
     print(f"{module}: mutating against {' '.join(TESTS_BY_MODULE[module])} (progress in {log})", flush=True)
     done = mutmut(scratch, "run", "--max-children", str(max_children), log=log)
-    # mutmut keeps a survivor's verdict until asked again: re-test the survivors against today's tests
-    survivors = [name for name, status in statuses(module, scratch).items() if status == "survived"]
-    if done.returncode == 0 and survivors:
-        done = mutmut(scratch, "run", "--max-children", str(max_children), *survivors, log=log)
+    # mutmut keeps a verdict until asked again: re-test the survivors, and the mutants no test reached,
+    # against today's tests (those of functions left out of the score stay as they are)
+    retest = [
+        name
+        for name, status in statuses(module, scratch).items()
+        if status in ("survived", "no tests") and function_of(name) not in NOT_SCORED.get(module, ())
+    ]
+    if done.returncode == 0 and retest:
+        done = mutmut(scratch, "run", "--max-children", str(max_children), *retest, log=log)
     if done.returncode != 0:
         tail = log.read_text()[-3000:]
         raise SystemExit(f"{tail}\nmutmut run failed for {module} (exit {done.returncode}); the log is {log}")
