@@ -71,6 +71,17 @@ TESTS_BY_MODULE = {
 }
 # functions left out of a module's score: drawing, whose mutants change only how a figure looks
 NOT_SCORED = {"masp/outputs.py": ("_plot_curves", "_shade_phases")}
+# modules scored on some functions only: the trainer on its losses and advantages (the rest is rollouts,
+# checkpoints and logging)
+SCORED_ONLY = {
+    "masp/algos/mappo/trainer.py": (
+        "compute_gae",
+        "standardize_advantages",
+        "clipped_policy_loss",
+        "value_loss",
+        "_error_loss",
+    )
+}
 # modules whose tests import torch, which is not fork-safe: their mutants run in mutmut's fork server
 FORKSERVER = {"masp/algos/checkpoints.py", "masp/algos/mappo/trainer.py"}
 # status names as mutmut's results give them -> the columns of the score table
@@ -153,6 +164,11 @@ def mutated_lines(diff: str) -> str:
     return "\n".join(added)
 
 
+def scored(module: str, mutant: str) -> bool:
+    function = function_of(mutant)
+    return function not in NOT_SCORED.get(module, ()) and function in SCORED_ONLY.get(module, (function,))
+
+
 def function_of(mutant: str) -> str:
     """The function a mutant's name points to: ``masp.outputs.x__plot_curves__mutmut_3`` -> ``_plot_curves``
     (a method's name is ``xǁClassǁmethod__mutmut_N``)."""
@@ -179,7 +195,7 @@ def statuses(module: str, scratch: Path) -> dict[str, str]:
 def score(module: str, scratch: Path) -> dict:
     """Counts of the module's mutants by status and the survivors' diffs, from mutmut's meta file."""
     verdicts = statuses(module, scratch)
-    unscored = [name for name in verdicts if function_of(name) in NOT_SCORED.get(module, ())]
+    unscored = [name for name in verdicts if not scored(module, name)]
     for name in unscored:
         del verdicts[name]
     argued = equivalents()
@@ -201,6 +217,7 @@ def score(module: str, scratch: Path) -> dict:
         "commit": measured_commit(module),
         "tests": TESTS_BY_MODULE[module],
         "not_scored": {"functions": list(NOT_SCORED.get(module, ())), "mutants": len(unscored)},
+        "scored_only": list(SCORED_ONLY.get(module, ())),
         "total": total,
         "killed": counts["killed"],
         "survived": len(survivors),
@@ -224,15 +241,17 @@ def run_module(module: str, max_children: int) -> dict:
     RESULTS.mkdir(parents=True, exist_ok=True)
     log = RESULTS / (slug(module) + ".log")
     print(f"{module}: mutating against {' '.join(TESTS_BY_MODULE[module])} (progress in {log})", flush=True)
-    done = mutmut(scratch, "run", "--max-children", str(max_children), log=log)
+    dotted = module.removesuffix(".py").replace("/", ".")
+    only = [f"{dotted}.x_{function}__mutmut_*" for function in SCORED_ONLY.get(module, ())]  # the rest is not run
+    done = mutmut(scratch, "run", "--max-children", str(max_children), *only, log=log)
     # mutmut keeps a verdict until asked again: re-test the survivors, and the mutants no test reached,
     # against today's tests (those of functions left out of the score stay as they are)
     retest = [
         name
         for name, status in statuses(module, scratch).items()
-        if status in ("survived", "no tests") and function_of(name) not in NOT_SCORED.get(module, ())
+        if status in ("survived", "no tests") and scored(module, name)
     ]
-    if done.returncode == 0 and retest:
+    if done.returncode == 0 and retest and not only:
         done = mutmut(scratch, "run", "--max-children", str(max_children), *retest, log=log)
     if done.returncode != 0:
         tail = log.read_text()[-3000:]
