@@ -49,6 +49,14 @@ def test_curves_are_a_csv_of_every_numeric_key_and_a_figure(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["curves.csv", "curves.png"]
 
 
+def test_the_figure_draws_the_panels_against_x_shaded_by_phase(tmp_path, monkeypatch):
+    drawn = []
+    monkeypatch.setattr(outputs, "_plot_curves", lambda *args: drawn.append(args) or args[1].write_bytes(b"png"))
+    rows = [{"step": 1, "loss": 0.5, "stage": "bc"}]
+    write_curves(rows, tmp_path / "curves", x="step", panels=["loss"], phase="stage")
+    assert drawn == [(rows, drawn[0][1], "step", ["loss"], "stage")] and drawn[0][1].suffix == ".png"
+
+
 def test_curves_keep_the_fields_named_and_draw_nothing_without_panels(tmp_path):
     rows = [{"step": 1, "loss": 0.5, "reward": 2.0}]
     write_curves(rows, tmp_path / "run" / "curves.csv", x="step", panels=[], fields=["step", "reward"])
