@@ -233,3 +233,19 @@ def test_mean_occupancy_is_per_shuttle_and_step():
     metrics = infos[A]["episode"]["metrics"]
     assert metrics["mean_occupancy"] == pytest.approx(2 / 6)
     assert (metrics["episode_length"], metrics["mean_service"], metrics["distance"]) == (3, 3, 3)
+
+
+def test_a_full_shuttle_is_guided_by_its_drop_offs_only():
+    """Capacity 1: after boarding P1 (riding north to (5, 9)) the shuttle cannot board P2, waiting to the west,
+    so the paper's guidance allows only the way to P1's destination."""
+    scenario = [
+        {"origin": [5, 6], "destination": [5, 9], "request_time": 0},
+        {"origin": [2, 6], "destination": [2, 0], "request_time": 0},
+    ]
+    env = shuttle_v0.parallel_env(capacity=1, demand="scenario", scenario=scenario, action_masks=True)
+    env.reset(seed=0)
+    obs, *_ = env.step({A: 0})
+    shuttle = env.world.shuttles[0]
+    assert [p.index for p in shuttle.onboard] == [0] and shuttle.cell == (5, 6)
+    assert shuttle.guidance.pickup_target is None and shuttle.guidance.dropoff_target.index == 0
+    assert obs[A]["action_mask"].tolist() == [1, 0, 0]  # on to (5, 7); west toward P2 is not allowed
