@@ -58,7 +58,13 @@ CHECKER_TESTS = [
 ]
 TESTS_BY_MODULE = {
     "masp/eval/stats.py": ["tests/test_stats_mutants.py"],
-    "masp/outputs.py": ["tests/test_outputs.py", "tests/test_outputs_mutants.py"],
+    # not the tests that save torch checkpoints through atomic_write: torch in a forked test process can hang
+    "masp/outputs.py": [
+        "tests/test_outputs.py",
+        "tests/test_outputs_mutants.py",
+        "-k",
+        "not checkpoint_interrupted and not sb3_model_saves",
+    ],
     "masp/algos/darp/check.py": ["tests/test_darp_inputs.py", *CHECKER_TESTS, "tests/test_darp_check_mutants.py"],
     "masp/algos/checkpoints.py": ["tests/test_checkpoints_mutants.py"],
     "masp/envs/shuttle/dynamics.py": [*ENV_TESTS, "tests/test_dynamics_mutants.py"],
