@@ -155,8 +155,8 @@ def test_an_sb3_zip_is_named_for_what_it_is(tmp_path):
 def test_a_zip_entry_over_the_limit_is_refused_before_torch_reads_it(tmp_path, monkeypatch):
     path = tmp_path / "weights.pt"
     torch.save({"w": torch.zeros(1000)}, path)
-    monkeypatch.setattr(checkpoints, "MAX_ZIP_ENTRY_BYTES", 100)
-    monkeypatch.setattr(checkpoints.check_zip_sizes, "__defaults__", (100, checkpoints.MAX_ZIP_BYTES))
+    bounded = checkpoints.check_zip_sizes  # the limits as if masp allowed entries of 100 bytes
+    monkeypatch.setattr(checkpoints, "check_zip_sizes", lambda archive, name: bounded(archive, name, 100, 10**6))
     with pytest.raises(ValueError, match=r"inflates to 0\.0 MiB, over masp's limit of 0\.0 MiB per entry"):
         load_tensors(path)
 
