@@ -22,6 +22,7 @@ nav:
   - API reference: api.md
   - The published env: published-env.md
   - Experiments: experiments.md
+  - Mutation testing: mutation.md
 
 markdown_extensions:
   - admonition
