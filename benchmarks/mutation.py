@@ -88,8 +88,10 @@ SCORED_ONLY = {
         "_error_loss",
     )
 }
-# modules whose tests import torch, which is not fork-safe: their mutants run in mutmut's fork server
-FORKSERVER = {"masp/algos/checkpoints.py", "masp/algos/mappo/trainer.py"}
+# modules whose tests use torch: torch's thread pools do not survive mutmut's fork of the test process, so these
+# run with one thread (mutmut's "forkserver" isolation would be safe too, but ran far slower here)
+TORCH = {"masp/algos/checkpoints.py", "masp/algos/mappo/trainer.py"}
+ONE_THREAD = {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 # status names as mutmut's results give them -> the columns of the score table
 COUNTED = ("killed", "survived", "timeout", "no tests", "suspicious", "segfault", "not checked")
 CSV_FIELDS = (
@@ -127,8 +129,6 @@ def scratch_pyproject(module: str, tests: list[str]) -> str:
     mutmut = dict(project["tool"]["mutmut"])
     mutmut["only_mutate"] = [module]
     mutmut["pytest_add_cli_args_test_selection"] = tests
-    if module in FORKSERVER:
-        mutmut["process_isolation"] = "forkserver"
     lines = ["[tool.mutmut]"]
     lines += [f"{key} = {toml_value(value)}" for key, value in mutmut.items()]
     lines += ["", "[tool.pytest.ini_options]"]
@@ -151,13 +151,16 @@ def prepare_scratch(module: str) -> Path:
     return scratch
 
 
-def mutmut(scratch: Path, *args: str, log: Path | None = None) -> subprocess.CompletedProcess:
+def mutmut(scratch: Path, *args: str, log: Path | None = None, env: dict | None = None) -> subprocess.CompletedProcess:
     """mutmut's command line in the scratch root; its progress (a spinner per mutant) goes to ``log``."""
     command = [str(Path(sys.executable).with_name("mutmut")), *args]
+    env = {**os.environ, **(env or {})}
     if log is None:
-        return subprocess.run(command, cwd=scratch, text=True, capture_output=True, check=False)
-    with log.open("w") as out:
-        return subprocess.run(command, cwd=scratch, text=True, stdout=out, stderr=subprocess.STDOUT, check=False)
+        return subprocess.run(command, cwd=scratch, text=True, capture_output=True, env=env, check=False)
+    with log.open("a") as out:
+        return subprocess.run(
+            command, cwd=scratch, text=True, stdout=out, stderr=subprocess.STDOUT, env=env, check=False
+        )
 
 
 def equivalents() -> dict:
@@ -249,7 +252,9 @@ def run_module(module: str, max_children: int) -> dict:
     print(f"{module}: mutating against {' '.join(TESTS_BY_MODULE[module])} (progress in {log})", flush=True)
     dotted = module.removesuffix(".py").replace("/", ".")
     only = [f"{dotted}.x_{function}__mutmut_*" for function in SCORED_ONLY.get(module, ())]  # the rest is not run
-    done = mutmut(scratch, "run", "--max-children", str(max_children), *only, log=log)
+    env = ONE_THREAD if module in TORCH else None
+    log.write_text("")
+    done = mutmut(scratch, "run", "--max-children", str(max_children), *only, log=log, env=env)
     # mutmut keeps a verdict until asked again: re-test the survivors, and the mutants no test reached,
     # against today's tests (those of functions left out of the score stay as they are)
     retest = [
@@ -258,7 +263,7 @@ def run_module(module: str, max_children: int) -> dict:
         if status in ("survived", "no tests") and scored(module, name)
     ]
     if done.returncode == 0 and retest and not only:
-        done = mutmut(scratch, "run", "--max-children", str(max_children), *retest, log=log)
+        done = mutmut(scratch, "run", "--max-children", str(max_children), *retest, log=log, env=env)
     if done.returncode != 0:
         tail = log.read_text()[-3000:]
         raise SystemExit(f"{tail}\nmutmut run failed for {module} (exit {done.returncode}); the log is {log}")
