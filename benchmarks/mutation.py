@@ -174,6 +174,7 @@ def mutated_lines(diff: str) -> str:
 
 
 def scored(module: str, mutant: str) -> bool:
+    """Whether a mutant counts in its module's score (``NOT_SCORED``, ``SCORED_ONLY``)."""
     function = function_of(mutant)
     return function not in NOT_SCORED.get(module, ()) and function in SCORED_ONLY.get(module, (function,))
 
@@ -320,6 +321,8 @@ def main(argv: list[str] | None = None) -> None:
         parser.error(f"modules must be among {sorted(TESTS_BY_MODULE)}, got {unknown or modules!r}")
     if args.max_children < 1:
         parser.error(f"--max-children must be >= 1, got {args.max_children!r}")
+    if not Path(sys.executable).with_name("mutmut").exists():
+        parser.error("mutmut is not installed in this environment; pip install -e .[dev] (or mutmut>=3.8,<4)")
     os.environ.setdefault("MASP_HYPOTHESIS_PROFILE", "ci")
     for module in modules:
         result = run_module(module, args.max_children)
