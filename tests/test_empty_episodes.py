@@ -84,7 +84,9 @@ def test_episodes_without_requests_are_counted_apart_and_left_out_of_the_means(e
         assert entry["distance"]["n"] == 1, method  # the empty episodes' distance is not averaged in either
         assert (entry["requests"], entry["served"], entry["unserved"], entry["served_rate"]) == (6, 6, 0, 1.0)
         assert entry["episodes_fully_served"] == 1 and entry["episodes_ended_early"] == 0
-    assert summary["paired"]["nearest"]["mean_service"]["episodes"] == 1
+    paired = summary["paired"]["nearest"]["mean_service"]
+    assert paired["episodes"] == 1 and (paired["served"], paired["baseline_served"]) == (6, 6)
+    assert not paired["serves_fewer"] and paired["episodes_serving_fewer"] == 0
     results = pd.read_csv(tmp_path / "results.csv")
     assert results["no requests"].tolist() == [2] * len(results)
 
@@ -166,7 +168,7 @@ def test_the_printed_summary_fits_an_80_column_terminal(tmp_path, capsys, monkey
     argv = ["evaluate", "--env", "preset=paper", "--methods", methods, "--episodes", "2", "--quiet"]
     assert main([*argv, "--out", str(out)]) == 0
     printed = capsys.readouterr().out
-    assert "lookahead_insert" in printed and "served" in printed
+    assert "lookahead_insert" in printed and "served" in printed and "served fewer" not in printed  # all 12 served
     assert max(len(line) for line in printed.splitlines()) <= 80, printed
     assert "| method |" in (out / "results.md").read_text()  # the full markdown stays in the file
 
