@@ -170,9 +170,18 @@ def test_temporary_names_hold_a_clean_host_name_and_the_process(monkeypatch):
     assert outputs._host() == "host"
 
 
+SLEEPER = """
+import signal, time
+for name in ("SIGHUP", "SIGINT", "SIGTERM", "SIGUSR1", "SIGUSR2"):
+    signal.signal(getattr(signal, name), signal.SIG_DFL)
+time.sleep(60)
+"""
+
+
 def test_a_live_process_staging_is_kept_and_left_running(tmp_path):
     out = tmp_path / "results"
-    sleeper = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    # default dispositions: a signal sent would end it, even under nohup (which ignores SIGHUP)
+    sleeper = subprocess.Popen([sys.executable, "-c", SLEEPER])
     try:
         staging = tmp_path / f".results.{outputs._host()}.{sleeper.pid}.abc123.partial"
         staging.mkdir()
