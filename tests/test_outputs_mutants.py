@@ -174,6 +174,7 @@ SLEEPER = """
 import signal, time
 for name in ("SIGHUP", "SIGINT", "SIGTERM", "SIGUSR1", "SIGUSR2"):
     signal.signal(getattr(signal, name), signal.SIG_DFL)
+print("ready", flush=True)
 time.sleep(60)
 """
 
@@ -181,8 +182,9 @@ time.sleep(60)
 def test_a_live_process_staging_is_kept_and_left_running(tmp_path):
     out = tmp_path / "results"
     # default dispositions: a signal sent would end it, even under nohup (which ignores SIGHUP)
-    sleeper = subprocess.Popen([sys.executable, "-c", SLEEPER])
+    sleeper = subprocess.Popen([sys.executable, "-c", SLEEPER], stdout=subprocess.PIPE, text=True)
     try:
+        assert sleeper.stdout.readline().strip() == "ready"
         staging = tmp_path / f".results.{outputs._host()}.{sleeper.pid}.abc123.partial"
         staging.mkdir()
         assert remove_stale_staging(out) == []
