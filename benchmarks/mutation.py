@@ -69,7 +69,7 @@ TESTS_BY_MODULE = {
     "masp/algos/checkpoints.py": ["tests/test_checkpoints_mutants.py"],
     "masp/envs/shuttle/dynamics.py": [*ENV_TESTS, "tests/test_dynamics_mutants.py"],
     "masp/envs/shuttle/reward.py": [*ENV_TESTS, "tests/test_reward_mutants.py"],
-    "masp/envs/shuttle/observation.py": ENV_TESTS,
+    "masp/envs/shuttle/observation.py": [*ENV_TESTS, "tests/test_observation_mutants.py"],
     "masp/algos/mappo/trainer.py": ["tests/test_ppo_loss.py", "tests/test_trainer_mutants.py"],
     "masp/algos/darp/exact.py": ["tests/test_darp_exact.py"],
     "masp/algos/baselines.py": ["tests/test_baselines.py"],
