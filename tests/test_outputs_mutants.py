@@ -20,6 +20,7 @@ from masp import outputs
 from masp.outputs import (
     MARKER,
     _number,
+    atomic_write,
     check_masp_folder,
     check_output_file,
     check_output_folder,
@@ -205,3 +206,65 @@ def test_a_staging_folder_of_another_users_process_is_kept(tmp_path, monkeypatch
 
     monkeypatch.setattr(os, "kill", not_permitted)
     assert remove_stale_staging(tmp_path / "results") == [] and staging.is_dir()
+
+
+def test_host_names_keep_their_letters_and_case(monkeypatch):
+    monkeypatch.setattr(socket, "gethostname", lambda: "Node_7.Cluster")
+    assert outputs._host() == "Node-7-Cluster"
+
+
+def test_a_file_is_written_beside_its_target_under_a_staging_name_even_in_new_folders(tmp_path):
+    seen = []
+    path = tmp_path / "new" / "deeper" / "model.zip"
+    atomic_write(path, lambda tmp: seen.append(tmp) or tmp.write_bytes(b"whole"))
+    assert path.read_bytes() == b"whole"
+    assert seen[0].parent == path.parent and seen[0].name.startswith(outputs._staging_prefix(path))
+    assert seen[0].name.endswith(".partial.zip") and not seen[0].exists()
+
+
+def test_a_failed_write_that_removed_its_temporary_file_keeps_its_own_error(tmp_path):
+    def remove_then_fail(tmp: Path) -> None:
+        tmp.unlink()
+        raise ValueError("the writer's own error")
+
+    with pytest.raises(ValueError, match=exactly("the writer's own error")):
+        atomic_write(tmp_path / "model.zip", remove_then_fail)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_stale_previous_folder_beside_new_results_is_removed_not_moved_back(tmp_path):
+    out = tmp_path / "results"
+    out.mkdir()
+    (out / "table.md").write_text("new")
+    previous = tmp_path / f".results.{outputs._host()}.{dead_pid()}.k1l2.previous"
+    (previous / "results").mkdir(parents=True)
+    (previous / "results" / "table.md").write_text("old")
+    assert remove_stale_staging(out) == [previous]  # killed after both moves, before removing the old results
+    assert (out / "table.md").read_text() == "new" and sorted(p.name for p in tmp_path.iterdir()) == ["results"]
+
+
+def test_cleaning_up_goes_on_when_another_process_cleans_too(tmp_path, monkeypatch):
+    out = tmp_path / "last.pt"
+    left = tmp_path / f".last.pt.{outputs._host()}.{dead_pid()}.a1b2.partial.pt"
+    left.write_bytes(b"half")
+    folder = tmp_path / f".last.pt.{outputs._host()}.{dead_pid()}.c3d4.partial"
+    (folder / "sub").mkdir(parents=True)
+    real_in_use, real_rmdir = outputs._in_use, os.rmdir
+
+    def removed_meanwhile(host: str, pid: int) -> bool:
+        left.unlink(missing_ok=True)  # another masp run removes the same leftover first
+        return real_in_use(host, pid)
+
+    def busy(path, *args, **kwargs):
+        raise OSError(16, "Device or resource busy")
+
+    monkeypatch.setattr(outputs, "_in_use", removed_meanwhile)
+    monkeypatch.setattr(os, "rmdir", busy)  # a folder that cannot be removed is left, and the run goes on
+    assert sorted(remove_stale_staging(out)) == sorted([left, folder])
+    monkeypatch.setattr(os, "rmdir", real_rmdir)
+
+
+def dead_pid() -> int:
+    done = subprocess.Popen([sys.executable, "-c", "pass"])
+    done.wait()
+    return done.pid
