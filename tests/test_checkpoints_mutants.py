@@ -363,3 +363,108 @@ def test_the_networks_an_sb3_file_describes_are_bounded(monkeypatch):
         checkpoints._check_ppo_size({"net_arch": {"pi": 8}}, (11,), gymnasium.spaces.Discrete(4), "m.zip")
     with pytest.raises(ValueError, match="pi/vf lists"):
         checkpoints._check_ppo_size({"net_arch": {"vf": 8}}, (11,), gymnasium.spaces.Discrete(4), "m.zip")
+
+
+# -- what the messages name, and the sizes a crafted header may claim ---------------------------------------
+
+
+def test_pickle_globals_are_followed_through_the_memo():
+    crafted = (
+        b"\x80\x04"
+        + b"\x8c\x02os" + b"q\x00"  # 'os', BINPUT 0
+        + b"\x8c\x06system" + b"r\x01\x00\x00\x00"  # 'system', LONG_BINPUT 1
+        + b"\x93"  # STACK_GLOBAL: os.system
+        + b"\x8c\x05posix" + b"p2\n"  # 'posix', PUT 2
+        + b"h\x01" + b"\x93"  # BINGET 1 ('system'): posix.system
+        + b"g2\n" + b"\x8c\x06getcwd" + b"\x93"  # GET 2 ('posix'): posix.getcwd
+        + b"j\x00\x00\x00\x00" + b"\x8c\x06getpid" + b"\x94" + b"\x93"  # LONG_BINGET 0 ('os'), MEMOIZE: os.getpid
+        + b"h\x03" + b"\x8c\x04kill" + b"\x93"  # BINGET 3 (memoized 'getpid'): getpid.kill
+        + b"."
+    )  # fmt: skip
+    assert checkpoints._pickle_globals(crafted) == [
+        "getpid.kill",
+        "os.getpid",
+        "os.system",
+        "posix.getcwd",
+        "posix.system",
+    ]
+    assert checkpoints._pickle_globals(b"(ios\nsystem\n.") == ["os.system"]  # INST, protocol 0
+    assert checkpoints._pickle_globals(b"not a pickle") is None
+
+
+def test_a_plain_pickle_names_classes_met_again_through_the_memo(tmp_path):
+    path = tmp_path / "plain.pt"
+    path.write_bytes(pickle.dumps([collections.OrderedDict(), collections.Counter()], protocol=4))
+    with pytest.raises(PickledObjectsError, match=re.escape("(collections.Counter, collections.OrderedDict)")):
+        load_tensors(path)
+
+
+def test_the_size_of_a_refused_network_is_given(monkeypatch):
+    monkeypatch.setattr(checkpoints, "MAX_NETWORK_BYTES", 4 * MIB - 1)
+    with pytest.raises(ValueError) as big:
+        check_network_size("m.pt", {"actor": [1023, 1024]})  # 1024 * 1024 parameters, 4 MiB
+    assert str(big.value) == (
+        "m.pt: its spec asks for networks of 1,048,576 parameters (4.0 MiB), over masp's limit of 4.0 MiB "
+        "(the file is damaged or not one masp wrote)"
+    )
+
+
+def test_an_sb3_headers_networks_are_named_and_a_huge_observation_cannot_overflow(monkeypatch):
+    discrete4 = gymnasium.spaces.Discrete(4)
+    deep = [1] * (MAX_LAYERS + 1)
+    with pytest.raises(
+        ValueError,
+        match=exactly(
+            f"m.zip: its policy network has {MAX_LAYERS + 1} hidden layers, over masp's limit of {MAX_LAYERS}"
+        ),
+    ):
+        checkpoints._check_ppo_size({"net_arch": {"pi": deep}}, (3,), discrete4, "m.zip")
+    with pytest.raises(ValueError, match=r"^m.zip: its value network layer widths must be integers >= 1"):
+        checkpoints._check_ppo_size({"net_arch": {"pi": [], "vf": [0]}}, (3,), discrete4, "m.zip")
+    monkeypatch.setattr(checkpoints, "MAX_NETWORK_BYTES", 4 * (4 * 4 + 4 * 8 + 9) - 1)
+    with pytest.raises(ValueError, match=r"^m.zip: its spec asks for networks of 57 parameters"):  # vf only
+        checkpoints._check_ppo_size({"net_arch": {"vf": [8]}}, (3,), discrete4, "m.zip")
+    monkeypatch.setattr(checkpoints, "MAX_NETWORK_BYTES", 4 * (4 * 8 + 9 * 4 + 4) - 1)
+    with pytest.raises(ValueError, match=r"^m.zip: its spec asks for networks of 72 parameters"):  # pi only
+        checkpoints._check_ppo_size({"net_arch": {"pi": [8]}}, (3,), discrete4, "m.zip")
+    monkeypatch.setattr(checkpoints, "MAX_NETWORK_BYTES", 512 * MIB)
+    with pytest.raises(ValueError, match="over masp's limit"):  # 2**64 inputs: int64 would wrap to 0
+        checkpoints._check_ppo_size({"net_arch": []}, (2**32, 2**32), discrete4, "m.zip")
+
+
+def test_the_rebuilt_data_names_the_file_in_every_refusal(monkeypatch):
+    good = {"observation_space": box(), "action_space": discrete(), "policy_class": {":serialized:": "x"}}
+    rebuilt = plain(good)  # no policy_kwargs: SB3's defaults
+    assert rebuilt["policy_kwargs"] == {} and "policy_class" not in rebuilt
+    assert rebuilt["observation_space"].dtype == np.float32
+    cases = [
+        ({**good, "policy_kwargs": {"ortho_init": 1}}, {}, "m.zip: policy option(s) ortho_init are not supported"),
+        ({**good, "action_space": box()}, {}, "m.zip: action space"),
+        ({**good, "observation_space": discrete()}, {}, "m.zip: observation space"),
+        (good, {"action_space": gymnasium.spaces.Discrete(5)}, "m.zip was trained for 4 actions, but this env has 5"),
+        (
+            good,
+            {"observation_space": gymnasium.spaces.Box(0, 1, (3,), np.float32)},
+            "m.zip was trained for observations of shape (11,), but this env observes (3,)",
+        ),
+    ]
+    for data, spaces_given, message in cases:
+        with pytest.raises(ValueError, match="^" + re.escape(message)):
+            plain(data, **spaces_given)
+    monkeypatch.setattr(checkpoints, "MAX_NETWORK_BYTES", 100)
+    with pytest.raises(ValueError, match=r"^m.zip: its spec asks for networks of"):
+        plain(good)
+    with pytest.raises(
+        ValueError, match=exactly("m.zip: observations of dtype 'int8' (masp loads float32 or float64)")
+    ):
+        plain({**good, "observation_space": box(dtype="int8")})
+
+
+def test_arrays_are_bounded_in_all_and_a_missing_file_is_named(tmp_path, monkeypatch):
+    path = tmp_path / "demos.npz"
+    np.savez(path, obs=np.zeros(100), actions=np.zeros(100))  # two entries of 928 bytes
+    monkeypatch.setattr(checkpoints, "MAX_ARRAYS_BYTES", 1500)
+    with pytest.raises(ValueError, match=r"demos.npz: its entries inflate to 0\.0 MiB in all"):
+        load_arrays(path, ("obs",), "demonstrations")
+    with pytest.raises(ValueError, match=exactly(f"demonstrations {tmp_path / 'gone.npz'} does not exist")):
+        load_arrays(tmp_path / "gone.npz", ("obs",), "demonstrations")
