@@ -451,13 +451,13 @@ def test_the_rebuilt_data_names_the_file_in_every_refusal(monkeypatch):
     for data, spaces_given, message in cases:
         with pytest.raises(ValueError, match="^" + re.escape(message)):
             plain(data, **spaces_given)
-    monkeypatch.setattr(checkpoints, "MAX_NETWORK_BYTES", 100)
-    with pytest.raises(ValueError, match=r"^m.zip: its spec asks for networks of"):
-        plain(good)
     with pytest.raises(
         ValueError, match=exactly("m.zip: observations of dtype 'int8' (masp loads float32 or float64)")
     ):
         plain({**good, "observation_space": box(dtype="int8")})
+    monkeypatch.setattr(checkpoints, "MAX_NETWORK_BYTES", 100)
+    with pytest.raises(ValueError, match=r"^m.zip: its spec asks for networks of"):
+        plain(good)
 
 
 def test_arrays_are_bounded_in_all_and_a_missing_file_is_named(tmp_path, monkeypatch):
