@@ -468,3 +468,101 @@ def test_arrays_are_bounded_in_all_and_a_missing_file_is_named(tmp_path, monkeyp
         load_arrays(path, ("obs",), "demonstrations")
     with pytest.raises(ValueError, match=exactly(f"demonstrations {tmp_path / 'gone.npz'} does not exist")):
         load_arrays(tmp_path / "gone.npz", ("obs",), "demonstrations")
+
+
+# -- SB3 PPO zips, read without unpickling ------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def ppo_zip(tmp_path_factory):
+    from stable_baselines3 import PPO
+
+    env = gymnasium.make("CartPole-v1")
+    model = PPO("MlpPolicy", env, n_steps=64, batch_size=64, policy_kwargs={"net_arch": [8]}, seed=0, device="cpu")
+    path = tmp_path_factory.mktemp("sb3") / "ppo.zip"
+    model.save(path)
+    return path, model
+
+
+def rewritten(source, target, **entries):
+    """``source``'s zip with some entries replaced (bytes) or left out (None)."""
+    with zipfile.ZipFile(source) as old, zipfile.ZipFile(target, "w") as new:
+        for name in old.namelist():
+            if name not in entries:
+                new.writestr(name, old.read(name))
+        for name, data in entries.items():
+            if data is not None:
+                new.writestr(name, data)
+    return target
+
+
+def test_an_sb3_model_loads_with_its_weights_and_acts_as_trained(ppo_zip):
+    path, model = ppo_zip
+    loaded = checkpoints.load_ppo(path)
+    for name, tensor in model.policy.state_dict().items():
+        assert torch.equal(loaded.policy.state_dict()[name], tensor), name
+    observations = np.random.default_rng(0).normal(size=(16, 4)).astype(np.float32)
+    assert (
+        loaded.predict(observations, deterministic=True)[0] == model.predict(observations, deterministic=True)[0]
+    ).all()
+    assert loaded.observation_space.shape == (4,) and loaded.action_space == gymnasium.spaces.Discrete(2)
+    env_space = gymnasium.spaces.Box(-5, 5, (4,), np.float32)
+    assert checkpoints.load_ppo(path, env_space, gymnasium.spaces.Discrete(2)).observation_space is env_space
+
+
+def test_files_that_are_no_sb3_model_say_what_they_are(ppo_zip, tmp_path):
+    path, _ = ppo_zip
+    torch_file = zip_of(tmp_path / "mappo.pt", {"mappo/data.pkl": b"", "mappo/version": b"3"})
+    cases = [
+        (torch_file, f"{torch_file} is a torch.save file, not a Stable-Baselines3 model; {checkpoints._TORCH_HINT}"),
+        (
+            zip_of(tmp_path / "other.zip", {"x": b""}),
+            f"{tmp_path / 'other.zip'}: not an SB3 checkpoint (no `data` entry in the zip)",
+        ),
+        (
+            rewritten(path, tmp_path / "list.zip", data=b"[1]"),
+            f"{tmp_path / 'list.zip'}: not an SB3 checkpoint (its `data` is not a JSON object)",
+        ),
+        (
+            rewritten(path, tmp_path / "half.zip", **{"policy.optimizer.pth": None}),
+            f"{tmp_path / 'half.zip'}: not an SB3 PPO checkpoint (no policy.optimizer.pth in the zip)",
+        ),
+    ]
+    for file, message in cases:
+        with pytest.raises(ValueError, match=exactly(message)):
+            checkpoints.load_ppo(file)
+    for file, problem in [
+        (rewritten(path, tmp_path / "text.zip", data=b"{not json"), "JSONDecodeError"),
+        (tmp_path / "noise.zip", "BadZipFile"),
+    ]:
+        if not file.exists():
+            file.write_bytes(b"not a zip at all")
+        with pytest.raises(ValueError, match=re.escape(f"{file}: not a readable SB3 checkpoint ({problem}: ")):
+            checkpoints.load_ppo(file)
+
+
+def test_weights_that_do_not_fit_the_described_networks_are_refused(ppo_zip, tmp_path):
+    path, _ = ppo_zip
+    buffer = io.BytesIO()
+    torch.save({"mlp_extractor.policy_net.0.weight": torch.zeros(3, 3)}, buffer)
+    broken = rewritten(path, tmp_path / "broken.zip", **{"policy.pth": buffer.getvalue()})
+    with pytest.raises(ValueError, match=re.escape(f"{broken}: not a readable SB3 PPO checkpoint (")):
+        checkpoints.load_ppo(broken)
+
+
+def test_convert_mappo_names_the_file_it_wrote_or_why_it_could_not(tmp_path, monkeypatch, capsys):
+    import masp.algos.mappo as mappo
+
+    with pytest.raises(SystemExit) as failed:
+        checkpoints.main(["convert-mappo", str(tmp_path / "old.pt"), str(tmp_path / "new.pt")])
+    assert failed.value.code == 2
+    assert capsys.readouterr().err == (
+        f"python -m masp.algos.checkpoints: error: checkpoint {tmp_path / 'old.pt'} does not exist\n"
+    )
+    converted = []
+    monkeypatch.setattr(mappo, "convert_legacy_checkpoint", lambda old, new: converted.append((old, new)))
+    assert checkpoints.main(["convert-mappo", "old.pt", "new.pt"]) == 0
+    assert converted == [("old.pt", "new.pt")] and capsys.readouterr().out == "wrote new.pt\n"
+    with pytest.raises(SystemExit) as usage:
+        checkpoints.main([])
+    assert usage.value.code == 2 and "convert-mappo" in capsys.readouterr().err
