@@ -186,17 +186,24 @@ def test_a_folder_of_someone_elses_files_is_refused_before_any_episode_unless_fo
         ["reproduce", "--quick", "--out"],
     ],
 )
+@pytest.mark.parametrize("a_file", [False, True])
 def test_every_command_that_replaces_a_folder_refuses_one_of_someone_elses_files_before_its_work(
-    tmp_path, capsys, monkeypatch, argv
+    tmp_path, capsys, monkeypatch, argv, a_file
 ):
     mine = tmp_path / "mine"
-    mine.mkdir()
-    (mine / "notes.txt").write_text("my own work")
+    if a_file:
+        mine.write_text("my own work")
+    else:
+        mine.mkdir()
+        (mine / "notes.txt").write_text("my own work")
     for where in ("masp.train.train_mappo", "masp.algos.gail.train", "masp.sweep._resumable", "masp.sweep._start_ray"):
         monkeypatch.setattr(where, lambda *a, **k: pytest.fail("the work started"))
     line = error_of(capsys, [*argv, str(mine)])
-    assert line.endswith(f"{mine} holds files masp did not write; pass --force to replace it")
-    assert [p.name for p in mine.iterdir()] == ["notes.txt"]
+    if a_file:
+        assert line.endswith(f"output folder {mine} is a file") and mine.read_text() == "my own work"
+    else:
+        assert line.endswith(f"{mine} holds files masp did not write; pass --force to replace it")
+        assert [p.name for p in mine.iterdir()] == ["notes.txt"]
 
 
 def test_a_new_sweep_never_writes_its_experiment_among_someone_elses_files(tmp_path, capsys, monkeypatch):
