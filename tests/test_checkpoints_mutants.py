@@ -7,6 +7,7 @@ import collections
 import io
 import pickle
 import re
+import warnings
 import zipfile
 
 import gymnasium
@@ -566,3 +567,93 @@ def test_convert_mappo_names_the_file_it_wrote_or_why_it_could_not(tmp_path, mon
     with pytest.raises(SystemExit) as usage:
         checkpoints.main([])
     assert usage.value.code == 2 and "convert-mappo" in capsys.readouterr().err
+
+
+# -- load_tensors' defaults and the rest of its messages ---------------------------------------------------
+
+
+def test_weights_only_holds_even_when_the_environment_turns_torchs_default_off(tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv("TORCH_FORCE_NO_WEIGHTS_ONLY_LOAD", "1")  # torch then unpickles when not told otherwise
+    path = tmp_path / "payload.pt"
+    torch.save(Payload(), path)
+    with pytest.raises(PickledObjectsError):
+        load_tensors(path)
+    assert capsys.readouterr().out == ""
+
+
+def test_a_file_saved_on_a_gpu_loads_on_the_cpu(tmp_path, monkeypatch):
+    path = tmp_path / "gpu.pt"
+    monkeypatch.setattr(torch.serialization, "location_tag", lambda storage: "cuda:0")  # as a GPU's save tags it
+    torch.save({"w": torch.ones(2)}, path)
+    monkeypatch.undo()
+    assert load_tensors(path)["w"].device.type == "cpu"
+
+
+def test_a_checkpoint_of_an_unusual_pickle_protocol_warns_of_nothing(tmp_path):
+    path = tmp_path / "protocol4.pt"
+    torch.save({"w": torch.ones(1)}, path, pickle_protocol=4)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(
+            ValueError, match=exactly(f"{path}: corrupt or truncated (not a torch.save file torch.load can read)")
+        ):
+            load_tensors(path)
+
+
+def test_load_tensors_names_the_kind_of_file_it_expected_by_default(tmp_path):
+    with pytest.raises(ValueError, match=exactly(f"torch.save file {tmp_path / 'gone.pt'} does not exist")):
+        load_tensors(tmp_path / "gone.pt")
+    with pytest.raises(PickledObjectsError, match=exactly(
+        "p0 is a plain pickle, not a torch.save file: it holds pickled objects, which masp will not load: "
+        "unpickling them could run code"
+    )):  # fmt: skip
+        load_tensors(pickle.dumps([1, 2], protocol=0), name="p0")  # no global named: no list of names
+
+
+def test_a_plain_pickle_names_three_of_its_globals(tmp_path):
+    crowd = [collections.OrderedDict(), collections.Counter(), collections.defaultdict(int), collections.deque()]
+    with pytest.raises(
+        PickledObjectsError, match=re.escape(" (builtins.int, collections.Counter, collections.OrderedDict): ")
+    ):
+        load_tensors(pickle.dumps(crowd, protocol=4), name="crowd")
+
+
+def test_a_truncated_file_says_what_torch_found(tmp_path):
+    truncated = tmp_path / "half.pt"
+    buffer = io.BytesIO()
+    torch.save({"w": torch.ones(3)}, buffer)
+    truncated.write_bytes(buffer.getvalue()[: len(buffer.getvalue()) // 2])
+    with pytest.raises(ValueError) as refused:
+        load_tensors(truncated)
+    assert re.fullmatch(re.escape(f"{truncated}: corrupt or truncated (") + r"[A-Za-z]+Error: .+\)", str(refused.value))
+
+
+def test_an_unreadable_file_says_why(tmp_path, monkeypatch):
+    path = tmp_path / "model.pt"
+    path.write_bytes(b"x")
+    with pytest.raises(ValueError, match=exactly(f"model {tmp_path / 'gone.pt'} does not exist")):
+        read_bytes(tmp_path / "gone.pt", "model")
+    for error, why in [
+        (PermissionError(13, "Permission denied"), "Permission denied"),
+        (OSError("odd"), "OSError: odd"),
+    ]:
+
+        def fail(*args, error=error, **kwargs):
+            raise error
+
+        with monkeypatch.context() as patch:
+            patch.setattr(type(path), "read_bytes", fail)
+            with pytest.raises(ValueError, match=exactly(f"model {path} cannot be read ({why})")):
+                read_bytes(path, "model")
+        with monkeypatch.context() as patch:
+            patch.setattr(checkpoints, "open", fail, raising=False)
+            with pytest.raises(ValueError, match=exactly(f"model {path} cannot be read ({why})")):
+                existing_file(path, "model")
+
+
+def test_the_observation_space_names_the_file():
+    with pytest.raises(
+        ValueError,
+        match=exactly(f"m.zip: observation space {DISCRETE} is not a Box (masp loads Box observations only)"),
+    ):
+        checkpoints._observation_space(discrete(), "m.zip", None)
