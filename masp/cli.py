@@ -13,7 +13,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from masp import strict_json
+from masp import strict_json, validation
 from masp.extras import MissingExtraError, require
 
 
@@ -50,7 +50,9 @@ def env_kwargs_from_args(args: argparse.Namespace) -> dict:
     return kwargs
 
 
-def _at_least(minimum: int):
+def _integer_in(minimum: int, limit: validation.Limit):
+    """An argument's parser: an integer from ``minimum`` to ``limit`` (masp's bound on what it counts)."""
+
     def parse(text: str) -> int:
         try:
             value = int(text, 10)
@@ -58,9 +60,13 @@ def _at_least(minimum: int):
             raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
         if value < minimum:
             raise argparse.ArgumentTypeError(f"must be at least {minimum}, got {value}")
+        if value > limit.value:
+            raise argparse.ArgumentTypeError(
+                f"must be at most {limit.value} (masp's limit on {limit.counts}), got {value}"
+            )
         return value
 
-    parse.__name__ = f"integer >= {minimum}"
+    parse.__name__ = f"integer in [{minimum}, {limit.value}]"
     return parse
 
 
@@ -99,8 +105,9 @@ def _evaluation_plan(args: argparse.Namespace) -> tuple[list[str], list]:
     if args.scenarios == "paper":
         from masp.eval.paper import paper_validation_episodes  # pandas: only for the logged episodes
 
-        if args.episodes is not None:
-            raise ValueError("--episodes does not apply to --scenarios paper (its 10 logged episodes)")
+        for flag, value in (("--episodes", args.episodes), ("--seed", args.seed)):
+            if value is not None:
+                raise ValueError(f"{flag} does not apply to --scenarios paper (its 10 logged episodes)")
         return methods, paper_validation_episodes()
     episodes = args.episodes or (task.episodes if task else 1000)
     seed = args.seed if args.seed is not None else (task.seed if task else 0)
@@ -265,9 +272,15 @@ def build_parser() -> argparse.ArgumentParser:
         f"(default: a --task's table methods, else {DEFAULT_METHODS})",
     )
     ev.add_argument("--policy", help="a trained SB3 model (.zip) to evaluate first, labelled 'learned'")
-    ev.add_argument("--episodes", type=_at_least(1), help="seeded episodes (default: a --task's count, else 1000)")
     ev.add_argument(
-        "--seed", type=_at_least(0), help="episode i uses seed SEED + i (default: a --task's table seed, else 0)"
+        "--episodes",
+        type=_integer_in(1, validation.EPISODES),
+        help="seeded episodes (default: a --task's count, else 1000)",
+    )
+    ev.add_argument(
+        "--seed",
+        type=_integer_in(0, validation.SEED),
+        help="episode i uses seed SEED + i (default: a --task's table seed, else 0)",
     )
     ev.add_argument(
         "--scenarios",
@@ -285,7 +298,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="run planners and shipped models in exactly the given env (default: planners with the paper's "
         "guidance off, shipped models in the action interface they were trained in)",
     )
-    ev.add_argument("--workers", type=_at_least(1), default=1, help="processes (or Ray tasks) playing episodes")
+    ev.add_argument(
+        "--workers",
+        type=_integer_in(1, validation.WORKERS),
+        default=1,
+        help="processes (or Ray tasks) playing episodes",
+    )
     ev.add_argument("--backend", choices=["process", "ray"], default="process", help="where the workers run")
     ev.add_argument("--out", default="results/evaluate", help="the results folder, replaced once complete")
     _add_force_arg(ev, "--out")
@@ -296,7 +314,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_env_args(rd)
     rd.add_argument("--method", default="rolling_exact")
     rd.add_argument("--policy", help="a trained SB3 model (.zip) instead of --method")
-    rd.add_argument("--seed", type=_at_least(0), default=0)
+    rd.add_argument("--seed", type=_integer_in(0, validation.SEED), default=0)
     rd.add_argument(
         "--same-env",
         action="store_true",
@@ -339,11 +357,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     rp.add_argument(
         "--episodes",
-        type=_at_least(1),
+        type=_integer_in(1, validation.EPISODES),
         default=None,
         help="seeded evaluation episodes (default 1000; 100 with --quick)",
     )
-    rp.add_argument("--workers", type=_at_least(1), default=2, help="processes playing evaluation episodes")
+    rp.add_argument(
+        "--workers", type=_integer_in(1, validation.WORKERS), default=2, help="processes playing evaluation episodes"
+    )
     _add_force_arg(rp, "--out")
     rp.set_defaults(func=cmd_reproduce)
 
@@ -352,8 +372,8 @@ def build_parser() -> argparse.ArgumentParser:
     pl.add_argument(
         "--out", default="demos/human.npz", help="the demonstration file to write (.npz; its .json sidecar beside it)"
     )
-    pl.add_argument("--episodes", type=_at_least(1), default=1, help="episodes to drive")
-    pl.add_argument("--seed", type=_at_least(0), default=0)
+    pl.add_argument("--episodes", type=_integer_in(1, validation.EPISODES), default=1, help="episodes to drive")
+    pl.add_argument("--seed", type=_integer_in(0, validation.SEED), default=0)
     pl.set_defaults(func=cmd_play)
     return parser
 

@@ -60,8 +60,8 @@ class EvaluationConfig:
     def __post_init__(self) -> None:
         from masp.eval import MethodSpec
 
-        validation.integer("evaluation.episodes", self.episodes, 1)
-        validation.integer("evaluation.seed", self.seed, 0)
+        validation.integer("evaluation.episodes", self.episodes, 1, validation.EPISODES)
+        validation.seed("evaluation.seed", self.seed)
         if not isinstance(self.methods, list) or not all(isinstance(m, str) for m in self.methods):
             validation.fail("evaluation.methods", "a list of method names", self.methods)
         titles = [MethodSpec.parse(m).title for m in self.methods]
@@ -98,8 +98,10 @@ class SweepConfig:
         _check_grid(self.grid)
         _check_search(self.search)
         validation.mapping("overrides", self.overrides)
-        if not (isinstance(self.seeds, list) and self.seeds and all(validation.is_int(s) for s in self.seeds)):
+        if not (isinstance(self.seeds, list) and self.seeds):
             validation.fail("seeds", "a non-empty list of integers", self.seeds)
+        for k, seed in enumerate(self.seeds):
+            validation.seed(f"seeds.{k}", seed)
         swept = [*self.grid, *self.search]
         for name in (*swept, *self.overrides):
             if not isinstance(name, str) or not all(name.split(".")):
@@ -108,16 +110,29 @@ class SweepConfig:
             for name, value in getattr(self, section).items():
                 if name in SEED_FIELDS.values():  # seeds: [...] sets it in every trial
                     validation.fail(f"{section}.{name}", "left out: seeds: [...] sets the training seed", value)
-        validation.integer("num_samples", self.num_samples, 1)
-        validation.integer("search_seed", self.search_seed, 0)
+        validation.integer("num_samples", self.num_samples, 1, validation.TRIALS)
+        validation.seed("search_seed", self.search_seed)
+        self._check_trial_count()
         validation.choice("mode", self.mode, ("min", "max"))
         validation.choice("metric", self.metric, trial_metrics(self.evaluation))
         _check_resources(self.resources_per_trial)
-        validation.integer("max_concurrent_trials", self.max_concurrent_trials, 1, optional=True)
-        validation.integer("max_failures", self.max_failures, 0)
+        validation.integer("max_concurrent_trials", self.max_concurrent_trials, 1, validation.WORKERS, optional=True)
+        validation.integer("max_failures", self.max_failures, 0, validation.TRIALS)
         for name in ("storage_path", "name"):
             if not isinstance(getattr(self, name), str):
                 validation.fail(name, "a string", getattr(self, name))
+
+    def _check_trial_count(self) -> None:
+        """The trials Tune runs, and the configs ``load_sweep`` checks first (every grid point with each
+        searched field at both ends), are at most ``validation.TRIALS``: counted, not listed."""
+        points = len(self.bases) * math.prod(len(values) for values in self.grid.values()) * len(self.seeds)
+        checked = points * math.prod(len(_ends(spec)) for spec in self.search.values())
+        for count, what in ((points * self.num_samples, "trials"), (checked, "configs to check")):
+            if count > validation.TRIALS.value:
+                raise ValueError(
+                    f"base, grid, search, seeds and num_samples make {count} {what}, more than "
+                    f"{validation.TRIALS.value} (masp's limit on {validation.TRIALS.counts})"
+                )
 
     @property
     def bases(self) -> list[str]:
@@ -251,17 +266,19 @@ def _base_path(sweep_path: Path, base: str) -> Path:
 def _trials_to_check(sweep: SweepConfig) -> list[dict]:
     """Every combination of the grid with each searched field at the ends of its range (or each choice)."""
 
-    def ends(spec: dict) -> list:
-        kind, args = next(iter(spec.items()))
-        return list(args) if kind != "randint" else [args[0], args[1] - 1]  # randint's high is exclusive
-
     values = {
         **({"base": sweep.bases} if len(sweep.bases) > 1 else {}),
         **sweep.grid,
-        **{name: ends(spec) for name, spec in sweep.search.items()},
+        **{name: _ends(spec) for name, spec in sweep.search.items()},
         "seed": sweep.seeds,
     }
     return [dict(zip(values, combination)) for combination in itertools.product(*values.values())]
+
+
+def _ends(spec: dict) -> list:
+    """A searched field's values checked before the sweep: each choice, or both ends of its range."""
+    kind, args = next(iter(spec.items()))
+    return list(args) if kind != "randint" else [args[0], args[1] - 1]  # randint's high is exclusive
 
 
 def param_space(sweep: SweepConfig) -> dict:

@@ -93,6 +93,10 @@ def test_bad_env_config_files_are_named(tmp_path, capsys, content, message):
         (["--methods", "nearest", "--baseline", "dispatch"], "--baseline 'dispatch' is not among"),
         (["--methods", "nearest", "--subject", "guided"], "--subject 'guided' is not among"),
         (["--scenarios", "paper", "--episodes", "5"], "--episodes does not apply to --scenarios paper"),
+        (["--scenarios", "paper", "--seed", "5"], "--seed does not apply to --scenarios paper"),
+        (["--episodes", "100000000"], "--episodes: must be at most 1000000 (masp's limit on episodes one evaluation"),
+        (["--workers", "100000"], "--workers: must be at most 1024 (masp's limit on processes or Ray actors"),
+        (["--seed", str(2**32)], "--seed: must be at most 4294967295 (masp's limit on seeds"),
         (["--methods", "guided", "--env", "guidance=off"], "guidance='off'"),
         (["--methods", "exact_bound", "--env", "n_shuttles=2"], "exact_bound solves single-shuttle"),
         (["--env", "grid_size"], "--env takes KEY=VALUE"),
@@ -105,6 +109,21 @@ def test_bad_evaluate_arguments_fail_before_any_episode(tmp_path, capsys, monkey
     line = error_of(capsys, ["evaluate", "--quiet", "--out", str(tmp_path / "out"), *argv])
     assert message in line
     assert not played and not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["reproduce", "--episodes", "100000000"],
+        ["reproduce", "--workers", "5000"],
+        ["play", "--episodes", "100000000"],
+        ["render", "--seed", str(2**32)],
+    ],
+)
+def test_every_count_on_the_command_line_is_bounded_by_name(capsys, monkeypatch, argv):
+    monkeypatch.setattr("masp.cli.require", lambda *a: pytest.fail("the command started"))
+    line = error_of(capsys, argv)
+    assert f"argument {argv[1]}: must be at " in line
 
 
 def test_an_output_that_cannot_be_written_is_refused_before_any_episode(tmp_path, capsys, monkeypatch):

@@ -94,3 +94,24 @@ def test_checker_accepts_numpy_integer_ids():
 def test_missing_data_file_is_an_error():
     with pytest.raises(FileNotFoundError, match=r"masp data 'darp/no-such-file\.txt' is missing"):
         data_path("darp/no-such-file.txt")
+
+
+@pytest.mark.parametrize(
+    ("line", "field", "text"), [(1, 1, "1_6"), (3, 1, "1_0"), (3, 4, "+1_0"), (3, 3, "\u0661\u0660")]
+)
+def test_reader_refuses_what_python_reads_but_no_number_file_holds(tmp_path, line, field, text):
+    path = with_line(tmp_path, line, field, text)
+    with pytest.raises(ValueError) as error:
+        read_instance(path)
+    name = ["id", "x", "y", "service_time", "load"][field] if line > 1 else "requests"
+    assert str(error.value) == f"{path}, line {line}: {name} {text!r} is not a number"
+
+
+def test_an_instance_too_big_to_hold_its_distances_is_refused_before_its_nodes_are_read(tmp_path):
+    requests = 10_000
+    path = tmp_path / "big.txt"
+    node = "0 0.0 0.0 0 0 0 1440\n"
+    path.write_text(f"2 {requests} 480 6 90\n" + node * (2 * requests + 2))
+    with pytest.raises(ValueError) as error:
+        read_instance(path)
+    assert str(error.value).startswith(f"{path} requests=10000: the distances between its 20002 nodes would take about")

@@ -1,6 +1,9 @@
 """Config values the env used to accept silently (rounding, splitting, ignoring, hanging) are errors now,
 each a one-line ValueError naming the option; the forms the docs promise are still accepted."""
 
+import doctest
+
+import numpy as np
 import pytest
 
 from masp.envs import shuttle_v0
@@ -95,3 +98,81 @@ def test_a_scenario_request_made_at_or_after_max_cycles_is_rejected_by_name(late
     with pytest.raises(ValueError, match=f"scenario request 1 request_time {late} must be < max_cycles=500"):
         env.reset(seed=0, options={"scenario": scenario})
     shuttle_v0.parallel_env(scenario=scenario, max_cycles=late + 1)  # in time for a longer episode
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"n_shuttles": 1_000_000}, "env.n_shuttles must be an integer in [1, 4096] (masp's limit on shuttles"),
+        ({"max_waiting_observed": 10**9}, "env.max_waiting_observed must be an integer in [1, 1024]"),
+        ({"max_onboard_observed": 10**9}, "env.max_onboard_observed must be an integer in [1, 1024]"),
+        ({"other_onboard_observed": 10**9}, "env.other_onboard_observed must be an integer in [0, 1024]"),
+        ({"state_future_requests": 10**9}, "env.state_future_requests must be an integer in [0, 10000]"),
+        ({"grid_size": 5000}, "env.grid_size must be a pair of integers in [2, 1024] (masp's limit on cells"),
+        ({"grid_size": (10, 5000)}, "env.grid_size must be a pair of integers in [2, 1024]"),
+        ({"capacity": 10**6}, "env.capacity must be an integer in [1, 1024] (masp's limit on passengers"),
+        ({"max_cycles": 10**9}, "env.max_cycles must be an integer in [1, 1000000] (masp's limit on steps"),
+        ({"request_interval": 10**9}, "env.request_interval must be an integer in [1, 1000000]"),
+        ({"max_wait": 10**9}, "env.max_wait must be an integer in [1, 1000000]"),
+        ({"max_ride": 10**9}, "env.max_ride must be an integer in [1, 1000000]"),
+        ({"scenario": SCENARIO * 10_001}, "env.scenario must hold at most 10000 requests"),
+    ],
+)
+def test_every_size_has_a_bound_named_in_the_error(kwargs, message):
+    with pytest.raises(ValueError) as error:
+        build_config(**kwargs)
+    assert message in str(error.value) and "\n" not in str(error.value)
+
+
+def test_what_the_sizes_allocate_together_is_estimated_before_the_env_is_built():
+    fleet = {"task": "fleet_n4", "start_cells": None, "n_shuttles": 2000, "other_onboard_observed": 64}
+    with pytest.raises(ValueError) as error:
+        shuttle_v0.parallel_env(**fleet)
+    assert str(error.value).startswith("env.n_shuttles=2000, env.max_waiting_observed=6, env.max_onboard_observed=4, ")
+    assert "one step's observations and state would take about 8.71 GiB, more than masp's limit of 2 GiB" in str(
+        error.value
+    )
+    build_config(**{**fleet, "n_shuttles": 200})  # a city-scale fleet fits
+    build_config(n_shuttles=4096)  # the largest fleet, paper observation
+
+
+def test_numpy_numbers_are_taken_as_python_ones_and_kept_so():
+    cfg = build_config(
+        n_shuttles=np.int64(2), grid_size=np.int32(12), capacity=np.int64(3), poisson_rate=np.float32(0.5)
+    )
+    assert (cfg.n_shuttles, cfg.grid_size, cfg.capacity, cfg.poisson_rate) == (2, (12, 12), 3, 0.5)
+    assert type(cfg.n_shuttles) is int and type(cfg.grid_size[0]) is int and type(cfg.poisson_rate) is float
+    env = shuttle_v0.parallel_env(n_shuttles=np.int64(2), start_cells=[[np.int64(1), 2], (3, np.int64(4))])
+    assert env.config.start_cells == ((1, 2), (3, 4))
+    scenario = [{"origin": np.array([1, 1]).tolist(), "destination": [np.int64(2), 2], "request_time": np.int64(0)}]
+    env.reset(seed=np.int64(3), options={"scenario": scenario})
+    assert [p.destination for p in env.world.passengers] == [(2, 2)]
+
+
+@pytest.mark.parametrize("seed", [-1, 1.5, "7", True])
+def test_a_bad_reset_seed_is_one_line_naming_seed(seed):
+    env = shuttle_v0.parallel_env()
+    with pytest.raises(ValueError) as error:
+        env.reset(seed=seed)
+    assert str(error.value) == f"seed must be None or an integer >= 0, got {seed!r}"
+
+
+def test_reset_refuses_an_option_it_does_not_know():
+    env = shuttle_v0.parallel_env()
+    with pytest.raises(ValueError) as error:
+        env.reset(seed=0, options={"scenaro": SCENARIO})  # the typo would have played the configured demand
+    assert str(error.value) == "unknown reset option(s): scenaro"
+    with pytest.raises(ValueError, match="reset options must be a mapping of options"):
+        env.reset(seed=0, options=[("scenario", SCENARIO)])
+    with pytest.raises(ValueError, match=r"options\['scenario'\] must hold at most 10000 requests"):
+        env.reset(seed=0, options={"scenario": SCENARIO * 10_001})
+    env.reset(seed=0, options={"scenario": SCENARIO})
+    assert len(env.world.passengers) == 1
+    env.reset(seed=0, options={})  # the configured demand
+    assert len(env.world.passengers) == 6  # the paper schedule, all made at reset
+
+
+def test_build_configs_docstring_examples_run():
+    results = doctest.testmod(config_module, verbose=False)
+    assert results.attempted >= 2 and results.failed == 0
+    assert "fleet_n4" in config_module.build_config.__doc__

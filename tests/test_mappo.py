@@ -509,6 +509,10 @@ def test_linear_lr_decay():
         ("critic_input", "obs"),
         ("actor_agent_id", 1),
         ("seed", "zero"),
+        ("seed", -1),  # env copy i resets with seed + i
+        ("n_envs", 10**7),
+        ("n_steps", 10**9),
+        ("hidden_sizes", (10**9,)),
         ("checkpoint_every", -1),
         ("device", "abacus"),
         ("anneal_lr", "yes"),
@@ -517,6 +521,24 @@ def test_linear_lr_decay():
 def test_bad_config_values_raise_naming_the_field(field, value):
     with pytest.raises(ValueError, match=rf"^mappo\.{field} must be .*, got "):
         MAPPOConfig(**{field: value})
+
+
+def test_a_rollout_too_big_for_memory_is_refused_before_the_trainer_is_built(tmp_path, monkeypatch):
+    from masp.algos.fleet import train_mappo
+
+    monkeypatch.setattr("masp.algos.mappo.MAPPO", lambda *a, **k: pytest.fail("the trainer was built"))
+    data = {"trainer": "mappo", "env": {"task": "fleet_n16"}, "mappo": {"n_envs": 1024, "n_steps": 10_000}}
+    with pytest.raises(ValueError) as error:
+        train_mappo(data, tmp_path, None, progress=False)
+    assert str(error.value).startswith(
+        "mappo.n_steps=10000, mappo.n_envs=1024, env.n_shuttles=16: one update's rollout buffers would take about"
+    )
+    assert str(error.value).endswith("more than masp's limit of 2 GiB (lower one of them)")
+
+
+def test_numpy_config_values_are_kept_as_python_ones():
+    config = MAPPOConfig(n_envs=np.int64(4), n_steps=np.int32(16), seed=np.uint8(3), gamma=np.float32(0.5))
+    assert [type(v) for v in (config.n_envs, config.n_steps, config.seed, config.gamma)] == [int, int, int, float]
 
 
 def test_too_many_minibatches_for_the_batch_raises():

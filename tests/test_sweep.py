@@ -168,6 +168,11 @@ def test_the_docs_show_the_smoke_sweep_as_shipped():
         ({"search": {"mappo.ent_coef": {"loguniform": [0, 1]}}}, "search.mappo.ent_coef.loguniform must be"),
         ({"search": {"mappo.ent_coef": {"normal": [0, 1]}}}, "search.mappo.ent_coef must be one of {choice: ..."),
         ({"seeds": []}, "seeds must be a non-empty list of integers, got []"),
+        ({"seeds": [0, 2**32]}, "seeds.1 must be an integer in [0, 4294967295] (masp's limit on seeds"),
+        (
+            {"grid": {"mappo.n_epochs": list(range(1, 101)), "mappo.n_steps": list(range(1, 201))}},
+            "make 40000 trials, more than 10000 (masp's limit on trials of one sweep",
+        ),
         ({"metric": "return"}, "metric must be one of 'mean_service', "),
         ({"evaluation": {"episodes": 0}}, "evaluation.episodes must be an integer >= 1, got 0"),
         ({"evaluation": {"methods": ["nearest", "nearest"]}}, "evaluation.methods must be distinct methods"),

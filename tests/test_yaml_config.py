@@ -3,10 +3,13 @@
 from __future__ import annotations
 
 import re
+import time
 from pathlib import Path
 
 import pytest
+import yaml
 
+from masp import validation
 from masp.yaml_config import load_yaml, parse_yaml
 
 
@@ -157,3 +160,58 @@ def test_the_derived_configs_differ_from_their_base_where_they_say():
     assert {k: v for k, v in quick.items() if k != "stages"} == {k: v for k, v in paper.items() if k != "stages"}
     assert [s["ent_coef"] for s in quick["stages"]] == [s["ent_coef"] for s in paper["stages"]]
     assert sum(s["timesteps"] for s in quick["stages"]) == 327_680
+
+
+def billion_laughs(levels: int = 9) -> str:
+    """The alias bomb: each level lists the one before nine times, 9**levels strings once expanded."""
+    lines = ['a0: &a0 ["lol", "lol", "lol", "lol", "lol", "lol", "lol", "lol", "lol"]']
+    lines += [f"a{k}: &a{k} [{', '.join([f'*a{k - 1}'] * 9)}]" for k in range(1, levels)]
+    return "\n".join(lines) + "\nenv: {scenario: *a" + str(levels - 1) + "}\n"
+
+
+def test_an_alias_bomb_is_refused_in_one_line_before_anything_walks_it(tmp_path):
+    path = write(tmp_path / "bomb.yaml", billion_laughs())
+    started = time.perf_counter()
+    with pytest.raises(ValueError) as error:
+        load_yaml(path)
+    assert time.perf_counter() - started < 5
+    message = str(error.value)
+    assert message.startswith(f"{path}: more than 1000000 values with its aliases expanded") and "\n" not in message
+    with pytest.raises(yaml.YAMLError, match="a recursive alias"):
+        parse_yaml("a: &a [1, *a]\n")
+    assert parse_yaml("base: &b {x: 1}\nuse: *b\n") == {"base": {"x": 1}, "use": {"x": 1}}  # plain aliases still work
+
+
+def test_a_duplicate_key_is_refused_naming_the_key_and_the_file(tmp_path):
+    path = write(tmp_path / "twice.yaml", "mappo:\n  actor_lr: 1.0e-3\n  n_envs: 8\n  actor_lr: 5.0e-4\n")
+    with pytest.raises(ValueError) as error:
+        load_yaml(path)
+    assert str(error.value) == f"{path}: duplicate key 'actor_lr' (line 4)"
+    with pytest.raises(yaml.YAMLError, match="duplicate key 1"):
+        parse_yaml("{1: a, 01: b}")  # the same key once read, however written
+    # a merge key's entries may be overridden: that is what it is for
+    assert parse_yaml("b: &b {x: 1, y: 2}\nc: {<<: *b, x: 3}\n")["c"] == {"x": 3, "y": 2}
+
+
+def test_an_extends_chain_is_at_most_32_files_deep(tmp_path):
+    for k in range(2000):
+        write(tmp_path / f"c{k}.yaml", f"extends: c{k + 1}.yaml\n" if k < 1999 else "env: {}\n")
+    with pytest.raises(ValueError) as error:
+        load_yaml(tmp_path / "c0.yaml")
+    assert str(error.value).endswith(
+        "extends c32.yaml would read more than 32 files (masp's limit on files one extends: chain reads)"
+    )
+    assert load_yaml(tmp_path / "c1968.yaml") == {"env": {}}  # 32 files: the deepest chain read
+
+
+def test_a_config_file_too_big_to_read_whole_is_refused_before_it_is_read(tmp_path):
+    path = tmp_path / "huge.yaml"
+    with path.open("wb") as file:
+        file.truncate(validation.FILE_BYTES.value + 1)  # sparse: no disk used
+    with pytest.raises(ValueError, match=r"huge\.yaml holds 67108865 bytes, more than masp's limit of 67108864"):
+        load_yaml(path)
+
+
+def test_nesting_deeper_than_the_reader_follows_is_one_line():
+    with pytest.raises(yaml.YAMLError, match="nested deeper than the reader can follow"):
+        parse_yaml("[" * 5000 + "]" * 5000)

@@ -48,16 +48,24 @@ class FleetPretrainConfig:
         from masp.algos.planners import PLANNERS
         from masp.algos.recording import make_expert
 
+        validation.plain_fields(self)  # numpy scalars kept as Python ones (pretrain.json holds them)
         validation.choice("pretrain.expert", self.expert, sorted(PLANNERS))
         validation.mapping("pretrain.expert_options", self.expert_options)
         try:
             make_expert(self.expert, self.expert_options)  # a bad option fails here, not in a worker
         except (TypeError, ValueError) as error:
             raise ValueError(f"pretrain.expert_options: {error}") from None
-        for name in ("n_episodes", "epochs", "batch_size", "dagger_episodes", "dagger_epochs", "workers"):
-            validation.integer(f"pretrain.{name}", getattr(self, name), 1)
-        for name in ("dagger_rounds", "seed"):
-            validation.integer(f"pretrain.{name}", getattr(self, name), 0)
+        for name, limit in (
+            ("n_episodes", validation.EPISODES),
+            ("epochs", validation.EPOCHS),
+            ("batch_size", validation.BATCH),
+            ("dagger_episodes", validation.EPISODES),
+            ("dagger_epochs", validation.EPOCHS),
+            ("workers", validation.WORKERS),
+        ):
+            validation.integer(f"pretrain.{name}", getattr(self, name), 1, limit)
+        validation.integer("pretrain.dagger_rounds", self.dagger_rounds, 0, validation.ROUNDS)
+        validation.seed("pretrain.seed", self.seed)
         validation.number("pretrain.noise", self.noise, 0, 1, open_high=True)
         validation.number("pretrain.learning_rate", self.learning_rate, 0, open_low=True)
         validation.flag("pretrain.anneal_lr", self.anneal_lr)
@@ -132,6 +140,7 @@ def train_mappo(data: dict, run_dir: Path, resume_from: str | None, progress: bo
     }
     config = build_section(MAPPOConfig, values, "mappo")
     pretrain = build_section(FleetPretrainConfig, data["pretrain"], "pretrain") if data.get("pretrain") else None
+    check_mappo_memory(config, data.get("env", {}))
     trainer = MAPPO(shuttle_env_factory(data.get("env", {})), config)
     try:
         if pretrain is not None and resume_from is None:
@@ -162,6 +171,17 @@ def _write_json(path: Path, data) -> None:
 def _savez(path: Path, arrays: dict) -> None:
     with open(path, "wb") as handle:  # np.savez adds ".npz" to a name that lacks it: give it the file
         np.savez_compressed(handle, **arrays)
+
+
+def check_mappo_memory(config, env_kwargs: dict) -> None:
+    """MAPPO's rollout buffers for the env of ``env_kwargs`` fit in ``validation.MAX_BYTES``
+    (``MAPPOConfig``'s check, given the sizes of that env), before any env copy is made."""
+    from masp.algos.mappo.config import check_rollout_memory
+    from masp.envs.shuttle.config import build_config
+    from masp.envs.shuttle.observation import observation_size, state_size
+
+    env = build_config(**env_kwargs)
+    check_rollout_memory(config, env.n_shuttles, observation_size(env), state_size(env), env.n_actions)
 
 
 def write_mappo_curves(history: list[dict], stem: Path) -> None:

@@ -82,14 +82,15 @@ from tqdm.auto import tqdm
 
 from masp import strict_json, validation
 from masp.envs.gym import ShuttleGymEnv
-from masp.envs.shuttle.config import build_config
+from masp.envs.shuttle.config import MAX_STEPS, build_config
+from masp.envs.shuttle.observation import observation_size
 from masp.outputs import atomic_write, write_curves
 from masp.yaml_config import load_yaml
 
 from . import cloning
 from . import demonstrations as demos
 from .checkpoints import load_ppo, load_tensors
-from .ppo_settings import ppo_settings
+from .ppo_settings import check_rollout_memory, ppo_settings
 from .recording import make_expert, observation_array, observation_part, observation_space_part
 from .sb3_policy import LearnedPolicy
 
@@ -104,14 +105,19 @@ from .sb3_policy import LearnedPolicy
 # (``10.0`` -> 10) and an integer as a float (``1`` -> 1.0); strings and bools are never numbers.
 
 
-def _integer(minimum: int | None = None, optional: bool = False) -> Callable[[str, Any], Any]:
+def _integer(
+    minimum: int | None = None, limit: validation.Limit | None = None, optional: bool = False
+) -> Callable[[str, Any], Any]:
     def check(where: str, value: Any) -> Any:
         if isinstance(value, float) and value.is_integer():
             value = int(value)
-        validation.integer(where, value, minimum, optional=optional)
-        return value
+        validation.integer(where, value, minimum, limit, optional=optional)
+        return None if value is None else int(value)  # a numpy integer kept as a Python one
 
     return check
+
+
+_seed = _integer(0, validation.SEED)  # SB3 seeds numpy's legacy generator, which takes 32 bits
 
 
 def _real(low: float | None = None, high: float | None = None, **bounds: bool) -> Callable[[str, Any], float]:
@@ -199,19 +205,19 @@ class StageConfig(_Section):
 
     _CHECKS: ClassVar = {
         "algo": _one_of("bc", "dagger", "gail", "ppo"),
-        "timesteps": _integer(1),
+        "timesteps": _integer(1, validation.TIMESTEPS),
         "learning_rate": _real(0, open_low=True),
-        "n_steps": _integer(2),
-        "batch_size": _integer(2),
-        "n_epochs": _integer(1),
+        "n_steps": _integer(2, validation.ROLLOUT_STEPS),
+        "batch_size": _integer(2, validation.BATCH),
+        "n_epochs": _integer(1, validation.EPOCHS),
         "gamma": _real(0, 1, open_low=True),
         "gae_lambda": _real(0, 1),
         "clip_range": _real(0, open_low=True),
         "ent_coef": _real(0),
         "vf_coef": _real(0),
         "max_grad_norm": _real(0, open_low=True),
-        "dagger_rounds": _integer(1),
-        "dagger_episodes": _integer(1),
+        "dagger_rounds": _integer(1, validation.ROUNDS),
+        "dagger_episodes": _integer(1, validation.EPISODES),
     }
 
     def __post_init__(self, section: str) -> None:
@@ -234,9 +240,9 @@ class ExpertConfig(_Section):
 
     _CHECKS: ClassVar = {
         "policy": _one_of("guided", "nearest", "wait_aware", "dispatch", "reinsert", "rolling_exact"),
-        "n_episodes": _integer(1),
+        "n_episodes": _integer(1, validation.EPISODES),
         "noise": _real(0, 1, open_high=True),
-        "seed": _integer(),
+        "seed": _seed,
     }
 
 
@@ -252,13 +258,13 @@ class GailConfig(_Section):
     section: InitVar[str] = field(default="gail", kw_only=True)
 
     _CHECKS: ClassVar = {
-        "demo_batch_size": _integer(1),
-        "n_disc_updates_per_round": _integer(1),
+        "demo_batch_size": _integer(1, validation.BATCH),
+        "n_disc_updates_per_round": _integer(1, validation.EPOCHS),
         "disc_learning_rate": _real(0, open_low=True),
         "reward_hidden_sizes": _widths,
         "normalize_input": _flag,
         "fixed_horizon": _flag,
-        "horizon": _integer(1, optional=True),
+        "horizon": _integer(1, MAX_STEPS, optional=True),
     }
 
 
@@ -278,7 +284,7 @@ class EvalConfig(_Section):
     deterministic: bool = True
     section: InitVar[str] = field(default="eval", kw_only=True)
 
-    _CHECKS: ClassVar = {"n_episodes": _integer(0), "seed": _integer(), "deterministic": _flag}
+    _CHECKS: ClassVar = {"n_episodes": _integer(0, validation.EPISODES), "seed": _seed, "deterministic": _flag}
 
 
 def _subsection(cls: type[_Section], value: Any, section: str, optional: bool = False) -> Any:
@@ -306,12 +312,23 @@ class TrainConfig(_Section):
     # with 2 threads on a busy 2-core machine one softmax on a 4x3 tensor took 1.8 ms instead of 11 us.
     torch_threads: int = 1
 
-    _CHECKS: ClassVar = {"seed": _integer(), "n_envs": _integer(1), "torch_threads": _integer(1)}
+    _CHECKS: ClassVar = {
+        "seed": _seed,
+        "n_envs": _integer(1, validation.ENV_COPIES),
+        "torch_threads": _integer(1, validation.THREADS),
+    }
 
     def __post_init__(self, section: str) -> None:
         super().__post_init__(section)
         self._build_sections()
-        build_config(**self.env)  # its errors name the env option (``env.capacity ...``)
+        env = build_config(**self.env)  # its errors name the env option (``env.capacity ...``)
+        for k, stage in enumerate(self.stages):
+            if stage.algo in ("gail", "ppo"):
+                check_rollout_memory(
+                    stage.n_steps * self.n_envs,
+                    observation_size(env),
+                    {f"stages.{k}.n_steps": stage.n_steps, "n_envs": self.n_envs},
+                )
         if any(s.algo in ("bc", "gail") for s in self.stages) and (self.expert is None) == (
             self.demonstrations is None
         ):
@@ -325,7 +342,7 @@ class TrainConfig(_Section):
         """The nested sections from their mappings; ``stage_defaults`` merged under every stage's own keys."""
         validation.mapping("env", self.env)
         validation.mapping("stage_defaults", self.stage_defaults)
-        self.env, self.stage_defaults = dict(self.env), dict(self.stage_defaults)
+        self.env, self.stage_defaults = validation.plain(dict(self.env)), dict(self.stage_defaults)
         if not (isinstance(self.demonstrations, str | Path) or self.demonstrations is None):
             validation.fail("demonstrations", "None or a file path", self.demonstrations)
         self.demonstrations = None if self.demonstrations is None else Path(self.demonstrations)

@@ -17,9 +17,11 @@ import numpy as np
 from pettingzoo.utils.wrappers import BaseParallelWrapper
 
 from masp import validation
-from masp.algos.ppo_settings import ppo_settings
+from masp.algos.ppo_settings import check_rollout_memory, ppo_settings
 from masp.algos.recording import observation_part, observation_space_part
+from masp.envs.shuttle.config import build_config
 from masp.envs.shuttle.env import ShuttleParallelEnv
+from masp.envs.shuttle.observation import observation_size
 from masp.outputs import atomic_write
 
 
@@ -40,15 +42,30 @@ class IPPOConfig:
     seed: int = 0
 
     def __post_init__(self) -> None:
+        validation.plain_fields(self)  # numpy scalars kept as Python ones (ippo_config.json holds them)
         if isinstance(self.hidden_sizes, list):  # YAML gives lists
             self.hidden_sizes = tuple(self.hidden_sizes)
         validation.widths("ippo.hidden_sizes", self.hidden_sizes, empty_ok=True)  # []: a linear policy
-        for name in ("total_timesteps", "n_envs", "n_steps", "batch_size", "n_epochs"):
-            validation.integer(f"ippo.{name}", getattr(self, name), 1)
+        for name, limit in (
+            ("total_timesteps", validation.TIMESTEPS),
+            ("n_envs", validation.ENV_COPIES),
+            ("n_steps", validation.ROLLOUT_STEPS),
+            ("batch_size", validation.BATCH),
+            ("n_epochs", validation.EPOCHS),
+        ):
+            validation.integer(f"ippo.{name}", getattr(self, name), 1, limit)
+        validation.seed("ippo.seed", self.seed)
         for name in ("learning_rate", "clip_range"):
             validation.number(f"ippo.{name}", getattr(self, name), 0, open_low=True)
         validation.number("ippo.gamma", self.gamma, 0, 1, open_low=True)
         validation.number("ippo.gae_lambda", self.gae_lambda, 0, 1)
+        validation.mapping("ippo.env", self.env)
+        env = build_config(**self.env)
+        check_rollout_memory(  # one vector slot per shuttle of each env copy
+            self.n_steps * self.n_envs * env.n_shuttles,
+            observation_size(env),
+            {"ippo.n_steps": self.n_steps, "ippo.n_envs": self.n_envs, "env.n_shuttles": env.n_shuttles},
+        )
 
 
 class ObservationOnly(BaseParallelWrapper):

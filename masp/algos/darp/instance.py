@@ -16,6 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
+from masp import validation
+
 # What each field must hold; every value must also be finite (a nan ride limit would read as "no limit").
 _POSITIVE_INTEGER, _INTEGER, _NON_NEGATIVE, _NUMBER = "positive integer", "integer", "non-negative number", "number"
 _HEADER_FIELDS = {
@@ -85,7 +87,8 @@ class DarpInstance:
 def read_instance(path: str | Path) -> DarpInstance:
     """Parse a Cordeau 'a'/'b' or Cordeau-Laporte 'pr' file; raise ValueError on a malformed file."""
     path = Path(path)
-    lines = [(number, text.split()) for number, text in enumerate(path.read_text().splitlines(), 1)]
+    text = validation.read_text(path, "DARP instance")
+    lines = [(number, line.split()) for number, line in enumerate(text.splitlines(), 1)]
     lines = [(number, fields) for number, fields in lines if fields]
     if not lines:
         raise ValueError(f"{path}: empty file")
@@ -93,6 +96,11 @@ def read_instance(path: str | Path) -> DarpInstance:
     vehicles, second, duration, capacity, ride = _parse_fields(path, header_line, header, _HEADER_FIELDS)
     node_lines = lines[1:]
     n_requests, has_end_depot = _layout(path, int(second), len(node_lines))
+    validation.within_memory(  # the distance matrix and the coordinate differences it is computed from
+        f"the distances between its {len(node_lines)} nodes",
+        24 * len(node_lines) ** 2,
+        {f"{path} requests": n_requests},
+    )
     rows = np.array([_parse_fields(path, number, fields, _NODE_FIELDS) for number, fields in node_lines])
     for position, (number, _) in enumerate(node_lines):
         if rows[position, 0] != position:
@@ -145,6 +153,8 @@ def _parse_fields(path: Path, number: int, fields: list[str], kinds: dict[str, s
 def _parse_value(path: Path, number: int, name: str, kind: str, text: str) -> float:
     """The number in ``text``, or a ValueError naming the file, the line, the field and what is wrong."""
     try:
+        if "_" in text or not text.isascii():  # float() reads 1_0 as 10 and other scripts' digits
+            raise ValueError(text)
         value = float(text)
     except ValueError:
         raise ValueError(f"{path}, line {number}: {name} {text!r} is not a number") from None

@@ -64,6 +64,7 @@ class MAPPOConfig:
     progress_bar: bool = True
 
     def __post_init__(self) -> None:
+        validation.plain_fields(self)  # numpy scalars (a sweep's samples) kept as Python ones
         # YAML and JSON give lists; a tuple keeps the config hashable and comparable.
         if isinstance(self.hidden_sizes, list):
             self.hidden_sizes = tuple(self.hidden_sizes)
@@ -76,19 +77,19 @@ def _check(config: MAPPOConfig) -> None:
     def where(name: str) -> str:
         return f"mappo.{name}"
 
-    for name, minimum in (
-        ("total_timesteps", 1),
-        ("n_envs", 1),
-        ("n_steps", 1),
-        ("n_epochs", 1),
-        ("n_minibatches", 1),
-        ("critic_warmup_updates", 0),
-        ("checkpoint_every", 0),
-        ("seed", None),
+    for name, minimum, limit in (
+        ("total_timesteps", 1, validation.TIMESTEPS),
+        ("n_envs", 1, validation.ENV_COPIES),
+        ("n_steps", 1, validation.ROLLOUT_STEPS),
+        ("n_epochs", 1, validation.EPOCHS),
+        ("n_minibatches", 1, validation.BATCH),
+        ("critic_warmup_updates", 0, validation.UPDATES),
+        ("checkpoint_every", 0, validation.UPDATES),
     ):
-        validation.integer(where(name), getattr(config, name), minimum, numpy=True)
-    for name in ("n_workers", "torch_threads"):
-        validation.integer(where(name), getattr(config, name), 1, optional=True, numpy=True)
+        validation.integer(where(name), getattr(config, name), minimum, limit)
+    validation.seed(where("seed"), config.seed)  # copy i resets with seed + i: a negative one fails there
+    validation.integer(where("n_workers"), config.n_workers, 1, validation.WORKERS, optional=True)
+    validation.integer(where("torch_threads"), config.torch_threads, 1, validation.THREADS, optional=True)
     for name, choices in (
         ("vectorization", ("sync", "subproc")),
         ("start_method", mp.get_all_start_methods()),
@@ -135,3 +136,16 @@ RUNTIME_FIELDS = frozenset(
         "progress_bar",
     }
 )
+
+
+def check_rollout_memory(config: MAPPOConfig, n_agents: int, obs_dim: int, state_dim: int, n_actions: int) -> None:
+    """The rollout buffers of one update (``MAPPO.collect_rollout``: each agent's observation, mask and
+    critic input, action, log-probability, value, reward, advantage and return per step of every env copy)
+    must fit in ``validation.MAX_BYTES``; the error names the fields that size them."""
+    critic_dim = state_dim + (n_agents + obs_dim if config.critic_input == "agent_specific" else 0)
+    per_agent_step = 4 * obs_dim + n_actions + 4 * critic_dim + 8 + 4 * 5
+    validation.within_memory(
+        "one update's rollout buffers",
+        config.n_steps * config.n_envs * n_agents * per_agent_step,
+        {"mappo.n_steps": config.n_steps, "mappo.n_envs": config.n_envs, "env.n_shuttles": n_agents},
+    )

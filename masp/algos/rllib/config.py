@@ -42,6 +42,7 @@ class RLlibConfig:
     checkpoint_every: int = 10  # training iterations between checkpoints; 0: only the final one
 
     def __post_init__(self) -> None:
+        validation.plain_fields(self)  # numpy scalars kept as Python ones
         # YAML gives lists; a tuple keeps the config hashable and comparable.
         if isinstance(self.hidden_sizes, list):
             self.hidden_sizes = tuple(self.hidden_sizes)
@@ -50,21 +51,21 @@ class RLlibConfig:
 
 def _check(config: RLlibConfig) -> None:
     """Every field's check; an error names it as ``rllib.<field>`` (masp.validation's one shape)."""
-    for name, minimum in (
-        ("total_timesteps", 1),
-        ("num_env_runners", 0),
-        ("num_envs_per_env_runner", 1),
-        ("num_cpus_per_env_runner", 1),
-        ("num_learners", 0),
-        ("train_batch_size", 1),
-        ("minibatch_size", 1),
-        ("num_epochs", 1),
-        ("seed", 0),
-        ("checkpoint_every", 0),
+    for name, minimum, limit in (
+        ("total_timesteps", 1, validation.TIMESTEPS),
+        ("num_env_runners", 0, validation.WORKERS),
+        ("num_envs_per_env_runner", 1, validation.ENV_COPIES),
+        ("num_cpus_per_env_runner", 1, validation.CPUS),
+        ("num_learners", 0, validation.WORKERS),
+        ("train_batch_size", 1, validation.BATCH),
+        ("minibatch_size", 1, validation.BATCH),
+        ("num_epochs", 1, validation.EPOCHS),
+        ("checkpoint_every", 0, validation.UPDATES),
     ):
-        validation.integer(f"rllib.{name}", getattr(config, name), minimum)
-    validation.integer("rllib.num_cpus", config.num_cpus, 1, optional=True)
-    validation.number("rllib.num_gpus_per_learner", config.num_gpus_per_learner, 0)
+        validation.integer(f"rllib.{name}", getattr(config, name), minimum, limit)
+    validation.seed("rllib.seed", config.seed)
+    validation.integer("rllib.num_cpus", config.num_cpus, 1, validation.CPUS, optional=True)
+    validation.number("rllib.num_gpus_per_learner", config.num_gpus_per_learner, 0, validation.WORKERS.value)
     for name in ("gamma", "gae_lambda"):
         validation.number(f"rllib.{name}", getattr(config, name), 0.0, 1.0)
     for name in ("lr", "clip_coef", "vf_clip", "max_grad_norm"):

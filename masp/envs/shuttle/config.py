@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from masp import validation
+from masp.validation import Limit
 from masp.validation import is_int as _is_int
 
 from .tasks import task_options
@@ -34,6 +35,16 @@ PRESETS = ("paper", "default")
 MAX_REQUESTS = 10_000  # requests in one episode's paper schedule, or in one Poisson draw (longer draws are cut)
 MAX_EXPECTED_POISSON_REQUESTS = MAX_REQUESTS // 2  # so the cut (70 standard deviations up) never shapes a draw
 MAX_POISSON_HORIZON = 100_000  # steps of Poisson arrivals drawn at reset
+# Bounds on the fleet, the grid and what is listed, far above the paper (1 shuttle, 10x10) and the city-scale
+# work to come (hundreds of shuttles): a slip (an extra zero) is refused here, not by exhausting memory.
+# docs/env.md lists them; ShuttleConfig._check_memory bounds what they allocate together.
+MAX_SHUTTLES = Limit(4096, "shuttles in one env")
+MAX_GRID_SIDE = Limit(1024, "cells along one side of the grid")
+MAX_CAPACITY = Limit(1024, "passengers one shuttle carries")
+MAX_STEPS = Limit(1_000_000, "steps of one episode")  # max_cycles, and the durations counted in steps
+MAX_LISTED = Limit(1024, "requests one observation lists")
+MAX_FUTURE = Limit(MAX_REQUESTS, "requests to come that state() lists, the most an episode makes")
+MAX_SCENARIO = Limit(MAX_REQUESTS, "requests of one scenario")
 
 
 @dataclass(frozen=True)
@@ -124,19 +135,27 @@ class ShuttleConfig:
 
     # -- validation ---------------------------------------------------------------------------
     def __post_init__(self) -> None:
+        validation.plain_fields(self)  # numpy scalars taken as Python ones, and kept so
         self._check_fleet()
         self._check_demand()
         self._check_interface()
         self._check_rewards()
+        self._check_memory()
 
     def _check_fleet(self) -> None:
-        _check_int(self, "n_shuttles", 1)
+        _check_int(self, "n_shuttles", 1, MAX_SHUTTLES)
         if not (isinstance(self.grid_size, tuple) and len(self.grid_size) == 2):
             validation.fail("env.grid_size", "an int or a (width, height) pair", self.grid_size)
         if not all(_is_int(side) and side >= 2 for side in self.grid_size):
             validation.fail("env.grid_size", "a pair of integers >= 2", self.grid_size)
-        _check_int(self, "capacity", 1)
-        _check_int(self, "max_cycles", 1)
+        if max(self.grid_size) > MAX_GRID_SIDE.value:
+            validation.fail(
+                "env.grid_size",
+                f"a pair of integers in [2, {MAX_GRID_SIDE.value}] (masp's limit on {MAX_GRID_SIDE.counts})",
+                self.grid_size,
+            )
+        _check_int(self, "capacity", 1, MAX_CAPACITY)
+        _check_int(self, "max_cycles", 1, MAX_STEPS)
         self._check_start_cells()
         self._check_start_headings()
 
@@ -167,12 +186,14 @@ class ShuttleConfig:
         _check_choice(self, "demand", DEMANDS)
         for name in ("initial_requests", "total_requests"):
             _check_int(self, name, 0, MAX_REQUESTS)
-        _check_int(self, "request_interval", 1)
+        _check_int(self, "request_interval", 1, MAX_STEPS)
         _check_int(self, "poisson_horizon", 0, MAX_POISSON_HORIZON)
         _check_number(self, "poisson_rate", 0.0, strict=False)
         for name in ("max_wait", "max_ride"):
             if getattr(self, name) is not None:
-                _check_int(self, name, 1)
+                _check_int(self, name, 1, MAX_STEPS)
+        if self.scenario is not None:
+            check_scenario_length("env.scenario", self.scenario)
         if self.demand == "paper" and self.initial_requests > self.total_requests:
             raise ValueError("initial_requests must not exceed total_requests")
         if self.demand == "poisson":
@@ -192,9 +213,9 @@ class ShuttleConfig:
 
     def _check_interface(self) -> None:
         for name in ("max_waiting_observed", "max_onboard_observed"):
-            _check_int(self, name, 1)
-        for name in ("other_onboard_observed", "state_future_requests"):
-            _check_int(self, name, 0)
+            _check_int(self, name, 1, MAX_LISTED)
+        _check_int(self, "other_onboard_observed", 0, MAX_LISTED)
+        _check_int(self, "state_future_requests", 0, MAX_FUTURE)
         for name in ("other_targets_observed", "action_masks", "stay_action"):
             _check_flag(self, name)
         _check_choice(self, "observation", OBSERVATIONS)
@@ -222,8 +243,49 @@ class ShuttleConfig:
         _check_choice(self, "reward_sharing", REWARD_SHARING)
         _check_number(self, "service_reward_scale", 0.0, strict=True)
 
+    def _check_memory(self) -> None:
+        """What the env allocates from these options (every shuttle's observation space, with its two
+        bound arrays, and one step's observations and state, all float32) must fit in validation.MAX_BYTES."""
+        from .observation import observation_size, state_size  # it imports this module
 
-def _check_int(cfg: ShuttleConfig, name: str, minimum: int, maximum: int | None = None) -> None:
+        floats = 3 * self.n_shuttles * observation_size(self) + state_size(self)
+        sizes = ("n_shuttles", "max_waiting_observed", "max_onboard_observed", "state_future_requests")
+        sizes += ("other_onboard_observed",) if self.observation == "full" else ()
+        validation.within_memory(
+            "the observation spaces and one step's observations and state",
+            4 * floats,
+            {f"env.{name}": getattr(self, name) for name in sizes if getattr(self, name)},
+        )
+
+
+# What reset(options=...) may hold. "options" is PettingZoo's probe: its parallel_api_test calls
+# reset(options={"options": 1}) to check that reset takes options, and ignores the episode.
+RESET_OPTIONS = ("scenario", "options")
+
+
+def reset_scenario(seed: Any, options: Any) -> list | tuple | None:
+    """``reset``'s ``seed`` (None or an integer >= 0) and ``options`` (None or a mapping of ``RESET_OPTIONS``)
+    checked, so a typo is refused rather than playing the configured demand; the scenario they name, if any."""
+    validation.integer("seed", seed, 0, optional=True)
+    if options is None:
+        return None
+    validation.mapping("reset options", options)
+    validation.reject_unknown("reset", options, RESET_OPTIONS)  # a typo would play the configured demand
+    scenario = validation.plain(options.get("scenario"))  # parse_scenario takes Python ints
+    check_scenario_length("options['scenario']", scenario)
+    return scenario
+
+
+def check_scenario_length(where: str, scenario: Any) -> None:
+    """A scenario holds at most ``MAX_SCENARIO`` requests (every one is checked, and scanned every step)."""
+    if isinstance(scenario, list | tuple) and len(scenario) > MAX_SCENARIO.value:
+        raise ValueError(
+            f"{where} must hold at most {MAX_SCENARIO.value} requests (masp's limit on {MAX_SCENARIO.counts}), "
+            f"got {len(scenario)}"
+        )
+
+
+def _check_int(cfg: ShuttleConfig, name: str, minimum: int, maximum: int | Limit | None = None) -> None:
     validation.integer(f"env.{name}", getattr(cfg, name), minimum, maximum)
 
 
@@ -248,7 +310,16 @@ _CONFIG_NAMES = tuple(f.name for f in fields(ShuttleConfig) if f.name != "quirks
 
 def build_config(task: str | None = None, **options: Any) -> ShuttleConfig:
     """A validated config from a named benchmark task's settings (``tasks.TASKS``) and the options given,
-    which override the task's: ``build_config(task="fleet_n4", n_shuttles=8)``."""
+    which override the task's:
+
+    >>> build_config(task="fleet_n4", poisson_rate=0.6).poisson_rate
+    0.6
+
+    A task that places its shuttles needs as many places for another fleet, or none (all at the centre):
+
+    >>> build_config(task="fleet_n4", n_shuttles=8, start_cells=None).n_shuttles
+    8
+    """
     if task is not None:
         options = {**task_options(task), **options}
     return _build(**options)

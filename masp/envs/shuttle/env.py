@@ -10,7 +10,7 @@ from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
 from . import dynamics, observation
-from .config import ShuttleConfig, build_config
+from .config import ShuttleConfig, build_config, reset_scenario
 from .demand import generate_demand, parse_scenario
 from .metrics import episode_report
 from .reward import step_rewards
@@ -77,9 +77,9 @@ class ShuttleParallelEnv(ParallelEnv):
     # -- episode -------------------------------------------------------------------------------
     def reset(self, seed: int | None = None, options: dict | None = None):
         cfg = self.config
+        scenario = reset_scenario(seed, options)
         if seed is not None:
             self._seed(seed)
-        scenario = (options or {}).get("scenario")
         passengers = parse_scenario(scenario, cfg) if scenario is not None else generate_demand(cfg, self.np_random)
         shuttles = [Shuttle(i, cell[0], cell[1], heading) for i, (cell, heading) in enumerate(cfg.shuttle_starts())]
         self._state = state = EpisodeState(t=0, passengers=passengers, shuttles=shuttles)
