@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import collections
 import io
+import json
 import pickle
 import re
 import warnings
@@ -657,3 +658,67 @@ def test_the_observation_space_names_the_file():
         match=exactly(f"m.zip: observation space {DISCRETE} is not a Box (masp loads Box observations only)"),
     ):
         checkpoints._observation_space(discrete(), "m.zip", None)
+
+
+def test_an_sb3_zip_is_refused_in_one_line_naming_it(ppo_zip, tmp_path, monkeypatch):
+    path, _ = ppo_zip
+    with pytest.raises(ValueError, match=exactly(f"checkpoint {tmp_path / 'gone.zip'} does not exist")):
+        checkpoints.load_ppo(tmp_path / "gone.zip")
+    bare = rewritten(path, tmp_path / "bare.zip", **{"policy.pth": None, "policy.optimizer.pth": None})
+    with pytest.raises(
+        ValueError, match=exactly(f"{bare}: not an SB3 PPO checkpoint (no policy.pth, policy.optimizer.pth in the zip)")
+    ):
+        checkpoints.load_ppo(bare)
+    with zipfile.ZipFile(path) as archive:
+        data = json.loads(archive.read("data"))
+    crafted = rewritten(path, tmp_path / "env.zip", data=json.dumps({**data, "env": {":serialized:": "x"}}).encode())
+    with pytest.raises(
+        ValueError, match="^" + re.escape(f"{crafted}: holds pickled entries masp does not rebuild (env)")
+    ):
+        checkpoints.load_ppo(crafted)
+    with pytest.raises(ValueError, match=exactly(f"{path} was trained for 2 actions, but this env has 3")):
+        checkpoints.load_ppo(path, None, gymnasium.spaces.Discrete(3))
+    payload = rewritten(path, tmp_path / "payload.zip", **{"policy.pth": pickle.dumps(Payload(), protocol=2)})
+    with pytest.raises(PickledObjectsError, match="^" + re.escape(f"{payload}:policy.pth ")):
+        checkpoints.load_ppo(payload)
+    bounded = checkpoints.check_zip_sizes
+    monkeypatch.setattr(checkpoints, "check_zip_sizes", lambda archive, name: bounded(archive, name, 100, 10**9))
+    with pytest.raises(ValueError, match="^" + re.escape(f"{path}: its entry ")):
+        checkpoints.load_ppo(path)
+
+
+def test_an_sb3_zip_missing_some_weights_is_refused(ppo_zip, tmp_path):
+    path, model = ppo_zip
+    buffer = io.BytesIO()
+    torch.save(dict(list(model.policy.state_dict().items())[:2]), buffer)  # the first two tensors only
+    partial = rewritten(path, tmp_path / "partial.zip", **{"policy.pth": buffer.getvalue()})
+    with pytest.raises(ValueError) as refused:
+        checkpoints.load_ppo(partial)
+    assert str(refused.value).startswith(f"{partial}: not a readable SB3 PPO checkpoint (RuntimeError: ")
+
+
+def test_a_zip_whose_directory_is_damaged_is_corrupt(tmp_path):
+    buffer = io.BytesIO()
+    torch.save({"w": torch.ones(3)}, buffer)
+    data = bytearray(buffer.getvalue())
+    start = data.rfind(b"PK\x01\x02")  # the last central directory header
+    data[start : start + 4] = b"XX\x01\x02"
+    with pytest.raises(
+        ValueError, match=exactly("damaged: corrupt or truncated (BadZipFile: Bad magic number for central directory)")
+    ):
+        load_tensors(bytes(data), name="damaged")
+
+
+def test_convert_mappos_help_and_usage(capsys):
+    with pytest.raises(SystemExit) as usage:
+        checkpoints.main([])
+    assert usage.value.code == 2
+    assert capsys.readouterr().err.endswith("error: the following arguments are required: command\n")
+    with pytest.raises(SystemExit):
+        checkpoints.main(["--help"])
+    shown = capsys.readouterr().out
+    assert "\n    python -m masp.algos.checkpoints convert-mappo OLD.pt NEW.pt\n" in shown  # the docstring, as laid out
+    assert (
+        "rewrite a MAPPO checkpoint of an older masp as one masp loads without unpickling (its numpy arrays are "
+        "rebuilt; any other pickled object is refused unread)"
+    ) in " ".join(shown.split())
