@@ -13,7 +13,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from masp import validation
-from masp.algos.fleet import FleetPretrainConfig, build_section, shuttle_env_factory, train_mappo
+from masp.algos.fleet import FleetPretrainConfig, build_section, check_mappo_memory, shuttle_env_factory, train_mappo
 from masp.extras import require
 from masp.outputs import check_masp_folder, check_output_folder, empty_folder, mark_output
 from masp.yaml_config import load_yaml
@@ -58,7 +58,7 @@ def check_data(data: dict, path: str | Path) -> str:
         if trainer == "mappo":
             from masp.algos.mappo import MAPPOConfig
 
-            build_section(MAPPOConfig, data.get("mappo", {}), "mappo")
+            check_mappo_memory(build_section(MAPPOConfig, data.get("mappo", {}), "mappo"), data.get("env", {}))
             if data.get("pretrain"):
                 build_section(FleetPretrainConfig, data["pretrain"], "pretrain")
         elif trainer == "rllib":

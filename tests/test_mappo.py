@@ -536,6 +536,16 @@ def test_a_rollout_too_big_for_memory_is_refused_before_the_trainer_is_built(tmp
     assert str(error.value).endswith("more than masp's limit of 2 GiB (lower one of them)")
 
 
+def test_a_config_whose_rollout_is_too_big_for_memory_is_refused_by_its_check():
+    from masp.train import check_data
+
+    data = {"trainer": "mappo", "env": {"task": "fleet_n16"}, "mappo": {"n_envs": 1024, "n_steps": 10_000}}
+    with pytest.raises(ValueError, match=r"^big\.yaml: mappo\.n_steps=10000, mappo\.n_envs=1024, env\.n_shuttles=16: "):
+        check_data(data, "big.yaml")
+    data["mappo"]["n_steps"] = 16
+    assert check_data(data, "small.yaml") == "mappo"
+
+
 def test_numpy_config_values_are_kept_as_python_ones():
     config = MAPPOConfig(n_envs=np.int64(4), n_steps=np.int32(16), seed=np.uint8(3), gamma=np.float32(0.5))
     assert [type(v) for v in (config.n_envs, config.n_steps, config.seed, config.gamma)] == [int, int, int, float]

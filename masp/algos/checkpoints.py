@@ -43,7 +43,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from masp.validation import is_int
+from masp.validation import LAYERS, is_int
 
 CONVERT_HINT = "python -m masp.algos.checkpoints convert-mappo OLD.pt NEW.pt"
 
@@ -72,7 +72,7 @@ _TORCH_HINT = "a MAPPO checkpoint is evaluated with mappo:PATH, an RLlib policy 
 MIB, GIB = 2**20, 2**30
 MAX_NETWORK_BYTES = 512 * MIB  # the float32 parameters of the networks one file describes (validation.MAX_BYTES
 # bounds a configured network's parameters, gradients and Adam moments: the same 512 MiB of parameters)
-MAX_LAYERS = 64  # hidden layers of one network, as a config may set
+MAX_LAYERS = LAYERS.value  # hidden layers of one network: the limit a config is held to
 MAX_FILE_BYTES = 2 * GIB  # a model file, read whole
 MAX_ZIP_ENTRY_BYTES = 1 * GIB  # one entry of a model zip, inflated: a 512 MiB network's two Adam moments
 MAX_ZIP_BYTES = 2 * GIB  # all the entries of a model zip, inflated
