@@ -26,7 +26,7 @@ from masp.envs.shuttle.config import build_config
 from masp.envs.shuttle.tasks import TASKS
 from masp.eval import episodes_from_seeds, evaluate, write_report
 from masp.eval.methods import MethodSpec
-from masp.outputs import replacing_folder
+from masp.outputs import check_replaceable, replacing_folder
 
 MYOPIC_SINGLE = ("nearest", "reinsert", "reinsert_6")
 MYOPIC_FLEET = ("dispatch", "reinsert", "reinsert_6")
@@ -60,14 +60,19 @@ def main() -> None:
     parser.add_argument("--orders", type=int, default=1, help="fleets: insertion orders per scenario plan")
     parser.add_argument("--seed", type=int, help="first episode's seed (default: the task table's)")
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--force", action="store_true", help="replace a results folder masp did not write")
     parser.add_argument("--results", default="results/lookahead")
     args = parser.parse_args()
+    try:  # before the episodes, not after
+        check_replaceable(f"{args.results}/{args.task}", args.force)
+    except ValueError as exc:
+        raise SystemExit(str(exc)) from None
     seed = TASKS[args.task].seed if args.seed is None else args.seed
     specs = methods(args.task, args.scenarios, args.rules, args.horizon, args.orders)
     rows = evaluate(specs, {"task": args.task}, episodes_from_seeds(args.episodes, seed), workers=args.workers)
     meta = {"task": args.task, "episodes": args.episodes, "base_seed": seed, "horizon": args.horizon}
     meta["orders"] = args.orders
-    with replacing_folder(f"{args.results}/{args.task}") as out:
+    with replacing_folder(f"{args.results}/{args.task}", args.force) as out:
         summary = write_report(rows, out, meta=meta)
     print(f"\n{args.task}: {args.episodes} episodes from seed {seed}, horizon {args.horizon}\n")
     print(compact_table(summary))

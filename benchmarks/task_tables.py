@@ -21,7 +21,7 @@ from masp.envs.shuttle.tasks import TASKS
 from masp.eval import episodes_from_seeds, evaluate, write_report
 from masp.eval.methods import MethodSpec
 from masp.eval.tasks import table_methods
-from masp.outputs import replacing_folder
+from masp.outputs import check_replaceable, replacing_folder
 
 
 def compact_table(summary: dict) -> str:
@@ -55,14 +55,14 @@ def _ms(value: float) -> str:
     return f"{value:.3g}" if value < 100 else f"{value:,.0f}"
 
 
-def run_task(name: str, also: list[str], episodes: int | None, workers: int, results: str) -> str:
+def run_task(name: str, also: list[str], episodes: int | None, workers: int, results: str, force: bool) -> str:
     task = TASKS[name]
     episodes = episodes or task.episodes
     *baselines, reference = table_methods(name)
     methods = [*baselines, *also, reference]  # the reference stays last: the paired baseline
     rows = evaluate(methods, {"task": name}, episodes_from_seeds(episodes, task.seed), workers=workers)
     meta = {"task": name, "methods": methods, "episodes": episodes, "base_seed": task.seed}
-    with replacing_folder(f"{results}/{name}") as staging:
+    with replacing_folder(f"{results}/{name}", force) as staging:
         summary = write_report(rows, staging, meta=meta)
     header = f"### `{name}`: {task.summary}\n\n{episodes} episodes, seeds {task.seed:,} + i\n\n"
     return header + compact_table(summary)
@@ -86,11 +86,21 @@ def main() -> None:
     parser.add_argument("--also", nargs="*", default=[], metavar="TASK:METHOD", help="e.g. a model of your own")
     parser.add_argument("--episodes", type=int, default=None, help="default: each task's own count")
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--force", action="store_true", help="replace a results folder masp did not write")
     parser.add_argument("--results", default="results/tasks")
     args = parser.parse_args()
     also = parse_also(args.also)
+    for name in args.tasks:  # every task's results folder checked before the first task runs
+        try:
+            check_replaceable(f"{args.results}/{name}", args.force)
+        except ValueError as exc:
+            raise SystemExit(str(exc)) from None
     for name in args.tasks:
-        print(run_task(name, also.get(name, []), args.episodes, args.workers, args.results), end="\n\n", flush=True)
+        print(
+            run_task(name, also.get(name, []), args.episodes, args.workers, args.results, args.force),
+            end="\n\n",
+            flush=True,
+        )
 
 
 if __name__ == "__main__":

@@ -23,7 +23,7 @@ from ray.rllib.utils.metrics import ENV_RUNNER_RESULTS, NUM_ENV_STEPS_SAMPLED_LI
 
 from masp.algos.mappo.vec_env import _episode_metrics, inspect_env
 from masp.envs.shuttle.env import ShuttleParallelEnv
-from masp.outputs import write_curves
+from masp.outputs import replacing_folder, write_curves
 
 from .config import RLlibConfig
 from .module import SharedMaskedModule
@@ -198,9 +198,11 @@ def _short(value: float) -> str:
 
 
 def save_checkpoint(algo: Algorithm, config: RLlibConfig, env_options: dict, folder: Path) -> Path:
-    """RLlib's checkpoint in ``folder`` (what a resume reads) and masp's policy file beside it."""
-    algo.save_to_path(folder.resolve())
-    write_policy(folder, *_policy(algo, config, env_options))
+    """RLlib's checkpoint in ``folder`` (what a resume reads) and masp's policy file beside it, staged and
+    moved into place whole: a kill while saving leaves the previous checkpoints as they were."""
+    with replacing_folder(folder, force=True, written_by="masp train (rllib)") as staging:
+        algo.save_to_path(staging.resolve())
+        write_policy(staging, *_policy(algo, config, env_options))
     return folder
 
 
