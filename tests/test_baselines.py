@@ -50,13 +50,19 @@ def test_guided_policy_chooses_the_recorded_actions_of_the_reference_traces():
             obs, _, _, _, infos = env.step({"shuttle_0": rec["a"]})
 
 
+ENV_OPTIONS = [dict(faithful=True), dict(), dict(guidance="off"), dict(guidance="off", stay_action=True)]
+
+
 @pytest.mark.parametrize(
-    "env_kwargs", [dict(faithful=True), dict(), dict(guidance="off"), dict(guidance="off", stay_action=True)]
+    "env_kwargs, make",
+    [
+        (options, make)
+        for options in ENV_OPTIONS
+        for make in PLANNERS + [GuidedPolicy]
+        if not (make is GuidedPolicy and options.get("guidance") == "off")  # it follows the guidance
+    ],
 )
-@pytest.mark.parametrize("make", PLANNERS + [GuidedPolicy])
 def test_every_online_policy_serves_all_six_passengers(env_kwargs, make):
-    if make is GuidedPolicy and env_kwargs.get("guidance") == "off":
-        pytest.skip("the guided policy needs the guidance")
     env = shuttle_v0.parallel_env(**env_kwargs)
     for seed in range(150):
         metrics = play(env, make(), seed)

@@ -93,10 +93,7 @@ def test_a_pickup_is_delayed_only_as_far_as_the_ride_before_it_allows(tmp_path):
 @pytest.mark.parametrize("name", ["a2-16", "a2-20", "b2-16"])
 def test_a_schedule_serves_each_stop_on_arrival_or_when_it_opens(name):
     """Each drop-off and the end depot are served at max(arrival, opening); a pickup no earlier."""
-    path = data_path(f"darp/instances/{name}.txt")
-    if not path.exists():
-        pytest.skip(f"{name} is not shipped")
-    inst = read_instance(path)
+    inst = read_instance(data_path(f"darp/instances/{name}.txt"))  # shipped: a missing file fails
     routes = json.loads(data_path(f"darp/optimal_routes/{name}.json").read_text())["routes"]
     for route in routes:
         nodes = [inst.start_depot, *route, inst.end_depot]
