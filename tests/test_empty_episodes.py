@@ -4,6 +4,7 @@ passengers served and unserved beside W+IV (a mean over served passengers only).
 import json
 import math
 
+import numpy as np
 import pandas as pd
 import pytest
 from rich.console import Console
@@ -103,7 +104,6 @@ def test_an_evaluation_of_only_empty_episodes_writes_strict_json(empty_rows, tmp
 
 
 def test_strict_json_writes_null_for_every_non_finite_number():
-    np = pytest.importorskip("numpy")
     value = {"a": math.nan, "b": [math.inf, -math.inf, 1.5], "c": (np.float32("nan"), np.int64(3)), "d": "NaN"}
     value["e"] = np.array([[1.0, np.nan]])
     expected = {"a": None, "b": [None, None, 1.5], "c": [None, 3], "d": "NaN", "e": [[1.0, None]]}
