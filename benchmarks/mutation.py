@@ -300,12 +300,49 @@ def markdown_table() -> str:
     return "\n".join(lines)
 
 
+def survivors_markdown() -> str:
+    """Per module measured: when and against which tests, then every survivor left, equivalent or not, with
+    the line it writes (docs/mutation.md's "Survivors" sections)."""
+    sections = []
+    for module in TESTS_BY_MODULE:
+        path = RESULTS / (slug(module) + ".json")
+        if not path.exists():
+            continue
+        r = json.loads(path.read_text())
+        lines = [f"### `{module}`", "", f"Measured at {r['commit']} on {r['date']}, against {tests_text(r['tests'])}."]
+        if r["timeout"]:
+            lines[-1] += f" {r['timeout']} mutant(s) made the tests run past mutmut's time limit: counted as caught."
+        lines.append("")
+        for entry in r["equivalent_survivors"]:
+            lines.append(f"- Equivalent: `{mutated_lines(entry['diff'])}` ({short(entry['mutant'])}): {entry['why']}")
+        for entry in r["survivors"]:
+            lines.append(f"- Not killed: `{mutated_lines(entry['diff'])}` ({short(entry['mutant'])})")
+        if not r["equivalent_survivors"] and not r["survivors"]:
+            lines.append("- No survivors.")
+        sections.append("\n".join(lines))
+    return "\n\n".join(sections)
+
+
+def tests_text(tests: list[str]) -> str:
+    """``tests/a.py``, ``tests/b.py`` (3 tests): the test files of a selection, node ids counted per file."""
+    files: dict[str, int] = {}
+    for test in (t for t in tests if t.startswith("tests/")):
+        name, _, node = test.partition("::")
+        files[name] = files.get(name, 0) + bool(node)
+    return ", ".join(f"`{name}`" + (f" ({count} tests)" if count else "") for name, count in files.items())
+
+
+def short(mutant: str) -> str:
+    return mutant.rsplit(".", 1)[-1]
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("modules", nargs="*", help="source files, e.g. masp/eval/stats.py")
     parser.add_argument("--all", action="store_true", help="every module of TESTS_BY_MODULE")
     parser.add_argument("--list", action="store_true", help="print the modules and their tests")
     parser.add_argument("--table", action="store_true", help="print the last scores as a markdown table")
+    parser.add_argument("--survivors", action="store_true", help="print each module's survivors as markdown")
     parser.add_argument("--max-children", type=int, default=1, help="mutmut's worker processes (default 1)")
     args = parser.parse_args(argv)
     if args.list:
@@ -314,6 +351,9 @@ def main(argv: list[str] | None = None) -> None:
         return
     if args.table:
         print(markdown_table())
+        return
+    if args.survivors:
+        print(survivors_markdown())
         return
     modules = list(TESTS_BY_MODULE) if args.all else args.modules
     unknown = [m for m in modules if m not in TESTS_BY_MODULE]
@@ -338,7 +378,7 @@ def one_line(survivor: dict) -> str:
         for line in survivor["diff"].splitlines()
         if line[:1] in "+-" and not line.startswith(("+++", "---"))
     ]
-    return survivor["mutant"].rsplit(".", 1)[-1] + ": " + " | ".join(changed)
+    return short(survivor["mutant"]) + ": " + " | ".join(changed)
 
 
 if __name__ == "__main__":
