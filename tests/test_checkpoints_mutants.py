@@ -159,7 +159,7 @@ def test_a_zip_entry_over_the_limit_is_refused_before_torch_reads_it(tmp_path, m
     torch.save({"w": torch.zeros(1000)}, path)
     bounded = checkpoints.check_zip_sizes  # the limits as if masp allowed entries of 100 bytes
     monkeypatch.setattr(checkpoints, "check_zip_sizes", lambda archive, name: bounded(archive, name, 100, 10**6))
-    with pytest.raises(ValueError, match=r"inflates to 0\.0 MiB, over masp's limit of 0\.0 MiB per entry"):
+    with pytest.raises(ValueError, match=rf"^{re.escape(str(path))}: its entry '[^']+' inflates to 0\.0 MiB, over"):
         load_tensors(path)
 
 
@@ -510,6 +510,11 @@ def test_an_sb3_model_loads_with_its_weights_and_acts_as_trained(ppo_zip):
     assert loaded.observation_space.shape == (4,) and loaded.action_space == gymnasium.spaces.Discrete(2)
     env_space = gymnasium.spaces.Box(-5, 5, (4,), np.float32)
     assert checkpoints.load_ppo(path, env_space, gymnasium.spaces.Discrete(2)).observation_space is env_space
+
+
+def test_an_sb3_model_loads_on_the_cpu_where_a_gpu_is_present(ppo_zip, monkeypatch):
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: True)  # SB3's device "auto" would pick the GPU
+    assert checkpoints.load_ppo(ppo_zip[0]).device.type == "cpu"
 
 
 def test_files_that_are_no_sb3_model_say_what_they_are(ppo_zip, tmp_path):
