@@ -71,9 +71,11 @@ TESTS_BY_MODULE = {
     "masp/envs/shuttle/reward.py": [*ENV_TESTS, "tests/test_reward_mutants.py"],
     "masp/envs/shuttle/observation.py": [*ENV_TESTS, "tests/test_observation_mutants.py"],
     "masp/algos/mappo/trainer.py": ["tests/test_ppo_loss.py", "tests/test_trainer_mutants.py"],
-    "masp/algos/darp/exact.py": ["tests/test_darp_exact.py"],
-    "masp/algos/baselines.py": ["tests/test_baselines.py"],
-    "masp/algos/anticipation.py": ["tests/test_lookahead.py"],
+    # the planners' and the exact solver's own suites play whole episodes (a minute a mutant): these files
+    # check the same rules on small hand-built states in seconds
+    "masp/algos/darp/exact.py": ["tests/test_exact_mutants.py"],
+    "masp/algos/baselines.py": ["tests/test_baselines_mutants.py"],
+    "masp/algos/anticipation.py": ["tests/test_anticipation_mutants.py"],
 }
 # functions left out of a module's score: drawing, whose mutants change only how a figure looks
 NOT_SCORED = {"masp/outputs.py": ("_plot_curves", "_shade_phases")}
