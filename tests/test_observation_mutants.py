@@ -251,7 +251,9 @@ def test_the_mask_at_the_grids_edge():
     config = build_config(grid_size=(5, 4))
     top = Shuttle(0, 0, 3, heading=0)  # facing north on the top row, at the west edge
     top.guidance = Guidance()
-    assert action_mask(top, config).tolist() == [0, 0, 1]  # only the right turn (east) moves
+    mask = action_mask(top, config)
+    assert mask.tolist() == [0, 0, 1]  # only the right turn (east) moves
+    assert observation_space(build_config(grid_size=(5, 4), action_masks=True))["action_mask"].contains(mask)  # int8
     assert action_mask(top, build_config(grid_size=(5, 4), stay_action=True)).tolist() == [0, 0, 1, 1]
     corner = Shuttle(0, 4, 0, heading=1)  # facing east at the south-east corner: forward off, left (north) on
     corner.guidance = Guidance()
