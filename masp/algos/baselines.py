@@ -191,40 +191,34 @@ class RoutePolicy(_PlannerBase):
     def _reconcile(self) -> None:
         """Drop finished stops, and fix routes when a passenger boarded another shuttle than planned
         or earlier than planned (boarding is automatic: any shuttle with a free seat on the origin
-        takes the passenger). A route that no longer fits the seats is rebuilt by cheapest insertion;
-        a request that no longer fits is forgotten, so the next plan places it anew."""
+        takes the passenger). A route that no longer fits the seats is rebuilt by cheapest insertion."""
         world, capacity = self.env.world, self.env.config.capacity
         for s, route in zip(world.shuttles, self.routes):
+            # a stop passed, or of a passenger no longer waiting and not aboard this shuttle: aboard another,
+            # or gone (an abandoned request never boarded, so its shuttle is None)
             route[:] = [
                 stop
                 for stop in route
-                if not stop.done()
-                and stop.passenger.status != "abandoned"
-                and not (stop.passenger.status != WAITING and stop.passenger.shuttle != s.index)
+                if not stop.done() and not (stop.passenger.status != WAITING and stop.passenger.shuttle != s.index)
             ]
             planned = {id(stop.passenger) for stop in route if stop.kind == DROPOFF}
             for p in s.onboard:
                 if id(p) not in planned:
-                    route[:] = cheapest_insertion(s, world.t, route, [Stop(p, DROPOFF)], capacity) or route + [
-                        Stop(p, DROPOFF)
-                    ]
+                    # fits nowhere: then the route without it is over the seats too, and is rebuilt below
+                    route[:] = cheapest_insertion(s, world.t, route, [Stop(p, DROPOFF)], capacity) or route
             if route_cost(s.cell, world.t, route, len(s.onboard), capacity) is None:
                 route[:] = self._rebuilt(s, route)
 
     def _rebuilt(self, shuttle: Shuttle, route: list[Stop]) -> list[Stop]:
         """``route``'s stops re-inserted one by one: onboard drop-offs first, then the pickups in their
-        planned order; a pickup that fits nowhere is left out and forgotten."""
+        planned order. Every trip fits: after the last drop-off of a rebuilt route a seat is free."""
         t, capacity = self.env.world.t, self.env.config.capacity
         rebuilt: list[Stop] = []
         for p in shuttle.onboard:
             rebuilt = cheapest_insertion(shuttle, t, rebuilt, [Stop(p, DROPOFF)], capacity)
         for stop in route:
             if stop.kind == PICKUP:
-                trial = cheapest_insertion(shuttle, t, rebuilt, [stop, Stop(stop.passenger, DROPOFF)], capacity)
-                if trial is None:
-                    self.known.discard(id(stop.passenger))
-                else:
-                    rebuilt = trial
+                rebuilt = cheapest_insertion(shuttle, t, rebuilt, [stop, Stop(stop.passenger, DROPOFF)], capacity)
         return rebuilt
 
     def plan(self, new: list[Passenger]) -> None:
