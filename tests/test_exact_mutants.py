@@ -298,6 +298,9 @@ def test_lower_bound_of_a_finished_schedule_is_its_value():
     assert search(THREE, objective="distance", return_to_start=True)._lower_bound(done, label(9, 4, (), 8)) == 11
     assert search(THREE, objective="makespan")._lower_bound(done, label(9, 4, (), 8)) == 9
     assert search(THREE, objective="wait")._lower_bound(done, label(9, 4, (), 8)) == 4
+    # request 0 delivered, at its destination (2, 3) at 10: request 1 is 4 steps away and off at 17, request 2
+    # is 3 steps away and off at 14
+    assert search(THREE)._lower_bound((0b001, 0b001, 4), label(10)) == 17 + 14
     # nothing picked up, at the start at 0: request 0 boards at its release 5 and is off at 8, request 1
     # boards at 1 and is off at 4, request 2 boards at 2 and is off at 3
     nothing = (0, 0, 0)
@@ -316,6 +319,9 @@ def test_delay_slope_counts_the_passengers_a_postponement_costs():
     limited = [GridRequest((2, 0), (2, 3), release_time=5, max_wait=9), *THREE[1:]]
     assert search(limited)._delay_slope(STATE) is None
     assert search(limited)._delay_slope((0b111, 0b111, 4)) == 0
+    # the limited request second, and not picked up yet
+    limited = [THREE[0], GridRequest((0, 1), (3, 1), max_wait=3), THREE[2]]
+    assert search(limited)._delay_slope((0b100, 0b100, 6)) is None
 
 
 def test_root_label():
@@ -354,6 +360,10 @@ def test_later_pickups_reach_back_from_the_latest_release_not_picked_up():
     s = search([a, b, c])
     assert s._latest_useful_pickup(0, 0b001) == 11
     assert s._latest_useful_pickup(0, 0b101) == 7
+    # the ride-limited request second, the search starting elsewhere: the way is from its own origin
+    second = search([b, a, c], start=(5, 5))
+    assert second._latest_useful_pickup(1, 0b010) == 11
+    assert second._latest_useful_pickup(1, 0b110) == 7
     # an earliest pickup past the cap: that one time only
     assert [x.time for x in s._pickups(label(13, deadlines=(INF,) * 3), 0, 0, 0b001)] == [13]
 
@@ -393,6 +403,15 @@ def test_children_respect_the_capacity():
     assert [state for state, _ in s._children((0b01, 0b01, 3), label(4))] == [(0b11, 0b01, 2)]
 
 
+def test_a_request_already_served_gives_no_reason_to_delay_a_pickup():
+    # K (out at 9, 1 step from J's origin) is delivered: J, ride-limited, boards on arrival at 5 only
+    k = GridRequest((1, 0), (2, 0), release_time=9)
+    j = GridRequest((0, 0), (0, 1), max_ride=1)
+    s = search([k, j])
+    children = list(s._children((0b01, 0b01, 3), label(3, 8, (INF, INF), 3)))
+    assert [(state, child.time, child.deadlines) for state, child in children] == [((0b11, 0b01, 2), 5, (INF, 6))]
+
+
 def test_extend_prunes_only_labels_strictly_worse_than_the_bound():
     s = search([ONE])
     layer = {(0, 0, 0): [s._root()]}
@@ -400,6 +419,36 @@ def test_extend_prunes_only_labels_strictly_worse_than_the_bound():
     assert list(s._extend(layer, 5)) == [(0b1, 0, 1)]
     assert s._extend(layer, 4) == {}
     assert s._beam_value(s._root()) == 5
+    # a label past the bound is skipped, the next one of its front is still extended
+    dear, cheap = label(3, 9), label(0, 0)
+    assert s._lower_bound((0, 0, 0), dear) == 17
+    assert s._extend({(0, 0, 0): [dear, cheap]}, 6) == {(0b1, 0, 1): [(2, 0, (), 2, cheap, (0, "pickup"))]}
+
+
+def test_extend_drops_a_label_that_a_later_much_cheaper_one_dominates():
+    # boarding ONE at 5 for a cost of 0 beats boarding it at 2 for 10: postponing the rest of the earlier
+    # one's schedule by 3 steps costs its one passenger 3
+    s = search([ONE])
+    early, late = label(0, 10), label(3, 0)
+    children = s._extend({(0, 0, 0): [early, late]}, INF)
+    assert children == {(0b1, 0, 1): [(5, 0, (), 2, late, (0, "pickup"))]}
+    # for the makespan, postponing is never free: both stay
+    s = search([ONE], objective="makespan")
+    assert [c.time for c in s._extend({(0, 0, 0): [early, late]}, INF)[(0b1, 0, 1)]] == [2, 5]
+
+
+def test_the_bounding_beam_keeps_the_labels_with_the_least_lower_bound():
+    # four requests, no limits: a layer holds more than the beam's 50 labels, and the 50 least bounds lead
+    # to the optimum (14 steps of waiting in all), which a beam kept in any other order misses here
+    requests = [
+        GridRequest((1, 5), (2, 3), release_time=9),
+        GridRequest((3, 2), (4, 1), release_time=11),
+        GridRequest((3, 1), (5, 2), release_time=4),
+        GridRequest((0, 2), (3, 1), release_time=1),
+    ]
+    s = search(requests, start=(4, 1), capacity=4, objective="wait")
+    assert s._beam_value(s._root()) == 14
+    assert solve_exact(requests, (4, 1), capacity=4, objective="wait").value == 14
 
 
 def test_search_solves_through_its_layers():
@@ -445,3 +494,9 @@ def test_insert_keeps_a_pareto_front():
     front = [label(5, 9), label(3, 3)]
     _insert(front, label(4, 2), 1)  # dominates the later first, not the second (1 cheaper, 1 step later)
     assert front == [label(3, 3), label(4, 2)]
+    # a later label cheaper by more than its delay costs: it replaces the earlier one, or keeps it out
+    front = [label(3, 5)]
+    _insert(front, label(4, 2), 1)
+    assert front == [label(4, 2)]
+    _insert(front, label(3, 4), 1)
+    assert front == [label(4, 2)]
