@@ -18,7 +18,7 @@ import numpy as np
 
 from masp.algos.fleet import FleetPretrainConfig, build_section, shuttle_env_factory
 from masp.algos.mappo import MAPPO, MAPPOConfig
-from masp.yaml_config import load_yaml
+from masp.core.yaml_config import load_yaml
 
 
 def sizes_arg(text: str) -> tuple[int, ...]:

@@ -32,12 +32,12 @@ from pathlib import Path
 
 import pandas as pd
 
+from masp.core.yaml_config import load_yaml
 from masp.envs.shuttle import build_config
 from masp.eval import MethodSpec, episodes_from_seeds, evaluate, write_report
 from masp.eval.report import markdown_table
 from masp.eval.stats import compare
 from masp.train import train_from_yaml
-from masp.yaml_config import load_yaml
 
 BASELINES = ("dispatch", "reinsert", "reinsert_6", "offline_darp", "nearest", "rolling_ortools")
 EVAL_BASE_SEED = 100_000  # far from the trainers' seeds (0 .. n_envs), so evaluation demand is unseen

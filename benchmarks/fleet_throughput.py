@@ -23,7 +23,7 @@ import numpy as np
 from masp.algos.fleet import build_section, shuttle_env_factory
 from masp.algos.mappo import MAPPO, MAPPOConfig
 from masp.algos.recording import record_fleet
-from masp.yaml_config import load_yaml
+from masp.core.yaml_config import load_yaml
 
 
 def env_only_seconds(env_fn, n_steps: int, seed: int = 0) -> float:

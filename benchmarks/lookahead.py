@@ -22,11 +22,11 @@ import argparse
 
 from task_tables import compact_table
 
+from masp.core.outputs import check_replaceable, replacing_folder
 from masp.envs.shuttle.config import build_config
 from masp.envs.shuttle.tasks import TASKS
 from masp.eval import episodes_from_seeds, evaluate, write_report
 from masp.eval.methods import MethodSpec
-from masp.outputs import check_replaceable, replacing_folder
 
 MYOPIC_SINGLE = ("nearest", "reinsert", "reinsert_6")
 MYOPIC_FLEET = ("dispatch", "reinsert", "reinsert_6")

@@ -19,7 +19,7 @@ import numpy as np
 from pettingzoo.mpe import simple_spread_v3
 
 from masp.algos.mappo import MAPPO, MAPPOConfig, evaluate_policy
-from masp.envs.episode import RandomPolicy
+from masp.core.episode import RandomPolicy
 
 
 def make_env(max_cycles: int) -> simple_spread_v3.parallel_env:

@@ -8,7 +8,7 @@ pyproject.toml; this script adds the module and its tests. Survivors argued equi
 ``benchmarks/mutation_equivalent.json`` (mutant name -> the mutated line and why); an entry whose line no
 longer matches its mutant is stale and counts as a survivor.
 
-    python benchmarks/mutation.py masp/eval/stats.py [masp/outputs.py ...] [--max-children 1]
+    python benchmarks/mutation.py masp/eval/stats.py [masp/core/outputs.py ...] [--max-children 1]
     python benchmarks/mutation.py --all          # every module of TESTS_BY_MODULE, in order
     python benchmarks/mutation.py --list
 
@@ -59,14 +59,14 @@ CHECKER_TESTS = [
 TESTS_BY_MODULE = {
     "masp/eval/stats.py": ["tests/test_stats_mutants.py"],
     # not the tests that save torch checkpoints through atomic_write: torch in a forked test process can hang
-    "masp/outputs.py": [
+    "masp/core/outputs.py": [
         "tests/test_outputs.py",
         "tests/test_outputs_mutants.py",
         "-k",
         "not checkpoint_interrupted and not sb3_model_saves",
     ],
     "masp/algos/darp/check.py": ["tests/test_darp_inputs.py", *CHECKER_TESTS, "tests/test_darp_check_mutants.py"],
-    "masp/algos/checkpoints.py": ["tests/test_checkpoints_mutants.py"],
+    "masp/core/checkpoints.py": ["tests/test_checkpoints_mutants.py"],
     "masp/envs/shuttle/dynamics.py": [*ENV_TESTS, "tests/test_dynamics_mutants.py"],
     "masp/envs/shuttle/reward.py": [*ENV_TESTS, "tests/test_reward_mutants.py"],
     "masp/envs/shuttle/observation.py": [*ENV_TESTS, "tests/test_observation_mutants.py"],
@@ -76,7 +76,7 @@ TESTS_BY_MODULE = {
     "masp/algos/anticipation.py": ["tests/test_lookahead.py"],
 }
 # functions left out of a module's score: drawing, whose mutants change only how a figure looks
-NOT_SCORED = {"masp/outputs.py": ("_plot_curves", "_shade_phases")}
+NOT_SCORED = {"masp/core/outputs.py": ("_plot_curves", "_shade_phases")}
 # modules scored on some functions only: the trainer on its losses and advantages (the rest is rollouts,
 # checkpoints and logging)
 SCORED_ONLY = {
@@ -90,7 +90,7 @@ SCORED_ONLY = {
 }
 # modules whose tests use torch: torch's thread pools do not survive mutmut's fork of the test process, so these
 # run with one thread (mutmut's "forkserver" isolation would be safe too, but ran far slower here)
-TORCH = {"masp/algos/checkpoints.py", "masp/algos/mappo/trainer.py"}
+TORCH = {"masp/core/checkpoints.py", "masp/algos/mappo/trainer.py"}
 ONE_THREAD = {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 # status names as mutmut's results give them -> the columns of the score table
 COUNTED = ("killed", "survived", "timeout", "no tests", "suspicious", "segfault", "not checked")
@@ -180,7 +180,7 @@ def scored(module: str, mutant: str) -> bool:
 
 
 def function_of(mutant: str) -> str:
-    """The function a mutant's name points to: ``masp.outputs.x__plot_curves__mutmut_3`` -> ``_plot_curves``
+    """The function a mutant's name points to: ``masp.core.outputs.x__plot_curves__mutmut_3`` -> ``_plot_curves``
     (a method's name is ``xǁClassǁmethod__mutmut_N``)."""
     qualified = mutant.rsplit(".", 1)[-1].split("__mutmut_")[0]
     return qualified.split("ǁ")[-1] if "ǁ" in qualified else qualified.removeprefix("x_")

@@ -26,10 +26,10 @@ from pathlib import Path
 from masp.algos.fleet import build_section, train_mappo
 from masp.algos.rllib.config import RLlibConfig
 from masp.algos.rllib.trainer import train_rllib
+from masp.core.yaml_config import load_yaml
 from masp.envs.shuttle.config import build_config
 from masp.eval import episodes_from_seeds, evaluate, write_report
 from masp.eval.report import markdown_table, results_table
-from masp.yaml_config import load_yaml
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -17,11 +17,11 @@ from __future__ import annotations
 
 import argparse
 
+from masp.core.outputs import check_replaceable, replacing_folder
 from masp.envs.shuttle.tasks import TASKS
 from masp.eval import episodes_from_seeds, evaluate, write_report
 from masp.eval.methods import MethodSpec
 from masp.eval.tasks import table_methods
-from masp.outputs import check_replaceable, replacing_folder
 
 
 def compact_table(summary: dict) -> str:

@@ -13,13 +13,13 @@ from __future__ import annotations
 import argparse
 import sys
 
-from masp import strict_json, validation
-from masp.extras import MissingExtraError, require
+from masp.core import strict_json, validation
+from masp.core.extras import MissingExtraError, require
 
 
 def _parse_value(item: str, text: str):
     """``KEY=VALUE`` values are read as YAML 1.2 (numbers, booleans, lists; ``010`` is ten)."""
-    from masp.yaml_config import parse_yaml
+    from masp.core.yaml_config import parse_yaml
 
     try:
         return parse_yaml(text)
@@ -29,7 +29,7 @@ def _parse_value(item: str, text: str):
 
 def _env_section(path: str) -> dict:
     """The env options of a YAML file: its ``env:`` section (a training config) or the whole file."""
-    from masp.yaml_config import load_yaml
+    from masp.core.yaml_config import load_yaml
 
     data = load_yaml(path)
     env = data.get("env", data)
@@ -118,10 +118,10 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     require("eval", "masp evaluate")
     env_kwargs = env_kwargs_from_args(args)
     methods, episodes = _evaluation_plan(args)  # a misspelt method is refused now, before the heavy imports
+    from masp.core.outputs import replacing_folder
     from masp.eval import evaluate, write_report
     from masp.eval.paper import paper_side_by_side
     from masp.eval.report import print_results
-    from masp.outputs import replacing_folder
 
     with replacing_folder(args.out, force=args.force, written_by="masp evaluate") as staging:
         rows = evaluate(
@@ -156,10 +156,10 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
 
 def cmd_render(args: argparse.Namespace) -> int:
     require("render", "masp render")
+    from masp.core.outputs import atomic_write, check_output_file
     from masp.envs.shuttle.env import ShuttleParallelEnv
     from masp.envs.shuttle.viewer import record_episode
     from masp.eval.methods import ONLINE, MethodSpec, method_env
-    from masp.outputs import atomic_write, check_output_file
 
     method = args.method if not args.policy else f"policy:{args.policy}"
     spec = MethodSpec.parse(method)

@@ -14,7 +14,7 @@ from pathlib import Path
 
 from rich.console import Console
 
-from masp.yaml_config import config_path
+from masp.core.yaml_config import config_path
 
 COMPARED = ["nearest", "wait_aware", "dispatch", "rolling_exact", "guided", "exact_bound", "offline_darp"]
 
@@ -31,10 +31,10 @@ def reproduce(
     once complete, so an earlier reproduction there stays whole until a new one has finished. ``out`` must be
     absent, empty or a folder masp wrote, unless ``force``."""
     from masp.algos.gail import TrainConfig, train
+    from masp.core.outputs import replacing_folder
     from masp.eval import episodes_from_seeds, evaluate, write_report
     from masp.eval.paper import paper_side_by_side, paper_validation_episodes
     from masp.eval.report import print_results
-    from masp.outputs import replacing_folder
 
     console = Console(highlight=False)
     name = "paper_quick" if quick else "paper"

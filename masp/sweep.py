@@ -32,11 +32,11 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-from masp import strict_json, validation
-from masp.extras import require
-from masp.outputs import check_replaceable, mark_output, replacing_folder
+from masp.core import strict_json, validation
+from masp.core.extras import require
+from masp.core.outputs import check_replaceable, mark_output, replacing_folder
+from masp.core.yaml_config import config_path, load_yaml
 from masp.train import check_data, train_from_yaml
-from masp.yaml_config import config_path, load_yaml
 
 SEED_FIELDS = {"gail": "seed", "mappo": "mappo.seed", "ippo": "ippo.seed"}  # where `seeds:` go, per trainer
 MODEL_METHODS = {"gail": "policy", "mappo": "mappo", "ippo": "ippo"}  # the evaluator's method for its model

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from masp import strict_json
+from masp.core import strict_json
 from masp.eval.stats import describe
 from masp.sweep import SweepConfig, trial_metrics
 

@@ -12,11 +12,11 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from masp import validation
 from masp.algos.fleet import FleetPretrainConfig, build_section, check_mappo_memory, shuttle_env_factory, train_mappo
-from masp.extras import require
-from masp.outputs import check_masp_folder, check_output_folder, empty_folder, mark_output
-from masp.yaml_config import load_yaml
+from masp.core import validation
+from masp.core.extras import require
+from masp.core.outputs import check_masp_folder, check_output_folder, empty_folder, mark_output
+from masp.core.yaml_config import load_yaml
 
 TRAINERS = ("gail", "mappo", "ippo", "rllib")
 EXTRA = {"gail": "gail", "mappo": "learn", "ippo": "learn", "rllib": "rllib"}  # the extra each trainer needs

@@ -1,4 +1,4 @@
-"""masp/algos/checkpoints.py's safe loaders on small files made here, with every limit at its boundary and
+"""masp/core/checkpoints.py's safe loaders on small files made here, with every limit at its boundary and
 every refusal's whole message (docs/mutation.md); tests/test_safe_loading.py runs them on trained models."""
 
 from __future__ import annotations
@@ -16,8 +16,9 @@ import numpy as np
 import pytest
 import torch
 
-from masp.algos import checkpoints
-from masp.algos.checkpoints import (
+from masp.algos.mappo import checkpoint as mappo_checkpoint
+from masp.core import checkpoints
+from masp.core.checkpoints import (
     GIB,
     MAX_LAYERS,
     MIB,
@@ -553,20 +554,18 @@ def test_weights_that_do_not_fit_the_described_networks_are_refused(ppo_zip, tmp
 
 
 def test_convert_mappo_names_the_file_it_wrote_or_why_it_could_not(tmp_path, monkeypatch, capsys):
-    import masp.algos.mappo as mappo
-
     with pytest.raises(SystemExit) as failed:
-        checkpoints.main(["convert-mappo", str(tmp_path / "old.pt"), str(tmp_path / "new.pt")])
+        mappo_checkpoint.main(["convert-mappo", str(tmp_path / "old.pt"), str(tmp_path / "new.pt")])
     assert failed.value.code == 2
     assert capsys.readouterr().err == (
-        f"python -m masp.algos.checkpoints: error: checkpoint {tmp_path / 'old.pt'} does not exist\n"
+        f"python -m masp.algos.mappo.checkpoint: error: checkpoint {tmp_path / 'old.pt'} does not exist\n"
     )
     converted = []
-    monkeypatch.setattr(mappo, "convert_legacy_checkpoint", lambda old, new: converted.append((old, new)))
-    assert checkpoints.main(["convert-mappo", "old.pt", "new.pt"]) == 0
+    monkeypatch.setattr(mappo_checkpoint, "convert_legacy_checkpoint", lambda old, new: converted.append((old, new)))
+    assert mappo_checkpoint.main(["convert-mappo", "old.pt", "new.pt"]) == 0
     assert converted == [("old.pt", "new.pt")] and capsys.readouterr().out == "wrote new.pt\n"
     with pytest.raises(SystemExit) as usage:
-        checkpoints.main([])
+        mappo_checkpoint.main([])
     assert usage.value.code == 2 and "convert-mappo" in capsys.readouterr().err
 
 
@@ -711,13 +710,15 @@ def test_a_zip_whose_directory_is_damaged_is_corrupt(tmp_path):
 
 def test_convert_mappos_help_and_usage(capsys):
     with pytest.raises(SystemExit) as usage:
-        checkpoints.main([])
+        mappo_checkpoint.main([])
     assert usage.value.code == 2
     assert capsys.readouterr().err.endswith("error: the following arguments are required: command\n")
     with pytest.raises(SystemExit):
-        checkpoints.main(["--help"])
+        mappo_checkpoint.main(["--help"])
     shown = capsys.readouterr().out
-    assert "\n    python -m masp.algos.checkpoints convert-mappo OLD.pt NEW.pt\n" in shown  # the docstring, as laid out
+    assert (
+        "\n    python -m masp.algos.mappo.checkpoint convert-mappo OLD.pt NEW.pt\n" in shown
+    )  # the docstring, as laid out
     assert (
         "rewrite a MAPPO checkpoint of an older masp as one masp loads without unpickling (its numpy arrays are "
         "rebuilt; any other pickled object is refused unread)"

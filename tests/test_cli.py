@@ -7,8 +7,8 @@ import json
 import pytest
 
 from masp.cli import env_kwargs_from_args, main
+from masp.core.outputs import MARKER, mark_output
 from masp.eval import report, runner
-from masp.outputs import MARKER, mark_output
 
 
 def env_args(*items: str, config: str | None = None) -> argparse.Namespace:
@@ -290,7 +290,7 @@ def test_render_creates_the_folder_it_writes_into(tmp_path, capsys):
 
 
 def hide_modules(monkeypatch, *hidden: str) -> None:
-    """Make ``masp.extras.require`` see these modules as not installed."""
+    """Make ``masp.core.extras.require`` see these modules as not installed."""
     import importlib.util
 
     real = importlib.util.find_spec

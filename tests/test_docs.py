@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from masp.yaml_config import parse_yaml
+from masp.core.yaml_config import parse_yaml
 
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs"
@@ -126,8 +126,8 @@ def prose_commands() -> list:
 
 def check_masp_command(command: str) -> None:
     from masp.cli import _evaluation_plan, build_parser, env_kwargs_from_args
+    from masp.core.extras import MissingExtraError
     from masp.envs.shuttle import build_config
-    from masp.extras import MissingExtraError
     from masp.train import check_config
 
     try:

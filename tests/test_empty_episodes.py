@@ -9,12 +9,12 @@ import pytest
 from rich.console import Console
 
 from masp.cli import main
+from masp.core.strict_json import dumps, finite_or_none
 from masp.data import data_path
 from masp.eval import episodes_from_scenarios, evaluate, write_report
 from masp.eval.methods import TAKES_PATH, available_methods
 from masp.eval.report import print_results
 from masp.eval.stats import compare, frame, summarize
-from masp.strict_json import dumps, finite_or_none
 
 PAPER = {"preset": "paper"}
 # A fleet task at a Poisson rate near 0 and no request at t = 0: its seeded episodes have no requests.

@@ -13,11 +13,11 @@ from small_envs import SMALL_FLEET
 from masp.algos.fleet import FleetPretrainConfig, pretrain_mappo, shuttle_env_factory
 from masp.algos.mappo import MAPPO, MAPPOConfig, MAPPOPolicy, evaluate_policy
 from masp.algos.recording import make_expert, record_fleet
-from masp.envs.episode import RandomPolicy
+from masp.core.episode import RandomPolicy
+from masp.core.extras import EXTRAS, MissingExtraError
+from masp.core.yaml_config import load_yaml
 from masp.envs.shuttle.env import ShuttleParallelEnv
-from masp.extras import EXTRAS, MissingExtraError
 from masp.train import check_config
-from masp.yaml_config import load_yaml
 
 
 def small_config(**overrides) -> MAPPOConfig:

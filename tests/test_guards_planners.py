@@ -9,8 +9,8 @@ import pytest
 from masp.algos.darp.check import check_routes
 from masp.algos.darp.instance import DarpInstance
 from masp.algos.planners import PLANNERS, make_planner
+from masp.core.episode import play_episode
 from masp.envs import shuttle_v0
-from masp.envs.episode import play_episode
 from masp.envs.shuttle.config import build_config
 from masp.envs.shuttle.types import Passenger
 from masp.eval.methods import exact_bound, schedule_metrics

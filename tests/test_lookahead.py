@@ -6,8 +6,8 @@ import pytest
 
 from masp.algos.baselines import PICKUP, Stop, route_cost
 from masp.algos.planners import PLANNERS, make_planner
+from masp.core.episode import play_episode
 from masp.envs import shuttle_v0
-from masp.envs.episode import play_episode
 from masp.envs.shuttle.config import build_config
 from masp.envs.shuttle.demand import paper_request_times, sample_future
 from masp.envs.shuttle.types import Passenger

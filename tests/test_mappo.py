@@ -24,7 +24,7 @@ from masp.algos.mappo import (
     inspect_env,
     standardize_advantages,
 )
-from masp.envs.episode import RandomPolicy, play_episode
+from masp.core.episode import RandomPolicy, play_episode
 
 LEFT, STAY, RIGHT = 0, 1, 2
 

@@ -11,10 +11,10 @@ from pathlib import Path
 
 import pytest
 
-from masp.algos import checkpoints
-from masp.algos.checkpoints import MAX_LAYERS, MAX_NETWORK_BYTES, MAX_ZIP_BYTES, MAX_ZIP_ENTRY_BYTES, load_ppo
 from masp.algos.mappo import MAPPOPolicy, convert_legacy_checkpoint
 from masp.algos.rllib.policy import read_policy
+from masp.core import checkpoints
+from masp.core.checkpoints import MAX_LAYERS, MAX_NETWORK_BYTES, MAX_ZIP_BYTES, MAX_ZIP_ENTRY_BYTES, load_ppo
 
 
 @pytest.fixture

@@ -1,4 +1,4 @@
-"""masp.outputs: a results folder is replaced only when masp wrote it, whole or not at all; a file is never half
+"""masp.core.outputs: a results folder is replaced only when masp wrote it, whole or not at all; a file is never half
 written; what a killed run left beside an output is cleaned by the next run, and never what a live one uses."""
 
 from __future__ import annotations
@@ -12,8 +12,8 @@ from pathlib import Path
 
 import pytest
 
-from masp import outputs
-from masp.outputs import (
+from masp.core import outputs
+from masp.core.outputs import (
     MARKER,
     atomic_write,
     check_output_file,
@@ -140,7 +140,7 @@ def test_atomic_write_gives_files_the_ordinary_mode_and_the_target_suffix(tmp_pa
 
 HOLD = """
 import sys, time
-from masp.outputs import replacing_folder
+from masp.core.outputs import replacing_folder
 with replacing_folder(sys.argv[1]) as staging:
     (staging / "half.md").write_text("half")
     print("ready", flush=True)
@@ -272,7 +272,7 @@ def test_an_sb3_model_saves_through_atomic_write_to_exactly_the_named_file(tmp_p
     pytest.importorskip("stable_baselines3")
     from stable_baselines3 import PPO
 
-    from masp.algos.checkpoints import load_ppo
+    from masp.core.checkpoints import load_ppo
     from masp.envs.gym import ShuttleGymEnv
 
     model = PPO("MlpPolicy", ShuttleGymEnv(), n_steps=64, batch_size=64, device="cpu")

@@ -1,4 +1,4 @@
-"""masp/outputs.py's details (docs/mutation.md): training curves' CSV columns and values exactly, the figure
+"""masp/core/outputs.py's details (docs/mutation.md): training curves' CSV columns and values exactly, the figure
 only when panels are asked for; each refused output path's whole message; the marker's content; the temporary
 names, and a live process's staging kept without signalling it. tests/test_outputs.py covers the folder moves."""
 
@@ -16,8 +16,8 @@ from pathlib import Path
 import pytest
 
 import masp
-from masp import outputs
-from masp.outputs import (
+from masp.core import outputs
+from masp.core.outputs import (
     MARKER,
     _number,
     atomic_write,

@@ -4,7 +4,7 @@ import re
 import tomllib
 from pathlib import Path
 
-from masp.yaml_config import config_path, load_yaml
+from masp.core.yaml_config import config_path, load_yaml
 
 ROOT = Path(__file__).resolve().parents[1]
 

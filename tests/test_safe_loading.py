@@ -21,14 +21,15 @@ import yaml
 from small_envs import SMALL_FLEET
 from stable_baselines3 import PPO
 
-from masp.algos import checkpoints
-from masp.algos.checkpoints import load_ppo
 from masp.algos.demonstrations import load_demonstrations, record_expert, save_demonstrations
 from masp.algos.fleet import shuttle_env_factory
 from masp.algos.gail import TrainConfig, train
 from masp.algos.mappo import MAPPO, MAPPOConfig, MAPPOPolicy
+from masp.algos.mappo import checkpoint as mappo_checkpoint
 from masp.algos.rllib.policy import read_policy, write_policy
 from masp.cli import main
+from masp.core import checkpoints
+from masp.core.checkpoints import load_ppo
 from masp.envs.shuttle.env import ShuttleParallelEnv
 from masp.eval import episodes_from_seeds, evaluate
 from masp.train import train_from_yaml
@@ -318,7 +319,7 @@ def test_legacy_mappo_checkpoint_is_refused_with_how_to_convert_it(mappo_trainer
         writer = csv.DictWriter(f, fieldnames=["update", "global_step", "losses/value_loss"])
         writer.writeheader()
         writer.writerows([{"update": u, "global_step": u * MAPPO_UPDATE, "losses/value_loss": 0.5} for u in (1, 2, 3)])
-    assert checkpoints.main(["convert-mappo", str(old), str(tmp_path / "new.pt")]) == 0
+    assert mappo_checkpoint.main(["convert-mappo", str(old), str(tmp_path / "new.pt")]) == 0
     converted = MAPPOPolicy.from_checkpoint(tmp_path / "new.pt", deterministic=True)
     observations, infos = ShuttleParallelEnv(**SMALL_FLEET).reset(seed=1)
     assert converted.act(observations, infos) == trainer.policy(deterministic=True).act(observations, infos)
@@ -567,11 +568,11 @@ def test_convert_mappo_runs_nothing_from_the_file(mappo_trainer, gail_run, tmp_p
     }
     for path, problem in cases.items():
         with pytest.raises(SystemExit):
-            checkpoints.main(["convert-mappo", str(path), str(tmp_path / "new.pt")])
+            mappo_checkpoint.main(["convert-mappo", str(path), str(tmp_path / "new.pt")])
         err = capsys.readouterr().err.strip()
         assert problem in err and "\n" not in err, err
     assert not marker.exists() and not (tmp_path / "new.pt").exists()
-    assert checkpoints.main(["convert-mappo", str(legacy), str(tmp_path / "new.pt")]) == 0  # numpy arrays rebuilt
+    assert mappo_checkpoint.main(["convert-mappo", str(legacy), str(tmp_path / "new.pt")]) == 0  # numpy arrays rebuilt
     assert not marker.exists()  # its cloudpickled env snapshots dropped undecoded
 
 

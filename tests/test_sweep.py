@@ -148,7 +148,7 @@ SMOKE = (ROOT / "configs/sweep_smoke.yaml").read_text()
 
 
 def test_the_docs_show_the_smoke_sweep_as_shipped():
-    from masp.yaml_config import load_yaml, parse_yaml
+    from masp.core.yaml_config import load_yaml, parse_yaml
 
     shown = re.search(r"```yaml\n(base: mappo_n2\n.*?)```", (ROOT / "docs/sweeps.md").read_text(), re.DOTALL)
     assert parse_yaml(shown.group(1)) == load_yaml(ROOT / "configs/sweep_smoke.yaml")

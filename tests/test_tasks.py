@@ -10,8 +10,8 @@ import pytest
 
 import masp.envs  # noqa: F401 - registers masp/Shuttle-v0
 from masp.cli import main
+from masp.core.episode import RandomPolicy, play_episode
 from masp.envs import shuttle_v0
-from masp.envs.episode import RandomPolicy, play_episode
 from masp.envs.shuttle import build_config
 from masp.envs.shuttle.tasks import TASKS
 from masp.eval.tasks import table_methods

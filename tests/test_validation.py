@@ -1,5 +1,5 @@
 """Every config reports a bad value in one shape, ``<section>.<field> must be <what>, got <value>``, on
-one line (masp.validation): the env's, GAIL's sections, MAPPO's, IPPO's, the fleet pretraining's and
+one line (masp.core.validation): the env's, GAIL's sections, MAPPO's, IPPO's, the fleet pretraining's and
 the DARP solver's."""
 
 import json
@@ -8,13 +8,13 @@ import re
 import numpy as np
 import pytest
 
-from masp import validation
 from masp.algos.darp.solver import DarpSolverConfig
 from masp.algos.fleet import FleetPretrainConfig
 from masp.algos.gail import TrainConfig
 from masp.algos.ippo import IPPOConfig
 from masp.algos.mappo import MAPPOConfig
 from masp.algos.rllib.config import RLlibConfig
+from masp.core import validation
 from masp.envs import shuttle_v0
 
 GAIL = {"expert": {"policy": "nearest"}, "stages": [{"algo": "ppo", "timesteps": 10}]}

@@ -9,8 +9,8 @@ from pathlib import Path
 import pytest
 import yaml
 
-from masp import validation
-from masp.yaml_config import load_yaml, parse_yaml
+from masp.core import validation
+from masp.core.yaml_config import load_yaml, parse_yaml
 
 
 def write(path: Path, text: str) -> Path:

@@ -23,15 +23,14 @@ from __future__ import annotations
 
 from dataclasses import replace
 
-from masp import validation
+from masp.algos.baselines import Stop, idle_cell, route_cost
+from masp.algos.replan import Replanner
+from masp.core import validation
 from masp.envs.shuttle.demand import sample_future
 from masp.envs.shuttle.dynamics import FORWARD_ACTION, LEFT_ACTION, RIGHT_ACTION, STAY_ACTION, target_cell
 from masp.envs.shuttle.env import ShuttleParallelEnv
 from masp.envs.shuttle.steering import steer, steps_to_reach
 from masp.envs.shuttle.types import Cell, EpisodeState, Shuttle
-
-from .baselines import Stop, idle_cell, route_cost
-from .replan import Replanner
 
 RULES = ("consensus", "expectation")
 

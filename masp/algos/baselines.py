@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from masp import validation
+from masp.core import validation
 from masp.envs.shuttle.env import ShuttleParallelEnv
 from masp.envs.shuttle.steering import steer, steps_to_reach
 from masp.envs.shuttle.types import SERVED, UNRELEASED, WAITING, Cell, Passenger, Shuttle
@@ -349,7 +349,7 @@ class RollingHorizonPolicy(RoutePolicy):
         self.fallbacks = 0
 
     def plan(self, new: list[Passenger]) -> None:
-        from .darp.solver import DarpSolveError
+        from masp.algos.darp.solver import DarpSolveError
 
         try:
             self.routes = self.solve(self.env.world, self.env.config.capacity)

@@ -23,7 +23,7 @@ import torch as th
 from torch import nn
 from tqdm.auto import tqdm
 
-from masp.envs.episode import Policy
+from masp.core.episode import Policy
 
 Data = TypeVar("Data")
 

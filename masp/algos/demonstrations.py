@@ -43,15 +43,15 @@ from typing import Any
 import numpy as np
 from imitation.data.types import TrajectoryWithRew
 
-from masp import strict_json
-from masp.algos.checkpoints import load_arrays
 from masp.algos.recording import LabellingPolicy, make_expert, observation_array, observation_space_part
-from masp.envs.episode import Policy, Step, play_episode
+from masp.core import strict_json
+from masp.core.checkpoints import load_arrays
+from masp.core.episode import Policy, Step, play_episode
+from masp.core.outputs import atomic_write, check_output_file
+from masp.core.validation import read_json
 from masp.envs.gym import ShuttleGymEnv
 from masp.envs.shuttle.config import build_config
 from masp.envs.shuttle.env import ShuttleParallelEnv
-from masp.outputs import atomic_write, check_output_file
-from masp.validation import read_json
 
 FORMAT_NAME = "masp-demonstrations"
 FORMAT_VERSION = 1

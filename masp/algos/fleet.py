@@ -10,9 +10,9 @@ from pathlib import Path
 
 import numpy as np
 
-from masp import strict_json, validation
-from masp.outputs import atomic_write, write_curves
-from masp.validation import build_section  # masp.train and the tests import it from here
+from masp.core import strict_json, validation
+from masp.core.outputs import atomic_write, write_curves
+from masp.core.validation import build_section  # masp.train and the tests import it from here
 
 SAMPLE_KEYS = ("obs", "masks", "actions")  # what a fleet recording holds per joint step
 
@@ -129,8 +129,8 @@ def pretrain_mappo(trainer, config: FleetPretrainConfig, env_kwargs: dict, progr
 def train_mappo(data: dict, run_dir: Path, resume_from: str | None, progress: bool) -> Path:
     """The MAPPO run of config ``data`` in ``run_dir``: warm start (or, resuming with ``bc_coef``, the
     clone's saved data set), training, ``mappo_final.pt``, ``mappo_curves.csv``/``.png``, ``config.json``."""
-    from masp.algos.checkpoints import load_arrays
     from masp.algos.mappo import MAPPO, MAPPOConfig
+    from masp.core.checkpoints import load_arrays
 
     values = {
         **data.get("mappo", {}),

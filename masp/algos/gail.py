@@ -80,26 +80,25 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 from torch import nn
 from tqdm.auto import tqdm
 
-from masp import strict_json, validation
+from masp.algos import cloning
+from masp.algos import demonstrations as demos
+from masp.algos.ppo_settings import check_rollout_memory, ppo_settings
+from masp.algos.recording import make_expert, observation_array, observation_part, observation_space_part
+from masp.algos.sb3_policy import LearnedPolicy
+from masp.core import strict_json, validation
+from masp.core.checkpoints import load_ppo, load_tensors
+from masp.core.outputs import atomic_write, write_curves
+from masp.core.yaml_config import load_yaml
 from masp.envs.gym import ShuttleGymEnv
 from masp.envs.shuttle.config import MAX_STEPS, build_config
 from masp.envs.shuttle.observation import observation_size
-from masp.outputs import atomic_write, write_curves
-from masp.yaml_config import load_yaml
-
-from . import cloning
-from . import demonstrations as demos
-from .checkpoints import load_ppo, load_tensors
-from .ppo_settings import check_rollout_memory, ppo_settings
-from .recording import make_expert, observation_array, observation_part, observation_space_part
-from .sb3_policy import LearnedPolicy
 
 # --------------------------------------------------------------------------------------------------
 # Configuration
 # --------------------------------------------------------------------------------------------------
 
 
-# Every section is a dataclass checked at construction by masp.validation, so a bad value fails with the
+# Every section is a dataclass checked at construction by masp.core.validation, so a bad value fails with the
 # one error shape, ``<where> must be <what>, got <value>``, naming its place in the config (``stages.1.algo``,
 # ``gail.reward_hidden_sizes``, ``n_envs``). As the YAML gives them, an integral float is read as an integer
 # (``10.0`` -> 10) and an integer as a float (``1`` -> 1.0); strings and bools are never numbers.

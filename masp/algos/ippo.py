@@ -16,13 +16,13 @@ from pathlib import Path
 import numpy as np
 from pettingzoo.utils.wrappers import BaseParallelWrapper
 
-from masp import validation
 from masp.algos.ppo_settings import check_rollout_memory, ppo_settings
 from masp.algos.recording import observation_part, observation_space_part
+from masp.core import validation
+from masp.core.outputs import atomic_write
 from masp.envs.shuttle.config import build_config
 from masp.envs.shuttle.env import ShuttleParallelEnv
 from masp.envs.shuttle.observation import observation_size
-from masp.outputs import atomic_write
 
 
 @dataclass

@@ -12,11 +12,16 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
-from masp.envs.episode import Policy, RandomPolicy
-from masp.extras import require
-
-from .baselines import InsertionDispatcher, NearestPolicy, ReinsertionDispatcher, RollingHorizonPolicy, WaitAwarePolicy
-from .policy import GuidedPolicy
+from masp.algos.baselines import (
+    InsertionDispatcher,
+    NearestPolicy,
+    ReinsertionDispatcher,
+    RollingHorizonPolicy,
+    WaitAwarePolicy,
+)
+from masp.algos.policy import GuidedPolicy
+from masp.core.episode import Policy, RandomPolicy
+from masp.core.extras import require
 
 # Planners route themselves; the paper's guidance is a learning aid that would overrule them, so by
 # default they drive with it switched off (the demand does not depend on it), and steer by headings.
@@ -39,7 +44,7 @@ def _rolling(solver: str) -> Callable[..., Policy]:
         """``budget`` (OR-Tools only): ``lns_iterations`` (default ``replan.REPLAN_LNS_ITERATIONS``),
         ``solution_limit`` (a deterministic cap on each search) and ``time_limit_s`` (a wall-time cap,
         which makes re-plans depend on machine speed where it binds)."""
-        from . import replan
+        from masp.algos import replan
 
         if solver == "exact":
             if budget:
@@ -59,8 +64,8 @@ def _lookahead(solver: str) -> Callable[..., Policy]:
     ) -> Policy:
         """Plans on ``scenarios`` sampled futures of ``horizon`` steps at every step, so it is Markov
         either way (``masp.algos.anticipation``); ``solver_options``: ``orders`` for the insertion one."""
-        from . import replan
-        from .anticipation import LookaheadPolicy
+        from masp.algos import replan
+        from masp.algos.anticipation import LookaheadPolicy
 
         make_solver = replan.exact_replanner if solver == "exact" else replan.insertion_replanner
         return LookaheadPolicy(make_solver(**solver_options), f"lookahead_{solver}", scenarios, horizon, rule)

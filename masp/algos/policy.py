@@ -1,6 +1,6 @@
 """The guided policy: the published env's reference policy, which follows the paper's guidance.
 
-It keeps the contract every method shares (``masp.envs.episode.Policy``): ``reset(env, seed)``, then
+It keeps the contract every method shares (``masp.core.episode.Policy``): ``reset(env, seed)``, then
 ``act(observations, infos)``.
 """
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from masp import validation
+from masp.core import validation
 
 PPO_SETTINGS = ("learning_rate", "n_steps", "batch_size", "n_epochs", "gamma", "gae_lambda", "clip_range", "ent_coef")
 

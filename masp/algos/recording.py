@@ -2,7 +2,7 @@
 
 ``LabellingPolicy`` executes one policy (with DART noise) while another labels every step, and
 ``record_fleet`` records the labelled steps of a whole fleet as arrays for a shared actor. Both go
-through the one episode loop, ``masp.envs.episode.play_episode``. The single-shuttle trajectories that
+through the one episode loop, ``masp.core.episode.play_episode``. The single-shuttle trajectories that
 GAIL reads are built on the same pieces in ``masp.algos.demonstrations``. Nothing here needs torch,
 SB3 or imitation.
 """
@@ -19,7 +19,7 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from masp.algos.planners import make_planner
-from masp.envs.episode import Policy, Step, play_episode
+from masp.core.episode import Policy, Step, play_episode
 from masp.envs.shuttle.env import ShuttleParallelEnv
 
 RECORD_CHUNK_EPISODES = 25  # record_fleet hands its workers this many episodes at a time

@@ -11,11 +11,10 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 
-from masp import validation
+from masp.algos.baselines import DROPOFF, PICKUP, Stop, insertion_plan, oldest_first
+from masp.algos.darp.requests import GridRequest
+from masp.core import validation
 from masp.envs.shuttle.types import WAITING, EpisodeState, Passenger
-
-from .baselines import DROPOFF, PICKUP, Stop, insertion_plan, oldest_first
-from .darp.requests import GridRequest
 
 # (world, capacity, future) -> one stop list per shuttle; ``future`` is optional (default: none)
 Replanner = Callable[..., list[list[Stop]]]
@@ -58,7 +57,7 @@ def _stops(passengers: list[Passenger], carrier: list[int | None], sequence) -> 
 def exact_replanner() -> Replanner:
     """Optimal single-shuttle re-planning with the exact label-setting solver (small instances). A
     sampled future is cut to its earliest requests where the whole would exceed the solver's limit."""
-    from .darp.exact import MAX_REQUESTS, solve_exact
+    from masp.algos.darp.exact import MAX_REQUESTS, solve_exact
 
     def solve(world: EpisodeState, capacity: int, future: Sequence[Passenger] = ()) -> list[list[Stop]]:
         if len(world.shuttles) != 1:
@@ -84,8 +83,8 @@ def ortools_replanner(
     ``time_limit_s`` optionally caps each re-plan's wall time, and where it binds the routes depend on
     machine speed and load.
     """
-    from .darp.grid import solve_grid_darp
-    from .darp.solver import DarpSolverConfig
+    from masp.algos.darp.grid import solve_grid_darp
+    from masp.algos.darp.solver import DarpSolverConfig
 
     config = DarpSolverConfig(
         lns_iterations=lns_iterations, solution_limit=solution_limit, time_limit_s=time_limit_s, scale=1

@@ -10,8 +10,8 @@ import gymnasium
 import numpy as np
 from stable_baselines3 import PPO
 
-from .checkpoints import load_ppo
-from .recording import observation_array, observation_space_part
+from masp.algos.recording import observation_array, observation_space_part
+from masp.core.checkpoints import load_ppo
 
 
 def check_model_spaces(

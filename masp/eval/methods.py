@@ -18,11 +18,11 @@ from typing import Any
 
 from masp.algos.darp.requests import GridRequest
 from masp.algos.planners import PLANNERS, make_planner
+from masp.core.episode import Policy
+from masp.core.extras import require
 from masp.data import pretrained_env, pretrained_model
-from masp.envs.episode import Policy
 from masp.envs.shuttle.config import ShuttleConfig
 from masp.envs.shuttle.types import Passenger
-from masp.extras import require
 
 
 @dataclass(frozen=True)
@@ -139,7 +139,7 @@ def _rllib(options: dict) -> Policy:
 
 
 def _ippo(options: dict) -> Policy:
-    from masp.algos.checkpoints import load_ppo  # reads the file without unpickling it
+    from masp.core.checkpoints import load_ppo  # reads the file without unpickling it
 
     path = _needs_path("ippo", options)
     return _SharedSB3(load_ppo(path), options.get("deterministic", True))

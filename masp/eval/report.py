@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from masp import strict_json
+from masp.core import strict_json
 
 from .stats import (
     LABELS,
@@ -293,7 +293,7 @@ def write_report(
     meta: dict | None = None,
 ) -> dict:
     """Write everything into ``out``; returns the JSON summary. ``subject`` vs ``baseline`` fill the paper
-    tables (defaults: the first method against the last). Writing into ``masp.outputs.replacing_folder``
+    tables (defaults: the first method against the last). Writing into ``masp.core.outputs.replacing_folder``
     keeps a folder from ever holding parts of two runs."""
     if not rows:
         raise ValueError("no episodes to report")

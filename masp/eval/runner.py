@@ -17,9 +17,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from masp.envs.episode import Policy, play_episode
+from masp.core.episode import Policy, play_episode
+from masp.core.extras import require
 from masp.envs.shuttle.env import ShuttleParallelEnv
-from masp.extras import require
 
 from .methods import OFFLINE, ONLINE, MethodSpec, OfflineSchedule, check_offline, method_env, schedule_metrics
 

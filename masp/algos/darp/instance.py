@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from masp import validation
+from masp.core import validation
 
 # What each field must hold; every value must also be finite (a nan ride limit would read as "no limit").
 _POSITIVE_INTEGER, _INTEGER, _NON_NEGATIVE, _NUMBER = "positive integer", "integer", "non-negative number", "number"

@@ -42,9 +42,9 @@ from dataclasses import dataclass
 import numpy as np
 from ortools.constraint_solver import pywrapcp, routing_enums_pb2
 
-from masp import validation
 from masp.algos.darp.check import check_routes
 from masp.algos.darp.instance import DarpInstance
+from masp.core import validation
 
 OBJECTIVES = ("distance", "service_time", "makespan")
 # Passenger-time objectives keep distance as a tie-break, this many times lighter: local search and

@@ -13,7 +13,7 @@ Reading order, one file at a time:
   * ``networks``: the actor, the critic and the value normaliser;
   * ``trainer``: ``MAPPO``, top to bottom: rollout, GAE, update, then cloning, the loop, checkpoints;
   * ``checkpoint``: the checkpoint file format, read without unpickling;
-  * ``policy``: ``MAPPOPolicy`` (a trained actor behind the ``masp.envs.episode`` policy contract) and
+  * ``policy``: ``MAPPOPolicy`` (a trained actor behind the ``masp.core.episode`` policy contract) and
     ``evaluate_policy``.
 """
 

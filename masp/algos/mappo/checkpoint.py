@@ -3,10 +3,17 @@
 A checkpoint is a torch.save of a dict of tensors and plain containers, which weights_only loading
 accepts; config and update records are JSON strings (so no numpy scalar slips in). Version 1 (no
 "format" key) also held numpy arrays and cloudpickled env snapshots: see ``convert_legacy_checkpoint``.
+Convert such a file once (its numpy arrays are rebuilt, nothing else in it is unpickled and its env snapshots
+are dropped unread)::
+
+    python -m masp.algos.mappo.checkpoint convert-mappo OLD.pt NEW.pt
+
+The generic loaders (``masp.core.checkpoints``) know nothing of this format: MAPPO owns its converter.
 """
 
 from __future__ import annotations
 
+import argparse
 import csv
 import json
 from pathlib import Path
@@ -15,18 +22,26 @@ from typing import Any
 import numpy as np
 import torch
 
-from masp import validation
-from masp.outputs import atomic_write
+from masp.core import validation
+from masp.core.outputs import atomic_write
 
 try:
     from numpy._core import multiarray as _multiarray
 except ImportError:  # numpy 1
     from numpy.core import multiarray as _multiarray
 
-from ..checkpoints import CONVERT_HINT, PickledObjectsError, PlainPickleError, existing_file, load_tensors, one_line
+from masp.core.checkpoints import (
+    PickledObjectsError,
+    PlainPickleError,
+    existing_file,
+    load_tensors,
+    one_line,
+)
+
 from .vec_env import EnvSpec
 
 CHECKPOINT_FORMAT, CHECKPOINT_VERSION = "masp-mappo", 2
+CONVERT_HINT = "python -m masp.algos.mappo.checkpoint convert-mappo OLD.pt NEW.pt"
 # What a version 1 checkpoint pickled besides tensors: numpy arrays and scalars (its rollout's last
 # observations, its counters). These rebuild numbers from bytes and run nothing else; any other object
 # (the ``object`` dtype included) is refused by torch's weights-only loader.
@@ -147,3 +162,30 @@ def _curve_records(curves: Path, n_updates: int) -> list[dict]:
             for row in csv.DictReader(handle)
         ]
     return [r for r in records if r.get("update", n_updates + 1) <= n_updates]
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="python -m masp.algos.mappo.checkpoint",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    sub = parser.add_subparsers(dest="command", required=True)
+    convert = sub.add_parser(
+        "convert-mappo",
+        help="rewrite a MAPPO checkpoint of an older masp as one masp loads without unpickling (its numpy "
+        "arrays are rebuilt; any other pickled object is refused unread)",
+    )
+    convert.add_argument("old")
+    convert.add_argument("new")
+    args = parser.parse_args(argv)
+    try:
+        convert_legacy_checkpoint(args.old, args.new)
+    except ValueError as exc:
+        parser.exit(2, f"{parser.prog}: error: {exc}\n")
+    print(f"wrote {args.new}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import torch
 
-from masp import validation
+from masp.core import validation
 
 
 @dataclass
@@ -72,7 +72,7 @@ class MAPPOConfig:
 
 
 def _check(config: MAPPOConfig) -> None:
-    """Every field's check; an error names it as ``mappo.<field>`` (masp.validation's one shape)."""
+    """Every field's check; an error names it as ``mappo.<field>`` (masp.core.validation's one shape)."""
 
     def where(name: str) -> str:
         return f"mappo.{name}"

@@ -1,4 +1,4 @@
-"""A trained MAPPO actor as a ``masp.envs.episode.Policy``, loaded from a checkpoint or handed over by
+"""A trained MAPPO actor as a ``masp.core.episode.Policy``, loaded from a checkpoint or handed over by
 the trainer, and ``evaluate_policy``: the mean episode return of any such policy."""
 
 from __future__ import annotations
@@ -10,9 +10,9 @@ from typing import Any
 import numpy as np
 import torch
 
-from masp.envs.episode import Policy, Step, play_episode
+from masp.core.checkpoints import check_network_size, one_line
+from masp.core.episode import Policy, Step, play_episode
 
-from ..checkpoints import check_network_size, one_line
 from .checkpoint import checkpoint_spec, read_checkpoint
 from .config import MAPPOConfig
 from .networks import Actor

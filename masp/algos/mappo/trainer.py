@@ -19,8 +19,9 @@ from torch import nn
 from torch.nn import functional as F
 from tqdm.auto import tqdm
 
-from .. import cloning
-from ..checkpoints import one_line
+from masp.algos import cloning
+from masp.core.checkpoints import one_line
+
 from .checkpoint import checkpoint_spec, read_checkpoint, write_checkpoint
 from .config import RUNTIME_FIELDS, MAPPOConfig
 from .networks import Actor, Critic, ValueNormalizer

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from masp import validation
+from masp.core import validation
 
 
 @dataclass
@@ -50,7 +50,7 @@ class RLlibConfig:
 
 
 def _check(config: RLlibConfig) -> None:
-    """Every field's check; an error names it as ``rllib.<field>`` (masp.validation's one shape)."""
+    """Every field's check; an error names it as ``rllib.<field>`` (masp.core.validation's one shape)."""
     for name, minimum, limit in (
         ("total_timesteps", 1, validation.TIMESTEPS),
         ("num_env_runners", 0, validation.WORKERS),

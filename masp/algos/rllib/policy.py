@@ -2,7 +2,7 @@
 
 RLlib's own checkpoints hold cloudpickled state (loading one can run code), so a run also writes
 ``masp_policy.pt`` beside each of them: the shared actor's weights and a JSON header, a ``torch.save``
-that ``masp.algos.checkpoints.load_tensors`` reads without unpickling. ``rllib:PATH`` names that file,
+that ``masp.core.checkpoints.load_tensors`` reads without unpickling. ``rllib:PATH`` names that file,
 or the run or checkpoint folder that holds it. The networks are built here, for RLlib's module and for
 the evaluator alike, so both hold the same layers.
 """
@@ -17,9 +17,8 @@ import numpy as np
 import torch
 from torch import nn
 
-from masp.outputs import atomic_write
-
-from ..checkpoints import check_network_size, load_tensors, one_line
+from masp.core.checkpoints import check_network_size, load_tensors, one_line
+from masp.core.outputs import atomic_write
 
 POLICY_FILE = "masp_policy.pt"
 POLICY_FORMAT, POLICY_VERSION = "masp-rllib-policy", 1

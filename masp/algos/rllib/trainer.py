@@ -22,8 +22,8 @@ from ray.rllib.env.wrappers.pettingzoo_env import ParallelPettingZooEnv
 from ray.rllib.utils.metrics import ENV_RUNNER_RESULTS, NUM_ENV_STEPS_SAMPLED_LIFETIME
 
 from masp.algos.mappo.vec_env import _episode_metrics, inspect_env
+from masp.core.outputs import replacing_folder, write_curves
 from masp.envs.shuttle.env import ShuttleParallelEnv
-from masp.outputs import replacing_folder, write_curves
 
 from .config import RLlibConfig
 from .module import SharedMaskedModule

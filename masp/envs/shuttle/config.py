@@ -3,7 +3,7 @@
 Every keyword argument of ``shuttle_v0.parallel_env`` lands here. ``build_config(**kwargs)`` starts
 from a preset, applies the overrides, and checks every field, so a bad value fails at construction
 with a ``ValueError`` that names it, not at the first step: a bad value reads
-``env.<option> must be <what>, got <value>`` (``masp.validation``'s one shape).
+``env.<option> must be <what>, got <value>`` (``masp.core.validation``'s one shape).
 """
 
 from __future__ import annotations
@@ -13,9 +13,9 @@ from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
-from masp import validation
-from masp.validation import Limit
-from masp.validation import is_int as _is_int
+from masp.core import validation
+from masp.core.validation import Limit
+from masp.core.validation import is_int as _is_int
 
 from .tasks import task_options
 

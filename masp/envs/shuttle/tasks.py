@@ -15,7 +15,7 @@ from dataclasses import dataclass
 from types import MappingProxyType
 from typing import Any
 
-from masp import validation
+from masp.core import validation
 
 
 @dataclass(frozen=True)

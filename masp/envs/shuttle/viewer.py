@@ -23,7 +23,8 @@ from typing import Any
 
 import numpy as np
 
-from ..episode import Policy, RandomPolicy, play_episode
+from masp.core.episode import Policy, RandomPolicy, play_episode
+
 from .config import ShuttleConfig
 from .types import WAITING, EpisodeState, Passenger, Shuttle
 
@@ -446,7 +447,7 @@ def record_episode(
     max_steps: int | None = None,
     method: str | None = None,
 ) -> dict | None:
-    """Play one episode of a shuttle env with ``policy`` (the contract of ``masp.envs.episode``; None: uniform
+    """Play one episode of a shuttle env with ``policy`` (the contract of ``masp.core.episode``; None: uniform
     random actions seeded from ``seed``) and save its frames, the reset one first, as a GIF.
 
     Every frame is captioned with ``method`` (default: "random", or the policy's class name) and ``seed``, so

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import yaml
 
-from masp import validation
+from masp.core import validation
 
 MAX_NODES = 1_000_000  # values in one document, every alias expanded: far above any config (a scenario of
 # 10,000 requests is about 110,000)

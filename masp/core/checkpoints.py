@@ -15,16 +15,12 @@ masp allocate is bounded before it is read or its networks are built: the file's
 inflated size (``ZipInfo.file_size``) and the parameters of the networks its header describes
 (``MAX_*`` below).
 
-MAPPO checkpoints written before this module existed hold numpy arrays and cloudpickled env
-snapshots. Convert such a file once (its numpy arrays are rebuilt, nothing else in it is unpickled and
-its env snapshots are dropped unread)::
-
-    python -m masp.algos.checkpoints convert-mappo OLD.pt NEW.pt
+A trainer whose older files held more than these loaders accept converts them with a command of its own
+(MAPPO: ``masp.algos.mappo.checkpoint``): this module knows no trainer's format.
 """
 
 from __future__ import annotations
 
-import argparse
 import io
 import itertools
 import json
@@ -43,9 +39,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from masp.validation import LAYERS, is_int
-
-CONVERT_HINT = "python -m masp.algos.checkpoints convert-mappo OLD.pt NEW.pt"
+from masp.core.validation import LAYERS, is_int
 
 # SB3's "data" entries that are cloudpickled in the files masp trains, with how each is rebuilt.
 # Entries SB3 itself recreates (schedules, rollout buffer class, last observations, episode buffers)
@@ -405,37 +399,3 @@ def _build_ppo(data: dict, params: dict, path: Path):
     except (ValueError, TypeError, KeyError, AttributeError, RuntimeError, AssertionError) as exc:
         raise ValueError(f"{path}: not a readable SB3 PPO checkpoint ({one_line(exc)})") from None
     return model
-
-
-# --------------------------------------------------------------------------------------------------
-# Converting old trusted files
-# --------------------------------------------------------------------------------------------------
-
-
-def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
-        prog="python -m masp.algos.checkpoints",
-        description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
-    sub = parser.add_subparsers(dest="command", required=True)
-    convert = sub.add_parser(
-        "convert-mappo",
-        help="rewrite a MAPPO checkpoint of an older masp as one masp loads without unpickling (its numpy "
-        "arrays are rebuilt; any other pickled object is refused unread)",
-    )
-    convert.add_argument("old")
-    convert.add_argument("new")
-    args = parser.parse_args(argv)
-    from masp.algos.mappo import convert_legacy_checkpoint
-
-    try:
-        convert_legacy_checkpoint(args.old, args.new)
-    except ValueError as exc:
-        parser.exit(2, f"{parser.prog}: error: {exc}\n")
-    print(f"wrote {args.new}")
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())
