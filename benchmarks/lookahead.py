@@ -1,6 +1,6 @@
 """Look-ahead planners against the myopic ones, on a task's fixed seeds: W+IV and milliseconds per decision.
 
-Runs the task's strongest myopic planners and the look-ahead planner (``masp.algos.anticipation``) for
+Runs the task's strongest myopic planners and the look-ahead planner (``masp.algos.planners.lookahead``) for
 every number of sampled scenarios in ``--scenarios`` and every decision ``--rules``, on the same seeded
 episodes through the one evaluator, writes the full report to ``RESULTS/<task>/`` and prints the
 compact table of ``task_tables.py``: paired W+IV differences to the task's rolling-horizon planner (the

@@ -72,8 +72,9 @@ TESTS_BY_MODULE = {
     "masp/envs/shuttle/observation.py": [*ENV_TESTS, "tests/test_observation_mutants.py"],
     "masp/algos/mappo/trainer.py": ["tests/test_ppo_loss.py", "tests/test_trainer_mutants.py"],
     "masp/algos/darp/exact.py": ["tests/test_darp_exact.py"],
-    "masp/algos/baselines.py": ["tests/test_baselines.py"],
-    "masp/algos/anticipation.py": ["tests/test_lookahead.py"],
+    "masp/algos/planners/heuristics.py": ["tests/test_baselines.py"],
+    "masp/algos/planners/insertion.py": ["tests/test_baselines.py"],
+    "masp/algos/planners/lookahead.py": ["tests/test_lookahead.py"],
 }
 # functions left out of a module's score: drawing, whose mutants change only how a figure looks
 NOT_SCORED = {"masp/core/outputs.py": ("_plot_curves", "_shade_phases")}

@@ -8,7 +8,7 @@ import pytest
 
 from masp.algos.darp.check import check_routes
 from masp.algos.darp.instance import DarpInstance
-from masp.algos.planners import PLANNERS, make_planner
+from masp.algos.planners.registry import PLANNERS, make_planner
 from masp.core.episode import play_episode
 from masp.envs import shuttle_v0
 from masp.envs.shuttle.config import build_config

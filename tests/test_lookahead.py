@@ -4,8 +4,9 @@ serve everyone, act on the present state only, and use a future they can foresee
 import numpy as np
 import pytest
 
-from masp.algos.baselines import PICKUP, Stop, route_cost
-from masp.algos.planners import PLANNERS, make_planner
+from masp.algos.planners.heuristics import PICKUP, Stop
+from masp.algos.planners.insertion import route_cost
+from masp.algos.planners.registry import PLANNERS, make_planner
 from masp.core.episode import play_episode
 from masp.envs import shuttle_v0
 from masp.envs.shuttle.config import build_config

@@ -45,7 +45,7 @@ class FleetPretrainConfig:
     workers: int = 1  # processes recording the expert's own episodes (same data for any number)
 
     def __post_init__(self) -> None:
-        from masp.algos.planners import PLANNERS
+        from masp.algos.planners.registry import PLANNERS
         from masp.algos.recording import make_expert
 
         validation.plain_fields(self)  # numpy scalars kept as Python ones (pretrain.json holds them)

@@ -18,7 +18,7 @@ import gymnasium
 import numpy as np
 from tqdm.auto import tqdm
 
-from masp.algos.planners import make_planner
+from masp.algos.planners.registry import make_planner
 from masp.core.episode import Policy, Step, play_episode
 from masp.envs.shuttle.env import ShuttleParallelEnv
 
@@ -27,7 +27,7 @@ RECORD_CHUNK_EPISODES = 25  # record_fleet hands its workers this many episodes 
 
 def make_expert(name: str, options: dict | None = None) -> Policy:
     """The planner ``name`` (with its ``options``) as an expert: its variant that acts on the present
-    state only, so that its labels on states a learner visited are its own (see ``masp.algos.planners``)."""
+    state only, so that its labels on states a learner visited are its own (see ``masp.algos.planners.registry``)."""
     return make_planner(name, markov=True, **(options or {}))
 
 

@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from masp.algos.darp.requests import GridRequest
-from masp.algos.planners import PLANNERS, make_planner
+from masp.algos.planners.registry import PLANNERS, make_planner
 from masp.core.episode import Policy
 from masp.core.extras import require
 from masp.data import pretrained_env, pretrained_model

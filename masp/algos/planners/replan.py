@@ -11,8 +11,9 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 
-from masp.algos.baselines import DROPOFF, PICKUP, Stop, insertion_plan, oldest_first
 from masp.algos.darp.requests import GridRequest
+from masp.algos.planners.heuristics import DROPOFF, PICKUP, Stop
+from masp.algos.planners.insertion import insertion_plan, oldest_first
 from masp.core import validation
 from masp.envs.shuttle.types import WAITING, EpisodeState, Passenger
 

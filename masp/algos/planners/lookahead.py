@@ -7,7 +7,7 @@ step it
 1. draws ``scenarios`` futures of the next ``horizon`` steps from the env's own demand model
    (``demand.sample_future``: never the episode's real future);
 2. plans each scenario, the present requests plus that future, with a re-planner of
-   ``masp.algos.replan`` (the exact solver for one shuttle, cheapest insertion for a fleet);
+   ``masp.algos.planners.replan`` (the exact solver for one shuttle, cheapest insertion for a fleet);
 3. moves each shuttle by ``rule``: ``consensus`` takes the move most scenarios' plans make first (each
    plan re-timed from every candidate cell), ``expectation`` the move after which the re-planned
    scenarios cost least in total (one plan per scenario and move). Summing the re-timed costs instead
@@ -23,8 +23,9 @@ from __future__ import annotations
 
 from dataclasses import replace
 
-from masp.algos.baselines import Stop, idle_cell, route_cost
-from masp.algos.replan import Replanner
+from masp.algos.planners.heuristics import Stop, idle_cell
+from masp.algos.planners.insertion import route_cost
+from masp.algos.planners.replan import Replanner
 from masp.core import validation
 from masp.envs.shuttle.demand import sample_future
 from masp.envs.shuttle.dynamics import FORWARD_ACTION, LEFT_ACTION, RIGHT_ACTION, STAY_ACTION, target_cell

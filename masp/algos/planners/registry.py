@@ -1,5 +1,5 @@
 """Every planner by name: the one registry the evaluator, the demonstration recorder and the trainers
-read. A planner is a policy that routes itself from the env's world (see ``masp.algos.baselines``).
+read. A planner is a policy that routes itself from the env's world (see ``masp.algos.planners.insertion``).
 
 ``make_planner(name)`` builds one. ``markov=True`` asks for the variant that acts on the present state
 only, as an expert that labels states a learner visited must (DAgger): the rolling-horizon planners then
@@ -12,14 +12,9 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
-from masp.algos.baselines import (
-    InsertionDispatcher,
-    NearestPolicy,
-    ReinsertionDispatcher,
-    RollingHorizonPolicy,
-    WaitAwarePolicy,
-)
-from masp.algos.policy import GuidedPolicy
+from masp.algos.planners.guided import GuidedPolicy
+from masp.algos.planners.heuristics import NearestPolicy, WaitAwarePolicy
+from masp.algos.planners.insertion import InsertionDispatcher, ReinsertionDispatcher, RollingHorizonPolicy
 from masp.core.episode import Policy, RandomPolicy
 from masp.core.extras import require
 
@@ -44,7 +39,7 @@ def _rolling(solver: str) -> Callable[..., Policy]:
         """``budget`` (OR-Tools only): ``lns_iterations`` (default ``replan.REPLAN_LNS_ITERATIONS``),
         ``solution_limit`` (a deterministic cap on each search) and ``time_limit_s`` (a wall-time cap,
         which makes re-plans depend on machine speed where it binds)."""
-        from masp.algos import replan
+        from masp.algos.planners import replan
 
         if solver == "exact":
             if budget:
@@ -63,9 +58,9 @@ def _lookahead(solver: str) -> Callable[..., Policy]:
         markov: bool = False, scenarios: int = 8, horizon: int = 10, rule: str = "consensus", **solver_options
     ) -> Policy:
         """Plans on ``scenarios`` sampled futures of ``horizon`` steps at every step, so it is Markov
-        either way (``masp.algos.anticipation``); ``solver_options``: ``orders`` for the insertion one."""
-        from masp.algos import replan
-        from masp.algos.anticipation import LookaheadPolicy
+        either way (``masp.algos.planners.lookahead``); ``solver_options``: ``orders`` for the insertion one."""
+        from masp.algos.planners import replan
+        from masp.algos.planners.lookahead import LookaheadPolicy
 
         make_solver = replan.exact_replanner if solver == "exact" else replan.insertion_replanner
         return LookaheadPolicy(make_solver(**solver_options), f"lookahead_{solver}", scenarios, horizon, rule)
