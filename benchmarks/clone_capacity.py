@@ -16,8 +16,9 @@ from pathlib import Path
 
 import numpy as np
 
-from masp.algos.fleet import FleetPretrainConfig, build_section, shuttle_env_factory
 from masp.algos.mappo import MAPPO, MAPPOConfig
+from masp.algos.mappo.fleet import FleetPretrainConfig, shuttle_env_factory
+from masp.core.validation import build_section
 from masp.core.yaml_config import load_yaml
 
 

@@ -20,9 +20,10 @@ import time
 
 import numpy as np
 
-from masp.algos.fleet import build_section, shuttle_env_factory
+from masp.algos.cloning.recording import record_fleet
 from masp.algos.mappo import MAPPO, MAPPOConfig
-from masp.algos.recording import record_fleet
+from masp.algos.mappo.fleet import shuttle_env_factory
+from masp.core.validation import build_section
 from masp.core.yaml_config import load_yaml
 
 

@@ -23,9 +23,10 @@ import json
 import time
 from pathlib import Path
 
-from masp.algos.fleet import build_section, train_mappo
+from masp.algos.mappo.fleet import train_mappo
 from masp.algos.rllib.config import RLlibConfig
 from masp.algos.rllib.trainer import train_rllib
+from masp.core.validation import build_section
 from masp.core.yaml_config import load_yaml
 from masp.envs.shuttle.config import build_config
 from masp.eval import episodes_from_seeds, evaluate, write_report

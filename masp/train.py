@@ -4,7 +4,7 @@ A training config is YAML with a ``trainer`` key (``gail`` is the default: the p
 schedule; ``mappo``; ``ippo``; ``rllib``: RLlib's multi-agent PPO), an ``env`` mapping of env options,
 and the trainer's own section (``mappo:`` fields of ``MAPPOConfig``, ``ippo:`` fields of ``IPPOConfig``,
 ``rllib:`` fields of ``RLlibConfig``; GAIL configs are ``masp.algos.gail.TrainConfig`` documents). This
-module reads and checks the config and hands it to its trainer (``masp.algos.gail``, ``masp.algos.fleet``,
+module reads and checks the config and hands it to its trainer (``masp.algos.gail``, ``masp.algos.mappo.fleet``,
 ``masp.algos.ippo``, ``masp.algos.rllib``).
 """
 
@@ -12,10 +12,11 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from masp.algos.fleet import FleetPretrainConfig, build_section, check_mappo_memory, shuttle_env_factory, train_mappo
+from masp.algos.mappo.fleet import FleetPretrainConfig, check_mappo_memory, shuttle_env_factory, train_mappo
 from masp.core import validation
 from masp.core.extras import require
 from masp.core.outputs import check_masp_folder, check_output_folder, empty_folder, mark_output
+from masp.core.validation import build_section
 from masp.core.yaml_config import load_yaml
 
 TRAINERS = ("gail", "mappo", "ippo", "rllib")

@@ -6,10 +6,10 @@ from collections import deque
 
 import pytest
 
+from masp.algos.cloning.recording import make_expert
 from masp.algos.planners.guided import GuidedPolicy
 from masp.algos.planners.heuristics import DROPOFF, PICKUP, NearestPolicy, Stop, WaitAwarePolicy, nearest_score
 from masp.algos.planners.insertion import InsertionDispatcher, ReinsertionDispatcher, route_cost
-from masp.algos.recording import make_expert
 from masp.data import REFERENCE_TRACES
 from masp.envs import shuttle_v0
 from masp.envs.shuttle.steering import steps_to_reach

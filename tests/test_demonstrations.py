@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from imitation.data.types import TrajectoryWithRew
 
+from masp.algos.cloning.recording import make_expert
 from masp.algos.demonstrations import (
     import_published,
     load_demonstrations,
@@ -18,7 +19,6 @@ from masp.algos.demonstrations import (
     rollout_policy,
     save_demonstrations,
 )
-from masp.algos.recording import make_expert
 from masp.envs import ShuttleGymEnv
 
 PAPER = {"preset": "paper", "faithful": True}

@@ -440,7 +440,7 @@ def test_stop_targets_are_the_cells_the_full_observation_lists():
 
 @pytest.mark.parametrize("expert", ["nearest", "dispatch", "reinsert"])
 def test_planners_drive_the_same_episodes_with_stop_actions_as_with_turns(expert):
-    from masp.algos.recording import make_expert
+    from masp.algos.cloning.recording import make_expert
 
     kwargs = dict(
         n_shuttles=3,

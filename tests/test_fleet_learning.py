@@ -10,9 +10,9 @@ import pytest
 import torch
 from small_envs import SMALL_FLEET
 
-from masp.algos.fleet import FleetPretrainConfig, pretrain_mappo, shuttle_env_factory
+from masp.algos.cloning.recording import make_expert, record_fleet
 from masp.algos.mappo import MAPPO, MAPPOConfig, MAPPOPolicy, evaluate_policy
-from masp.algos.recording import make_expert, record_fleet
+from masp.algos.mappo.fleet import FleetPretrainConfig, pretrain_mappo, shuttle_env_factory
 from masp.core.episode import RandomPolicy
 from masp.core.extras import EXTRAS, MissingExtraError
 from masp.core.yaml_config import load_yaml

@@ -524,7 +524,7 @@ def test_bad_config_values_raise_naming_the_field(field, value):
 
 
 def test_a_rollout_too_big_for_memory_is_refused_before_the_trainer_is_built(tmp_path, monkeypatch):
-    from masp.algos.fleet import train_mappo
+    from masp.algos.mappo.fleet import train_mappo
 
     monkeypatch.setattr("masp.algos.mappo.MAPPO", lambda *a, **k: pytest.fail("the trainer was built"))
     data = {"trainer": "mappo", "env": {"task": "fleet_n16"}, "mappo": {"n_envs": 1024, "n_steps": 10_000}}

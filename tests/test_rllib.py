@@ -11,12 +11,12 @@ import pytest
 import torch
 
 from masp import train
-from masp.algos.fleet import build_section
 from masp.algos.rllib.config import RLlibConfig
 from masp.algos.rllib.policy import POLICY_FILE, RLlibPolicy, mlp, write_policy
 from masp.cli import main
 from masp.core.checkpoints import PickledObjectsError
 from masp.core.episode import play_episode
+from masp.core.validation import build_section
 from masp.envs.shuttle.env import ShuttleParallelEnv
 from masp.eval import episodes_from_seeds, evaluate
 

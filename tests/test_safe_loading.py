@@ -22,10 +22,10 @@ from small_envs import SMALL_FLEET
 from stable_baselines3 import PPO
 
 from masp.algos.demonstrations import load_demonstrations, record_expert, save_demonstrations
-from masp.algos.fleet import shuttle_env_factory
 from masp.algos.gail import TrainConfig, train
 from masp.algos.mappo import MAPPO, MAPPOConfig, MAPPOPolicy
 from masp.algos.mappo import checkpoint as mappo_checkpoint
+from masp.algos.mappo.fleet import shuttle_env_factory
 from masp.algos.rllib.policy import read_policy, write_policy
 from masp.cli import main
 from masp.core import checkpoints

@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 
 from masp.algos.darp.solver import DarpSolverConfig
-from masp.algos.fleet import FleetPretrainConfig
 from masp.algos.gail import TrainConfig
 from masp.algos.ippo import IPPOConfig
 from masp.algos.mappo import MAPPOConfig
+from masp.algos.mappo.fleet import FleetPretrainConfig
 from masp.algos.rllib.config import RLlibConfig
 from masp.core import validation
 from masp.envs import shuttle_v0

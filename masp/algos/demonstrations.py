@@ -43,7 +43,7 @@ from typing import Any
 import numpy as np
 from imitation.data.types import TrajectoryWithRew
 
-from masp.algos.recording import LabellingPolicy, make_expert, observation_array, observation_space_part
+from masp.algos.cloning.recording import LabellingPolicy, make_expert, observation_array, observation_space_part
 from masp.core import strict_json
 from masp.core.checkpoints import load_arrays
 from masp.core.episode import Policy, Step, play_episode

@@ -39,7 +39,7 @@ What differs from the published scripts (docs/published-env.md), and why:
   made the clone worse (W+IV 28.5 -> 39.3 on 100 episodes).
 
 Reading order: configuration -> environments -> expert data -> model and discriminator -> stage
-hyper-parameters -> cloning stages (``masp.algos.cloning``) and the per-rollout monitor -> ``train``
+hyper-parameters -> cloning stages (``masp.algos.cloning.fitting``) and the per-rollout monitor -> ``train``
 (resume, discriminator, expert data, the stage loop, final save and evaluation) -> ``LearnedPolicy``
 and evaluation.
 
@@ -80,11 +80,11 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecEnv
 from torch import nn
 from tqdm.auto import tqdm
 
-from masp.algos import cloning
 from masp.algos import demonstrations as demos
-from masp.algos.ppo_settings import check_rollout_memory, ppo_settings
-from masp.algos.recording import make_expert, observation_array, observation_part, observation_space_part
-from masp.algos.sb3_policy import LearnedPolicy
+from masp.algos.cloning import fitting
+from masp.algos.cloning.recording import make_expert, observation_array, observation_part, observation_space_part
+from masp.algos.sb3.policy import LearnedPolicy
+from masp.algos.sb3.ppo_settings import check_rollout_memory, ppo_settings
 from masp.core import strict_json, validation
 from masp.core.checkpoints import load_ppo, load_tensors
 from masp.core.outputs import atomic_write, write_curves
@@ -576,7 +576,7 @@ def probe_observations(config: TrainConfig, n: int = 32) -> np.ndarray:
 
 
 class _ClonedSB3Policy:
-    """An SB3 actor-critic policy as ``cloning.Clonable``: its action distribution's log-probabilities."""
+    """An SB3 actor-critic policy as ``fitting.Clonable``: its action distribution's log-probabilities."""
 
     def __init__(self, policy) -> None:
         self.policy = policy
@@ -604,9 +604,9 @@ def behaviour_clone(model: PPO, trajectories: Sequence[TrajectoryWithRew], stage
     def critic_loss(batch: th.Tensor) -> th.Tensor:
         return stage.vf_coef * ((policy.predict_values(obs[batch]).flatten() - returns[batch]) ** 2).mean()
 
-    settings = cloning.FitSettings(stage.n_epochs, stage.batch_size, stage.learning_rate, stage.max_grad_norm)
+    settings = fitting.FitSettings(stage.n_epochs, stage.batch_size, stage.learning_rate, stage.max_grad_norm)
     policy.set_training_mode(True)
-    agreement = cloning.fit(
+    agreement = fitting.fit(
         _ClonedSB3Policy(policy), obs, None, acts, settings, th.Generator().manual_seed(seed), critic_loss
     )
     policy.set_training_mode(False)
@@ -616,7 +616,7 @@ def behaviour_clone(model: PPO, trajectories: Sequence[TrajectoryWithRew], stage
 def dagger(
     model: PPO, data: list[TrajectoryWithRew], stage: StageConfig, config: TrainConfig, index: int, progress: bool
 ) -> tuple[list[TrajectoryWithRew], dict]:
-    """DAgger rounds (``cloning.dagger``): cloning alone trains on the expert's own states only; a
+    """DAgger rounds (``fitting.dagger``): cloning alone trains on the expert's own states only; a
     clone's small mistakes lead it to states the expert never showed it, where its mistakes compound.
     Returns the grown data set and, per round, the clone's fit and the W+IV of the episodes it drove.
     Stage ``index``'s episodes follow the expert's recorded ones; evaluation seeds (1,000,000 on) are
@@ -627,7 +627,7 @@ def dagger(
         return demos.rollout_policy(config.env, expert, episodes, seed, noise=config.expert.noise, executor=learner)
 
     first_seed = config.expert.seed + config.expert.n_episodes + 10_000 * index
-    data, rounds = cloning.dagger(
+    data, rounds = fitting.dagger(
         data,
         stage.dagger_rounds,
         stage.dagger_episodes,

@@ -16,8 +16,8 @@ from pathlib import Path
 import numpy as np
 from pettingzoo.utils.wrappers import BaseParallelWrapper
 
-from masp.algos.ppo_settings import check_rollout_memory, ppo_settings
-from masp.algos.recording import observation_part, observation_space_part
+from masp.algos.cloning.recording import observation_part, observation_space_part
+from masp.algos.sb3.ppo_settings import check_rollout_memory, ppo_settings
 from masp.core import validation
 from masp.core.outputs import atomic_write
 from masp.envs.shuttle.config import build_config

@@ -101,7 +101,7 @@ PRETRAINED = "pretrained:"  # a model that ships with masp, by name: policy:pret
 
 
 def _learned(options: dict) -> Policy:
-    from masp.algos.sb3_policy import LearnedPolicy
+    from masp.algos.sb3.policy import LearnedPolicy
 
     path = _needs_path("policy", options)
     return LearnedPolicy.load(path, deterministic=options.get("deterministic", True))

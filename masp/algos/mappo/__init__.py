@@ -14,7 +14,9 @@ Reading order, one file at a time:
   * ``trainer``: ``MAPPO``, top to bottom: rollout, GAE, update, then cloning, the loop, checkpoints;
   * ``checkpoint``: the checkpoint file format, read without unpickling;
   * ``policy``: ``MAPPOPolicy`` (a trained actor behind the ``masp.core.episode`` policy contract) and
-    ``evaluate_policy``.
+    ``evaluate_policy``;
+  * ``fleet``: the run on masp's shuttle fleet from a training config, with its warm start from a planner
+    (not imported here: it needs the planners).
 """
 
 from .checkpoint import CHECKPOINT_FORMAT, CHECKPOINT_VERSION, convert_legacy_checkpoint

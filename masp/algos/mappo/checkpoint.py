@@ -153,7 +153,7 @@ def convert_legacy_checkpoint(old: str | Path, new: str | Path) -> None:
 
 
 def _curve_records(curves: Path, n_updates: int) -> list[dict]:
-    """The update records up to ``n_updates`` that ``masp.algos.fleet.write_mappo_curves`` wrote to ``curves``."""
+    """The update records up to ``n_updates`` that ``masp.algos.mappo.fleet.write_mappo_curves`` wrote to ``curves``."""
     if not curves.exists():
         return []
     with open(curves, newline="") as handle:

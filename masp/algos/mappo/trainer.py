@@ -19,7 +19,7 @@ from torch import nn
 from torch.nn import functional as F
 from tqdm.auto import tqdm
 
-from masp.algos import cloning
+from masp.algos.cloning import fitting
 from masp.core.checkpoints import one_line
 
 from .checkpoint import checkpoint_spec, read_checkpoint, write_checkpoint
@@ -374,7 +374,7 @@ class MAPPO:
         if not bool(mask.gather(1, target[:, None]).all()):
             raise ValueError("clone: some expert actions are forbidden by their action mask")
         self.demonstrations = (obs, mask, target)  # for the bc_coef loss
-        settings = cloning.FitSettings(
+        settings = fitting.FitSettings(
             epochs,
             batch_size,
             lr,
@@ -383,7 +383,7 @@ class MAPPO:
             adam_eps=self.config.adam_eps,
             progress=self.config.progress_bar,
         )
-        return cloning.fit(_MaskedActor(self.actor), obs, mask, target, settings, self.rng)
+        return fitting.fit(_MaskedActor(self.actor), obs, mask, target, settings, self.rng)
 
     def agreement(self, observations: np.ndarray, masks: np.ndarray, actions: np.ndarray) -> float:
         """The share of ``actions`` (shaped as for ``clone``) that the actor's most likely action matches."""
@@ -398,7 +398,7 @@ class MAPPO:
         )
 
     def _agreement(self, obs: torch.Tensor, mask: torch.Tensor, target: torch.Tensor) -> float:
-        return cloning.agreement(_MaskedActor(self.actor), obs, mask, target)
+        return fitting.agreement(_MaskedActor(self.actor), obs, mask, target)
 
     # ---- training loop --------------------------------------------------------------------------
 

@@ -1,6 +1,7 @@
-"""Training a fleet's shared policy from a config: the sections of MAPPO and IPPO configs, the env
-factory their workers rebuild envs from, and the MAPPO run with its optional warm start (cloning a
-planner into the actor, then DAgger rounds; ``masp.algos.cloning``)."""
+"""MAPPO on masp's shuttle fleet, from a training config: the env factory the workers rebuild envs from, and
+the MAPPO run with its optional warm start (cloning a planner into the actor, then DAgger rounds;
+``masp.algos.cloning.fitting``). The rest of this package knows only the PettingZoo contract; this module
+is where it meets masp's env and planners."""
 
 from __future__ import annotations
 
@@ -12,7 +13,7 @@ import numpy as np
 
 from masp.core import strict_json, validation
 from masp.core.outputs import atomic_write, write_curves
-from masp.core.validation import build_section  # masp.train and the tests import it from here
+from masp.core.validation import build_section
 
 SAMPLE_KEYS = ("obs", "masks", "actions")  # what a fleet recording holds per joint step
 
@@ -45,8 +46,8 @@ class FleetPretrainConfig:
     workers: int = 1  # processes recording the expert's own episodes (same data for any number)
 
     def __post_init__(self) -> None:
+        from masp.algos.cloning.recording import make_expert
         from masp.algos.planners.registry import PLANNERS
-        from masp.algos.recording import make_expert
 
         validation.plain_fields(self)  # numpy scalars kept as Python ones (pretrain.json holds them)
         validation.choice("pretrain.expert", self.expert, sorted(PLANNERS))
@@ -74,8 +75,8 @@ class FleetPretrainConfig:
 def pretrain_mappo(trainer, config: FleetPretrainConfig, env_kwargs: dict, progress: bool) -> tuple[dict, dict]:
     """Clone ``config.expert`` into ``trainer``'s actor (plus DAgger rounds); returns the record and
     the data set (``obs``, ``masks``, ``actions``) it was fitted on."""
-    from masp.algos import cloning
-    from masp.algos.recording import record_fleet
+    from masp.algos.cloning import fitting
+    from masp.algos.cloning.recording import record_fleet
 
     options = config.expert_options
 
@@ -111,7 +112,7 @@ def pretrain_mappo(trainer, config: FleetPretrainConfig, env_kwargs: dict, progr
         "expert_mean_service": float(np.mean(data["mean_service"])),
         "agreement": clone(data, config.epochs),
     }
-    data, record_of_run["rounds"] = cloning.dagger(
+    data, record_of_run["rounds"] = fitting.dagger(
         data,
         config.dagger_rounds,
         config.dagger_episodes,

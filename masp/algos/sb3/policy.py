@@ -10,7 +10,7 @@ import gymnasium
 import numpy as np
 from stable_baselines3 import PPO
 
-from masp.algos.recording import observation_array, observation_space_part
+from masp.algos.cloning.recording import observation_array, observation_space_part
 from masp.core.checkpoints import load_ppo
 
 
