@@ -25,7 +25,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from masp.algos.gail import TrainConfig, train
+from masp.algos.gail.config import TrainConfig
+from masp.algos.gail.training import train
 from masp.eval import episodes_from_seeds, evaluate, write_report
 from masp.eval.report import results_table
 

@@ -23,8 +23,11 @@ from pathlib import Path
 
 import numpy as np
 
-from masp.algos import demonstrations as demos
-from masp.algos.gail import LearnedPolicy, TrainConfig, summarize, train
+from masp.algos.gail import demonstrations as demos
+from masp.algos.gail.config import TrainConfig
+from masp.algos.gail.demonstrations import summarize
+from masp.algos.gail.training import train
+from masp.algos.sb3.policy import LearnedPolicy
 from masp.envs import ShuttleGymEnv
 
 

@@ -219,7 +219,7 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
 
 def cmd_play(args: argparse.Namespace) -> int:
     require("gail", "masp play")  # it records GAIL demonstrations
-    from masp.algos.demonstrations import play
+    from masp.algos.gail.demonstrations import play
 
     play(env_kwargs_from_args(args), args.out, n_episodes=args.episodes, seed=args.seed)
     return 0

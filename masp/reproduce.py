@@ -30,7 +30,8 @@ def reproduce(
     ``paper_episodes/`` and ``seeded/``. The folder is built under a temporary name and replaces ``out`` only
     once complete, so an earlier reproduction there stays whole until a new one has finished. ``out`` must be
     absent, empty or a folder masp wrote, unless ``force``."""
-    from masp.algos.gail import TrainConfig, train
+    from masp.algos.gail.config import TrainConfig
+    from masp.algos.gail.training import train
     from masp.core.outputs import replacing_folder
     from masp.eval import episodes_from_seeds, evaluate, write_report
     from masp.eval.paper import paper_side_by_side, paper_validation_episodes

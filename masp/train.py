@@ -3,7 +3,7 @@
 A training config is YAML with a ``trainer`` key (``gail`` is the default: the paper's GAIL->PPO
 schedule; ``mappo``; ``ippo``; ``rllib``: RLlib's multi-agent PPO), an ``env`` mapping of env options,
 and the trainer's own section (``mappo:`` fields of ``MAPPOConfig``, ``ippo:`` fields of ``IPPOConfig``,
-``rllib:`` fields of ``RLlibConfig``; GAIL configs are ``masp.algos.gail.TrainConfig`` documents). This
+``rllib:`` fields of ``RLlibConfig``; GAIL configs are ``masp.algos.gail.config.TrainConfig`` documents). This
 module reads and checks the config and hands it to its trainer (``masp.algos.gail``, ``masp.algos.mappo.fleet``,
 ``masp.algos.ippo``, ``masp.algos.rllib``).
 """
@@ -45,7 +45,7 @@ def check_data(data: dict, path: str | Path) -> str:
         raise ValueError(f"{path}: {exc}") from None
     require(EXTRA[trainer], f"masp train with trainer {trainer!r}")
     if trainer == "gail":
-        from masp.algos.gail import TrainConfig
+        from masp.algos.gail.config import TrainConfig
 
         TrainConfig.from_dict(data, str(path))
         return trainer
@@ -93,7 +93,8 @@ def train_from_yaml(
     run_dir = Path(run_dir or Path("runs") / Path(path).stem)
     prepare_run_dir(trainer, run_dir, resume_from, force)
     if trainer == "gail":
-        from masp.algos.gail import TrainConfig, train
+        from masp.algos.gail.config import TrainConfig
+        from masp.algos.gail.training import train
 
         return train(TrainConfig.from_dict(data, str(path)), run_dir, resume_from=resume_from, progress=progress)
     if trainer == "mappo":

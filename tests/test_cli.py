@@ -215,7 +215,12 @@ def test_every_command_that_replaces_a_folder_refuses_one_of_someone_elses_files
     else:
         mine.mkdir()
         (mine / "notes.txt").write_text("my own work")
-    for where in ("masp.train.train_mappo", "masp.algos.gail.train", "masp.sweep._resumable", "masp.sweep._start_ray"):
+    for where in (
+        "masp.train.train_mappo",
+        "masp.algos.gail.training.train",
+        "masp.sweep._resumable",
+        "masp.sweep._start_ray",
+    ):
         monkeypatch.setattr(where, lambda *a, **k: pytest.fail("the work started"))
     line = error_of(capsys, [*argv, str(mine)])
     if a_file:

@@ -1,4 +1,5 @@
-"""Tests for masp.algos.demonstrations: recording, the on-disk format, the published formats, the keyboard recorder."""
+"""Tests for masp.algos.gail.demonstrations: recording, the on-disk format, the published formats, the keyboard
+recorder."""
 
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ import pytest
 from imitation.data.types import TrajectoryWithRew
 
 from masp.algos.cloning.recording import make_expert
-from masp.algos.demonstrations import (
+from masp.algos.gail.demonstrations import (
     import_published,
     load_demonstrations,
     play,

@@ -12,20 +12,19 @@ import pytest
 import torch as th
 import yaml
 
-from masp.algos.demonstrations import load_demonstrations, record_expert, rollout_policy, save_demonstrations
-from masp.algos.gail import (
-    LearnedPolicy,
-    TrainConfig,
+from masp.algos.gail.config import TrainConfig
+from masp.algos.gail.demonstrations import load_demonstrations, record_expert, rollout_policy, save_demonstrations
+from masp.algos.gail.model import (
     action_probabilities,
     build_model,
     discriminator_reward,
     load_discriminator,
     load_model,
-    make_venv,
-    pad_to_horizon,
     probe_observations,
-    train,
 )
+from masp.algos.gail.training import pad_to_horizon, train
+from masp.algos.gail.wrappers import make_venv
+from masp.algos.sb3.policy import LearnedPolicy
 from masp.envs import ShuttleGymEnv
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
@@ -355,7 +354,7 @@ def test_dagger_stage_grows_the_data_with_expert_labels_and_resumes_from_its_own
 
 
 def test_noisy_expert_rollouts_store_the_experts_actions():
-    from masp.algos.demonstrations import record_expert
+    from masp.algos.gail.demonstrations import record_expert
 
     clean = record_expert(PAPER, "guided", 3, seed=5)
     noisy = record_expert(PAPER, "guided", 3, seed=5, noise=0.5)

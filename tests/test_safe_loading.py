@@ -21,8 +21,9 @@ import yaml
 from small_envs import SMALL_FLEET
 from stable_baselines3 import PPO
 
-from masp.algos.demonstrations import load_demonstrations, record_expert, save_demonstrations
-from masp.algos.gail import TrainConfig, train
+from masp.algos.gail.config import TrainConfig
+from masp.algos.gail.demonstrations import load_demonstrations, record_expert, save_demonstrations
+from masp.algos.gail.training import train
 from masp.algos.mappo import MAPPO, MAPPOConfig, MAPPOPolicy
 from masp.algos.mappo import checkpoint as mappo_checkpoint
 from masp.algos.mappo.fleet import shuttle_env_factory

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from masp.algos.darp.solver import DarpSolverConfig
-from masp.algos.gail import TrainConfig
+from masp.algos.gail.config import TrainConfig
 from masp.algos.ippo import IPPOConfig
 from masp.algos.mappo import MAPPOConfig
 from masp.algos.mappo.fleet import FleetPretrainConfig

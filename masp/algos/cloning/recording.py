@@ -3,7 +3,7 @@
 ``LabellingPolicy`` executes one policy (with DART noise) while another labels every step, and
 ``record_fleet`` records the labelled steps of a whole fleet as arrays for a shared actor. Both go
 through the one episode loop, ``masp.core.episode.play_episode``. The single-shuttle trajectories that
-GAIL reads are built on the same pieces in ``masp.algos.demonstrations``. Nothing here needs torch,
+GAIL reads are built on the same pieces in ``masp.algos.gail.demonstrations``. Nothing here needs torch,
 SB3 or imitation.
 """
 

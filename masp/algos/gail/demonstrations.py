@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import warnings
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -135,6 +136,17 @@ def episode_metrics(trajectories: Sequence[TrajectoryWithRew]) -> list[dict]:
         final = traj.infos[-1] if traj.infos is not None and len(traj.infos) else {}
         if "episode" in final:
             out.append(final["episode"]["metrics"])
+    return out
+
+
+def summarize(trajs: Sequence[TrajectoryWithRew]) -> dict:
+    """Means over episodes of the env's per-episode metrics (W, IV, W+IV are per served passenger)."""
+    metrics = episode_metrics(trajs)
+    out = {"episodes": len(metrics)}
+    for key in ("mean_wait", "mean_in_vehicle", "mean_service", "served", "unserved", "episode_length"):
+        values = [m[key] for m in metrics if m[key] is not None and not math.isnan(m[key])]
+        out[key] = float(np.mean(values)) if values else math.nan
+    out["all_served_share"] = float(np.mean([m["unserved"] == 0 for m in metrics])) if metrics else math.nan
     return out
 
 
