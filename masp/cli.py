@@ -195,7 +195,7 @@ def cmd_train(args: argparse.Namespace) -> int:
 
 def cmd_sweep(args: argparse.Namespace) -> int:
     require("learn", "masp sweep")  # the trials train; run_sweep checks the 'ray' extra after the config
-    from masp.sweep import run_sweep
+    from masp.sweep.run import run_sweep
 
     summary = run_sweep(args.config, args.out, address=args.address, force=args.force)
     failed = summary["failed"]

@@ -218,8 +218,8 @@ def test_every_command_that_replaces_a_folder_refuses_one_of_someone_elses_files
     for where in (
         "masp.train.train_mappo",
         "masp.algos.gail.training.train",
-        "masp.sweep._resumable",
-        "masp.sweep._start_ray",
+        "masp.sweep.run._resumable",
+        "masp.sweep.run._start_ray",
     ):
         monkeypatch.setattr(where, lambda *a, **k: pytest.fail("the work started"))
     line = error_of(capsys, [*argv, str(mine)])
@@ -235,7 +235,7 @@ def test_a_new_sweep_never_writes_its_experiment_among_someone_elses_files(tmp_p
     experiment = tmp_path / "runs" / "sweeps" / "sweep_smoke"  # the smoke sweep's storage_path and name
     experiment.mkdir(parents=True)
     (experiment / "notes.txt").write_text("my own work")
-    monkeypatch.setattr("masp.sweep._start_ray", lambda *a, **k: pytest.fail("the sweep started"))
+    monkeypatch.setattr("masp.sweep.run._start_ray", lambda *a, **k: pytest.fail("the sweep started"))
     line = error_of(capsys, ["sweep", "--config", "configs/sweep_smoke.yaml", "--out", "out"])
     assert line.endswith(
         f"{experiment} holds files masp did not write: give this sweep another name or storage_path in its config"

@@ -15,10 +15,11 @@ from types import SimpleNamespace
 
 import pytest
 
-from masp import sweep as sweep_module
 from masp.cli import main
-from masp.sweep import load_sweep, run_sweep
-from masp.sweep_results import gather, write_results
+from masp.sweep import run as sweep_run
+from masp.sweep.config import load_sweep, param_space
+from masp.sweep.results import gather, write_results
+from masp.sweep.run import run_sweep
 from masp.train import train_from_yaml
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -199,7 +200,7 @@ def test_a_search_and_several_bases_make_tunes_space_and_every_trial_config(tmp_
     )
     sweep, plan = load_sweep(path)
     assert sweep.fields == ["base", "mappo.actor_lr", "mappo.ent_coef", "mappo.n_epochs", "seed"]
-    space = sweep_module.param_space(sweep)
+    space = param_space(sweep)
     assert space["base"] == {"grid_search": ["mappo_n2", "mappo_n4"]}
     assert space["mappo.ent_coef"].lower == 1.0e-4 and space["mappo.n_epochs"].upper == 4
     data = plan.trial_config({"base": "mappo_n4", "mappo.actor_lr": 1e-3, "mappo.ent_coef": 0.5, "seed": 7})
@@ -240,7 +241,7 @@ def test_a_failed_trial_is_reported_with_its_error_and_left_out_of_the_means(tmp
 def test_the_cli_names_failed_trials_and_exits_1(monkeypatch, capsys):
     failed = {"trial": "trial_c", "error": "ValueError: boom"}
     summary = {"sweep": "sweep_smoke", "metric": "mean_service", "trials": [{}, failed], "failed": [failed]}
-    monkeypatch.setattr(sweep_module, "run_sweep", lambda config, out, address, force: summary)
+    monkeypatch.setattr(sweep_run, "run_sweep", lambda config, out, address, force: summary)
     assert main(["sweep", "--config", "configs/sweep_smoke.yaml"]) == 1
     captured = capsys.readouterr()
     assert "trial trial_c failed: ValueError: boom" in captured.err
@@ -278,6 +279,6 @@ def test_a_trial_restored_after_its_final_report_reports_it_again_without_traini
     reported = []
     monkeypatch.setattr(tune, "get_checkpoint", lambda: tune.Checkpoint.from_directory(tmp_path))
     monkeypatch.setattr(tune, "report", lambda metrics, **kwargs: reported.append((metrics, kwargs)))
-    monkeypatch.setattr(sweep_module, "train_from_yaml", lambda *a, **k: pytest.fail("it trained again"))
-    sweep_module.run_trial({"mappo.actor_lr": 1e-4, "seed": 0}, plan)
+    monkeypatch.setattr(sweep_run, "train_from_yaml", lambda *a, **k: pytest.fail("it trained again"))
+    sweep_run.run_trial({"mappo.actor_lr": 1e-4, "seed": 0}, plan)
     assert reported == [({"mean_service": 12.5}, {})]

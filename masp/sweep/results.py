@@ -17,7 +17,7 @@ import pandas as pd
 
 from masp.core import strict_json
 from masp.eval.stats import describe
-from masp.sweep import SweepConfig, trial_metrics
+from masp.sweep.config import SweepConfig, trial_metrics
 
 TIMINGS = ("train_seconds", "evaluate_seconds", "training_started")
 
