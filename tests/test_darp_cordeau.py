@@ -19,7 +19,8 @@ from masp.algos.darp import (
     solve_darp,
     solve_instance,
 )
-from masp.algos.darp.solver import _related_requests, problem_from_instance
+from masp.algos.darp.problem import problem_from_instance
+from masp.algos.darp.solver import _related_requests
 from masp.data import data_path
 
 DATA = data_path("darp")

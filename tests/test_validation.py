@@ -8,7 +8,7 @@ import re
 import numpy as np
 import pytest
 
-from masp.algos.darp.solver import DarpSolverConfig
+from masp.algos.darp.problem import DarpSolverConfig
 from masp.algos.gail.config import TrainConfig
 from masp.algos.ippo import IPPOConfig
 from masp.algos.mappo import MAPPOConfig

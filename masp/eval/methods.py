@@ -164,7 +164,7 @@ def _requests(passengers: list[Passenger], env_clock: bool) -> list[GridRequest]
 def _solver_config(options: dict, lns_iterations: int):
     """The offline solvers' search budget from a method's options: a step count, so the same demand always
     gets the same tour (``time_limit_s``: an optional cap that breaks that when it binds)."""
-    from masp.algos.darp.solver import DarpSolverConfig
+    from masp.algos.darp.problem import DarpSolverConfig
 
     return DarpSolverConfig(
         lns_iterations=options.get("lns_iterations", lns_iterations),

@@ -91,7 +91,7 @@ def run_online(env: ShuttleParallelEnv, policy: Policy, episode: Episode) -> dic
 
 def run_offline(env: ShuttleParallelEnv, solve, options: dict, episode: Episode) -> dict:
     from masp.algos.darp.exact import InfeasibleError
-    from masp.algos.darp.solver import DarpSolveError
+    from masp.algos.darp.problem import DarpSolveError
 
     _reset(env, episode)
     passengers = env.world.passengers

@@ -1,8 +1,12 @@
 """Dial-a-ride (DARP): Cordeau benchmark instances, a route checker, the exact solver, the OR-Tools solver,
 the grid bridge.
 
+The modules: ``requests`` (grid requests), ``instance`` (the Cordeau reader), ``check`` (the route checker),
+``exact`` (the exact solver for one shuttle), ``problem`` (what the OR-Tools solver takes and gives),
+``routing`` (its OR-Tools model), ``solver`` (its search), ``grid`` (the grid's requests as a DARP).
+
 The names below are loaded on first use, so that the pure-Python parts (requests, the exact solver,
-the reader and checker) import without OR-Tools; only the solver and the grid bridge need it.
+the reader and checker) import without OR-Tools; only the problem, the solver and the grid bridge need it.
 """
 
 from __future__ import annotations
@@ -22,11 +26,11 @@ _HOME = {
     "Cell": "requests",
     "GridRequest": "requests",
     "manhattan": "requests",
-    "DarpProblem": "solver",
-    "DarpSolution": "solver",
-    "DarpSolveError": "solver",
-    "DarpSolverConfig": "solver",
-    "problem_from_instance": "solver",
+    "DarpProblem": "problem",
+    "DarpSolution": "problem",
+    "DarpSolveError": "problem",
+    "DarpSolverConfig": "problem",
+    "problem_from_instance": "problem",
     "solve_darp": "solver",
     "solve_instance": "solver",
 }

@@ -14,8 +14,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from masp.algos.darp.problem import DarpProblem, DarpSolveError, DarpSolverConfig
 from masp.algos.darp.requests import Cell, GridRequest, manhattan
-from masp.algos.darp.solver import DarpProblem, DarpSolveError, DarpSolverConfig, solve_darp
+from masp.algos.darp.solver import solve_darp
 
 # Six requests are tiny for OR-Tools: 100 ruin-and-recreate steps (about 0.3 s) reach the distance optimum
 # of each of the paper's logged demands and of 500 seeded paper episodes (checked against the exact solver;

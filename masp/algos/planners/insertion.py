@@ -230,7 +230,7 @@ class RollingHorizonPolicy(RoutePolicy):
         self.fallbacks = 0
 
     def plan(self, new: list[Passenger]) -> None:
-        from masp.algos.darp.solver import DarpSolveError
+        from masp.algos.darp.problem import DarpSolveError
 
         try:
             self.routes = self.solve(self.env.world, self.env.config.capacity)

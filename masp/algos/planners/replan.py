@@ -85,7 +85,7 @@ def ortools_replanner(
     machine speed and load.
     """
     from masp.algos.darp.grid import solve_grid_darp
-    from masp.algos.darp.solver import DarpSolverConfig
+    from masp.algos.darp.problem import DarpSolverConfig
 
     config = DarpSolverConfig(
         lns_iterations=lns_iterations, solution_limit=solution_limit, time_limit_s=time_limit_s, scale=1
