@@ -17,6 +17,7 @@ from masp.core import validation
 from masp.core.validation import Limit
 from masp.core.validation import is_int as _is_int
 
+from .observation import observation_size, state_size
 from .tasks import task_options
 
 Cell = tuple[int, int]
@@ -246,8 +247,6 @@ class ShuttleConfig:
     def _check_memory(self) -> None:
         """What the env allocates from these options (every shuttle's observation space, with its two
         bound arrays, and one step's observations and state, all float32) must fit in validation.MAX_BYTES."""
-        from .observation import observation_size, state_size  # it imports this module
-
         floats = 3 * self.n_shuttles * observation_size(self) + state_size(self)
         sizes = ("n_shuttles", "max_waiting_observed", "max_onboard_observed", "state_future_requests")
         sizes += ("other_onboard_observed",) if self.observation == "full" else ()

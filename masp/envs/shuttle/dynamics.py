@@ -9,9 +9,13 @@ lowest-indexed one with a free seat boards them.
 
 from __future__ import annotations
 
-from .config import ShuttleConfig
+from typing import TYPE_CHECKING
+
 from .guidance import UNRESTRICTED, guidance_for
 from .types import ABANDONED, FORWARD, ONBOARD, SERVED, WAITING, EpisodeState, Passenger, Shuttle
+
+if TYPE_CHECKING:  # the config imports the observation sizes, and they this module: only its type is named here
+    from .config import ShuttleConfig
 
 FORWARD_ACTION, LEFT_ACTION, RIGHT_ACTION, STAY_ACTION = 0, 1, 2, 3
 

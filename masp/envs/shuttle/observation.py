@@ -8,13 +8,17 @@ actions name the stops the "full" observation lists (``stop_targets``).
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 from gymnasium import spaces
 
-from .config import ShuttleConfig
 from .dynamics import STAY_ACTION, target_cell
 from .guidance import dropoff_target, pickup_target
 from .types import FORWARD, WAITING, Cell, EpisodeState, Passenger, Shuttle
+
+if TYPE_CHECKING:  # the config imports this module's sizes, so only its type is named here
+    from .config import ShuttleConfig
 
 PAPER_OBS_SIZE = 11
 OWN_FEATURES = 8  # x, y, heading one-hot (4), load, time
