@@ -17,7 +17,7 @@ import numpy as np
 from pettingzoo.utils.wrappers import BaseParallelWrapper
 
 from masp.algos.cloning.recording import observation_part, observation_space_part
-from masp.algos.sb3.ppo_settings import check_rollout_memory, ppo_settings
+from masp.algos.sb3.ppo_settings import PPOSettings, check_rollout_memory, ppo_settings
 from masp.core import validation
 from masp.core.outputs import atomic_write
 from masp.envs.shuttle.config import build_config
@@ -26,18 +26,16 @@ from masp.envs.shuttle.observation import observation_size
 
 
 @dataclass
-class IPPOConfig:
+class IPPOConfig(PPOSettings):
+    """The ``ippo:`` section: the PPO fields (``PPOSettings``; ``n_steps`` counts per vector slot, i.e. per
+    shuttle of each env copy), with IPPO's defaults where they differ from SB3's, and the run's own."""
+
+    n_steps: int = 256
+    batch_size: int = 1024
+    ent_coef: float = 0.01
     env: dict = field(default_factory=dict)
     total_timesteps: int = 200_000  # shuttle-steps (samples), as SB3 counts them
     n_envs: int = 4
-    learning_rate: float = 3e-4
-    n_steps: int = 256  # per vector slot, i.e. per shuttle of each env copy
-    batch_size: int = 1024
-    n_epochs: int = 10
-    gamma: float = 0.99
-    gae_lambda: float = 0.95
-    clip_range: float = 0.2
-    ent_coef: float = 0.01
     hidden_sizes: tuple[int, ...] = (64, 64)
     seed: int = 0
 

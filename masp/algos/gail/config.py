@@ -10,7 +10,7 @@ from dataclasses import InitVar, dataclass, field, fields
 from pathlib import Path
 from typing import Any, ClassVar
 
-from masp.algos.sb3.ppo_settings import check_rollout_memory
+from masp.algos.sb3.ppo_settings import PPOSettings, check_rollout_memory
 from masp.core import validation
 from masp.core.yaml_config import load_yaml
 from masp.envs.shuttle.config import MAX_STEPS, build_config
@@ -89,8 +89,9 @@ _UNSET: Any = type("Unset", (), {"__repr__": lambda self: "<unset>"})()  # a sta
 
 
 @dataclass
-class StageConfig(_Section):
-    """One training stage. Defaults are SB3's PPO defaults; configs set theirs in ``stage_defaults``.
+class StageConfig(PPOSettings, _Section):
+    """One training stage: its PPO fields (``PPOSettings``) and its own. Defaults are SB3's PPO defaults;
+    configs set theirs in ``stage_defaults``.
 
     ``bc`` (behaviour cloning on the demonstrations) uses ``n_epochs``, ``batch_size``,
     ``learning_rate`` and ``gamma`` (the critic's return targets) and ignores ``timesteps``.
@@ -99,16 +100,8 @@ class StageConfig(_Section):
     again (as ``bc``). It needs ``expert`` (a planner to ask) and ignores ``timesteps``.
     """
 
-    algo: str  # "bc", "dagger", "gail" or "ppo"
+    algo: str = field(kw_only=True)  # "bc", "dagger", "gail" or "ppo"
     timesteps: int = _UNSET  # rounded up to whole rollouts of n_steps * n_envs; 1 for bc and dagger
-    learning_rate: float = 3e-4
-    n_steps: int = 2048
-    batch_size: int = 64
-    n_epochs: int = 10
-    gamma: float = 0.99
-    gae_lambda: float = 0.95
-    clip_range: float = 0.2
-    ent_coef: float = 0.0
     vf_coef: float = 0.5
     max_grad_norm: float = 0.5
     dagger_rounds: int = 4

@@ -1,13 +1,31 @@
-"""The PPO hyper-parameters that masp's configs name as SB3 does, read off a config in one place
+"""The PPO hyper-parameters that masp's configs name as SB3 does, declared and read off a config in one place
 (GAIL -> PPO stages and IPPO build their SB3 ``PPO`` with them)."""
 
 from __future__ import annotations
 
+from dataclasses import dataclass, fields
 from typing import Any
 
 from masp.core import validation
 
-PPO_SETTINGS = ("learning_rate", "n_steps", "batch_size", "n_epochs", "gamma", "gae_lambda", "clip_range", "ent_coef")
+
+@dataclass
+class PPOSettings:
+    """The PPO fields of a config, with SB3's defaults: GAIL's stages (``masp.algos.gail.config.StageConfig``)
+    and IPPO's config (``masp.algos.ippo.IPPOConfig``, with defaults of its own) derive from it, and each
+    checks them as the rest of its config."""
+
+    learning_rate: float = 3e-4
+    n_steps: int = 2048
+    batch_size: int = 64
+    n_epochs: int = 10
+    gamma: float = 0.99
+    gae_lambda: float = 0.95
+    clip_range: float = 0.2
+    ent_coef: float = 0.0
+
+
+PPO_SETTINGS = tuple(f.name for f in fields(PPOSettings))
 
 
 def ppo_settings(config: Any, extra: tuple[str, ...] = ()) -> dict[str, Any]:
