@@ -19,6 +19,7 @@ nav:
   - Sweeps: sweeps.md
   - RLlib: rllib.md
   - Evaluation: evaluation.md
+  - Architecture: architecture.md
   - API reference: api.md
   - The published env: published-env.md
   - Experiments: experiments.md

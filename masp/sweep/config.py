@@ -16,19 +16,10 @@ from masp.core.yaml_config import config_path, load_yaml
 from masp.train import check_data
 
 SEED_FIELDS = {"gail": "seed", "mappo": "mappo.seed", "ippo": "ippo.seed"}  # where `seeds:` go, per trainer
-
-
 MODEL_METHODS = {"gail": "policy", "mappo": "mappo", "ippo": "ippo"}  # the evaluator's method for its model
-
-
 LEARNED = "learned"  # the trained model's label in the evaluation
-
-
 METRICS = ("mean_service", "mean_wait", "mean_in_vehicle", "end_time", "distance")
-
-
 DISTRIBUTIONS = ("choice", "uniform", "loguniform", "randint")  # `search:` samplers, Tune's names
-
 
 # fields that change where and how the trials run, not what they compute: a sweep may resume under new values
 RUNTIME_FIELDS = ("storage_path", "name", "resources_per_trial", "max_concurrent_trials", "max_failures")

@@ -16,11 +16,9 @@ from masp.core import validation
 
 OBJECTIVES = ("distance", "service_time", "makespan")
 
-
 # Restarts begin from these first solutions in turn (after the configured one): guided local search
 # stalls on DARP after a while, and a fresh start from a different construction pays off more.
 FIRST_SOLUTION_PORTFOLIO = ("PARALLEL_CHEAPEST_INSERTION", "LOCAL_CHEAPEST_COST_INSERTION", "LOCAL_CHEAPEST_INSERTION")
-
 
 # Metaheuristics that end by themselves; the others search until a solution or time limit.
 SELF_ENDING_METAHEURISTICS = ("GREEDY_DESCENT",)

@@ -27,7 +27,6 @@ from masp.algos.darp.problem import DarpProblem, DarpSolution, DarpSolveError, D
 # guided local search work on arc costs and are nearly blind without them.
 TIME_WEIGHT = 100
 
-
 # OR-Tools caps the search that completes each local-search neighbour at 0.1 s of wall time by default,
 # which a loaded machine can hit, rejecting the neighbour by chance. Completions here are far faster;
 # this cap only keeps a pathological one from hanging the solve (and breaks determinism if hit).

@@ -39,7 +39,6 @@ from masp.algos.darp.routing import Bounds, RoutingModel, search_parameters
 # Each LNS step removes between these many related requests (capped by a third of the requests).
 LNS_REMOVED = (3, 12)
 
-
 # Shaw's determinism exponent: the i-th most related request is removed with a probability that falls
 # off like a power of its rank; higher values remove more strictly the closest ones.
 LNS_DETERMINISM = 4

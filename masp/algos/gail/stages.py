@@ -111,7 +111,6 @@ CURVE_FIELDS = (
     "learner_reward",
 )
 
-
 # Episode env reward and length, W+IV per passenger, and the reward the learner sees per step.
 CURVE_PANELS = ("ep_reward", "ep_length", "mean_service", "learner_reward")
 
