@@ -28,7 +28,7 @@ SELF_ENDING_METAHEURISTICS = ("GREEDY_DESCENT",)
 class DarpSolverConfig:
     first_solution_strategy: str = "PARALLEL_CHEAPEST_INSERTION"
     local_search_metaheuristic: str = "GUIDED_LOCAL_SEARCH"
-    # Ruin-and-recreate steps after the first local optimum: the search budget (see the module docstring).
+    # Ruin-and-recreate steps after the first local optimum: the search budget (``masp.algos.darp.solver``).
     # 100 steps: 0.24% above the best-known costs on average on the Cordeau 'a' set, 0.88% at worst
     # (benchmarks/darp_cordeau.py), in 4 s (16 requests) to about 4 min (96 requests) on one core.
     lns_iterations: int = 100
@@ -42,7 +42,7 @@ class DarpSolverConfig:
     objective: str = "distance"
     log_search: bool = False
     restarts: int = 1  # searches from different first solutions; the best is kept
-    # Ruin-and-recreate after the first local optimum (see the module docstring); the first solutions
+    # Ruin-and-recreate after the first local optimum (``masp.algos.darp.solver``); the first solutions
     # are then improved by greedy descent and local_search_metaheuristic is not used.
     lns: bool = True
     seed: int = 0  # of the LNS's random choices

@@ -158,7 +158,7 @@ class GailConfig(_Section):
     disc_learning_rate: float = 1e-4  # the published script's value
     reward_hidden_sizes: list[int] = field(default_factory=lambda: [32, 32])  # imitation's BasicRewardNet default
     normalize_input: bool = True  # RunningNorm on the discriminator input, as published
-    fixed_horizon: bool = False  # see the module docstring
+    fixed_horizon: bool = False  # see the package docstring (masp.algos.gail)
     horizon: int | None = None  # fixed-horizon episode length; None: the env's max_cycles
     section: InitVar[str] = field(default="gail", kw_only=True)
 

@@ -1,5 +1,5 @@
 """Every planner by name: the one registry the evaluator, the demonstration recorder and the trainers
-read. A planner is a policy that routes itself from the env's world (see ``masp.algos.planners.insertion``).
+read. A planner is a policy that routes itself from the env's world (see ``masp.algos.planners``).
 
 ``make_planner(name)`` builds one. ``markov=True`` asks for the variant that acts on the present state
 only, as an expert that labels states a learner visited must (DAgger): the rolling-horizon planners then
