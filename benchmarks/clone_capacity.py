@@ -16,9 +16,10 @@ from pathlib import Path
 
 import numpy as np
 
-from masp.algos.fleet import FleetPretrainConfig, build_section, shuttle_env_factory
 from masp.algos.mappo import MAPPO, MAPPOConfig
-from masp.yaml_config import load_yaml
+from masp.algos.mappo.fleet import FleetPretrainConfig, shuttle_env_factory
+from masp.core.validation import build_section
+from masp.core.yaml_config import load_yaml
 
 
 def sizes_arg(text: str) -> tuple[int, ...]:

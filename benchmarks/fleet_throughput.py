@@ -20,10 +20,11 @@ import time
 
 import numpy as np
 
-from masp.algos.fleet import build_section, shuttle_env_factory
+from masp.algos.cloning.recording import record_fleet
 from masp.algos.mappo import MAPPO, MAPPOConfig
-from masp.algos.recording import record_fleet
-from masp.yaml_config import load_yaml
+from masp.algos.mappo.fleet import shuttle_env_factory
+from masp.core.validation import build_section
+from masp.core.yaml_config import load_yaml
 
 
 def env_only_seconds(env_fn, n_steps: int, seed: int = 0) -> float:

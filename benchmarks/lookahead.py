@@ -1,6 +1,6 @@
 """Look-ahead planners against the myopic ones, on a task's fixed seeds: W+IV and milliseconds per decision.
 
-Runs the task's strongest myopic planners and the look-ahead planner (``masp.algos.anticipation``) for
+Runs the task's strongest myopic planners and the look-ahead planner (``masp.algos.planners.lookahead``) for
 every number of sampled scenarios in ``--scenarios`` and every decision ``--rules``, on the same seeded
 episodes through the one evaluator, writes the full report to ``RESULTS/<task>/`` and prints the
 compact table of ``task_tables.py``: paired W+IV differences to the task's rolling-horizon planner (the
@@ -22,11 +22,11 @@ import argparse
 
 from task_tables import compact_table
 
+from masp.core.outputs import check_replaceable, replacing_folder
 from masp.envs.shuttle.config import build_config
 from masp.envs.shuttle.tasks import TASKS
 from masp.eval import episodes_from_seeds, evaluate, write_report
 from masp.eval.methods import MethodSpec
-from masp.outputs import check_replaceable, replacing_folder
 
 MYOPIC_SINGLE = ("nearest", "reinsert", "reinsert_6")
 MYOPIC_FLEET = ("dispatch", "reinsert", "reinsert_6")

@@ -3,8 +3,8 @@
 A training config is YAML with a ``trainer`` key (``gail`` is the default: the paper's GAIL->PPO
 schedule; ``mappo``; ``ippo``; ``rllib``: RLlib's multi-agent PPO), an ``env`` mapping of env options,
 and the trainer's own section (``mappo:`` fields of ``MAPPOConfig``, ``ippo:`` fields of ``IPPOConfig``,
-``rllib:`` fields of ``RLlibConfig``; GAIL configs are ``masp.algos.gail.TrainConfig`` documents). This
-module reads and checks the config and hands it to its trainer (``masp.algos.gail``, ``masp.algos.fleet``,
+``rllib:`` fields of ``RLlibConfig``; GAIL configs are ``masp.algos.gail.config.TrainConfig`` documents). This
+module reads and checks the config and hands it to its trainer (``masp.algos.gail``, ``masp.algos.mappo.fleet``,
 ``masp.algos.ippo``, ``masp.algos.rllib``).
 """
 
@@ -12,11 +12,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from masp import validation
-from masp.algos.fleet import FleetPretrainConfig, build_section, check_mappo_memory, shuttle_env_factory, train_mappo
-from masp.extras import require
-from masp.outputs import check_masp_folder, check_output_folder, empty_folder, mark_output
-from masp.yaml_config import load_yaml
+from masp.algos.mappo.fleet import FleetPretrainConfig, check_mappo_memory, shuttle_env_factory, train_mappo
+from masp.core import validation
+from masp.core.extras import require
+from masp.core.outputs import check_masp_folder, check_output_folder, empty_folder, mark_output
+from masp.core.validation import build_section
+from masp.core.yaml_config import load_yaml
 
 TRAINERS = ("gail", "mappo", "ippo", "rllib")
 EXTRA = {"gail": "gail", "mappo": "learn", "ippo": "learn", "rllib": "rllib"}  # the extra each trainer needs
@@ -44,7 +45,7 @@ def check_data(data: dict, path: str | Path) -> str:
         raise ValueError(f"{path}: {exc}") from None
     require(EXTRA[trainer], f"masp train with trainer {trainer!r}")
     if trainer == "gail":
-        from masp.algos.gail import TrainConfig
+        from masp.algos.gail.config import TrainConfig
 
         TrainConfig.from_dict(data, str(path))
         return trainer
@@ -92,7 +93,8 @@ def train_from_yaml(
     run_dir = Path(run_dir or Path("runs") / Path(path).stem)
     prepare_run_dir(trainer, run_dir, resume_from, force)
     if trainer == "gail":
-        from masp.algos.gail import TrainConfig, train
+        from masp.algos.gail.config import TrainConfig
+        from masp.algos.gail.training import train
 
         return train(TrainConfig.from_dict(data, str(path)), run_dir, resume_from=resume_from, progress=progress)
     if trainer == "mappo":

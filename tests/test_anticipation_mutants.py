@@ -1,4 +1,4 @@
-"""The look-ahead planners of masp/algos/anticipation.py on hand-built states (docs/mutation.md): which futures
+"""The look-ahead planners of masp/algos/planners/lookahead.py on hand-built states (docs/mutation.md): which futures
 they plan (each scenario its own numbered draw, one plan for a known or an empty future), the moves they weigh
 at the grid's edges, and the move each rule takes on futures worked out by hand."""
 
@@ -6,9 +6,9 @@ from __future__ import annotations
 
 import pytest
 
-from masp.algos import anticipation
-from masp.algos.anticipation import LookaheadPolicy
-from masp.algos.replan import insertion_replanner
+from masp.algos.planners import lookahead
+from masp.algos.planners.lookahead import LookaheadPolicy
+from masp.algos.planners.replan import insertion_replanner
 from masp.envs.shuttle.config import build_config
 from masp.envs.shuttle.demand import sample_future
 from masp.envs.shuttle.dynamics import FORWARD_ACTION, LEFT_ACTION, RIGHT_ACTION, STAY_ACTION
@@ -203,7 +203,7 @@ EAST_TRIP, WEST_TRIP = ((4, 2), (4, 3), 0), ((0, 2), (0, 1), 0)
 
 def with_futures(monkeypatch, futures: list[list[Passenger]]) -> None:
     """Draw k is ``futures[k]``."""
-    monkeypatch.setattr(anticipation, "sample_future", lambda config, t, released, horizon, draw: futures[draw])
+    monkeypatch.setattr(lookahead, "sample_future", lambda config, t, released, horizon, draw: futures[draw])
 
 
 def centre(rule: str, scenarios: int, **options) -> int:

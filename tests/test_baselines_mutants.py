@@ -1,7 +1,7 @@
-"""masp/algos/baselines.py on small hand-built states, every cost and choice worked out by hand
-(docs/mutation.md): the stops and their scores, the greedy heuristics' claims and seats, the actions they
-turn into, the route costs at each limit, cheapest insertion, the dispatchers' plans and repairs, the
-insertion orders, and the rolling-horizon fallback."""
+"""The heuristics and insertion planners (masp/algos/planners) on small hand-built states, every cost and choice
+worked out by hand (docs/mutation.md): the stops and their scores, the greedy heuristics' claims and seats, the
+actions they turn into, the route costs at each limit, cheapest insertion, the dispatchers' plans and repairs,
+the insertion orders, and the rolling-horizon fallback."""
 
 from __future__ import annotations
 
@@ -9,30 +9,32 @@ from types import SimpleNamespace
 
 import pytest
 
-from masp.algos.baselines import (
+from masp.algos.darp import DarpSolveError
+from masp.algos.planners.heuristics import (
     DROPOFF,
     PICKUP,
     GreedyPolicy,
-    InsertionDispatcher,
     NearestPolicy,
-    ReinsertionDispatcher,
-    RollingHorizonPolicy,
-    RoutePolicy,
+    PlannerBase,
     Stop,
     WaitAwarePolicy,
-    _PlannerBase,
-    cheapest_insertion,
     idle_cell,
-    insert_requests,
-    insertion_plan,
     manhattan,
     nearest_score,
-    oldest_first,
-    route_cost,
     stop_action,
     wait_aware_score,
 )
-from masp.algos.darp.solver import DarpSolveError
+from masp.algos.planners.insertion import (
+    InsertionDispatcher,
+    ReinsertionDispatcher,
+    RollingHorizonPolicy,
+    RoutePolicy,
+    cheapest_insertion,
+    insert_requests,
+    insertion_plan,
+    oldest_first,
+    route_cost,
+)
 from masp.envs.shuttle.config import build_config
 from masp.envs.shuttle.dynamics import FORWARD_ACTION, RIGHT_ACTION, STAY_ACTION
 from masp.envs.shuttle.types import ABANDONED, ONBOARD, SERVED, UNRELEASED, WAITING, EpisodeState, Passenger, Shuttle
@@ -171,7 +173,7 @@ def test_wait_aware_prefers_the_request_that_has_waited_longer():
 # -- actions --------------------------------------------------------------------------------
 
 
-class Fixed(_PlannerBase):
+class Fixed(PlannerBase):
     def __init__(self, cells):
         self.cells = cells
 

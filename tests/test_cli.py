@@ -7,8 +7,8 @@ import json
 import pytest
 
 from masp.cli import env_kwargs_from_args, main
+from masp.core.outputs import MARKER, mark_output
 from masp.eval import report, runner
-from masp.outputs import MARKER, mark_output
 
 
 def env_args(*items: str, config: str | None = None) -> argparse.Namespace:
@@ -215,7 +215,12 @@ def test_every_command_that_replaces_a_folder_refuses_one_of_someone_elses_files
     else:
         mine.mkdir()
         (mine / "notes.txt").write_text("my own work")
-    for where in ("masp.train.train_mappo", "masp.algos.gail.train", "masp.sweep._resumable", "masp.sweep._start_ray"):
+    for where in (
+        "masp.train.train_mappo",
+        "masp.algos.gail.training.train",
+        "masp.sweep.run._resumable",
+        "masp.sweep.run._start_ray",
+    ):
         monkeypatch.setattr(where, lambda *a, **k: pytest.fail("the work started"))
     line = error_of(capsys, [*argv, str(mine)])
     if a_file:
@@ -230,7 +235,7 @@ def test_a_new_sweep_never_writes_its_experiment_among_someone_elses_files(tmp_p
     experiment = tmp_path / "runs" / "sweeps" / "sweep_smoke"  # the smoke sweep's storage_path and name
     experiment.mkdir(parents=True)
     (experiment / "notes.txt").write_text("my own work")
-    monkeypatch.setattr("masp.sweep._start_ray", lambda *a, **k: pytest.fail("the sweep started"))
+    monkeypatch.setattr("masp.sweep.run._start_ray", lambda *a, **k: pytest.fail("the sweep started"))
     line = error_of(capsys, ["sweep", "--config", "configs/sweep_smoke.yaml", "--out", "out"])
     assert line.endswith(
         f"{experiment} holds files masp did not write: give this sweep another name or storage_path in its config"
@@ -290,7 +295,7 @@ def test_render_creates_the_folder_it_writes_into(tmp_path, capsys):
 
 
 def hide_modules(monkeypatch, *hidden: str) -> None:
-    """Make ``masp.extras.require`` see these modules as not installed."""
+    """Make ``masp.core.extras.require`` see these modules as not installed."""
     import importlib.util
 
     real = importlib.util.find_spec

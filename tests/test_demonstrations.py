@@ -1,4 +1,5 @@
-"""Tests for masp.algos.demonstrations: recording, the on-disk format, the published formats, the keyboard recorder."""
+"""Tests for masp.algos.gail.demonstrations: recording, the on-disk format, the published formats, the keyboard
+recorder."""
 
 from __future__ import annotations
 
@@ -10,7 +11,8 @@ import numpy as np
 import pytest
 from imitation.data.types import TrajectoryWithRew
 
-from masp.algos.demonstrations import (
+from masp.algos.cloning.recording import make_expert
+from masp.algos.gail.demonstrations import (
     import_published,
     load_demonstrations,
     play,
@@ -18,7 +20,6 @@ from masp.algos.demonstrations import (
     rollout_policy,
     save_demonstrations,
 )
-from masp.algos.recording import make_expert
 from masp.envs import ShuttleGymEnv
 
 PAPER = {"preset": "paper", "faithful": True}

@@ -17,12 +17,12 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from masp.algos.darp.requests import GridRequest
-from masp.algos.planners import PLANNERS, make_planner
+from masp.algos.planners.registry import PLANNERS, make_planner
+from masp.core.episode import Policy
+from masp.core.extras import require
 from masp.data import pretrained_env, pretrained_model
-from masp.envs.episode import Policy
 from masp.envs.shuttle.config import ShuttleConfig
 from masp.envs.shuttle.types import Passenger
-from masp.extras import require
 
 
 @dataclass(frozen=True)
@@ -101,7 +101,7 @@ PRETRAINED = "pretrained:"  # a model that ships with masp, by name: policy:pret
 
 
 def _learned(options: dict) -> Policy:
-    from masp.algos.sb3_policy import LearnedPolicy
+    from masp.algos.sb3.policy import LearnedPolicy
 
     path = _needs_path("policy", options)
     return LearnedPolicy.load(path, deterministic=options.get("deterministic", True))
@@ -139,7 +139,7 @@ def _rllib(options: dict) -> Policy:
 
 
 def _ippo(options: dict) -> Policy:
-    from masp.algos.checkpoints import load_ppo  # reads the file without unpickling it
+    from masp.core.checkpoints import load_ppo  # reads the file without unpickling it
 
     path = _needs_path("ippo", options)
     return _SharedSB3(load_ppo(path), options.get("deterministic", True))
@@ -164,7 +164,7 @@ def _requests(passengers: list[Passenger], env_clock: bool) -> list[GridRequest]
 def _solver_config(options: dict, lns_iterations: int):
     """The offline solvers' search budget from a method's options: a step count, so the same demand always
     gets the same tour (``time_limit_s``: an optional cap that breaks that when it binds)."""
-    from masp.algos.darp.solver import DarpSolverConfig
+    from masp.algos.darp.problem import DarpSolverConfig
 
     return DarpSolverConfig(
         lns_iterations=options.get("lns_iterations", lns_iterations),

@@ -17,9 +17,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from masp.envs.episode import Policy, play_episode
+from masp.core.episode import Policy, play_episode
+from masp.core.extras import require
 from masp.envs.shuttle.env import ShuttleParallelEnv
-from masp.extras import require
 
 from .methods import OFFLINE, ONLINE, MethodSpec, OfflineSchedule, check_offline, method_env, schedule_metrics
 
@@ -91,7 +91,7 @@ def run_online(env: ShuttleParallelEnv, policy: Policy, episode: Episode) -> dic
 
 def run_offline(env: ShuttleParallelEnv, solve, options: dict, episode: Episode) -> dict:
     from masp.algos.darp.exact import InfeasibleError
-    from masp.algos.darp.solver import DarpSolveError
+    from masp.algos.darp.problem import DarpSolveError
 
     _reset(env, episode)
     passengers = env.world.passengers

@@ -1,5 +1,5 @@
 """Every planner by name: the one registry the evaluator, the demonstration recorder and the trainers
-read. A planner is a policy that routes itself from the env's world (see ``masp.algos.baselines``).
+read. A planner is a policy that routes itself from the env's world (see ``masp.algos.planners``).
 
 ``make_planner(name)`` builds one. ``markov=True`` asks for the variant that acts on the present state
 only, as an expert that labels states a learner visited must (DAgger): the rolling-horizon planners then
@@ -12,11 +12,11 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
-from masp.envs.episode import Policy, RandomPolicy
-from masp.extras import require
-
-from .baselines import InsertionDispatcher, NearestPolicy, ReinsertionDispatcher, RollingHorizonPolicy, WaitAwarePolicy
-from .policy import GuidedPolicy
+from masp.algos.planners.guided import GuidedPolicy
+from masp.algos.planners.heuristics import NearestPolicy, WaitAwarePolicy
+from masp.algos.planners.insertion import InsertionDispatcher, ReinsertionDispatcher, RollingHorizonPolicy
+from masp.core.episode import Policy, RandomPolicy
+from masp.core.extras import require
 
 # Planners route themselves; the paper's guidance is a learning aid that would overrule them, so by
 # default they drive with it switched off (the demand does not depend on it), and steer by headings.
@@ -39,7 +39,7 @@ def _rolling(solver: str) -> Callable[..., Policy]:
         """``budget`` (OR-Tools only): ``lns_iterations`` (default ``replan.REPLAN_LNS_ITERATIONS``),
         ``solution_limit`` (a deterministic cap on each search) and ``time_limit_s`` (a wall-time cap,
         which makes re-plans depend on machine speed where it binds)."""
-        from . import replan
+        from masp.algos.planners import replan
 
         if solver == "exact":
             if budget:
@@ -58,9 +58,9 @@ def _lookahead(solver: str) -> Callable[..., Policy]:
         markov: bool = False, scenarios: int = 8, horizon: int = 10, rule: str = "consensus", **solver_options
     ) -> Policy:
         """Plans on ``scenarios`` sampled futures of ``horizon`` steps at every step, so it is Markov
-        either way (``masp.algos.anticipation``); ``solver_options``: ``orders`` for the insertion one."""
-        from . import replan
-        from .anticipation import LookaheadPolicy
+        either way (``masp.algos.planners.lookahead``); ``solver_options``: ``orders`` for the insertion one."""
+        from masp.algos.planners import replan
+        from masp.algos.planners.lookahead import LookaheadPolicy
 
         make_solver = replan.exact_replanner if solver == "exact" else replan.insertion_replanner
         return LookaheadPolicy(make_solver(**solver_options), f"lookahead_{solver}", scenarios, horizon, rule)

@@ -2,8 +2,8 @@
 
 ``LabellingPolicy`` executes one policy (with DART noise) while another labels every step, and
 ``record_fleet`` records the labelled steps of a whole fleet as arrays for a shared actor. Both go
-through the one episode loop, ``masp.envs.episode.play_episode``. The single-shuttle trajectories that
-GAIL reads are built on the same pieces in ``masp.algos.demonstrations``. Nothing here needs torch,
+through the one episode loop, ``masp.core.episode.play_episode``. The single-shuttle trajectories that
+GAIL reads are built on the same pieces in ``masp.algos.gail.demonstrations``. Nothing here needs torch,
 SB3 or imitation.
 """
 
@@ -18,8 +18,8 @@ import gymnasium
 import numpy as np
 from tqdm.auto import tqdm
 
-from masp.algos.planners import make_planner
-from masp.envs.episode import Policy, Step, play_episode
+from masp.algos.planners.registry import make_planner
+from masp.core.episode import Policy, Step, play_episode
 from masp.envs.shuttle.env import ShuttleParallelEnv
 
 RECORD_CHUNK_EPISODES = 25  # record_fleet hands its workers this many episodes at a time
@@ -27,7 +27,7 @@ RECORD_CHUNK_EPISODES = 25  # record_fleet hands its workers this many episodes 
 
 def make_expert(name: str, options: dict | None = None) -> Policy:
     """The planner ``name`` (with its ``options``) as an expert: its variant that acts on the present
-    state only, so that its labels on states a learner visited are its own (see ``masp.algos.planners``)."""
+    state only, so that its labels on states a learner visited are its own (see ``masp.algos.planners.registry``)."""
     return make_planner(name, markov=True, **(options or {}))
 
 

@@ -7,7 +7,7 @@ step it
 1. draws ``scenarios`` futures of the next ``horizon`` steps from the env's own demand model
    (``demand.sample_future``: never the episode's real future);
 2. plans each scenario, the present requests plus that future, with a re-planner of
-   ``masp.algos.replan`` (the exact solver for one shuttle, cheapest insertion for a fleet);
+   ``masp.algos.planners.replan`` (the exact solver for one shuttle, cheapest insertion for a fleet);
 3. moves each shuttle by ``rule``: ``consensus`` takes the move most scenarios' plans make first (each
    plan re-timed from every candidate cell), ``expectation`` the move after which the re-planned
    scenarios cost least in total (one plan per scenario and move). Summing the re-timed costs instead
@@ -23,15 +23,15 @@ from __future__ import annotations
 
 from dataclasses import replace
 
-from masp import validation
+from masp.algos.planners.heuristics import Stop, idle_cell
+from masp.algos.planners.insertion import route_cost
+from masp.algos.planners.replan import Replanner
+from masp.core import validation
 from masp.envs.shuttle.demand import sample_future
 from masp.envs.shuttle.dynamics import FORWARD_ACTION, LEFT_ACTION, RIGHT_ACTION, STAY_ACTION, target_cell
 from masp.envs.shuttle.env import ShuttleParallelEnv
 from masp.envs.shuttle.steering import steer, steps_to_reach
 from masp.envs.shuttle.types import Cell, EpisodeState, Shuttle
-
-from .baselines import Stop, idle_cell, route_cost
-from .replan import Replanner
 
 RULES = ("consensus", "expectation")
 

@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import warnings
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -43,15 +44,15 @@ from typing import Any
 import numpy as np
 from imitation.data.types import TrajectoryWithRew
 
-from masp import strict_json
-from masp.algos.checkpoints import load_arrays
-from masp.algos.recording import LabellingPolicy, make_expert, observation_array, observation_space_part
-from masp.envs.episode import Policy, Step, play_episode
+from masp.algos.cloning.recording import LabellingPolicy, make_expert, observation_array, observation_space_part
+from masp.core import strict_json
+from masp.core.checkpoints import load_arrays
+from masp.core.episode import Policy, Step, play_episode
+from masp.core.outputs import atomic_write, check_output_file
+from masp.core.validation import read_json
 from masp.envs.gym import ShuttleGymEnv
 from masp.envs.shuttle.config import build_config
 from masp.envs.shuttle.env import ShuttleParallelEnv
-from masp.outputs import atomic_write, check_output_file
-from masp.validation import read_json
 
 FORMAT_NAME = "masp-demonstrations"
 FORMAT_VERSION = 1
@@ -135,6 +136,17 @@ def episode_metrics(trajectories: Sequence[TrajectoryWithRew]) -> list[dict]:
         final = traj.infos[-1] if traj.infos is not None and len(traj.infos) else {}
         if "episode" in final:
             out.append(final["episode"]["metrics"])
+    return out
+
+
+def summarize(trajs: Sequence[TrajectoryWithRew]) -> dict:
+    """Means over episodes of the env's per-episode metrics (W, IV, W+IV are per served passenger)."""
+    metrics = episode_metrics(trajs)
+    out = {"episodes": len(metrics)}
+    for key in ("mean_wait", "mean_in_vehicle", "mean_service", "served", "unserved", "episode_length"):
+        values = [m[key] for m in metrics if m[key] is not None and not math.isnan(m[key])]
+        out[key] = float(np.mean(values)) if values else math.nan
+    out["all_served_share"] = float(np.mean([m["unserved"] == 0 for m in metrics])) if metrics else math.nan
     return out
 
 
