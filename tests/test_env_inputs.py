@@ -89,6 +89,27 @@ def test_a_poisson_draw_keeps_at_most_max_requests(monkeypatch):
     assert config_module.MAX_REQUESTS == 10_000  # the real cap is untouched
 
 
+def test_a_scenario_of_numpy_integers_plays_as_one_of_python_ints():
+    plain = [{"origin": (1, 2), "destination": [3, 4], "request_time": 5, "max_wait": 9}]
+    numpy = [
+        {
+            "origin": np.array([1, 2]),
+            "destination": [np.int64(3), np.int32(4)],
+            "request_time": np.int64(5),
+            "max_wait": np.uint8(9),
+        }
+    ]
+    worlds = []
+    for scenario in (plain, numpy):
+        env = shuttle_v0.parallel_env(max_cycles=20)
+        env.reset(seed=0, options={"scenario": scenario})
+        worlds.append([(p.origin, p.destination, p.request_time, p.max_wait) for p in env.world.passengers])
+    assert worlds[0] == worlds[1] == [((1, 2), (3, 4), 5, 9)]
+    assert all(type(v) is int for v in (*worlds[1][0][0], *worlds[1][0][1], *worlds[1][0][2:]))
+    with pytest.raises(ValueError, match=r"^scenario request 0 origin must be a pair of integers, got \(1\.0, 2\)$"):
+        env.reset(seed=0, options={"scenario": [{**plain[0], "origin": (1.0, 2)}]})
+
+
 @pytest.mark.parametrize("late", [500, 900])
 def test_a_scenario_request_made_at_or_after_max_cycles_is_rejected_by_name(late):
     scenario = [req((1, 1), (2, 2)), req((3, 3), (4, 4), t=late)]

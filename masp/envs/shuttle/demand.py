@@ -15,6 +15,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from masp.core.validation import is_int
+
 from .config import MAX_REQUESTS, ShuttleConfig
 from .types import Cell, Passenger
 
@@ -102,8 +104,9 @@ def parse_scenario(requests: Sequence[dict] | None, config: ShuttleConfig) -> li
         if origin == destination:
             raise ValueError(f"{where} has origin == destination {origin}")
         t = req["request_time"]
-        if not isinstance(t, int) or isinstance(t, bool) or t < 0:
+        if not is_int(t) or t < 0:
             raise ValueError(f"{where} request_time must be an integer >= 0, got {t!r}")
+        t = int(t)  # numpy integers are taken, and kept as Python ones
         if t >= config.max_cycles:
             raise ValueError(
                 f"{where} request_time {t} must be < max_cycles={config.max_cycles} "
@@ -112,9 +115,9 @@ def parse_scenario(requests: Sequence[dict] | None, config: ShuttleConfig) -> li
         limits = {}
         for key, default in (("max_wait", config.max_wait), ("max_ride", config.max_ride)):
             value = req.get(key, default)
-            if value is not None and (not isinstance(value, int) or isinstance(value, bool) or value < 1):
+            if value is not None and (not is_int(value) or value < 1):
                 raise ValueError(f"{where} {key} must be an integer >= 1, got {value!r}")
-            limits[key] = value
+            limits[key] = None if value is None else int(value)
         passengers.append(Passenger(i, origin, destination, t, **limits))
     order = sorted(passengers, key=lambda p: p.request_time)
     for index, p in enumerate(order):
@@ -123,11 +126,10 @@ def parse_scenario(requests: Sequence[dict] | None, config: ShuttleConfig) -> li
 
 
 def _cell(value: object, config: ShuttleConfig, what: str) -> Cell:
-    ok = isinstance(value, list | tuple) and len(value) == 2
-    ok = ok and all(isinstance(v, int) and not isinstance(v, bool) for v in value)
+    ok = isinstance(value, list | tuple | np.ndarray) and len(value) == 2 and all(is_int(v) for v in value)
     if not ok:
         raise ValueError(f"{what} must be a pair of integers, got {value!r}")
-    x, y = value
+    x, y = int(value[0]), int(value[1])
     if not (0 <= x < config.width and 0 <= y < config.height):
-        raise ValueError(f"{what} {tuple(value)} is outside the {config.width}x{config.height} grid")
+        raise ValueError(f"{what} {(x, y)} is outside the {config.width}x{config.height} grid")
     return (x, y)
