@@ -15,6 +15,7 @@ PACKAGE = ROOT / "masp"
 # floor, never one on its own floor or above. A new room is placed here, or the test fails.
 LAYERS = (
     ("masp.data", "masp.core"),
+    ("masp.networks",),
     ("masp.envs",),
     ("masp.algos.darp",),
     ("masp.algos.planners",),

@@ -1,0 +1,10 @@
+"""Road networks: nodes with coordinates, directed edges with integer travel times in steps, and the
+all-pairs shortest travel times and next hops computed once per network (docs/networks.md).
+
+``RoadNetwork`` is any strongly connected network; ``grid(width, height)`` is the env's grid as one.
+Nothing here knows the env: the env, the planners and the evaluator build on a network."""
+
+from .grid import GridNetwork, grid
+from .network import EDGE_TIME, EDGES, NODES, RoadNetwork
+
+__all__ = ["EDGES", "EDGE_TIME", "NODES", "GridNetwork", "RoadNetwork", "grid"]
