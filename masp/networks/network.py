@@ -33,8 +33,8 @@ class RoadNetwork:
 
     The stored edges are sorted by source, then target (``sources``, ``targets``, ``times``: read-only int32).
     ``travel_times[u, v]`` is the shortest time from ``u`` to ``v``; ``next_hops[u, v]`` the node after ``u``
-    on a shortest way there, the lowest-numbered one on ties (``v`` when adjacent on a shortest way, ``u``
-    when ``u == v``); both are computed on first use and cached."""
+    on a shortest way there: ``v`` when the edge ``u -> v`` is one, else the lowest-numbered such node (``u``
+    when ``u == v``). Both are computed on first use and cached."""
 
     def __init__(
         self,
@@ -168,7 +168,7 @@ class RoadNetwork:
         bad = _first_outside(flat, 0, self.num_nodes - 1)
         if bad is not None:
             index = ", ".join(map(str, np.unravel_index(bad, array.shape)))
-            fail(f"{what}[{index}]" if array.ndim else what, _node_range(self.num_nodes), plain(flat[bad].item()))
+            fail(f"{what}[{index}]" if array.ndim else what, _node_range(self.num_nodes), _entry(flat, bad))
         return array.astype(np.int32)
 
     def node_named(self, name: str) -> int:
@@ -193,13 +193,21 @@ def _node_range(num_nodes: int) -> str:
 
 def _array(where: str, values: Any, what: str) -> np.ndarray:
     try:
-        array = np.asarray(values)
+        # a bool among ints would become 1: kept as objects, so that the entry check refuses it
+        mixed = isinstance(values, list | tuple) and any(isinstance(v, bool | np.bool_) for v in values)
+        array = np.asarray(values, dtype=object if mixed else None)
     except (TypeError, ValueError):  # ragged nesting
         array = None
     if array is None or array.ndim != 1:
         shape = "a ragged sequence" if array is None else f"an array of shape {array.shape}"
         raise ValueError(f"{where} must be a 1-D sequence of {what}, got {shape}")
     return array
+
+
+def _entry(array: np.ndarray, index: int) -> Any:
+    """Entry ``index`` as Python shows it in an error (``7``, ``1.5``, ``True``, not ``np.int64(7)``)."""
+    item = array[index]
+    return item.item() if isinstance(item, np.generic) else item
 
 
 def _first_outside(values: np.ndarray, low: int, high: int) -> int | None:
@@ -231,7 +239,7 @@ def _node_ids(role: str, values: Any, num_nodes: int) -> np.ndarray:
         fail("the number of edges", f"at most {EDGES.value} (masp's limit on {EDGES.counts})", len(array))
     bad = _first_outside(array, 0, num_nodes - 1)
     if bad is not None:
-        fail(f"the {role} of edge {bad}", _node_range(num_nodes), plain(array[bad].item()))
+        fail(f"the {role} of edge {bad}", _node_range(num_nodes), _entry(array, bad))
     return array.astype(np.int32)
 
 
@@ -241,7 +249,7 @@ def _times(values: Any, sources: np.ndarray, targets: np.ndarray) -> np.ndarray:
         raise ValueError(f"times must have one entry per edge ({len(sources)}), got {len(array)}")
     bad = _first_outside(array, 1, EDGE_TIME.value)
     if bad is not None:
-        value = plain(array[bad].item())
+        value = _entry(array, bad)
         limit = f" (masp's limit on {EDGE_TIME.counts})" if is_int(value) and value > EDGE_TIME.value else ""
         fail(
             f"the travel time of edge {bad} ({sources[bad]} -> {targets[bad]})",
