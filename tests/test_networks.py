@@ -11,7 +11,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from masp.core.validation import Limit
-from masp.networks import EDGE_TIME, EDGES, NODES, RoadNetwork, grid
+from masp.networks import EDGE_TIME, EDGES, NODES, RoadNetwork, grid, paths
 from masp.networks import network as network_module
 from masp.networks.paths import table_bytes, time_dtype
 
@@ -145,6 +145,16 @@ def test_random_networks_tables_are_shortest_ways_and_follow_the_tie_rule(seed):
             way = net.path(u, v)
             assert way[0] == u and way[-1] == v
             assert sum(net.edge_time(a, b) for a, b in itertools.pairwise(way)) == times[u, v]
+
+
+def test_tables_made_in_small_blocks_of_rows_are_the_same(monkeypatch):
+    whole = [random_network(seed)[0] for seed in range(20)] + [grid(6, 4)]
+    expected = [(net.travel_times.copy(), net.next_hops.copy()) for net in whole]
+    for net, (times, hops) in zip(whole, expected, strict=True):
+        for edges in (1, 3, 7):  # per block of next hops (a node's edges at least); 4x as many rows of times
+            monkeypatch.setattr(paths, "BLOCK_BYTES", 32 * net.num_nodes * edges)
+            again = paths.all_pairs(net.num_nodes, net.sources, net.targets, net.times)
+            assert (again[0] == times).all() and (again[1] == hops).all()
 
 
 def test_grid_travel_times_are_manhattan_distances():
