@@ -13,6 +13,7 @@ nav:
   - Home: index.md
   - Getting started: getting-started.md
   - The environment: env.md
+  - Road networks: networks.md
   - Benchmark tasks: tasks.md
   - Baselines: baselines.md
   - Training: training.md
