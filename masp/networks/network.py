@@ -47,6 +47,7 @@ class RoadNetwork:
     ) -> None:
         coordinates = _coordinates(coordinates)
         num_nodes = len(coordinates)
+        self._names = _names(names, num_nodes)
         sources = _node_ids("source", sources, num_nodes)
         targets = _node_ids("target", targets, num_nodes)
         if len(sources) != len(targets):
@@ -62,7 +63,6 @@ class RoadNetwork:
         _refuse_unreachable(num_nodes, sources, targets)
         self._coordinates = _frozen(coordinates)
         self._sources, self._targets, self._times = _frozen(sources), _frozen(targets), _frozen(times)
-        self._names = _names(names, num_nodes)
         self._tables: tuple[np.ndarray, np.ndarray] | None = None
 
     @classmethod
