@@ -1,0 +1,8 @@
+"""The array core of stop-action fleets: B copies x N vehicles x P passengers stepped as numpy arrays
+(``state``: the layout; ``motion``, ``demand``, ``dynamics``, ``observation``, ``metrics``: the step; ``spec``:
+which configs it covers), equal step for step to ``masp/envs/shuttle``; ``vector``: its batched face,
+``shuttle_v0.vector_env``."""
+
+from .vector import FleetVectorEnv
+
+__all__ = ["FleetVectorEnv"]
