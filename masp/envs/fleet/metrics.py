@@ -1,0 +1,65 @@
+"""The episode metrics of finished copies, summed in bulk: ``masp/envs/shuttle/metrics.py``'s
+``episode_metrics``, key for key and value for value (the same Python types, NaN means and a None end time
+when nobody was served)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..shuttle.config import ShuttleConfig
+from .state import EMPTY, SERVED, UNRELEASED, FleetState
+
+
+def episode_metrics(state: FleetState, config: ShuttleConfig, copies: np.ndarray) -> list[dict]:
+    """One metrics dict per copy in ``copies``, in that order."""
+    w = config.width
+    status = state.status[copies]
+    served = status == SERVED
+    requests = state.n_requests[copies]
+    released = ((status != EMPTY) & (status != UNRELEASED)).sum(1)
+    pickup, request, dropoff = (
+        getattr(state, name)[copies] for name in ("pickup_time", "request_time", "dropoff_time")
+    )
+    count = served.sum(1)
+    waits = np.where(served, pickup - request, 0).sum(1)
+    rides = np.where(served, dropoff - pickup, 0).sum(1)
+    end = np.where(served, dropoff, -1).max(1, initial=-1)
+    origin, destination = state.origin[copies], state.destination[copies]
+    trip = np.abs(origin % w - destination % w) + np.abs(origin // w - destination // w)
+    trips = np.where(served, trip, 0).sum(1)
+    if config.max_ride is None:
+        violations = np.zeros(len(copies), np.int64)
+    else:
+        violations = (served & (dropoff - pickup > config.max_ride)).sum(1)
+    distance, load_steps, t = state.distance[copies], state.load_steps[copies], state.t[copies]
+    out = []
+    for i in range(len(copies)):  # one dict per finished copy, of Python numbers
+        n_served = int(count[i])
+
+        def mean(total: np.integer, n_served: int = n_served) -> float:
+            return int(total) / n_served if n_served else math.nan
+
+        out.append(
+            {
+                "requests": int(requests[i]),
+                "released": int(released[i]),
+                "unreleased": int(requests[i] - released[i]),
+                "ended_early": bool(released[i] < requests[i]),
+                "served": n_served,
+                "abandoned": 0,  # the core plays no max_wait (spec.REQUIRED)
+                "unserved": int(requests[i]) - n_served,
+                "mean_wait": mean(waits[i]),
+                "mean_in_vehicle": mean(rides[i]),
+                "mean_service": mean(waits[i] + rides[i]),
+                "end_time": int(end[i]) if n_served else None,
+                "episode_length": int(t[i]),
+                "distance": int(distance[i].sum()),
+                "distance_per_shuttle": distance[i].tolist(),
+                "mean_occupancy": int(load_steps[i].sum()) / (max(int(t[i]), 1) * config.n_shuttles),
+                "ride_time_violations": int(violations[i]),
+                "cumulative_trip_distance": int(trips[i]),
+            }
+        )
+    return out

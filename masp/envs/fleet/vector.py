@@ -1,0 +1,137 @@
+"""The batched face: B copies of a stop-action fleet stepped as arrays, ``shuttle_v0.vector_env``.
+
+>>> from masp.envs import shuttle_v0
+>>> envs = shuttle_v0.vector_env(task="fleet_n4", num_envs=8)
+>>> observations, infos = envs.reset(seed=0)  # copy b plays what parallel_env(task="fleet_n4") plays with seed b
+>>> observations["observation"].shape, observations["action_mask"].shape
+((8, 4, 69), (8, 4, 12))
+>>> actions = observations["action_mask"].argmax(-1)  # [B, N]: each vehicle's first allowed action
+>>> observations, rewards, terminations, truncations, infos = envs.step(actions)
+>>> rewards.shape, infos["ended"].size
+((8, 4), 0)
+
+A copy whose episode ends resets itself in the same step, drawing its next demand from its own generator
+as ``parallel_env`` does on a reset without a seed: the observation returned for it is its new episode's
+first; ``infos`` names the copies that ended (``ended`` [E]), and holds their episodes (``episode``: one
+dict per ended copy with ``r`` [N], ``l`` and ``metrics``, those of ``parallel_env``'s
+``infos[agent]["episode"]``) and their last observations (``final_observation``, arrays [E, N, ...]).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+
+from masp.core import validation
+from masp.core.validation import Limit
+
+from ..shuttle import observation as shuttle_observation
+from . import dynamics, observation
+from .metrics import episode_metrics
+from .motion import grid_motion
+from .spec import core_config
+from .state import FleetState, check_memory
+
+MAX_COPIES = Limit(1_048_576, "env copies one vector env steps")
+
+
+class FleetVectorEnv:
+    """``num_envs`` copies of the stop-action fleet that ``core_config(task, **options)`` describes."""
+
+    def __init__(self, task: str | None = None, num_envs: int = 1, **options: Any) -> None:
+        validation.integer("num_envs", num_envs, 1, MAX_COPIES)
+        self.config = config = core_config(task=task, **options)
+        check_memory(config, num_envs, config.initial_requests)
+        self.num_envs = num_envs
+        self.possible_agents = [f"shuttle_{i}" for i in range(config.n_shuttles)]
+        self.single_observation_space = shuttle_observation.observation_space(
+            dataclasses.replace(config, action_masks=True)
+        )
+        self.single_action_space = spaces.Discrete(config.n_actions)
+        self.state_space = shuttle_observation.state_space(config)
+        self._motion = grid_motion(config.width, config.height)
+        self._state = FleetState(config, num_envs)
+        self._generators: list[np.random.Generator] | None = None
+        self._observations: dict[str, np.ndarray] | None = None
+
+    # -- episode -------------------------------------------------------------------------------
+    def reset(self, seed: int | None = None, options: dict | None = None):
+        """Every copy starts an episode; with ``seed``, copy b's demand generator is ``default_rng(seed + b)``."""
+        validation.integer("seed", seed, 0, optional=True)
+        if options is not None:
+            raise ValueError(f"vector_env reset takes no options (scenarios are not covered), got {options!r}")
+        copies = np.arange(self.num_envs)
+        if seed is not None:
+            self._generators = [np.random.default_rng(seed + b) for b in copies]
+        elif self._generators is None:
+            self._generators = [np.random.default_rng() for _ in copies]
+        self._start(copies)
+        self._observations = self._observe(self._state)
+        return self._observations, {}
+
+    def step(self, actions: Any):
+        if self._observations is None:
+            raise RuntimeError("step() called before reset(); call reset() first")
+        actions = self._checked(actions)
+        state, cfg = self._state, self.config
+        dynamics.drive(state, self._motion, actions)
+        state.t += 1
+        dynamics.serve(state, cfg)
+        dynamics.release(state)
+        done = dynamics.finished(state)
+        truncated = (state.t >= cfg.max_cycles) & ~done
+        rewards = dynamics.rewards(state, cfg)
+        state.returns += rewards
+        observations = self._observe(state)
+        ended = np.flatnonzero(done | truncated)
+        infos = {"ended": ended, "episode": (), "final_observation": {k: v[ended] for k, v in observations.items()}}
+        if len(ended):
+            metrics = episode_metrics(state, cfg, ended)
+            infos["episode"] = tuple(
+                {"r": state.returns[b].copy(), "l": int(state.t[b]), "metrics": m} for b, m in zip(ended, metrics)
+            )
+            self._start(ended)
+            for name, value in self._observe(self._state.rows(ended), ended).items():
+                observations[name][ended] = value
+        self._observations = observations
+        n = cfg.n_shuttles
+        return observations, rewards, np.repeat(done[:, None], n, 1), np.repeat(truncated[:, None], n, 1), infos
+
+    def state(self) -> np.ndarray:
+        """[B, state_size] every copy's centralized state (``parallel_env``'s ``state()``)."""
+        if self._observations is None:
+            raise RuntimeError("state() called before reset()")
+        return observation.global_state(self._state, self.config, observation.Views(self._state, self.config))
+
+    def close(self) -> None:
+        """Nothing to release (the face holds arrays only); there for the vector-env protocol."""
+
+    # -- internals -----------------------------------------------------------------------------
+    def _start(self, copies: np.ndarray) -> None:
+        self._state.reset(copies, [self._generators[b] for b in copies])
+        dynamics.release(self._state)
+
+    def _observe(self, state: FleetState, copies: np.ndarray | None = None) -> dict[str, np.ndarray]:
+        """The observations and masks of ``state``'s copies; their stop targets stored for the next step."""
+        views = observation.Views(state, self.config)
+        targets = observation.stop_targets(state, self.config, views)
+        if copies is None:
+            self._state.targets = targets
+        else:
+            self._state.targets[copies] = targets
+        return {
+            "observation": observation.full_observations(state, self.config, views),
+            "action_mask": (targets >= 0).astype(np.int8),
+        }
+
+    def _checked(self, actions: Any) -> np.ndarray:
+        array = np.asarray(actions)
+        shape, n = (self.num_envs, self.config.n_shuttles), self.config.n_actions
+        if array.shape != shape or not (np.issubdtype(array.dtype, np.integer) or array.size == 0):
+            raise ValueError(f"actions must be integers of shape {shape}, got {array.dtype} of shape {array.shape}")
+        if array.size and (array.min() < 0 or array.max() >= n):
+            raise ValueError(f"actions must be in [0, {n}), got values from {array.min()} to {array.max()}")
+        return array.astype(np.int64, copy=False)

@@ -1,0 +1,254 @@
+"""The array fleet core (masp/envs/fleet) against the per-object env (masp/envs/shuttle): its motion table, its
+demand draws, and whole episodes step for step (observations, masks, state(), rewards, terminations,
+truncations, episode metrics) on every fleet task; its invariants on random configs; its face's refusals.
+``benchmarks/fleet_core_equality.py`` plays thousands of episodes the same way."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from masp.envs import shuttle_v0
+from masp.envs.fleet import dynamics
+from masp.envs.fleet.demand import draw_trips, request_times
+from masp.envs.fleet.motion import grid_motion
+from masp.envs.fleet.state import EMPTY, ONBOARD, SERVED, UNRELEASED, WAITING
+from masp.envs.shuttle.config import build_config
+from masp.envs.shuttle.demand import generate_demand
+from masp.envs.shuttle.dynamics import move
+from masp.envs.shuttle.steering import steer
+from masp.envs.shuttle.types import Shuttle
+
+FLEET_TASKS = ("fleet_n2", "fleet_n4", "fleet_n8", "fleet_n16")
+
+
+def choose(masks: np.ndarray, rng: np.random.Generator, greedy: float) -> np.ndarray:
+    """[B, N] random allowed actions; with probability ``greedy`` the first allowed stop (so episodes end)."""
+    actions = (rng.random(masks.shape) * masks).argmax(-1)
+    stops = masks[..., 2:]
+    first = np.where(stops.any(-1), 2 + stops.argmax(-1), actions)
+    return np.where(rng.random(actions.shape) < greedy, first, actions)
+
+
+def same_metrics(core: dict, reference: dict) -> bool:
+    """Equal key for key; NaN means equal NaN."""
+    return core.keys() == reference.keys() and all(
+        core[k] == reference[k] or (isinstance(core[k], float) and math.isnan(core[k]) and math.isnan(reference[k]))
+        for k in core
+    )
+
+
+def play_both(task: str | None, copies: int, seed: int, episodes: int, greedy: float, **options) -> int:
+    """Play the core's copies and one per-object env per copy on the same seeds and actions until each copy has
+    ended ``episodes`` episodes (a per-object env resets without a seed, as the core's copy does), asserting
+    that everything both return is equal. Returns how many episodes ended by termination."""
+    vec = shuttle_v0.vector_env(task=task, num_envs=copies, **options)
+    envs = [shuttle_v0.parallel_env(task=task, **options) for _ in range(copies)]
+    agents = envs[0].possible_agents
+    observations, _ = vec.reset(seed=seed)
+    reference = [env.reset(seed=seed + b)[0] for b, env in enumerate(envs)]
+    rng = np.random.default_rng(seed)
+    ended, terminated = [0] * copies, 0
+    while min(ended) < episodes:
+        core_state = vec.state()
+        for b, env in enumerate(envs):
+            assert np.array_equal(core_state[b], env.state())
+            for i, agent in enumerate(agents):
+                assert np.array_equal(observations["observation"][b, i], reference[b][agent]["observation"])
+                assert np.array_equal(observations["action_mask"][b, i], reference[b][agent]["action_mask"])
+        actions = choose(observations["action_mask"], rng, greedy)
+        observations, rewards, terminations, truncations, infos = vec.step(actions)
+        for b, env in enumerate(envs):
+            obs, rew, term, trunc, info = env.step({a: int(actions[b, i]) for i, a in enumerate(agents)})
+            assert rewards[b].tolist() == [rew[a] for a in agents]
+            assert terminations[b].tolist() == [term[a] for a in agents]
+            assert truncations[b].tolist() == [trunc[a] for a in agents]
+            if env.agents:
+                assert b not in infos["ended"]
+                reference[b] = obs
+                continue
+            k = infos["ended"].tolist().index(b)
+            episode, expected = infos["episode"][k], info[agents[0]]["episode"]
+            for i, agent in enumerate(agents):
+                assert np.array_equal(infos["final_observation"]["observation"][k, i], obs[agent]["observation"])
+            assert episode["r"].tolist() == [info[a]["episode"]["r"] for a in agents]
+            assert episode["l"] == expected["l"]
+            assert same_metrics(episode["metrics"], expected["metrics"])
+            ended[b] += 1
+            terminated += term[agents[0]]
+            reference[b] = env.reset()[0]
+    return terminated
+
+
+# -- the parts ---------------------------------------------------------------------------------------
+@pytest.mark.parametrize("size", [(2, 2), (3, 5), (6, 4)])
+def test_the_motion_table_is_the_steering_rule_and_the_move_on_every_pair(size):
+    w, h = size
+    config = build_config(task="fleet_n4", grid_size=size, start_cells=None)
+    table = grid_motion(w, h).next_position
+    for position in range(w * h * 4):
+        cell, heading = divmod(position, 4)
+        for target in range(w * h):
+            shuttle = Shuttle(0, cell % w, cell // w, heading)
+            move(shuttle, steer(shuttle, (target % w, target // w), config), w, h)
+            assert table[position, target] == (shuttle.x + w * shuttle.y) * 4 + shuttle.heading
+
+
+def test_the_motion_table_holds_hand_worked_steps():
+    table = grid_motion(10, 10).next_position
+    north_at_5_5, east_at_5_5, south_at_5_5 = (5 + 50) * 4, (5 + 50) * 4 + 1, (5 + 50) * 4 + 2
+    assert table[north_at_5_5, 5 + 90] == (5 + 60) * 4  # straight ahead: forward
+    assert table[north_at_5_5, 55] == north_at_5_5  # arrived: stays
+    assert table[east_at_5_5, 5 + 10] == (5 + 40) * 4 + 2  # target behind-left (south): turns right, moves
+    assert table[north_at_5_5, 5 + 10] == (4 + 50) * 4 + 3  # straight behind: no U-turn, left first on the tie
+    corner_facing_south = (0 + 0) * 4 + 2
+    assert table[corner_facing_south, 0 + 90] == 1 * 4 + 1  # forward and right leave the grid: left (east)
+    assert table[south_at_5_5, 5 + 90] == (6 + 50) * 4 + 1  # straight behind, facing south: left (east) first
+
+
+@pytest.mark.parametrize("task", FLEET_TASKS)
+def test_the_bulk_demand_draws_what_the_per_object_env_draws_and_leaves_the_generator_where_it_does(task):
+    for options in ({}, {"grid_size": 2, "start_cells": None}):  # 2 x 2: a destination often repeats its origin
+        config = build_config(task=task, **options)
+        w = config.width
+        for seed in range(20):
+            ours, theirs = np.random.default_rng(seed), np.random.default_rng(seed)
+            passengers = generate_demand(config, theirs)
+            times = request_times(config, ours)
+            origins, destinations = draw_trips(ours, len(times), w, config.height)
+            assert times.tolist() == [p.request_time for p in passengers]
+            assert origins.tolist() == [p.origin[0] + w * p.origin[1] for p in passengers]
+            assert destinations.tolist() == [p.destination[0] + w * p.destination[1] for p in passengers]
+            assert ours.integers(0, 2**62) == theirs.integers(0, 2**62)
+
+
+# -- whole episodes --------------------------------------------------------------------------------
+@pytest.mark.parametrize("task", FLEET_TASKS)
+def test_every_fleet_task_plays_as_the_per_object_env_step_for_step(task):
+    assert play_both(task, copies=2, seed=100_000, episodes=1, greedy=0.9) == 2  # both episodes end served
+    play_both(task, copies=1, seed=3, episodes=1, greedy=0.0)  # random stops: the time limit
+
+
+@pytest.mark.parametrize(
+    "options",
+    [
+        {"grid_size": 3, "start_cells": None, "capacity": 2},  # crowded cells, fewer seats than listed slots
+        {"reward_sharing": "individual", "state_future_requests": 3, "max_ride": 5},
+        {"start_headings": ["east", "south", "west", "north"], "max_waiting_observed": 2, "service_reward_scale": 0.3},
+        {"demand": "paper", "n_shuttles": 3, "start_cells": None, "grid_size": (5, 8), "max_cycles": 120},
+        {"n_shuttles": 1, "start_cells": None, "poisson_rate": 0.0},  # one vehicle, four requests
+    ],
+)
+def test_variations_of_the_fleet_play_as_the_per_object_env_over_two_episodes(options):
+    play_both("fleet_n4", copies=3, seed=11, episodes=2, greedy=0.8, **options)
+
+
+# -- invariants -------------------------------------------------------------------------------------
+@given(
+    seed=st.integers(0, 2**31),
+    n=st.integers(1, 5),
+    side=st.integers(2, 6),
+    capacity=st.integers(1, 4),
+    rate=st.floats(0.0, 2.0),
+    greedy=st.floats(0.0, 1.0),
+)
+def test_no_seat_overfilled_no_passenger_lost_or_served_twice_clocks_run_on(seed, n, side, capacity, rate, greedy):
+    options = {"n_shuttles": n, "grid_size": side, "start_cells": None, "capacity": capacity, "poisson_rate": rate}
+    vec = shuttle_v0.vector_env(task="fleet_n4", num_envs=3, poisson_horizon=10, max_cycles=20, **options)
+    observations, _ = vec.reset(seed=seed)
+    state, rng = vec._state, np.random.default_rng(seed)
+    for _ in range(45):  # two episodes or more of each copy
+        before_t, before = state.t.copy(), state.status.copy()
+        observations, _, _, _, infos = vec.step(choose(observations["action_mask"], rng, greedy))
+        ended = np.isin(np.arange(3), infos["ended"])
+        assert np.array_equal(state.t, np.where(ended, 0, before_t + 1))
+        going = ~ended[:, None] & (before != EMPTY)  # a status only moves forward within an episode
+        now = state.status[:, : before.shape[1]]  # (a reset may add slots)
+        assert np.all((now >= before)[going])
+        assert not np.any(((before == SERVED) & (now != SERVED))[going])
+        for copy, episode in zip(infos["ended"], infos["episode"]):
+            m = episode["metrics"]
+            assert m["served"] + m["unserved"] == m["requests"] == m["released"] + m["unreleased"]
+            assert m["requests"] == (before[copy] != EMPTY).sum()
+        copies, _, _ = np.nonzero(state.seats >= 0)
+        seats = state.seats[state.seats >= 0]
+        assert len(np.unique(copies * state.slots + seats)) == len(seats)  # nobody in two seats
+        assert np.all(state.status[copies, seats] == ONBOARD)
+        assert (state.status == ONBOARD).sum() == len(seats)  # everyone on board has a seat
+        real = state.status != EMPTY
+        assert np.array_equal(real.sum(1), state.n_requests)
+        made = real & (state.status != UNRELEASED)
+        assert np.all(state.request_time[made] <= state.t[np.nonzero(made)[0]])
+        gone = state.status >= ONBOARD
+        assert np.all(state.pickup_time[gone] >= state.request_time[gone])
+        served = state.status == SERVED
+        assert np.all(state.dropoff_time[served] > state.pickup_time[served])
+        assert np.all(state.pickup_time[state.status == WAITING] == -1)
+
+
+# -- the face --------------------------------------------------------------------------------------
+def test_reset_seeds_copy_b_with_seed_plus_b():
+    vec = shuttle_v0.vector_env(task="fleet_n4", num_envs=3)
+    observations, infos = vec.reset(seed=40)
+    assert infos == {}
+    for b in range(3):
+        env = shuttle_v0.parallel_env(task="fleet_n4")
+        first, _ = env.reset(seed=40 + b)
+        assert np.array_equal(observations["observation"][b], np.stack([first[a]["observation"] for a in env.agents]))
+    assert vec.single_observation_space.contains({k: v[0, 0] for k, v in observations.items()})
+    assert vec.state().shape == (3, *vec.state_space.shape)
+
+
+def test_the_face_refuses_what_the_core_does_not_cover_in_one_line():
+    with pytest.raises(ValueError) as caught:
+        shuttle_v0.vector_env(task="fleet_n4", guidance="paper", max_wait=5, duplicate_arrivals=True)
+    assert str(caught.value) == (
+        "the array fleet core does not cover guidance='paper' (it needs 'off'); max_wait=5 (it needs None); "
+        "duplicate_arrivals=True (the published env's quirk)"
+    )
+    with pytest.raises(ValueError, match=r"^the array fleet core does not cover demand='scenario' "):
+        shuttle_v0.vector_env(
+            task="fleet_n2", demand="scenario", scenario=[{"origin": (0, 0), "destination": (1, 1), "request_time": 0}]
+        )
+    with pytest.raises(ValueError, match=r"^env.n_shuttles must be an integer >= 1, got 0$"):
+        shuttle_v0.vector_env(task="fleet_n4", n_shuttles=0, start_cells=None)
+    with pytest.raises(ValueError, match=r"^num_envs must be an integer >= 1, got 0$"):
+        shuttle_v0.vector_env(task="fleet_n4", num_envs=0)
+    with pytest.raises(ValueError) as caught:
+        shuttle_v0.vector_env(task="fleet_n4", num_envs=10**6)
+    assert str(caught.value).startswith("num_envs=1000000, env.n_shuttles=4, passenger slots=4: the fleet core's")
+
+
+def test_the_face_refuses_bad_actions_and_a_step_before_reset():
+    vec = shuttle_v0.vector_env(task="fleet_n2", num_envs=2)
+    with pytest.raises(RuntimeError, match="before reset"):
+        vec.step(np.zeros((2, 2), int))
+    vec.reset(seed=0)
+    with pytest.raises(ValueError) as caught:
+        vec.step(np.zeros((2, 3), int))
+    assert str(caught.value) == "actions must be integers of shape (2, 2), got int64 of shape (2, 3)"
+    with pytest.raises(ValueError) as caught:
+        vec.step(np.full((2, 2), 12))
+    assert str(caught.value) == "actions must be in [0, 12), got values from 12 to 12"
+    with pytest.raises(ValueError, match=r"^actions must be integers"):
+        vec.step(np.zeros((2, 2)))
+    with pytest.raises(ValueError, match=r"^vector_env reset takes no options"):
+        vec.reset(options={"scenario": []})
+
+
+def test_rewards_are_the_team_service_charge_summed_as_python_sums():
+    vec = shuttle_v0.vector_env(task="fleet_n4", num_envs=1)
+    vec.reset(seed=0)
+    state = vec._state
+    state.seats[0, :, :] = -1
+    state.seats[0, 0, :3] = [0, 1, 2]  # three riders on vehicle 0, one on vehicle 2
+    state.seats[0, 2, 0] = 3
+    state.status[0, :] = EMPTY
+    state.status[0, :4] = ONBOARD
+    state.status[0, 4:6] = WAITING  # two waiting
+    expected = ((0 + -0.1 * 3) + -0.1 * 0 + -0.1 * 1 + -0.1 * 0) + -0.1 * 2
+    assert dynamics.rewards(state, vec.config).tolist() == [[expected] * 4]
