@@ -2,6 +2,7 @@
 work, and a results folder is one run's, never a mix of two."""
 
 import argparse
+import importlib.util
 import json
 
 import pytest
@@ -9,6 +10,10 @@ import pytest
 from masp.cli import env_kwargs_from_args, main
 from masp.core.outputs import MARKER, mark_output
 from masp.eval import report, runner
+
+# commands whose extras CI's current-releases run leaves out (imitation pins the old stack; Ray is not installed)
+NEEDS_GAIL = pytest.mark.skipif(importlib.util.find_spec("imitation") is None, reason="needs the gail extra")
+NEEDS_RAY = pytest.mark.skipif(importlib.util.find_spec("ray") is None, reason="needs the ray extra")
 
 
 def env_args(*items: str, config: str | None = None) -> argparse.Namespace:
@@ -197,17 +202,25 @@ def test_a_folder_of_someone_elses_files_is_refused_before_any_episode_unless_fo
 
 
 @pytest.mark.parametrize(
-    "argv",
+    ("argv", "work"),
     [
-        ["train", "--config", "configs/mappo_n4.yaml", "--run-dir"],
-        ["train", "--config", "configs/paper_quick.yaml", "--run-dir"],
-        ["sweep", "--config", "configs/sweep_smoke.yaml", "--out"],
-        ["reproduce", "--quick", "--out"],
+        (["train", "--config", "configs/mappo_n4.yaml", "--run-dir"], ["masp.train.train_mappo"]),
+        pytest.param(
+            ["train", "--config", "configs/paper_quick.yaml", "--run-dir"],
+            ["masp.algos.gail.training.train"],
+            marks=NEEDS_GAIL,
+        ),
+        pytest.param(
+            ["sweep", "--config", "configs/sweep_smoke.yaml", "--out"],
+            ["masp.sweep.run._resumable", "masp.sweep.run._start_ray"],
+            marks=NEEDS_RAY,
+        ),
+        pytest.param(["reproduce", "--quick", "--out"], ["masp.algos.gail.training.train"], marks=NEEDS_GAIL),
     ],
 )
 @pytest.mark.parametrize("a_file", [False, True])
 def test_every_command_that_replaces_a_folder_refuses_one_of_someone_elses_files_before_its_work(
-    tmp_path, capsys, monkeypatch, argv, a_file
+    tmp_path, capsys, monkeypatch, argv, work, a_file
 ):
     mine = tmp_path / "mine"
     if a_file:
@@ -215,12 +228,7 @@ def test_every_command_that_replaces_a_folder_refuses_one_of_someone_elses_files
     else:
         mine.mkdir()
         (mine / "notes.txt").write_text("my own work")
-    for where in (
-        "masp.train.train_mappo",
-        "masp.algos.gail.training.train",
-        "masp.sweep.run._resumable",
-        "masp.sweep.run._start_ray",
-    ):
+    for where in work:
         monkeypatch.setattr(where, lambda *a, **k: pytest.fail("the work started"))
     line = error_of(capsys, [*argv, str(mine)])
     if a_file:
@@ -230,6 +238,7 @@ def test_every_command_that_replaces_a_folder_refuses_one_of_someone_elses_files
         assert [p.name for p in mine.iterdir()] == ["notes.txt"]
 
 
+@NEEDS_RAY
 def test_a_new_sweep_never_writes_its_experiment_among_someone_elses_files(tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(tmp_path)
     experiment = tmp_path / "runs" / "sweeps" / "sweep_smoke"  # the smoke sweep's storage_path and name
@@ -268,6 +277,7 @@ def test_train_force_replaces_the_run_dir_and_a_resume_continues_in_its_own(tmp_
         ("a_file/human.npz", "a_file is a file"),
     ],
 )
+@NEEDS_GAIL  # masp play records demonstrations for GAIL
 def test_play_checks_its_output_before_the_human_plays(tmp_path, capsys, monkeypatch, name, message):
     (tmp_path / "a_folder").mkdir()
     (tmp_path / "a_file").write_text("x")
