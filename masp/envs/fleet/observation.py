@@ -9,10 +9,13 @@ ties to the earlier boarded.
 
 from __future__ import annotations
 
+import functools
+from dataclasses import dataclass
+
 import numpy as np
 
 from ..shuttle.config import ShuttleConfig
-from ..shuttle.observation import OWN_FEATURES, WAITING_FEATURES, observation_size, state_size
+from ..shuttle.observation import ONBOARD_FEATURES, OWN_FEATURES, WAITING_FEATURES, state_size
 from ..shuttle.types import FORWARD
 from .motion import HEADINGS
 from .state import WAITING, FleetState
@@ -22,23 +25,85 @@ _NONE = np.iinfo(np.int64).max  # the sort key of an empty slot
 
 
 def _waiting_lists(state: FleetState) -> np.ndarray:
-    """[B, W] each copy's waiting requests in request order (the per-object env's waiting list), -1 after."""
+    """[B, W] each copy's waiting requests in request order (the per-object env's waiting list), -1 after;
+    at least one column, so that every gather has something to read."""
     waiting = state.status == WAITING
     counts = waiting.sum(1)
     b, p = np.nonzero(waiting)
     column = np.arange(len(b)) - (np.cumsum(counts) - counts)[b]
-    lists = np.full((state.copies, counts.max(initial=0)), -1, np.int64)
+    lists = np.full((state.copies, max(1, counts.max(initial=0))), -1, np.int64)
     lists[b, column] = p
     return lists
 
 
-def _smallest(keys: np.ndarray, k: int) -> np.ndarray:
-    """The ``k`` smallest keys of each row of the last axis, in order (``_NONE`` after the row's own)."""
-    if keys.shape[-1] > k:
+def _smallest(keys: np.ndarray, k: int, empty: int = _NONE) -> np.ndarray:
+    """The ``k`` smallest keys of each row of the last axis, in order (``empty`` after the row's own)."""
+    if keys.shape[-1] > 4 * k:  # a long row: select, then sort the few (a short one sorts faster whole)
         keys = np.partition(keys, k - 1, axis=-1)[..., :k]
-    elif keys.shape[-1] < k:  # fewer seats than listed slots
-        keys = np.concatenate([keys, np.full((*keys.shape[:-1], k - keys.shape[-1]), _NONE)], -1)
-    return np.sort(keys, axis=-1)
+    elif keys.shape[-1] < k:  # fewer than listed slots
+        keys = np.concatenate([keys, np.full((*keys.shape[:-1], k - keys.shape[-1]), empty, keys.dtype)], -1)
+    return np.sort(keys, axis=-1)[..., :k]
+
+
+@dataclass(frozen=True)
+class _Relative:
+    """Lookups of a cell seen by an observer (a cell and a heading) at ``index = base[position] + key[cell]``:
+    ``offset`` the (ahead, right) offset over the grid's longer side in float32, as the per-object env computes
+    it, and ``distance`` the Manhattan distance shifted left by ``SHIFT``. ``offset``'s row ``ZERO`` is (0, 0),
+    for a slot with nothing listed. ``others`` appends the load to an offset: row ``index * (S + 1) + load``."""
+
+    base: np.ndarray  # [positions] the observer's part of an index: heading, then (width - 1 - x, height - 1 - y)
+    key: np.ndarray  # [cells] a cell's part: (x, y)
+    centre: int  # the index of a zero offset seen heading north: a trip's key difference is added to it
+    per_heading: int  # indices per heading
+    offset: np.ndarray  # [indices + 1] (ahead, right) float32 pairs, viewed as one int64 each (one gather)
+    distance: np.ndarray  # [indices] int32, Manhattan distance << SHIFT
+    own: np.ndarray  # [positions, 6] float32: free cells ahead, right, behind, left over (side - 1); x / w, y / h
+    others: np.ndarray  # [indices * (S + 1), 3] float32: (ahead, right) offset and load / capacity
+
+
+SHIFT = 16  # room for a waiting-list column below a distance in one int32 sort key
+_LAST = np.int32(2**30)  # a sort key above every real one: an empty column
+
+
+@functools.cache
+def _relative(width: int, height: int, capacity: int) -> _Relative:
+    span_x, span_y = 2 * width - 1, 2 * height - 1
+    heading, dx, dy = (a.ravel() for a in np.indices((HEADINGS, span_x, span_y)))
+    dx, dy = dx - (width - 1), dy - (height - 1)
+    ahead, right = _FORWARD[heading], _FORWARD[(heading + 1) % HEADINGS]
+    side = np.float32(max(width, height))
+    offset = np.stack([dx * ahead[:, 0] + dy * ahead[:, 1], dx * right[:, 0] + dy * right[:, 1]], -1)
+    offset = offset.astype(np.float32) / side
+    distance = ((np.abs(dx) + np.abs(dy)) << SHIFT).astype(np.int32)
+    position = np.arange(width * height * HEADINGS)
+    cell, h = position // HEADINGS, position % HEADINGS
+    x, y = cell % width, cell // width
+    base = h * span_x * span_y + (width - 1 - x) * span_y + (height - 1 - y)
+    cells = np.arange(width * height)
+    key = (cells % width) * span_y + cells // width
+    room = np.stack([height - 1 - y, width - 1 - x, y, x], -1)  # free cells north, east, south, west
+    turn = (np.arange(HEADINGS) + h[:, None]) % HEADINGS  # ahead, right, behind, left
+    own = np.concatenate(
+        [
+            np.take_along_axis(room, turn, -1).astype(np.float32) / (side - np.float32(1)),
+            (x.astype(np.float32) / np.float32(width))[:, None],
+            (y.astype(np.float32) / np.float32(height))[:, None],
+        ],
+        -1,
+    )
+    loads = (np.arange(capacity + 1) / capacity).astype(np.float32)
+    others = np.concatenate(
+        [np.repeat(offset, capacity + 1, 0), np.tile(loads, len(offset))[:, None]], -1
+    )  # [indices * (S + 1), 3]
+    pairs = np.concatenate([offset, np.zeros((1, 2), np.float32)]).view(np.int64).ravel()
+    return _Relative(base, key, (width - 1) * span_y + height - 1, span_x * span_y, pairs, distance, own, others)
+
+
+def _flat(rows: np.ndarray, columns: np.ndarray, width: int) -> np.ndarray:
+    """Indices into a raveled [B, width] array of (row, column) pairs: np.take is many times faster than
+    multi-axis fancy indexing."""
+    return rows * width + columns
 
 
 class Views:
@@ -46,113 +111,114 @@ class Views:
 
     def __init__(self, state: FleetState, config: ShuttleConfig) -> None:
         w = config.width
+        self.relative = relative = _relative(config.width, config.height, config.capacity)
         self.copies = np.arange(state.copies)[:, None, None]
+        self.position = state.position
         self.cell = state.position // HEADINGS  # [B, N]
         self.heading = state.position % HEADINGS
         self.x, self.y = self.cell % w, self.cell // w
+        self.base = np.take(relative.base, state.position)  # [B, N] each vehicle as an observer
         self.load = (state.seats >= 0).sum(-1)
-        ahead, right = _FORWARD[self.heading], _FORWARD[(self.heading + 1) % HEADINGS]  # [B, N, 2]
-        self.axes = np.stack([ahead, right], -2)  # [B, N, 2 (ahead, right), 2 (x, y)]
         self.onboard = self._listed_onboard(state, config)
-        self.waiting, self.nearest = self._listed_waiting(state, config)
+        self.waiting = _waiting_lists(state)  # [B, W] slots
+        self.nearest = self._listed_waiting(state, config)  # [B, N, k_wait] columns of ``waiting``, -1 for none
 
     def _listed_onboard(self, state: FleetState, config: ShuttleConfig) -> np.ndarray:
         """[B, N, k_on] the onboard slots the observation lists: nearest drop-off first, ties to the earlier
         boarded (pickup time, then request order); -1 for none."""
-        seats, w = state.seats, config.width
+        seats = state.seats
         taken = seats >= 0
-        p = np.where(taken, seats, 0)
-        destination = state.destination[self.copies, p]
-        distance = np.abs(destination % w - self.x[..., None]) + np.abs(destination // w - self.y[..., None])
-        boarded = state.pickup_time[self.copies, p] * state.slots + p
-        keys = np.where(taken, distance * ((config.max_cycles + 1) * state.slots) + boarded, _NONE)
+        flat = _flat(self.copies, np.where(taken, seats, 0), state.slots)
+        destination = np.take(state.destination, flat)
+        distance = np.take(self.relative.distance, self.base[..., None] + np.take(self.relative.key, destination))
+        boarded = np.take(state.pickup_time, flat) * state.slots + seats
+        keys = np.where(taken, (distance >> SHIFT) * ((config.max_cycles + 1) * state.slots) + boarded, _NONE)
         keys = _smallest(keys, config.max_onboard_observed)
         return np.where(keys == _NONE, -1, keys % state.slots)
 
-    def _listed_waiting(self, state: FleetState, config: ShuttleConfig) -> tuple[np.ndarray, np.ndarray]:
-        """The waiting lists [B, W] and [B, N, min(k, W)] the slots each vehicle lists (nearest origin, ties to
-        the earlier request), -1 for none."""
-        lists = _waiting_lists(state)
-        width = lists.shape[1]
-        if width == 0:
-            return lists, np.zeros((*self.cell.shape, 0), np.int64)
-        w = config.width
-        origin = state.origin[self.copies[..., 0], np.maximum(lists, 0)][:, None, :]  # [B, 1, W]
-        distance = np.abs(origin % w - self.x[..., None]) + np.abs(origin // w - self.y[..., None])
-        keys = np.where(lists[:, None, :] >= 0, distance * width + np.arange(width), _NONE)
-        keys = _smallest(keys, min(config.max_waiting_observed, width))
-        column = np.where(keys == _NONE, 0, keys % width)
-        return lists, np.where(keys == _NONE, -1, lists[self.copies, column])
+    def _listed_waiting(self, state: FleetState, config: ShuttleConfig) -> np.ndarray:
+        """[B, N, k_wait] the columns of the waiting lists each vehicle lists (nearest origin, ties to the
+        earlier request), -1 for none."""
+        width, k = self.waiting.shape[1], config.max_waiting_observed
+        listed = self.waiting >= 0
+        origin = np.take(state.origin, _flat(self.copies[..., 0], np.maximum(self.waiting, 0), state.slots))
+        order = np.where(listed, np.arange(width, dtype=np.int32), _LAST)  # [B, W]: ties to the earlier request
+        where = self.base[..., None] + np.take(self.relative.key, origin)[:, None, :]
+        keys = _smallest(np.take(self.relative.distance, where) + order[:, None], k, _LAST)
+        return np.where(keys >= _LAST, -1, keys & ((1 << SHIFT) - 1))
 
-    def offsets(self, dx: np.ndarray, dy: np.ndarray, side: float) -> np.ndarray:
-        """[..., 2] grid deltas at [B, N, ...] as (ahead, right) of each observer's heading, over the side."""
-        axes = self.axes.reshape(*self.axes.shape[:2], *(1,) * (dx.ndim - 2), 2, 2)
-        ahead = dx * axes[..., 0, 0] + dy * axes[..., 0, 1]
-        right = dx * axes[..., 1, 0] + dy * axes[..., 1, 1]
-        return np.stack([ahead, right], -1).astype(np.float32) / np.float32(side)
+    def seen(self, cells: np.ndarray, listed: np.ndarray) -> np.ndarray:
+        """[B, N, ..., 2] ``cells`` (at [B, N, ...]) as each observer sees them, (ahead, right) over the side;
+        (0, 0) where not ``listed``."""
+        base = self.base.reshape(*self.base.shape, *(1,) * (cells.ndim - 2))
+        index = np.where(listed, base + np.take(self.relative.key, cells), len(self.relative.offset) - 1)
+        return np.take(self.relative.offset, index).view(np.float32).reshape(*cells.shape, 2)
 
 
 def full_observations(state: FleetState, config: ShuttleConfig, views: Views) -> np.ndarray:
     """[B, N, observation_size] float32: own block, listed onboard, listed waiting, the other vehicles."""
     copies, n = views.cell.shape
-    w, h, t, horizon = config.width, config.height, state.t, config.max_cycles
-    side = float(max(w, h))
-    out = np.zeros((copies, n, observation_size(config)), np.float32)
-    x, y = views.x, views.y
-    room = np.stack([h - 1 - y, w - 1 - x, y, x], -1)  # free cells north, east, south, west
-    turn = (np.arange(HEADINGS) + views.heading[..., None]) % HEADINGS  # ahead, right, behind, left
-    out[..., 0:4] = np.take_along_axis(room, turn, -1).astype(np.float32) / np.float32(side - 1)
-    out[..., 4] = x.astype(np.float32) / np.float32(w)
-    out[..., 5] = y.astype(np.float32) / np.float32(h)
-    out[..., 6] = views.load / config.capacity
-    out[..., 7] = (t / horizon)[:, None]
-    start = OWN_FEATURES
+    t, horizon = state.t, config.max_cycles
+    own = np.empty((copies, n, OWN_FEATURES), np.float32)
+    own[..., :6] = np.take(views.relative.own, views.position, axis=0)
+    own[..., 6] = views.load / config.capacity
+    own[..., 7] = (t / horizon)[:, None]
 
-    k_on, cb = config.max_onboard_observed, views.copies
-    listed, p = views.onboard >= 0, np.maximum(views.onboard, 0)
-    onboard = out[..., start : start + 4 * k_on].reshape(copies, n, k_on, 4)
-    destination = state.destination[cb, p]
-    offsets = views.offsets(destination % w - x[..., None], destination // w - y[..., None], side)
-    ride = np.minimum(1.0, (t[:, None, None] - state.pickup_time[cb, p]) / horizon)
+    k_on = config.max_onboard_observed
+    listed = views.onboard >= 0
+    flat = _flat(views.copies, np.maximum(views.onboard, 0), state.slots)
+    onboard = np.empty((copies, n, k_on, ONBOARD_FEATURES), np.float32)
     onboard[..., 0] = listed
-    onboard[..., 1:3] = np.where(listed[..., None], offsets, 0.0)
+    onboard[..., 1:3] = views.seen(np.take(state.destination, flat), listed)
+    ride = np.minimum(1.0, (t[:, None, None] - np.take(state.pickup_time, flat)) / horizon)
     onboard[..., 3] = np.where(listed, ride, 0.0)
-    start += 4 * k_on
 
-    k_wait, k = config.max_waiting_observed, views.nearest.shape[-1]
-    listed, p = views.nearest >= 0, np.maximum(views.nearest, 0)
-    waiting = out[..., start : start + WAITING_FEATURES * k_wait].reshape(copies, n, k_wait, WAITING_FEATURES)
-    origin, destination = state.origin[cb, p], state.destination[cb, p]
-    ox, oy = origin % w, origin // w
-    waits = np.minimum(1.0, (t[:, None, None] - state.request_time[cb, p]).astype(np.float32) / np.float32(horizon))
-    waiting[..., :k, 0] = listed
-    waiting[..., :k, 1:3] = np.where(listed[..., None], views.offsets(ox - x[..., None], oy - y[..., None], side), 0)
-    trip = views.offsets(destination % w - ox, destination // w - oy, side)
-    waiting[..., :k, 3:5] = np.where(listed[..., None], trip, 0.0)
-    waiting[..., :k, 5] = np.where(listed, waits, 0.0)
-    start += WAITING_FEATURES * k_wait
-
+    blocks = [own, onboard, _waiting_block(state, config, views)]
     if n > 1:  # the others in a fixed order relative to the observer: offset and load
         others = (np.arange(n)[:, None] + np.arange(1, n)[None, :]) % n  # [N, N - 1]
-        block = out[..., start:].reshape(copies, n, n - 1, 3)
-        block[..., 0:2] = views.offsets(x[:, others] - x[..., None], y[:, others] - y[..., None], side)
-        block[..., 2] = (views.load / config.capacity).astype(np.float32)[:, others]
-    return out
+        seats = config.capacity + 1
+        seen = np.take(np.take(views.relative.key, views.cell) * seats + views.load, others, axis=1)
+        blocks.append(np.take(views.relative.others, (views.base * seats)[..., None] + seen, axis=0))
+    return np.concatenate([block.reshape(copies, n, -1) for block in blocks], -1)
+
+
+def _waiting_block(state: FleetState, config: ShuttleConfig, views: Views) -> np.ndarray:
+    """[B, N, k_wait, 6] per listed waiting request: present, its origin as seen, its trip as seen, its wait."""
+    relative, width = views.relative, views.waiting.shape[1]
+    slots = _flat(views.copies[..., 0], np.maximum(views.waiting, 0), state.slots)  # [B, W]
+    origin, destination = np.take(state.origin, slots), np.take(state.destination, slots)
+    trip = np.take(relative.key, destination) - np.take(relative.key, origin) + relative.centre  # [B, W]
+    wait = (state.t[:, None] - np.take(state.request_time, slots)).astype(np.float32) / np.float32(config.max_cycles)
+    wait = np.minimum(np.float32(1.0), wait)
+    listed = views.nearest >= 0
+    column = _flat(views.copies, np.maximum(views.nearest, 0), width)  # [B, N, k]
+    heading_base = (views.heading * relative.per_heading)[..., None]
+    trip_index = np.where(listed, heading_base + np.take(trip, column), len(relative.offset) - 1)
+    block = np.empty((*column.shape, WAITING_FEATURES), np.float32)
+    block[..., 0] = listed
+    block[..., 1:3] = views.seen(np.take(origin, column), listed)
+    block[..., 3:5] = np.take(relative.offset, trip_index).view(np.float32).reshape(*column.shape, 2)
+    block[..., 5] = np.where(listed, np.take(wait, column), np.float32(0))
+    return block
 
 
 def stop_targets(state: FleetState, config: ShuttleConfig, views: Views) -> np.ndarray:
     """[B, N, A] the cell each action drives to: hold, home, the listed drop-offs, the listed pickups (none for
     a full vehicle); -1 where there is nothing to drive to."""
     copies, n = views.cell.shape
-    k_on, cb = config.max_onboard_observed, views.copies
-    targets = np.full((copies, n, config.n_actions), -1, np.int64)
-    targets[..., 0] = views.cell
-    targets[..., 1] = state.home
-    targets[..., 2 : 2 + k_on] = np.where(views.onboard >= 0, state.destination[cb, np.maximum(views.onboard, 0)], -1)
-    k = views.nearest.shape[-1]
-    pickups = np.where(views.nearest >= 0, state.origin[cb, np.maximum(views.nearest, 0)], -1)
-    targets[..., 2 + k_on : 2 + k_on + k] = np.where((views.load < config.capacity)[..., None], pickups, -1)
-    return targets
+    drop_offs = np.take(state.destination, _flat(views.copies, np.maximum(views.onboard, 0), state.slots))
+    slots = np.take(views.waiting, _flat(views.copies, np.maximum(views.nearest, 0), views.waiting.shape[1]))
+    pickups = np.take(state.origin, _flat(views.copies, np.maximum(slots, 0), state.slots))
+    room = (views.load < config.capacity)[..., None]
+    return np.concatenate(
+        [
+            views.cell[..., None],
+            np.broadcast_to(state.home, (copies, n))[..., None],
+            np.where(views.onboard >= 0, drop_offs, -1),
+            np.where((views.nearest >= 0) & room, pickups, -1),
+        ],
+        -1,
+    )
 
 
 def global_state(state: FleetState, config: ShuttleConfig, views: Views) -> np.ndarray:
