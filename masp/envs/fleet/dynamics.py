@@ -49,19 +49,21 @@ def _board(state: FleetState, config: ShuttleConfig, cell: np.ndarray) -> None:
     """Greedy in vehicle order, as the per-object env boards: at each (copy, cell), the vehicles' free seats
     laid end to end in vehicle order take the waiting requests there in request order."""
     copies, vehicles = cell.shape
+    cells = config.width * config.height
     free = config.capacity - (state.seats >= 0).sum(-1)
-    group = (np.arange(copies)[:, None] * config.width * config.height + cell).ravel()
+    group = (np.arange(copies)[:, None] * cells + cell).ravel()  # each vehicle's (copy, cell)
     order = np.argsort(group, kind="stable")  # vehicles by (copy, cell, index)
     group_sorted = group[order]
     seats_after = np.cumsum(free.ravel()[order])
     seats_before = seats_after - free.ravel()[order]
 
-    b, p = np.nonzero(state.status == WAITING)  # in (copy, request) order
-    wanted = b * config.width * config.height + state.origin[b, p]
+    occupied = np.zeros(copies * cells, bool)
+    occupied[group] = True
+    origin_group = np.arange(copies)[:, None] * cells + state.origin  # [B, P] (an EMPTY slot's is never read)
+    b, p = np.nonzero((state.status == WAITING) & occupied[np.maximum(origin_group, 0)])  # in (copy, request) order
+    wanted = origin_group[b, p]
     first = np.searchsorted(group_sorted, wanted, "left")
     last = np.searchsorted(group_sorted, wanted, "right") - 1
-    here = last >= first  # a vehicle stands on the origin
-    b, p, wanted, first, last = b[here], p[here], wanted[here], first[here], last[here]
     within = np.argsort(wanted, kind="stable")  # candidates by (copy, cell), request order kept
     b, p, wanted, first, last = b[within], p[within], wanted[within], first[within], last[within]
     rank = np.arange(len(wanted)) - np.searchsorted(wanted, wanted, "left")

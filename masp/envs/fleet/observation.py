@@ -15,7 +15,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..shuttle.config import ShuttleConfig
-from ..shuttle.observation import ONBOARD_FEATURES, OWN_FEATURES, WAITING_FEATURES, state_size
+from ..shuttle.observation import (
+    ONBOARD_FEATURES,
+    OTHER_FEATURES,
+    OWN_FEATURES,
+    WAITING_FEATURES,
+    observation_size,
+    state_size,
+)
 from ..shuttle.types import FORWARD
 from .motion import HEADINGS
 from .state import WAITING, FleetState
@@ -50,7 +57,7 @@ class _Relative:
     """Lookups of a cell seen by an observer (a cell and a heading) at ``index = base[position] + key[cell]``:
     ``offset`` the (ahead, right) offset over the grid's longer side in float32, as the per-object env computes
     it, and ``distance`` the Manhattan distance shifted left by ``SHIFT``. ``offset``'s row ``ZERO`` is (0, 0),
-    for a slot with nothing listed. ``others`` appends the load to an offset: row ``index * (S + 1) + load``."""
+    for a slot with nothing listed."""
 
     base: np.ndarray  # [positions] the observer's part of an index: heading, then (width - 1 - x, height - 1 - y)
     key: np.ndarray  # [cells] a cell's part: (x, y)
@@ -58,8 +65,8 @@ class _Relative:
     per_heading: int  # indices per heading
     offset: np.ndarray  # [indices + 1] (ahead, right) float32 pairs, viewed as one int64 each (one gather)
     distance: np.ndarray  # [indices] int32, Manhattan distance << SHIFT
-    own: np.ndarray  # [positions, 6] float32: free cells ahead, right, behind, left over (side - 1); x / w, y / h
-    others: np.ndarray  # [indices * (S + 1), 3] float32: (ahead, right) offset and load / capacity
+    own: np.ndarray  # [positions, 3] the float32 pairs of free cells (ahead, right), (behind, left) over
+    # (side - 1) and (x / w, y / h), each viewed as one int64
 
 
 SHIFT = 16  # room for a waiting-list column below a distance in one int32 sort key
@@ -67,7 +74,7 @@ _LAST = np.int32(2**30)  # a sort key above every real one: an empty column
 
 
 @functools.cache
-def _relative(width: int, height: int, capacity: int) -> _Relative:
+def _relative(width: int, height: int) -> _Relative:
     span_x, span_y = 2 * width - 1, 2 * height - 1
     heading, dx, dy = (a.ravel() for a in np.indices((HEADINGS, span_x, span_y)))
     dx, dy = dx - (width - 1), dy - (height - 1)
@@ -92,12 +99,9 @@ def _relative(width: int, height: int, capacity: int) -> _Relative:
         ],
         -1,
     )
-    loads = (np.arange(capacity + 1) / capacity).astype(np.float32)
-    others = np.concatenate(
-        [np.repeat(offset, capacity + 1, 0), np.tile(loads, len(offset))[:, None]], -1
-    )  # [indices * (S + 1), 3]
     pairs = np.concatenate([offset, np.zeros((1, 2), np.float32)]).view(np.int64).ravel()
-    return _Relative(base, key, (width - 1) * span_y + height - 1, span_x * span_y, pairs, distance, own, others)
+    own = np.ascontiguousarray(own).view(np.int64)
+    return _Relative(base, key, (width - 1) * span_y + height - 1, span_x * span_y, pairs, distance, own)
 
 
 def _flat(rows: np.ndarray, columns: np.ndarray, width: int) -> np.ndarray:
@@ -111,7 +115,7 @@ class Views:
 
     def __init__(self, state: FleetState, config: ShuttleConfig) -> None:
         w = config.width
-        self.relative = relative = _relative(config.width, config.height, config.capacity)
+        self.relative = relative = _relative(config.width, config.height)
         self.copies = np.arange(state.copies)[:, None, None]
         self.position = state.position
         self.cell = state.position // HEADINGS  # [B, N]
@@ -148,43 +152,60 @@ class Views:
         return np.where(keys >= _LAST, -1, keys & ((1 << SHIFT) - 1))
 
     def seen(self, cells: np.ndarray, listed: np.ndarray) -> np.ndarray:
-        """[B, N, ..., 2] ``cells`` (at [B, N, ...]) as each observer sees them, (ahead, right) over the side;
-        (0, 0) where not ``listed``."""
+        """[B, N, ...] ``cells`` (at [B, N, ...]) as each observer sees them: (ahead, right) over the side as a
+        float32 pair in one int64; (0, 0) where not ``listed``."""
         base = self.base.reshape(*self.base.shape, *(1,) * (cells.ndim - 2))
         index = np.where(listed, base + np.take(self.relative.key, cells), len(self.relative.offset) - 1)
-        return np.take(self.relative.offset, index).view(np.float32).reshape(*cells.shape, 2)
+        return np.take(self.relative.offset, index)
+
+
+def _pairs(out: np.ndarray, start: int, count: int, step: int) -> np.ndarray:
+    """[B, N, count] an int64 view of the float32 pairs ``out[..., start + step * j : start + step * j + 2]``:
+    a pair written as one 8-byte item is several times faster than two strided floats."""
+    copies, n, size = out.shape
+    return np.ndarray((copies, n, count), np.int64, out, 4 * start, (4 * n * size, 4 * size, 4 * step))
+
+
+def _every(out: np.ndarray, start: int, count: int, step: int) -> np.ndarray:
+    """[B, N, count] the view ``out[..., start + step * j]``."""
+    return out[..., start : start + step * count : step]
 
 
 def full_observations(state: FleetState, config: ShuttleConfig, views: Views) -> np.ndarray:
-    """[B, N, observation_size] float32: own block, listed onboard, listed waiting, the other vehicles."""
+    """[B, N, observation_size] float32: own block, listed onboard, listed waiting, the other vehicles, each
+    written into its place (every entry is written)."""
     copies, n = views.cell.shape
     t, horizon = state.t, config.max_cycles
-    own = np.empty((copies, n, OWN_FEATURES), np.float32)
-    own[..., :6] = np.take(views.relative.own, views.position, axis=0)
-    own[..., 6] = views.load / config.capacity
-    own[..., 7] = (t / horizon)[:, None]
+    out = np.empty((copies, n, observation_size(config)), np.float32)
+    _pairs(out, 0, 3, 2)[...] = np.take(views.relative.own, views.position, axis=0)
+    out[..., 6] = views.load / config.capacity
+    out[..., 7] = (t / horizon)[:, None]
+    start = OWN_FEATURES
 
     k_on = config.max_onboard_observed
     listed = views.onboard >= 0
     flat = _flat(views.copies, np.maximum(views.onboard, 0), state.slots)
-    onboard = np.empty((copies, n, k_on, ONBOARD_FEATURES), np.float32)
-    onboard[..., 0] = listed
-    onboard[..., 1:3] = views.seen(np.take(state.destination, flat), listed)
     ride = np.minimum(1.0, (t[:, None, None] - np.take(state.pickup_time, flat)) / horizon)
-    onboard[..., 3] = np.where(listed, ride, 0.0)
+    _every(out, start, k_on, ONBOARD_FEATURES)[...] = listed
+    _pairs(out, start + 1, k_on, ONBOARD_FEATURES)[...] = views.seen(np.take(state.destination, flat), listed)
+    _every(out, start + 3, k_on, ONBOARD_FEATURES)[...] = np.where(listed, ride, 0.0)
+    start += ONBOARD_FEATURES * k_on
 
-    blocks = [own, onboard, _waiting_block(state, config, views)]
+    _waiting_block(out, start, state, config, views)
+    start += WAITING_FEATURES * config.max_waiting_observed
+
     if n > 1:  # the others in a fixed order relative to the observer: offset and load
         others = (np.arange(n)[:, None] + np.arange(1, n)[None, :]) % n  # [N, N - 1]
-        seats = config.capacity + 1
-        seen = np.take(np.take(views.relative.key, views.cell) * seats + views.load, others, axis=1)
-        blocks.append(np.take(views.relative.others, (views.base * seats)[..., None] + seen, axis=0))
-    return np.concatenate([block.reshape(copies, n, -1) for block in blocks], -1)
+        seen = views.base[..., None] + np.take(np.take(views.relative.key, views.cell), others, axis=1)
+        _pairs(out, start, n - 1, OTHER_FEATURES)[...] = np.take(views.relative.offset, seen)
+        loads = (views.load / config.capacity).astype(np.float32)
+        _every(out, start + 2, n - 1, OTHER_FEATURES)[...] = np.take(loads, others, axis=1)
+    return out
 
 
-def _waiting_block(state: FleetState, config: ShuttleConfig, views: Views) -> np.ndarray:
-    """[B, N, k_wait, 6] per listed waiting request: present, its origin as seen, its trip as seen, its wait."""
-    relative, width = views.relative, views.waiting.shape[1]
+def _waiting_block(out: np.ndarray, start: int, state: FleetState, config: ShuttleConfig, views: Views) -> None:
+    """Per listed waiting request: present, its origin as seen, its trip as seen, its wait so far."""
+    relative, width, k = views.relative, views.waiting.shape[1], config.max_waiting_observed
     slots = _flat(views.copies[..., 0], np.maximum(views.waiting, 0), state.slots)  # [B, W]
     origin, destination = np.take(state.origin, slots), np.take(state.destination, slots)
     trip = np.take(relative.key, destination) - np.take(relative.key, origin) + relative.centre  # [B, W]
@@ -194,12 +215,10 @@ def _waiting_block(state: FleetState, config: ShuttleConfig, views: Views) -> np
     column = _flat(views.copies, np.maximum(views.nearest, 0), width)  # [B, N, k]
     heading_base = (views.heading * relative.per_heading)[..., None]
     trip_index = np.where(listed, heading_base + np.take(trip, column), len(relative.offset) - 1)
-    block = np.empty((*column.shape, WAITING_FEATURES), np.float32)
-    block[..., 0] = listed
-    block[..., 1:3] = views.seen(np.take(origin, column), listed)
-    block[..., 3:5] = np.take(relative.offset, trip_index).view(np.float32).reshape(*column.shape, 2)
-    block[..., 5] = np.where(listed, np.take(wait, column), np.float32(0))
-    return block
+    _every(out, start, k, WAITING_FEATURES)[...] = listed
+    _pairs(out, start + 1, k, WAITING_FEATURES)[...] = views.seen(np.take(origin, column), listed)
+    _pairs(out, start + 3, k, WAITING_FEATURES)[...] = np.take(relative.offset, trip_index)
+    _every(out, start + 5, k, WAITING_FEATURES)[...] = np.where(listed, np.take(wait, column), np.float32(0))
 
 
 def stop_targets(state: FleetState, config: ShuttleConfig, views: Views) -> np.ndarray:
