@@ -5,8 +5,6 @@ truncations, episode metrics) on every fleet task; its invariants on random conf
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pytest
 from hypothesis import given
@@ -14,6 +12,7 @@ from hypothesis import strategies as st
 
 from masp.envs import shuttle_v0
 from masp.envs.fleet import dynamics
+from masp.envs.fleet.compare import Mismatch, choose, play_both
 from masp.envs.fleet.demand import draw_trips, request_times
 from masp.envs.fleet.motion import grid_motion
 from masp.envs.fleet.state import EMPTY, ONBOARD, SERVED, UNRELEASED, WAITING
@@ -24,64 +23,6 @@ from masp.envs.shuttle.steering import steer
 from masp.envs.shuttle.types import Shuttle
 
 FLEET_TASKS = ("fleet_n2", "fleet_n4", "fleet_n8", "fleet_n16")
-
-
-def choose(masks: np.ndarray, rng: np.random.Generator, greedy: float) -> np.ndarray:
-    """[B, N] random allowed actions; with probability ``greedy`` the first allowed stop (so episodes end)."""
-    actions = (rng.random(masks.shape) * masks).argmax(-1)
-    stops = masks[..., 2:]
-    first = np.where(stops.any(-1), 2 + stops.argmax(-1), actions)
-    return np.where(rng.random(actions.shape) < greedy, first, actions)
-
-
-def same_metrics(core: dict, reference: dict) -> bool:
-    """Equal key for key; NaN means equal NaN."""
-    return core.keys() == reference.keys() and all(
-        core[k] == reference[k] or (isinstance(core[k], float) and math.isnan(core[k]) and math.isnan(reference[k]))
-        for k in core
-    )
-
-
-def play_both(task: str | None, copies: int, seed: int, episodes: int, greedy: float, **options) -> int:
-    """Play the core's copies and one per-object env per copy on the same seeds and actions until each copy has
-    ended ``episodes`` episodes (a per-object env resets without a seed, as the core's copy does), asserting
-    that everything both return is equal. Returns how many episodes ended by termination."""
-    vec = shuttle_v0.vector_env(task=task, num_envs=copies, **options)
-    envs = [shuttle_v0.parallel_env(task=task, **options) for _ in range(copies)]
-    agents = envs[0].possible_agents
-    observations, _ = vec.reset(seed=seed)
-    reference = [env.reset(seed=seed + b)[0] for b, env in enumerate(envs)]
-    rng = np.random.default_rng(seed)
-    ended, terminated = [0] * copies, 0
-    while min(ended) < episodes:
-        core_state = vec.state()
-        for b, env in enumerate(envs):
-            assert np.array_equal(core_state[b], env.state())
-            for i, agent in enumerate(agents):
-                assert np.array_equal(observations["observation"][b, i], reference[b][agent]["observation"])
-                assert np.array_equal(observations["action_mask"][b, i], reference[b][agent]["action_mask"])
-        actions = choose(observations["action_mask"], rng, greedy)
-        observations, rewards, terminations, truncations, infos = vec.step(actions)
-        for b, env in enumerate(envs):
-            obs, rew, term, trunc, info = env.step({a: int(actions[b, i]) for i, a in enumerate(agents)})
-            assert rewards[b].tolist() == [rew[a] for a in agents]
-            assert terminations[b].tolist() == [term[a] for a in agents]
-            assert truncations[b].tolist() == [trunc[a] for a in agents]
-            if env.agents:
-                assert b not in infos["ended"]
-                reference[b] = obs
-                continue
-            k = infos["ended"].tolist().index(b)
-            episode, expected = infos["episode"][k], info[agents[0]]["episode"]
-            for i, agent in enumerate(agents):
-                assert np.array_equal(infos["final_observation"]["observation"][k, i], obs[agent]["observation"])
-            assert episode["r"].tolist() == [info[a]["episode"]["r"] for a in agents]
-            assert episode["l"] == expected["l"]
-            assert same_metrics(episode["metrics"], expected["metrics"])
-            ended[b] += 1
-            terminated += term[agents[0]]
-            reference[b] = env.reset()[0]
-    return terminated
 
 
 # -- the parts ---------------------------------------------------------------------------------------
@@ -129,8 +70,9 @@ def test_the_bulk_demand_draws_what_the_per_object_env_draws_and_leaves_the_gene
 # -- whole episodes --------------------------------------------------------------------------------
 @pytest.mark.parametrize("task", FLEET_TASKS)
 def test_every_fleet_task_plays_as_the_per_object_env_step_for_step(task):
-    assert play_both(task, copies=2, seed=100_000, episodes=1, greedy=0.9) == 2  # both episodes end served
-    play_both(task, copies=1, seed=3, episodes=1, greedy=0.0)  # random stops: the time limit
+    assert play_both(task, copies=2, seed=100_000, episodes=1, greedy=0.9).terminated == 2  # both end served
+    played = play_both(task, copies=1, seed=3, episodes=1, greedy=0.0)  # random stops: the time limit
+    assert played.terminated == 0 and played.steps == shuttle_v0.TASKS[task].options["max_cycles"]
 
 
 @pytest.mark.parametrize(
@@ -144,7 +86,20 @@ def test_every_fleet_task_plays_as_the_per_object_env_step_for_step(task):
     ],
 )
 def test_variations_of_the_fleet_play_as_the_per_object_env_over_two_episodes(options):
-    play_both("fleet_n4", copies=3, seed=11, episodes=2, greedy=0.8, **options)
+    assert play_both("fleet_n4", copies=2, seed=11, episodes=2, greedy=0.8, **options).episodes == 4
+
+
+def test_the_comparison_names_the_first_difference(monkeypatch):
+    """A planted bug (the waiting charge of the reward halved) is caught at the first step it shows."""
+    rewards = dynamics.rewards
+
+    def halved(state, config):
+        return rewards(state, config) * 0.5
+
+    monkeypatch.setattr(dynamics, "rewards", halved)
+    with pytest.raises(Mismatch) as caught:
+        play_both("fleet_n2", copies=2, seed=0, episodes=1, greedy=0.5)
+    assert str(caught.value) == "rewards differ in copy 0 at step 1"
 
 
 # -- invariants -------------------------------------------------------------------------------------
