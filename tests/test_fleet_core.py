@@ -207,3 +207,11 @@ def test_rewards_are_the_team_service_charge_summed_as_python_sums():
     state.status[0, 4:6] = WAITING  # two waiting
     expected = ((0 + -0.1 * 3) + -0.1 * 0 + -0.1 * 1 + -0.1 * 0) + -0.1 * 2
     assert dynamics.rewards(state, vec.config).tolist() == [[expected] * 4]
+
+
+def test_the_corrected_single_shuttle_task_with_stop_actions_plays_as_the_per_object_env():
+    # The corrected task itself has turn actions, which the core does not play (it is refused, below).
+    assert play_both("corrected", copies=2, seed=5, episodes=1, greedy=0.8, action_mode="stop").terminated == 2
+    with pytest.raises(ValueError) as caught:
+        shuttle_v0.vector_env(task="corrected")
+    assert str(caught.value) == "the array fleet core does not cover action_mode='turn' (it needs 'stop')"

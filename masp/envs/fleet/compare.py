@@ -53,7 +53,8 @@ def play_both(task: str | None, copies: int, seed: int, episodes: int, greedy: f
     and raise ``Mismatch`` at the first observation, mask, ``state()``, reward, termination, truncation,
     final observation, return, length or metrics that differ."""
     vec = FleetVectorEnv(task=task, num_envs=copies, **options)
-    envs = [ShuttleParallelEnv(task=task, **options) for _ in range(copies)]
+    masked = {**options, "action_masks": True}  # the face always returns masks; the observations are the same
+    envs = [ShuttleParallelEnv(task=task, **masked) for _ in range(copies)]
     agents = envs[0].possible_agents
     observations, _ = vec.reset(seed=seed)
     reference = [env.reset(seed=seed + b)[0] for b, env in enumerate(envs)]
