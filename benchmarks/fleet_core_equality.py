@@ -22,7 +22,7 @@ def main() -> None:
     parser.add_argument("--tasks", default="fleet_n2,fleet_n4,fleet_n8,fleet_n16")
     parser.add_argument("--seed", type=int, default=100_000, help="copy b of round r starts at seed + r * 8 + b")
     args = parser.parse_args()
-    rounds = max(1, args.episodes // (2 * COPIES))  # each round: 8 copies, 2 episodes each (the second unseeded)
+    rounds = -(-args.episodes // (2 * COPIES))  # each round: 8 copies, 2 episodes each (the second unseeded)
     for task in args.tasks.split(","):
         start, episodes, served = time.perf_counter(), 0, 0
         for r in range(rounds):

@@ -171,6 +171,12 @@ def test_the_face_refuses_what_the_core_does_not_cover_in_one_line():
         )
     with pytest.raises(ValueError, match=r"^env.n_shuttles must be an integer >= 1, got 0$"):
         shuttle_v0.vector_env(task="fleet_n4", n_shuttles=0, start_cells=None)
+    with pytest.raises(ValueError) as caught:
+        shuttle_v0.vector_env(task="fleet_n4", grid_size=41, start_cells=None)
+    assert str(caught.value) == (
+        "env.grid_size=(41, 41): the stop-action motion table of the grid would take about 2.11 GiB, "
+        "more than masp's limit of 2 GiB (lower it)"
+    )
     with pytest.raises(ValueError, match=r"^num_envs must be an integer >= 1, got 0$"):
         shuttle_v0.vector_env(task="fleet_n4", num_envs=0)
     with pytest.raises(ValueError) as caught:

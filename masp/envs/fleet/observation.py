@@ -45,7 +45,7 @@ def _waiting_lists(state: FleetState) -> np.ndarray:
 
 def _smallest(keys: np.ndarray, k: int, empty: int = _NONE) -> np.ndarray:
     """The ``k`` smallest keys of each row of the last axis, in order (``empty`` after the row's own)."""
-    if keys.shape[-1] > 4 * k:  # a long row: select, then sort the few (a short one sorts faster whole)
+    if keys.shape[-1] > 256:  # a long row: select, then sort the few (numpy's SIMD sort is faster up to ~200)
         keys = np.partition(keys, k - 1, axis=-1)[..., :k]
     elif keys.shape[-1] < k:  # fewer than listed slots
         keys = np.concatenate([keys, np.full((*keys.shape[:-1], k - keys.shape[-1]), empty, keys.dtype)], -1)
