@@ -32,10 +32,6 @@ class Motion:
     height: int
     next_position: np.ndarray  # [positions = cells * 4, cells] int32, read-only
 
-    @property
-    def cells(self) -> int:
-        return self.width * self.height
-
 
 def grid_motion(width: int, height: int) -> Motion:
     """The motion table of the ``width`` x ``height`` grid (cached: one per grid size)."""
