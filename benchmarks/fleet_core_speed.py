@@ -7,12 +7,16 @@ the way B of them would be: its cost per vehicle-step does not depend on B. Both
 so the ratio compares like with like on this machine.
 
     python benchmarks/fleet_core_speed.py [--tasks fleet_n4,fleet_n8,fleet_n16] [--copies 1,16,256,1024,4096]
-        [--steps 100] [--reference-steps 300] [--profile fleet_n16:1024]
+        [--steps 100] [--reference-steps 300] [--profile fleet_n16:1024] [--options poisson_horizon=200]
+
+``--options`` changes every task's env options (both envs), e.g. a longer Poisson horizon: more requests per
+episode at the same rate, so the same number of passengers live at any step in the timed window.
 """
 
 from __future__ import annotations
 
 import argparse
+import ast
 import cProfile
 import pstats
 import time
@@ -28,9 +32,9 @@ def random_actions(masks: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     return (rng.random(masks.shape) * masks).argmax(-1)
 
 
-def core_rate(task: str, copies: int, steps: int, seed: int = 0) -> tuple[float, int]:
-    """(vehicle-steps per CPU-second of ``vector_env``'s steps, bytes per copy at the slots it reached)."""
-    envs = shuttle_v0.vector_env(task=task, num_envs=copies)
+def core_rate(task: str, copies: int, steps: int, options: dict, seed: int = 0) -> tuple[float, int]:
+    """(vehicle-steps per CPU-second of ``vector_env``'s steps, bytes per copy at the columns it reached)."""
+    envs = shuttle_v0.vector_env(task=task, num_envs=copies, **options)
     observations, _ = envs.reset(seed=seed)
     rng = np.random.default_rng(seed)
     for _ in range(10):  # warm up: the motion table, the first slots
@@ -42,12 +46,14 @@ def core_rate(task: str, copies: int, steps: int, seed: int = 0) -> tuple[float,
         observations, *_ = envs.step(actions)
         spent += time.process_time() - start
     vehicles = envs.config.n_shuttles
-    return copies * vehicles * steps / spent, bytes_per_copy(envs.config, envs._state.slots)
+    return copies * vehicles * steps / spent, bytes_per_copy(
+        envs.config, envs._state.request_columns, envs._state.waiting.shape[1]
+    )
 
 
-def reference_rate(task: str, n_envs: int, steps: int, seed: int = 0) -> float:
+def reference_rate(task: str, n_envs: int, steps: int, options: dict, seed: int = 0) -> float:
     """Vehicle-steps per CPU-second of ``n_envs`` per-object envs stepped in a loop (``steps`` steps each)."""
-    envs = [shuttle_v0.parallel_env(task=task) for _ in range(n_envs)]
+    envs = [shuttle_v0.parallel_env(task=task, **options) for _ in range(n_envs)]
     observations = [env.reset(seed=seed + b)[0] for b, env in enumerate(envs)]
     agents = envs[0].possible_agents
     rng = np.random.default_rng(seed)
@@ -64,9 +70,9 @@ def reference_rate(task: str, n_envs: int, steps: int, seed: int = 0) -> float:
     return n_envs * len(agents) * steps / spent
 
 
-def profile(task: str, copies: int, steps: int) -> None:
+def profile(task: str, copies: int, steps: int, options: dict) -> None:
     """Where a step's time goes: the functions with the most time of their own."""
-    envs = shuttle_v0.vector_env(task=task, num_envs=copies)
+    envs = shuttle_v0.vector_env(task=task, num_envs=copies, **options)
     observations, _ = envs.reset(seed=0)
     rng = np.random.default_rng(0)
     profiler = cProfile.Profile()
@@ -78,6 +84,12 @@ def profile(task: str, copies: int, steps: int) -> None:
     pstats.Stats(profiler).sort_stats("tottime").print_stats(15)
 
 
+def env_options(text: str) -> dict:
+    """``"a=1,b=0.5"`` as ``{"a": 1, "b": 0.5}`` (each value a Python literal)."""
+    pairs = (item.split("=", 1) for item in text.split(",") if item)
+    return {name.strip(): ast.literal_eval(value.strip()) for name, value in pairs}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--tasks", default="fleet_n4,fleet_n8,fleet_n16")
@@ -86,17 +98,19 @@ def main() -> None:
     parser.add_argument("--reference-steps", type=int, default=300, help="timed steps of each per-object env")
     parser.add_argument("--reference-envs", type=int, default=4, help="per-object envs stepped in a loop")
     parser.add_argument("--profile", default="", help="TASK:B to profile after the table, e.g. fleet_n16:1024")
+    parser.add_argument("--options", default="", help="NAME=VALUE,... env options, e.g. poisson_horizon=200")
     args = parser.parse_args()
+    options = env_options(args.options)
     print(f"{'task':<10} {'B':>5} {'core veh-steps/CPU-s':>21} {'today':>9} {'ratio':>7} {'memory/copy':>12}")
     for task in args.tasks.split(","):
-        today = reference_rate(task, args.reference_envs, args.reference_steps)
+        today = reference_rate(task, args.reference_envs, args.reference_steps, options)
         for copies in map(int, args.copies.split(",")):
-            rate, nbytes = core_rate(task, copies, args.steps)
+            rate, nbytes = core_rate(task, copies, args.steps, options)
             ratio = rate / today
             print(f"{task:<10} {copies:>5} {rate:>21,.0f} {today:>9,.0f} {ratio:>6.1f}x {nbytes / 1024:>8.1f} KiB")
     if args.profile:
         task, copies = args.profile.split(":")
-        profile(task, int(copies), args.steps)
+        profile(task, int(copies), args.steps, options)
 
 
 if __name__ == "__main__":

@@ -15,7 +15,6 @@ from masp.envs.fleet import dynamics
 from masp.envs.fleet.compare import Mismatch, choose, play_both
 from masp.envs.fleet.demand import draw_trips, request_times
 from masp.envs.fleet.motion import grid_motion
-from masp.envs.fleet.state import EMPTY, ONBOARD, SERVED, UNRELEASED, WAITING
 from masp.envs.shuttle.config import build_config
 from masp.envs.shuttle.demand import generate_demand
 from masp.envs.shuttle.dynamics import move
@@ -117,32 +116,53 @@ def test_no_seat_overfilled_no_passenger_lost_or_served_twice_clocks_run_on(seed
     observations, _ = vec.reset(seed=seed)
     state, rng = vec._state, np.random.default_rng(seed)
     for _ in range(45):  # two episodes or more of each copy
-        before_t, before = state.t.copy(), state.status.copy()
+        before_t, before_served, before_released = state.t.copy(), state.served.copy(), state.released.copy()
         observations, _, _, _, infos = vec.step(choose(observations["action_mask"], rng, greedy))
         ended = np.isin(np.arange(3), infos["ended"])
         assert np.array_equal(state.t, np.where(ended, 0, before_t + 1))
-        going = ~ended[:, None] & (before != EMPTY)  # a status only moves forward within an episode
-        now = state.status[:, : before.shape[1]]  # (a reset may add slots)
-        assert np.all((now >= before)[going])
-        assert not np.any(((before == SERVED) & (now != SERVED))[going])
-        for copy, episode in zip(infos["ended"], infos["episode"]):
+        assert np.all((state.served >= before_served)[~ended]) and np.all((state.released >= before_released)[~ended])
+        for episode in infos["episode"]:
             m = episode["metrics"]
             assert m["served"] + m["unserved"] == m["requests"] == m["released"] + m["unreleased"]
-            assert m["requests"] == (before[copy] != EMPTY).sum()
-        copies, _, _ = np.nonzero(state.seats >= 0)
-        seats = state.seats[state.seats >= 0]
-        assert len(np.unique(copies * state.slots + seats)) == len(seats)  # nobody in two seats
-        assert np.all(state.status[copies, seats] == ONBOARD)
-        assert (state.status == ONBOARD).sum() == len(seats)  # everyone on board has a seat
-        real = state.status != EMPTY
-        assert np.array_equal(real.sum(1), state.n_requests)
-        made = real & (state.status != UNRELEASED)
-        assert np.all(state.request_time[made] <= state.t[np.nonzero(made)[0]])
-        gone = state.status >= ONBOARD
-        assert np.all(state.pickup_time[gone] >= state.request_time[gone])
-        served = state.status == SERVED
-        assert np.all(state.dropoff_time[served] > state.pickup_time[served])
-        assert np.all(state.pickup_time[state.status == WAITING] == -1)
+        for b in range(3):
+            waiting = state.waiting[b, : state.n_waiting[b]]
+            assert np.all(state.waiting[b, state.n_waiting[b] :] == -1) and np.all(np.diff(waiting) > 0)
+            riding = state.seats[b][state.seats[b] >= 0]
+            present = np.concatenate([waiting, riding])
+            assert len(np.unique(present)) == len(present)  # nobody both waiting and riding, nor in two seats
+            assert len(present) + state.served[b] == state.released[b]  # each made request waits, rides or was served
+            assert np.all(present < state.released[b])
+            made = state.request_time[b, : state.n_requests[b]] <= state.t[b]
+            assert state.released[b] == made.sum()  # every request made by now, no other
+            assert np.all(state.pickup_time[b, riding] >= state.request_time[b, riding])
+            assert state.ride_steps[b] >= state.served[b] and state.wait_steps[b] >= 0  # a ride takes a step
+
+
+def test_the_columns_of_served_passengers_are_never_read_again():
+    """Overwriting a served request's columns with other cells and times (in range: an empty listing reads a
+    placeholder column, masked) after each step changes nothing the face returns."""
+    options = {"task": "fleet_n4", "num_envs": 4, "grid_size": 4, "start_cells": None}
+    clean, scrambled = shuttle_v0.vector_env(**options), shuttle_v0.vector_env(**options)
+    observations, _ = clean.reset(seed=7)
+    scrambled.reset(seed=7)
+    rng, scrambles = np.random.default_rng(7), 0
+    for _ in range(120):
+        state = scrambled._state
+        for b in range(4):
+            live = np.concatenate([state.waiting[b, : state.n_waiting[b]], state.seats[b][state.seats[b] >= 0]])
+            served = np.setdiff1d(np.arange(state.released[b]), live)
+            cells, times = rng.integers(0, 16, (2, len(served))), rng.integers(0, state.t[b] + 1, (2, len(served)))
+            state.origin[b, served], state.destination[b, served] = cells
+            state.request_time[b, served], state.pickup_time[b, served] = times
+            scrambles += len(served)
+        actions = choose(observations["action_mask"], rng, 0.9)
+        observations, *clean_rest = clean.step(actions)
+        theirs, *scrambled_rest = scrambled.step(actions)
+        for name in observations:
+            assert np.array_equal(observations[name], theirs[name])
+        assert np.array_equal(clean_rest[0], scrambled_rest[0]) and np.array_equal(clean.state(), scrambled.state())
+        assert [e["metrics"] for e in clean_rest[3]["episode"]] == [e["metrics"] for e in scrambled_rest[3]["episode"]]
+    assert scrambles > 100
 
 
 # -- the face --------------------------------------------------------------------------------------
@@ -181,7 +201,9 @@ def test_the_face_refuses_what_the_core_does_not_cover_in_one_line():
         shuttle_v0.vector_env(task="fleet_n4", num_envs=0)
     with pytest.raises(ValueError) as caught:
         shuttle_v0.vector_env(task="fleet_n4", num_envs=10**6)
-    assert str(caught.value).startswith("num_envs=1000000, env.n_shuttles=4, passenger slots=4: the fleet core's")
+    assert str(caught.value).startswith(
+        "num_envs=1000000, env.n_shuttles=4, requests=4, waiting slots=1: the fleet core's arrays and one step's "
+    )
 
 
 def test_the_face_refuses_bad_actions_and_a_step_before_reset():
@@ -208,9 +230,7 @@ def test_rewards_are_the_team_service_charge_summed_as_python_sums():
     state.seats[0, :, :] = -1
     state.seats[0, 0, :3] = [0, 1, 2]  # three riders on vehicle 0, one on vehicle 2
     state.seats[0, 2, 0] = 3
-    state.status[0, :] = EMPTY
-    state.status[0, :4] = ONBOARD
-    state.status[0, 4:6] = WAITING  # two waiting
+    state.n_waiting[0] = 2  # two waiting
     expected = ((0 + -0.1 * 3) + -0.1 * 0 + -0.1 * 1 + -0.1 * 0) + -0.1 * 2
     assert dynamics.rewards(state, vec.config).tolist() == [[expected] * 4]
 

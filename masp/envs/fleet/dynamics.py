@@ -3,7 +3,8 @@
 Every vehicle drives one step toward the stop its action names, the clock advances, passengers whose
 destination is their vehicle's cell alight, then waiting passengers board at their origin (the
 lowest-indexed vehicle there with a free seat first, each taking the waiting requests in request order),
-and the requests made by the new time join the waiting list. No Python loop runs over vehicles or passengers.
+and the requests made by the new time join the waiting list. No Python loop runs over vehicles or passengers,
+and no pass reads the requests already served or still to come (``state.py``).
 """
 
 from __future__ import annotations
@@ -12,7 +13,7 @@ import numpy as np
 
 from ..shuttle.config import ShuttleConfig
 from .motion import HEADINGS, Motion
-from .state import ONBOARD, SERVED, UNRELEASED, WAITING, FleetState
+from .state import FleetState
 
 
 def drive(state: FleetState, motion: Motion, actions: np.ndarray) -> None:
@@ -28,27 +29,44 @@ def drive(state: FleetState, motion: Motion, actions: np.ndarray) -> None:
 def serve(state: FleetState, config: ShuttleConfig) -> None:
     """Drop-offs, then pickups, at every vehicle's cell at the (already advanced) clock."""
     cell = state.position // HEADINGS
-    _alight(state, cell)
+    _alight(state, config, cell)
     _board(state, config, cell)
     state.load_steps += (state.seats >= 0).sum(-1)
 
 
-def _alight(state: FleetState, cell: np.ndarray) -> None:
+def _alight(state: FleetState, config: ShuttleConfig, cell: np.ndarray) -> None:
     seats = state.seats
     occupied = seats >= 0
     copies = np.arange(state.copies)[:, None, None]
-    arriving = occupied & (state.destination[copies, np.where(occupied, seats, 0)] == cell[..., None])
+    flat = copies * state.request_columns + np.where(occupied, seats, 0)
+    arriving = occupied & (np.take(state.destination, flat) == cell[..., None])
     b, n, s = np.nonzero(arriving)
     p = seats[b, n, s]
-    state.status[b, p] = SERVED
-    state.dropoff_time[b, p] = state.t[b]
     seats[b, n, s] = -1
+    _tally(state, config, b, p)
+
+
+def _tally(state: FleetState, config: ShuttleConfig, b: np.ndarray, p: np.ndarray) -> None:
+    """Passengers ``p`` of copies ``b`` alight now: into the episode's sums (the metrics read nothing else)."""
+    w, t = config.width, state.t[b]
+    pickup = state.pickup_time[b, p]
+    origin, destination = state.origin[b, p], state.destination[b, p]
+    np.add.at(state.served, b, 1)
+    np.add.at(state.wait_steps, b, pickup - state.request_time[b, p])
+    np.add.at(state.ride_steps, b, t - pickup)
+    np.add.at(state.trip_cells, b, np.abs(origin % w - destination % w) + np.abs(origin // w - destination // w))
+    if config.max_ride is not None:
+        np.add.at(state.late_rides, b, t - pickup > config.max_ride)
+    state.last_dropoff[b] = t
 
 
 def _board(state: FleetState, config: ShuttleConfig, cell: np.ndarray) -> None:
     """Greedy in vehicle order, as the per-object env boards: at each (copy, cell), the vehicles' free seats
     laid end to end in vehicle order take the waiting requests there in request order."""
     copies, vehicles = cell.shape
+    width = state.n_waiting.max(initial=0)
+    if not width:
+        return
     cells = config.width * config.height
     free = config.capacity - (state.seats >= 0).sum(-1)
     group = (np.arange(copies)[:, None] * cells + cell).ravel()  # each vehicle's (copy, cell)
@@ -59,43 +77,72 @@ def _board(state: FleetState, config: ShuttleConfig, cell: np.ndarray) -> None:
 
     occupied = np.zeros(copies * cells, bool)
     occupied[group] = True
-    origin_group = np.arange(copies)[:, None] * cells + state.origin  # [B, P] (an EMPTY slot's is never read)
-    b, p = np.nonzero((state.status == WAITING) & occupied[np.maximum(origin_group, 0)])  # in (copy, request) order
-    wanted = origin_group[b, p]
+    waiting = state.waiting[:, :width]
+    listed = waiting >= 0
+    row = np.arange(copies)[:, None]
+    origin_group = row * cells + np.take(state.origin, row * state.request_columns + np.maximum(waiting, 0))
+    b, column = np.nonzero(listed & occupied[origin_group])  # in (copy, request) order
+    wanted = origin_group[b, column]
     first = np.searchsorted(group_sorted, wanted, "left")
     last = np.searchsorted(group_sorted, wanted, "right") - 1
     within = np.argsort(wanted, kind="stable")  # candidates by (copy, cell), request order kept
-    b, p, wanted, first, last = b[within], p[within], wanted[within], first[within], last[within]
+    b, column, wanted, first, last = b[within], column[within], wanted[within], first[within], last[within]
     rank = np.arange(len(wanted)) - np.searchsorted(wanted, wanted, "left")
     seat_number = seats_before[first] + rank  # in the row of seats laid end to end
     boards = seat_number < seats_after[last]
-    b, p, seat_number = b[boards], p[boards], seat_number[boards]
+    b, column, seat_number = b[boards], column[boards], seat_number[boards]
     taker = np.searchsorted(seats_after, seat_number, "right")  # the sorted vehicle whose seats hold it
     n = order[taker] % vehicles
     free_slots = np.argsort(state.seats[b, n] >= 0, axis=-1, kind="stable")  # free seats first
     slot = free_slots[np.arange(len(b)), seat_number - seats_before[taker]]
+    p = waiting[b, column]
     state.seats[b, n, slot] = p
-    state.status[b, p] = ONBOARD
     state.pickup_time[b, p] = state.t[b]
-    state.vehicle[b, p] = n
+    _leave_waiting(state, b, column, width)
+
+
+def _leave_waiting(state: FleetState, b: np.ndarray, column: np.ndarray, width: int) -> None:
+    """Take the boarded (``b``, ``column``) out of the waiting lists, the rest closing up in request order."""
+    if not len(b):
+        return
+    rows, row_of = np.unique(b, return_inverse=True)  # only the lists someone left
+    lists = state.waiting[rows, :width]
+    keep = lists >= 0
+    keep[row_of, column] = False
+    order = np.argsort(~keep, axis=1, kind="stable")  # those staying first, in their order
+    state.waiting[rows, :width] = np.take_along_axis(np.where(keep, lists, -1), order, 1)
+    state.n_waiting -= np.bincount(b, minlength=state.copies)
 
 
 def release(state: FleetState) -> None:
-    """Requests made at or before each copy's clock join its waiting list."""
-    made = (state.status == UNRELEASED) & (state.request_time <= state.t[:, None])
-    state.status[made] = WAITING
+    """Requests made at or before each copy's clock join the end of its waiting list, in request order. One
+    binary search over every copy's ``due`` keys finds how many are made; only the new ones are read."""
+    copies = np.arange(state.copies)
+    made = np.searchsorted(state.due.ravel(), copies * state.due_span + state.t, "right")
+    made -= copies * state.request_columns
+    new = made - state.released
+    total = int(new.sum())
+    if not total:
+        return
+    state.reserve_waiting(int((state.n_waiting + new).max()))
+    b = np.repeat(copies, new)
+    j = np.arange(total) - (np.cumsum(new) - new)[b]
+    state.waiting[b, state.n_waiting[b] + j] = state.released[b] + j
+    state.n_waiting += new
+    state.released = made
 
 
 def finished(state: FleetState) -> np.ndarray:
     """[B] every request made and nobody waiting or on board."""
-    return ~((state.status >= UNRELEASED) & (state.status <= ONBOARD)).any(1)
+    riding = (state.seats >= 0).any((1, 2))
+    return (state.released == state.n_requests) & (state.n_waiting == 0) & ~riding
 
 
 def rewards(state: FleetState, config: ShuttleConfig) -> np.ndarray:
     """[B, N] the service reward, summed in the per-object env's order so that the floats are the same."""
     scale = config.service_reward_scale
     own = -scale * (state.seats >= 0).sum(-1)  # each vehicle's riders
-    waiting = -scale * (state.status == WAITING).sum(1)
+    waiting = -scale * state.n_waiting
     if config.reward_sharing == "team":
         total = np.cumsum(own, axis=1)[:, -1] + waiting  # Python's sum: left to right
         return np.repeat(total[:, None], config.n_shuttles, axis=1)

@@ -9,30 +9,14 @@ import math
 import numpy as np
 
 from ..shuttle.config import ShuttleConfig
-from .state import EMPTY, SERVED, UNRELEASED, FleetState
+from .state import FleetState
 
 
 def episode_metrics(state: FleetState, config: ShuttleConfig, copies: np.ndarray) -> list[dict]:
-    """One metrics dict per copy in ``copies``, in that order."""
-    w = config.width
-    status = state.status[copies]
-    served = status == SERVED
-    requests = state.n_requests[copies]
-    released = ((status != EMPTY) & (status != UNRELEASED)).sum(1)
-    pickup, request, dropoff = (
-        getattr(state, name)[copies] for name in ("pickup_time", "request_time", "dropoff_time")
-    )
-    count = served.sum(1)
-    waits = np.where(served, pickup - request, 0).sum(1)
-    rides = np.where(served, dropoff - pickup, 0).sum(1)
-    end = np.where(served, dropoff, -1).max(1, initial=-1)
-    origin, destination = state.origin[copies], state.destination[copies]
-    trip = np.abs(origin % w - destination % w) + np.abs(origin // w - destination // w)
-    trips = np.where(served, trip, 0).sum(1)
-    if config.max_ride is None:
-        violations = np.zeros(len(copies), np.int64)
-    else:
-        violations = (served & (dropoff - pickup > config.max_ride)).sum(1)
+    """One metrics dict per copy in ``copies``, in that order, from the sums tallied as passengers alighted."""
+    requests, released, count = state.n_requests[copies], state.released[copies], state.served[copies]
+    waits, rides = state.wait_steps[copies], state.ride_steps[copies]
+    end, trips, violations = state.last_dropoff[copies], state.trip_cells[copies], state.late_rides[copies]
     distance, load_steps, t = state.distance[copies], state.load_steps[copies], state.t[copies]
     out = []
     for i in range(len(copies)):  # one dict per finished copy, of Python numbers

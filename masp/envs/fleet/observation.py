@@ -25,7 +25,7 @@ from ..shuttle.observation import (
 )
 from ..shuttle.types import FORWARD
 from .motion import HEADINGS
-from .state import WAITING, FleetState
+from .state import FleetState
 
 _FORWARD = np.array(FORWARD)
 _NONE = np.iinfo(np.int64).max  # the sort key of an empty slot
@@ -33,14 +33,8 @@ _NONE = np.iinfo(np.int64).max  # the sort key of an empty slot
 
 def _waiting_lists(state: FleetState) -> np.ndarray:
     """[B, W] each copy's waiting requests in request order (the per-object env's waiting list), -1 after;
-    at least one column, so that every gather has something to read."""
-    waiting = state.status == WAITING
-    counts = waiting.sum(1)
-    b, p = np.nonzero(waiting)
-    column = np.arange(len(b)) - (np.cumsum(counts) - counts)[b]
-    lists = np.full((state.copies, max(1, counts.max(initial=0))), -1, np.int64)
-    lists[b, column] = p
-    return lists
+    as wide as the longest list, at least one column, so that every gather has something to read."""
+    return state.waiting[:, : max(1, state.n_waiting.max(initial=0))]
 
 
 def _smallest(keys: np.ndarray, k: int, empty: int = _NONE) -> np.ndarray:
@@ -124,28 +118,28 @@ class Views:
         self.base = np.take(relative.base, state.position)  # [B, N] each vehicle as an observer
         self.load = (state.seats >= 0).sum(-1)
         self.onboard = self._listed_onboard(state, config)
-        self.waiting = _waiting_lists(state)  # [B, W] slots
+        self.waiting = _waiting_lists(state)  # [B, W] requests
         self.nearest = self._listed_waiting(state, config)  # [B, N, k_wait] columns of ``waiting``, -1 for none
 
     def _listed_onboard(self, state: FleetState, config: ShuttleConfig) -> np.ndarray:
-        """[B, N, k_on] the onboard slots the observation lists: nearest drop-off first, ties to the earlier
+        """[B, N, k_on] the onboard requests the observation lists: nearest drop-off first, ties to the earlier
         boarded (pickup time, then request order); -1 for none."""
-        seats = state.seats
+        seats, columns = state.seats, state.request_columns
         taken = seats >= 0
-        flat = _flat(self.copies, np.where(taken, seats, 0), state.slots)
+        flat = _flat(self.copies, np.where(taken, seats, 0), columns)
         destination = np.take(state.destination, flat)
         distance = np.take(self.relative.distance, self.base[..., None] + np.take(self.relative.key, destination))
-        boarded = np.take(state.pickup_time, flat) * state.slots + seats
-        keys = np.where(taken, (distance >> SHIFT) * ((config.max_cycles + 1) * state.slots) + boarded, _NONE)
+        boarded = np.take(state.pickup_time, flat) * columns + seats
+        keys = np.where(taken, (distance >> SHIFT) * ((config.max_cycles + 1) * columns) + boarded, _NONE)
         keys = _smallest(keys, config.max_onboard_observed)
-        return np.where(keys == _NONE, -1, keys % state.slots)
+        return np.where(keys == _NONE, -1, keys % columns)
 
     def _listed_waiting(self, state: FleetState, config: ShuttleConfig) -> np.ndarray:
         """[B, N, k_wait] the columns of the waiting lists each vehicle lists (nearest origin, ties to the
         earlier request), -1 for none."""
         width, k = self.waiting.shape[1], config.max_waiting_observed
         listed = self.waiting >= 0
-        origin = np.take(state.origin, _flat(self.copies[..., 0], np.maximum(self.waiting, 0), state.slots))
+        origin = np.take(state.origin, _flat(self.copies[..., 0], np.maximum(self.waiting, 0), state.request_columns))
         order = np.where(listed, np.arange(width, dtype=np.int32), _LAST)  # [B, W]: ties to the earlier request
         where = self.base[..., None] + np.take(self.relative.key, origin)[:, None, :]
         keys = _smallest(np.take(self.relative.distance, where) + order[:, None], k, _LAST)
@@ -184,7 +178,7 @@ def full_observations(state: FleetState, config: ShuttleConfig, views: Views) ->
 
     k_on = config.max_onboard_observed
     listed = views.onboard >= 0
-    flat = _flat(views.copies, np.maximum(views.onboard, 0), state.slots)
+    flat = _flat(views.copies, np.maximum(views.onboard, 0), state.request_columns)
     ride = np.minimum(1.0, (t[:, None, None] - np.take(state.pickup_time, flat)) / horizon)
     _every(out, start, k_on, ONBOARD_FEATURES)[...] = listed
     _pairs(out, start + 1, k_on, ONBOARD_FEATURES)[...] = views.seen(np.take(state.destination, flat), listed)
@@ -206,7 +200,7 @@ def full_observations(state: FleetState, config: ShuttleConfig, views: Views) ->
 def _waiting_block(out: np.ndarray, start: int, state: FleetState, config: ShuttleConfig, views: Views) -> None:
     """Per listed waiting request: present, its origin as seen, its trip as seen, its wait so far."""
     relative, width, k = views.relative, views.waiting.shape[1], config.max_waiting_observed
-    slots = _flat(views.copies[..., 0], np.maximum(views.waiting, 0), state.slots)  # [B, W]
+    slots = _flat(views.copies[..., 0], np.maximum(views.waiting, 0), state.request_columns)  # [B, W]
     origin, destination = np.take(state.origin, slots), np.take(state.destination, slots)
     trip = np.take(relative.key, destination) - np.take(relative.key, origin) + relative.centre  # [B, W]
     wait = (state.t[:, None] - np.take(state.request_time, slots)).astype(np.float32) / np.float32(config.max_cycles)
@@ -225,9 +219,9 @@ def stop_targets(state: FleetState, config: ShuttleConfig, views: Views) -> np.n
     """[B, N, A] the cell each action drives to: hold, home, the listed drop-offs, the listed pickups (none for
     a full vehicle); -1 where there is nothing to drive to."""
     copies, n = views.cell.shape
-    drop_offs = np.take(state.destination, _flat(views.copies, np.maximum(views.onboard, 0), state.slots))
+    drop_offs = np.take(state.destination, _flat(views.copies, np.maximum(views.onboard, 0), state.request_columns))
     slots = np.take(views.waiting, _flat(views.copies, np.maximum(views.nearest, 0), views.waiting.shape[1]))
-    pickups = np.take(state.origin, _flat(views.copies, np.maximum(slots, 0), state.slots))
+    pickups = np.take(state.origin, _flat(views.copies, np.maximum(slots, 0), state.request_columns))
     room = (views.load < config.capacity)[..., None]
     return np.concatenate(
         [
@@ -255,15 +249,15 @@ def global_state(state: FleetState, config: ShuttleConfig, views: Views) -> np.n
 
     k_wait = config.max_waiting_observed
     oldest = views.waiting[:, :k_wait]
-    _requests(out[:, start : start + 6 * oldest.shape[1]], state, config, oldest, t - state.request_time)
+    _requests(out[:, start : start + 6 * oldest.shape[1]], state, config, oldest)
     start += 6 * k_wait
 
     k_on = config.max_onboard_observed
     onboard = out[:, start : start + 4 * k_on * n].reshape(copies, n, k_on, 4)
     seats, cb = state.seats, views.copies
     taken, p = seats >= 0, np.maximum(seats, 0)
-    boarded = _smallest(np.where(taken, state.pickup_time[cb, p] * state.slots + p, _NONE), k_on)
-    listed, p = boarded != _NONE, np.where(boarded == _NONE, 0, boarded % state.slots)
+    boarded = _smallest(np.where(taken, state.pickup_time[cb, p] * state.request_columns + p, _NONE), k_on)
+    listed, p = boarded != _NONE, np.where(boarded == _NONE, 0, boarded % state.request_columns)
     destination = state.destination[cb, p]
     onboard[..., 0] = listed
     onboard[..., 1] = np.where(listed, destination % w / w, 0.0)
@@ -272,22 +266,21 @@ def global_state(state: FleetState, config: ShuttleConfig, views: Views) -> np.n
     start += 4 * k_on * n
 
     k_future = config.state_future_requests
-    if k_future:  # the requests still to come, soonest first: the slots after the last made
-        made = (state.status >= WAITING).sum(1, keepdims=True)
-        future = made + np.arange(k_future)
+    if k_future:  # the requests still to come, soonest first: the columns after the last made
+        future = state.released[:, None] + np.arange(k_future)
         future = np.where(future < state.n_requests[:, None], future, -1)
         _future(out[:, start:], state, config, future)
     return out.astype(np.float32)
 
 
-def _requests(out: np.ndarray, state: FleetState, config: ShuttleConfig, slots: np.ndarray, waited) -> None:
+def _requests(out: np.ndarray, state: FleetState, config: ShuttleConfig, slots: np.ndarray) -> None:
     """Waiting requests as state() lists them: present, origin, destination, wait so far."""
     w, h = config.width, config.height
     copies = np.arange(state.copies)[:, None]
     block = out.reshape(state.copies, slots.shape[1], 6)
     listed, p = slots >= 0, np.maximum(slots, 0)
     origin, destination = state.origin[copies, p], state.destination[copies, p]
-    wait = np.minimum(1.0, waited[copies, p] / config.max_cycles)
+    wait = np.minimum(1.0, (state.t[:, None] - state.request_time[copies, p]) / config.max_cycles)
     for column, value in enumerate((1.0, origin % w / w, origin // w / h, destination % w / w, destination // w / h)):
         block[..., column] = np.where(listed, value, 0.0)
     block[..., 5] = np.where(listed, wait, 0.0)

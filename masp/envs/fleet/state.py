@@ -1,29 +1,41 @@
 """The state of B independent copies of a stop-action fleet, as arrays with named axes.
 
-Axes: ``B`` copies, ``N`` vehicles, ``S`` seats (the capacity), ``P`` passenger slots, ``A`` actions.
-Passenger slot ``p`` of copy ``b`` is that episode's ``p``-th request (by request time, as the per-object
-env numbers them); ``P`` is the most requests any copy's episode has had, and slots past a copy's
-``n_requests`` are ``EMPTY``. Cells are ``x + width * y``; a position is ``cell * 4 + heading``
-(``motion.py``). Times are steps; -1 marks "not yet".
+Axes: ``B`` copies, ``N`` vehicles, ``S`` seats (the capacity), ``R`` request columns, ``W`` waiting slots,
+``A`` actions. Request ``r`` of copy ``b`` is that episode's ``r``-th request (by request time, as the
+per-object env numbers them); ``R`` is the most requests any copy's episode has had. A step reads only the
+live passengers: the waiting list (``waiting``, in request order, as the per-object env keeps it) and the
+seats hold request numbers, and a request's columns are read by those numbers or, for the requests still to
+come, at the pointer ``released``; a served passenger leaves its seat and is tallied in the episode's sums.
+So a step's cost grows with B·N and the passengers waiting or riding, not with the requests already served
+or still to come. ``W`` grows (doubling, its memory estimated first) when a copy's waiting list outgrows it;
+it never exceeds ``R``, at most ``MAX_REQUESTS``. Cells are ``x + width * y``; a position is
+``cell * 4 + heading`` (``motion.py``). Times are steps; -1 marks "not yet" or "none".
 
 ======================  ==========  =========================================================================
 array                   axes        what
 ======================  ==========  =========================================================================
 ``t``                   [B]         the clock
 ``n_requests``          [B]         requests of the episode (made or not)
+``released``            [B]         requests made so far: the next to come is column ``released``
+``n_waiting``           [B]         passengers waiting
 ``position``            [B, N]      each vehicle's cell and heading
 ``distance``            [B, N]      cells driven this episode
 ``load_steps``          [B, N]      sum over steps of the passengers on board
 ``returns``             [B, N]      rewards summed this episode
-``seats``               [B, N, S]   the passenger slot in each seat, -1 when free (seat order means nothing:
-                                    boarding order is (pickup time, slot))
-``status``              [B, P]      ``EMPTY``, ``UNRELEASED``, ``WAITING``, ``ONBOARD``, ``SERVED``
-``origin``              [B, P]      pickup cell
-``destination``         [B, P]      drop-off cell
-``request_time``        [B, P]      step the request is made
-``pickup_time``         [B, P]      step it boarded, or -1
-``dropoff_time``        [B, P]      step it alighted, or -1
-``vehicle``             [B, P]      the vehicle it boarded, or -1
+``seats``               [B, N, S]   the request in each seat, -1 when free (seat order means nothing:
+                                    boarding order is (pickup time, request))
+``waiting``             [B, W]      the waiting requests in request order, -1 after the first ``n_waiting``
+``origin``              [B, R]      pickup cell
+``destination``         [B, R]      drop-off cell
+``request_time``        [B, R]      step the request is made
+``pickup_time``         [B, R]      step it boarded (written when it boards; read only for riders)
+``due``                 [B, R]      ``b * (max_cycles + 2) + min(request_time, max_cycles + 1)``, and
+                                    ``b * (max_cycles + 2) + max_cycles + 1`` past the copy's requests: sorted
+                                    as one raveled array, so that one binary search finds every copy's due
+``served``, ``wait_steps``, ``ride_steps``, ``trip_cells``, ``late_rides``  [B]  the served passengers'
+                                    count and sums (waits, rides, Manhattan trip lengths, rides over
+                                    ``max_ride``), tallied as they alight
+``last_dropoff``        [B]         the step of the last drop-off, -1 before the first
 ``targets``             [B, N, A]   the cell each action drives to now, -1 for none (the action mask is >= 0)
 ======================  ==========  =========================================================================
 """
@@ -39,25 +51,29 @@ from ..shuttle.observation import observation_size, state_size
 from .demand import draw_trips, request_times
 from .motion import HEADINGS
 
-EMPTY, UNRELEASED, WAITING, ONBOARD, SERVED = range(5)
-PASSENGER_ARRAYS = ("origin", "destination", "request_time", "pickup_time", "dropoff_time", "vehicle")
-STATE_ARRAYS = ("t", "n_requests", "position", "distance", "load_steps", "returns", "seats", "status", "targets")
+REQUEST_ARRAYS = ("origin", "destination", "request_time", "pickup_time")
+TALLIES = ("served", "wait_steps", "ride_steps", "trip_cells", "late_rides")
+# What the observations read: a state of some copies' rows holds these alone (``FleetState.rows``).
+VIEW_ARRAYS = ("t", "n_requests", "released", "n_waiting", "position", "seats", "waiting") + REQUEST_ARRAYS
+_COPY_ARRAYS = 4 + len(TALLIES) + 1  # the [B] arrays: t, n_requests, released, n_waiting, tallies, last_dropoff
 _INT = 8  # bytes of one int64 entry
 
 
-def bytes_per_copy(config: ShuttleConfig, passengers: int) -> int:
-    """What one copy holds: its state, one step's observations, masks and state(), at ``passengers`` slots."""
+def bytes_per_copy(config: ShuttleConfig, requests: int, waiting: int) -> int:
+    """What one copy holds: its state at ``requests`` request columns and ``waiting`` waiting slots, and one
+    step's observations, masks and state()."""
     n, actions = config.n_shuttles, config.n_actions
-    state = _INT * (4 * n + n * config.capacity + 2 * n * actions) + (1 + _INT * len(PASSENGER_ARRAYS)) * passengers
+    per_request = len(REQUEST_ARRAYS) + 1  # and ``due``
+    state = _INT * (_COPY_ARRAYS + 4 * n + n * config.capacity + 2 * n * actions + per_request * requests + waiting)
     views = 4 * (n * observation_size(config) + state_size(config)) + n * actions
     return state + 2 * views  # the observations returned and the final ones of a finished copy
 
 
-def check_memory(config: ShuttleConfig, copies: int, passengers: int) -> None:
+def check_memory(config: ShuttleConfig, copies: int, requests: int, waiting: int) -> None:
     validation.within_memory(
         "the fleet core's arrays and one step's observations",
-        copies * bytes_per_copy(config, passengers),
-        {"num_envs": copies, "env.n_shuttles": config.n_shuttles, "passenger slots": passengers},
+        copies * bytes_per_copy(config, requests, waiting),
+        {"num_envs": copies, "env.n_shuttles": config.n_shuttles, "requests": requests, "waiting slots": waiting},
     )
 
 
@@ -67,16 +83,19 @@ class FleetState:
     def __init__(self, config: ShuttleConfig, copies: int) -> None:
         n = config.n_shuttles
         self.config = config
-        self.t = np.zeros(copies, np.int64)
-        self.n_requests = np.zeros(copies, np.int64)
+        for name in ("t", "n_requests", "released", "n_waiting", *TALLIES):
+            setattr(self, name, np.zeros(copies, np.int64))
+        self.last_dropoff = np.full(copies, -1, np.int64)
         self.position = np.zeros((copies, n), np.int64)
         self.distance = np.zeros((copies, n), np.int64)
         self.load_steps = np.zeros((copies, n), np.int64)
         self.returns = np.zeros((copies, n), np.float64)
         self.seats = np.full((copies, n, config.capacity), -1, np.int64)
-        self.status = np.zeros((copies, 0), np.int8)
-        for name in PASSENGER_ARRAYS:
+        self.waiting = np.full((copies, 1), -1, np.int64)  # one column at least, so that every gather reads one
+        for name in REQUEST_ARRAYS:
             setattr(self, name, np.zeros((copies, 0), np.int64))
+        self.due = np.zeros((copies, 0), np.int64)
+        self._grow_requests(1)  # one column at least, as ``waiting``
         self.targets = np.full((copies, n, config.n_actions), -1, np.int64)
         w = config.width
         starts = config.shuttle_starts()
@@ -88,14 +107,20 @@ class FleetState:
         return len(self.t)
 
     @property
-    def slots(self) -> int:
-        return self.status.shape[1]
+    def request_columns(self) -> int:
+        return self.origin.shape[1]
+
+    @property
+    def due_span(self) -> int:
+        """The keys of one copy in ``due``: the times a request can be due at, and one for never."""
+        return self.config.max_cycles + 2
 
     def rows(self, copies: np.ndarray) -> FleetState:
-        """A new state of ``copies``' rows alone (copied), to build their views without the others'."""
+        """A new state of ``copies``' rows alone (copied, the arrays the observations read), to build their
+        views without the others'."""
         part = object.__new__(FleetState)
         part.config, part.home, part.start_position = self.config, self.home, self.start_position
-        for name in STATE_ARRAYS + PASSENGER_ARRAYS:
+        for name in VIEW_ARRAYS:
             setattr(part, name, getattr(self, name)[copies])
         return part
 
@@ -106,27 +131,39 @@ class FleetState:
         for generator in generators:  # each copy's own generator, as the per-object env draws its demand
             times = request_times(cfg, generator)
             drawn.append((times, *draw_trips(generator, len(times), cfg.width, cfg.height)))
-        self._grow(max((len(times) for times, _, _ in drawn), default=0))
+        self._grow_requests(max((len(times) for times, _, _ in drawn), default=0))
+        never = cfg.max_cycles + 1
         for b, (times, origins, destinations) in zip(copies, drawn):
             k = len(times)
-            self.status[b] = EMPTY
-            self.status[b, :k] = UNRELEASED
             self.request_time[b, :k], self.origin[b, :k], self.destination[b, :k] = times, origins, destinations
+            self.due[b] = b * self.due_span + never
+            self.due[b, :k] += np.minimum(times, never) - never
             self.n_requests[b] = k
-        for name in ("pickup_time", "dropoff_time", "vehicle"):
-            getattr(self, name)[copies] = -1
-        self.t[copies] = 0
+        for name in ("released", "n_waiting", "t", *TALLIES):
+            getattr(self, name)[copies] = 0
+        self.last_dropoff[copies] = -1
+        self.waiting[copies] = -1
         self.position[copies] = self.start_position
         self.distance[copies] = self.load_steps[copies] = 0
         self.returns[copies] = 0.0
         self.seats[copies] = -1
 
-    def _grow(self, slots: int) -> None:
-        """At least ``slots`` passenger slots in every copy (new ones ``EMPTY``)."""
-        if slots <= self.slots:
+    def reserve_waiting(self, slots: int) -> None:
+        """At least ``slots`` waiting slots in every copy: the width doubles (capped at the request columns,
+        which no waiting list can outgrow), its memory estimated before it is allocated."""
+        if slots <= self.waiting.shape[1]:
             return
-        check_memory(self.config, self.copies, slots)
-        pad = ((0, 0), (0, slots - self.slots))
-        self.status = np.pad(self.status, pad)
-        for name in PASSENGER_ARRAYS:
+        width = min(max(slots, 2 * self.waiting.shape[1]), self.request_columns)
+        check_memory(self.config, self.copies, self.request_columns, width)
+        self.waiting = np.pad(self.waiting, ((0, 0), (0, width - self.waiting.shape[1])), constant_values=-1)
+
+    def _grow_requests(self, columns: int) -> None:
+        """At least ``columns`` request columns in every copy (new ones past every copy's requests)."""
+        if columns <= self.request_columns:
+            return
+        check_memory(self.config, self.copies, columns, self.waiting.shape[1])
+        pad = ((0, 0), (0, columns - self.request_columns))
+        for name in REQUEST_ARRAYS:
             setattr(self, name, np.pad(getattr(self, name), pad, constant_values=-1))
+        never = np.arange(self.copies)[:, None] * self.due_span + self.config.max_cycles + 1
+        self.due = np.concatenate([self.due, np.broadcast_to(never, (self.copies, pad[1][1]))], 1)
