@@ -46,9 +46,7 @@ def core_rate(task: str, copies: int, steps: int, options: dict, seed: int = 0) 
         observations, *_ = envs.step(actions)
         spent += time.process_time() - start
     vehicles = envs.config.n_shuttles
-    return copies * vehicles * steps / spent, bytes_per_copy(
-        envs.config, envs._state.request_columns, envs._state.waiting.shape[1]
-    )
+    return copies * vehicles * steps / spent, bytes_per_copy(envs.config, envs._state.request_columns)
 
 
 def reference_rate(task: str, n_envs: int, steps: int, options: dict, seed: int = 0) -> float:

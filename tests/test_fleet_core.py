@@ -202,7 +202,7 @@ def test_the_face_refuses_what_the_core_does_not_cover_in_one_line():
     with pytest.raises(ValueError) as caught:
         shuttle_v0.vector_env(task="fleet_n4", num_envs=10**6)
     assert str(caught.value).startswith(
-        "num_envs=1000000, env.n_shuttles=4, requests=4, waiting slots=1: the fleet core's arrays and one step's "
+        "num_envs=1000000, env.n_shuttles=4, requests per episode=4: the fleet core's arrays and one step's "
     )
 
 

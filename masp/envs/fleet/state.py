@@ -1,44 +1,48 @@
 """The state of B independent copies of a stop-action fleet, as arrays with named axes.
 
-Axes: ``B`` copies, ``N`` vehicles, ``S`` seats (the capacity), ``R`` request columns, ``W`` waiting slots,
-``A`` actions. Request ``r`` of copy ``b`` is that episode's ``r``-th request (by request time, as the
-per-object env numbers them); ``R`` is the most requests any copy's episode has had. A step reads only the
-live passengers: the waiting list (``waiting``, in request order, as the per-object env keeps it) and the
-seats hold request numbers, and a request's columns are read by those numbers or, for the requests still to
-come, at the pointer ``released``; a served passenger leaves its seat and is tallied in the episode's sums.
-So a step's cost grows with B·N and the passengers waiting or riding, not with the requests already served
-or still to come. ``W`` grows (doubling, its memory estimated first) when a copy's waiting list outgrows it;
-it never exceeds ``R``, at most ``MAX_REQUESTS``. Cells are ``x + width * y``; a position is
+Axes: ``B`` copies, ``N`` vehicles, ``S`` seats (the capacity), ``R`` request columns, ``A`` actions. Request
+``r`` of copy ``b`` is that episode's ``r``-th request (by request time, as the per-object env numbers them);
+``R`` is the most requests any copy's episode has had (at most ``MAX_REQUESTS``, 10,000), grown at a reset
+with its memory estimated first.
+
+A step reads only the live passengers, so that its cost grows with B·N and the passengers waiting or riding,
+not with the requests served or still to come: the waiting list (``waiting``, in request order, as the
+per-object env keeps it) and the seats hold request numbers, and a request's columns are read through them;
+the requests to come are found by one binary search of ``due`` and read from the pointer ``released`` on; a
+passenger who alights is tallied into the episode's sums and its columns are not read again. The waiting list
+has a slot per request column (no list can outgrow its episode's requests, so it never grows mid-episode), of
+which a step reads the first ``n_waiting.max()``. Cells are ``x + width * y``; a position is
 ``cell * 4 + heading`` (``motion.py``). Times are steps; -1 marks "not yet" or "none".
 
-======================  ==========  =========================================================================
-array                   axes        what
-======================  ==========  =========================================================================
-``t``                   [B]         the clock
-``n_requests``          [B]         requests of the episode (made or not)
-``released``            [B]         requests made so far: the next to come is column ``released``
-``n_waiting``           [B]         passengers waiting
-``position``            [B, N]      each vehicle's cell and heading
-``distance``            [B, N]      cells driven this episode
-``load_steps``          [B, N]      sum over steps of the passengers on board
-``returns``             [B, N]      rewards summed this episode
-``seats``               [B, N, S]   the request in each seat, -1 when free (seat order means nothing:
-                                    boarding order is (pickup time, request))
-``waiting``             [B, W]      the waiting requests in request order, -1 after the first ``n_waiting``
-``origin``              [B, R]      pickup cell
-``destination``         [B, R]      drop-off cell
-``request_time``        [B, R]      step the request is made
-``pickup_time``         [B, R]      step it boarded (written when it boards; read only for riders)
-``due``                 [B, R]      ``b * (max_cycles + 2) + min(request_time, max_cycles + 1)``, and
-                                    ``b * (max_cycles + 2) + max_cycles + 1`` past the copy's requests: sorted
-                                    as one raveled array, so that one binary search finds every copy's due
-``served``, ``wait_steps``, ``ride_steps``, ``trip_cells``, ``late_rides``  [B]  the served passengers'
-                                    count and sums (waits, rides, Manhattan trip lengths, rides over
-                                    ``max_ride``), tallied as they alight
-``last_dropoff``        [B]         the step of the last drop-off, -1 before the first
-``targets``             [B, N, A]   the cell each action drives to now, -1 for none (the action mask is >= 0)
-======================  ==========  =========================================================================
-"""
+==================  ==========  =============================================================================
+array               axes        what
+==================  ==========  =============================================================================
+``t``               [B]         the clock
+``n_requests``      [B]         requests of the episode (made or not)
+``released``        [B]         requests made so far: the next to come is column ``released``
+``n_waiting``       [B]         passengers waiting
+``served``          [B]         passengers served, and the sums over them, tallied as they alight:
+``wait_steps``      [B]         waits,
+``ride_steps``      [B]         rides,
+``trip_cells``      [B]         Manhattan trip lengths,
+``late_rides``      [B]         rides longer than ``max_ride``
+``last_dropoff``    [B]         the step of the last drop-off, -1 before the first
+``position``        [B, N]      each vehicle's cell and heading
+``distance``        [B, N]      cells driven this episode
+``load_steps``      [B, N]      sum over steps of the passengers on board
+``returns``         [B, N]      rewards summed this episode
+``seats``           [B, N, S]   the request in each seat, -1 when free (seat order means nothing: boarding
+                                order is (pickup time, request))
+``waiting``         [B, R]      the waiting requests in request order, -1 after the first ``n_waiting``
+``origin``          [B, R]      pickup cell
+``destination``     [B, R]      drop-off cell
+``request_time``    [B, R]      step the request is made
+``pickup_time``     [B, R]      step it boarded (written as it boards, read only while it rides)
+``due``             [B, R]      ``b * (max_cycles + 2) + min(request_time, max_cycles + 1)``, and
+                                ``b * (max_cycles + 2) + max_cycles + 1`` past the copy's requests: sorted as
+                                one raveled array, so that one binary search finds what every copy has made
+``targets``         [B, N, A]   the cell each action drives to now, -1 for none (the action mask is >= 0)
+==================  ==========  ============================================================================="""
 
 from __future__ import annotations
 
@@ -59,21 +63,21 @@ _COPY_ARRAYS = 4 + len(TALLIES) + 1  # the [B] arrays: t, n_requests, released, 
 _INT = 8  # bytes of one int64 entry
 
 
-def bytes_per_copy(config: ShuttleConfig, requests: int, waiting: int) -> int:
-    """What one copy holds: its state at ``requests`` request columns and ``waiting`` waiting slots, and one
-    step's observations, masks and state()."""
+def bytes_per_copy(config: ShuttleConfig, requests: int) -> int:
+    """What one copy holds: its state at ``requests`` request columns, and one step's observations, masks and
+    state()."""
     n, actions = config.n_shuttles, config.n_actions
-    per_request = len(REQUEST_ARRAYS) + 1  # and ``due``
-    state = _INT * (_COPY_ARRAYS + 4 * n + n * config.capacity + 2 * n * actions + per_request * requests + waiting)
+    per_request = len(REQUEST_ARRAYS) + 2  # and ``due`` and ``waiting``
+    state = _INT * (_COPY_ARRAYS + 4 * n + n * config.capacity + 2 * n * actions + per_request * requests)
     views = 4 * (n * observation_size(config) + state_size(config)) + n * actions
     return state + 2 * views  # the observations returned and the final ones of a finished copy
 
 
-def check_memory(config: ShuttleConfig, copies: int, requests: int, waiting: int) -> None:
+def check_memory(config: ShuttleConfig, copies: int, requests: int) -> None:
     validation.within_memory(
         "the fleet core's arrays and one step's observations",
-        copies * bytes_per_copy(config, requests, waiting),
-        {"num_envs": copies, "env.n_shuttles": config.n_shuttles, "requests": requests, "waiting slots": waiting},
+        copies * bytes_per_copy(config, requests),
+        {"num_envs": copies, "env.n_shuttles": config.n_shuttles, "requests per episode": requests},
     )
 
 
@@ -91,11 +95,10 @@ class FleetState:
         self.load_steps = np.zeros((copies, n), np.int64)
         self.returns = np.zeros((copies, n), np.float64)
         self.seats = np.full((copies, n, config.capacity), -1, np.int64)
-        self.waiting = np.full((copies, 1), -1, np.int64)  # one column at least, so that every gather reads one
-        for name in REQUEST_ARRAYS:
+        for name in ("waiting", *REQUEST_ARRAYS):
             setattr(self, name, np.zeros((copies, 0), np.int64))
         self.due = np.zeros((copies, 0), np.int64)
-        self._grow_requests(1)  # one column at least, as ``waiting``
+        self._grow_requests(1)  # one column at least, so that every gather has something to read
         self.targets = np.full((copies, n, config.n_actions), -1, np.int64)
         w = config.width
         starts = config.shuttle_starts()
@@ -148,22 +151,13 @@ class FleetState:
         self.returns[copies] = 0.0
         self.seats[copies] = -1
 
-    def reserve_waiting(self, slots: int) -> None:
-        """At least ``slots`` waiting slots in every copy: the width doubles (capped at the request columns,
-        which no waiting list can outgrow), its memory estimated before it is allocated."""
-        if slots <= self.waiting.shape[1]:
-            return
-        width = min(max(slots, 2 * self.waiting.shape[1]), self.request_columns)
-        check_memory(self.config, self.copies, self.request_columns, width)
-        self.waiting = np.pad(self.waiting, ((0, 0), (0, width - self.waiting.shape[1])), constant_values=-1)
-
     def _grow_requests(self, columns: int) -> None:
         """At least ``columns`` request columns in every copy (new ones past every copy's requests)."""
         if columns <= self.request_columns:
             return
-        check_memory(self.config, self.copies, columns, self.waiting.shape[1])
+        check_memory(self.config, self.copies, columns)
         pad = ((0, 0), (0, columns - self.request_columns))
-        for name in REQUEST_ARRAYS:
+        for name in ("waiting", *REQUEST_ARRAYS):
             setattr(self, name, np.pad(getattr(self, name), pad, constant_values=-1))
         never = np.arange(self.copies)[:, None] * self.due_span + self.config.max_cycles + 1
         self.due = np.concatenate([self.due, np.broadcast_to(never, (self.copies, pad[1][1]))], 1)

@@ -44,7 +44,7 @@ class FleetVectorEnv:
     def __init__(self, task: str | None = None, num_envs: int = 1, **options: Any) -> None:
         validation.integer("num_envs", num_envs, 1, MAX_COPIES)
         self.config = config = core_config(task=task, **options)
-        check_memory(config, num_envs, max(1, config.initial_requests), 1)
+        check_memory(config, num_envs, max(1, config.initial_requests))
         self.num_envs = num_envs
         self.possible_agents = [f"shuttle_{i}" for i in range(config.n_shuttles)]
         self.single_observation_space = shuttle_observation.observation_space(
