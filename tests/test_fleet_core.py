@@ -82,6 +82,7 @@ def test_every_fleet_task_plays_as_the_per_object_env_step_for_step(task):
         {"start_headings": ["east", "south", "west", "north"], "max_waiting_observed": 2, "service_reward_scale": 0.3},
         {"demand": "paper", "n_shuttles": 3, "start_cells": None, "grid_size": (5, 8), "max_cycles": 120},
         {"n_shuttles": 1, "start_cells": None, "poisson_rate": 0.0},  # one vehicle, four requests
+        {"poisson_horizon": 400, "max_cycles": 60, "state_future_requests": 2},  # most requests never made
     ],
 )
 def test_variations_of_the_fleet_play_as_the_per_object_env_over_two_episodes(options):
