@@ -47,16 +47,18 @@ def _alight(state: FleetState, config: ShuttleConfig, cell: np.ndarray) -> None:
 
 
 def _tally(state: FleetState, config: ShuttleConfig, b: np.ndarray, p: np.ndarray) -> None:
-    """Passengers ``p`` of copies ``b`` alight now: into the episode's sums (the metrics read nothing else)."""
+    """Passengers ``p`` of copies ``b`` alight now: into the episode's sums (the metrics read nothing else),
+    in the order of ``state.py``'s ``TALLIES``."""
+    if not len(b):
+        return
     w, t = config.width, state.t[b]
     pickup = state.pickup_time[b, p]
     origin, destination = state.origin[b, p], state.destination[b, p]
-    np.add.at(state.served, b, 1)
-    np.add.at(state.wait_steps, b, pickup - state.request_time[b, p])
-    np.add.at(state.ride_steps, b, t - pickup)
-    np.add.at(state.trip_cells, b, np.abs(origin % w - destination % w) + np.abs(origin // w - destination // w))
-    if config.max_ride is not None:
-        np.add.at(state.late_rides, b, t - pickup > config.max_ride)
+    trip = np.abs(origin % w - destination % w) + np.abs(origin // w - destination // w)
+    late = t - pickup > config.max_ride if config.max_ride is not None else np.zeros_like(t)
+    np.add.at(
+        state.tallies, b, np.stack([np.ones_like(t), pickup - state.request_time[b, p], t - pickup, trip, late], 1)
+    )
     state.last_dropoff[b] = t
 
 
@@ -102,10 +104,14 @@ def _board(state: FleetState, config: ShuttleConfig, cell: np.ndarray) -> None:
 
 
 def _leave_waiting(state: FleetState, b: np.ndarray, column: np.ndarray, width: int) -> None:
-    """Take the boarded (``b``, ``column``) out of the waiting lists, the rest closing up in request order."""
+    """Take the boarded (``b``, ``column``, ``b`` ascending: boarding goes copy by copy) out of the waiting
+    lists, the rest closing up in request order."""
     if not len(b):
         return
-    rows, row_of = np.unique(b, return_inverse=True)  # only the lists someone left
+    new_row = np.empty(len(b), bool)
+    new_row[0] = True
+    np.not_equal(b[1:], b[:-1], out=new_row[1:])
+    rows, row_of = b[new_row], np.cumsum(new_row) - 1  # only the lists someone left (np.unique sorts: slower)
     lists = state.waiting[rows, :width]
     keep = lists >= 0
     keep[row_of, column] = False
@@ -124,7 +130,6 @@ def release(state: FleetState) -> None:
     total = int(new.sum())
     if not total:
         return
-    state.reserve_waiting(int((state.n_waiting + new).max()))
     b = np.repeat(copies, new)
     j = np.arange(total) - (np.cumsum(new) - new)[b]
     state.waiting[b, state.n_waiting[b] + j] = state.released[b] + j

@@ -21,7 +21,8 @@ array               axes        what
 ``n_requests``      [B]         requests of the episode (made or not)
 ``released``        [B]         requests made so far: the next to come is column ``released``
 ``n_waiting``       [B]         passengers waiting
-``served``          [B]         passengers served, and the sums over them, tallied as they alight:
+``served``          [B]         passengers served, and the sums over them, tallied as they alight (views of
+                                the columns of ``tallies`` [B, 5]):
 ``wait_steps``      [B]         waits,
 ``ride_steps``      [B]         rides,
 ``trip_cells``      [B]         Manhattan trip lengths,
@@ -87,8 +88,11 @@ class FleetState:
     def __init__(self, config: ShuttleConfig, copies: int) -> None:
         n = config.n_shuttles
         self.config = config
-        for name in ("t", "n_requests", "released", "n_waiting", *TALLIES):
+        for name in ("t", "n_requests", "released", "n_waiting"):
             setattr(self, name, np.zeros(copies, np.int64))
+        self.tallies = np.zeros((copies, len(TALLIES)), np.int64)  # [B, 5]: added to in one call per step
+        for column, name in enumerate(TALLIES):
+            setattr(self, name, self.tallies[:, column])
         self.last_dropoff = np.full(copies, -1, np.int64)
         self.position = np.zeros((copies, n), np.int64)
         self.distance = np.zeros((copies, n), np.int64)
@@ -142,7 +146,7 @@ class FleetState:
             self.due[b] = b * self.due_span + never
             self.due[b, :k] += np.minimum(times, never) - never
             self.n_requests[b] = k
-        for name in ("released", "n_waiting", "t", *TALLIES):
+        for name in ("released", "n_waiting", "t", "tallies"):
             getattr(self, name)[copies] = 0
         self.last_dropoff[copies] = -1
         self.waiting[copies] = -1
