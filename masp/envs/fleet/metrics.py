@@ -1,6 +1,6 @@
-"""The episode metrics of finished copies, summed in bulk: ``masp/envs/shuttle/metrics.py``'s
-``episode_metrics``, key for key and value for value (the same Python types, NaN means and a None end time
-when nobody was served)."""
+"""The episode metrics of finished copies, from the sums the step tallied as passengers alighted
+(``state.py``): ``masp/envs/shuttle/metrics.py``'s ``episode_metrics``, key for key and value for value (the
+same Python types, NaN means and a None end time when nobody was served)."""
 
 from __future__ import annotations
 
