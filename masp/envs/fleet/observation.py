@@ -249,7 +249,7 @@ def global_state(state: FleetState, config: ShuttleConfig, views: Views) -> np.n
 
     k_wait = config.max_waiting_observed
     oldest = views.waiting[:, :k_wait]
-    _requests(out[:, start : start + 6 * oldest.shape[1]], state, config, oldest)
+    _requests(out[:, start : start + 6 * oldest.shape[1]], state, config, oldest, to_come=False)
     start += 6 * k_wait
 
     k_on = config.max_onboard_observed
@@ -269,31 +269,20 @@ def global_state(state: FleetState, config: ShuttleConfig, views: Views) -> np.n
     if k_future:  # the requests still to come, soonest first: the columns after the last made
         future = state.released[:, None] + np.arange(k_future)
         future = np.where(future < state.n_requests[:, None], future, -1)
-        _future(out[:, start:], state, config, future)
+        _requests(out[:, start:], state, config, future, to_come=True)
     return out.astype(np.float32)
 
 
-def _requests(out: np.ndarray, state: FleetState, config: ShuttleConfig, slots: np.ndarray) -> None:
-    """Waiting requests as state() lists them: present, origin, destination, wait so far."""
+def _requests(out: np.ndarray, state: FleetState, config: ShuttleConfig, slots: np.ndarray, to_come: bool) -> None:
+    """Requests as state() lists them, 6 columns each: waiting ones as present, origin, destination, wait so
+    far; ones still to come (``to_come``) as present, steps until made, origin, destination."""
     w, h = config.width, config.height
     copies = np.arange(state.copies)[:, None]
     block = out.reshape(state.copies, slots.shape[1], 6)
     listed, p = slots >= 0, np.maximum(slots, 0)
     origin, destination = state.origin[copies, p], state.destination[copies, p]
-    wait = np.minimum(1.0, (state.t[:, None] - state.request_time[copies, p]) / config.max_cycles)
-    for column, value in enumerate((1.0, origin % w / w, origin // w / h, destination % w / w, destination // w / h)):
-        block[..., column] = np.where(listed, value, 0.0)
-    block[..., 5] = np.where(listed, wait, 0.0)
-
-
-def _future(out: np.ndarray, state: FleetState, config: ShuttleConfig, slots: np.ndarray) -> None:
-    """Requests not yet made, as state() lists them: present, steps until made, origin, destination."""
-    w, h = config.width, config.height
-    copies = np.arange(state.copies)[:, None]
-    block = out.reshape(state.copies, slots.shape[1], 6)
-    listed, p = slots >= 0, np.maximum(slots, 0)
-    origin, destination = state.origin[copies, p], state.destination[copies, p]
-    until = np.minimum(1.0, (state.request_time[copies, p] - state.t[:, None]) / config.max_cycles)
-    values = (1.0, until, origin % w / w, origin // w / h, destination % w / w, destination // w / h)
+    cells = (origin % w / w, origin // w / h, destination % w / w, destination // w / h)
+    since_made = (state.t[:, None] - state.request_time[copies, p]) / config.max_cycles
+    values = (1.0, np.minimum(1.0, -since_made), *cells) if to_come else (1.0, *cells, np.minimum(1.0, since_made))
     for column, value in enumerate(values):
         block[..., column] = np.where(listed, value, 0.0)
