@@ -19,7 +19,78 @@ from .types import EpisodeState, Guidance, Shuttle
 from .viewer import installed_render_modes
 
 
-class ShuttleParallelEnv(ParallelEnv):
+class DemandSeeding:
+    """``np_random`` and ``np_random_seed`` as Gymnasium and PettingZoo envs have them, for an env that draws its
+    demand from ``np_random`` (this env and the array core's PettingZoo face); the env sets ``_np_random`` and
+    ``_np_random_seed`` to None at construction."""
+
+    _np_random: np.random.Generator | None
+    _np_random_seed: int | None
+
+    @property
+    def np_random(self) -> np.random.Generator:
+        """The generator the demand is drawn from: ``reset(seed=s)`` makes it ``np.random.default_rng(s)``, and
+        a reset without a seed draws on from it. Before any seed it starts from fresh entropy."""
+        self._start_np_random()
+        return self._np_random
+
+    @np_random.setter
+    def np_random(self, generator: np.random.Generator) -> None:
+        self._np_random, self._np_random_seed = generator, -1  # a given generator's seed is unknown (Gymnasium's -1)
+
+    @property
+    def np_random_seed(self) -> int:
+        """The seed ``np_random`` was made from (the entropy drawn if no reset had a seed; -1 if a generator
+        was assigned), as Gymnasium's ``Env.np_random_seed``."""
+        self._start_np_random()
+        return self._np_random_seed
+
+    def _start_np_random(self) -> None:
+        if self._np_random is None:  # no seed yet: fresh entropy, kept so that np_random_seed replays it
+            self._seed(int(np.random.SeedSequence().entropy))
+
+    def _seed(self, seed: int) -> None:
+        self._np_random, self._np_random_seed = np.random.default_rng(seed), int(seed)
+
+
+def agent_index(index: dict[str, int], agent: str, possible_agents: list[str]) -> int:
+    """``agent``'s position in ``possible_agents`` (``index`` maps them), or a one-line ValueError."""
+    try:
+        return index[agent]
+    except (KeyError, TypeError):
+        raise ValueError(f"unknown agent {agent!r}; agents are {possible_agents}") from None
+
+
+def checked_actions(actions: Any, agents: list[str], agent_set: set[str], n_actions: int) -> list[int]:
+    """The action of each of ``agents`` in order from ``actions`` ({agent: integer in [0, n_actions)}), or a
+    one-line ValueError naming what is wrong."""
+    if not isinstance(actions, dict):
+        raise ValueError(f"actions must be a dict {{agent: action}}, got {type(actions).__name__}")
+    if len(actions) != len(agents) or actions.keys() != agent_set:
+        unknown = sorted(map(str, set(actions) - set(agents)))
+        missing = sorted(set(agents) - set(actions))
+        raise ValueError(
+            "bad action dict:"
+            + (f" unknown agent(s) {unknown};" if unknown else "")
+            + (f" missing action for {missing};" if missing else "")
+        )
+    chosen = []
+    for agent in agents:
+        value = actions[agent]
+        if type(value) is int and 0 <= value < n_actions:  # the common case, checked cheaply
+            chosen.append(value)
+            continue
+        try:
+            action = operator.index(value)
+        except TypeError:
+            raise ValueError(f"action for {agent} must be an integer in [0, {n_actions}), got {value!r}") from None
+        if not 0 <= action < n_actions:
+            raise ValueError(f"action for {agent} must be in [0, {n_actions}), got {action}")
+        chosen.append(action)
+    return chosen
+
+
+class ShuttleParallelEnv(DemandSeeding, ParallelEnv):
     """N shuttles serving ride requests on a grid; with ``preset="paper", faithful=True`` and one
     shuttle it is, step for step, the environment published with the preprint.
 
@@ -69,10 +140,7 @@ class ShuttleParallelEnv(ParallelEnv):
         return self._action_spaces[self._check_agent(agent)]
 
     def _check_agent(self, agent: str) -> int:
-        try:
-            return self._index[agent]
-        except (KeyError, TypeError):
-            raise ValueError(f"unknown agent {agent!r}; agents are {self.possible_agents}") from None
+        return agent_index(self._index, agent, self.possible_agents)
 
     # -- episode -------------------------------------------------------------------------------
     def reset(self, seed: int | None = None, options: dict | None = None):
@@ -98,37 +166,11 @@ class ShuttleParallelEnv(ParallelEnv):
         self._returns = [0.0] * cfg.n_shuttles
         return self._observations(), {agent: {} for agent in self.agents}
 
-    # -- randomness, as Gymnasium and PettingZoo envs have it ----------------------------------
-    @property
-    def np_random(self) -> np.random.Generator:
-        """The generator the demand is drawn from: ``reset(seed=s)`` makes it ``np.random.default_rng(s)``, and
-        a reset without a seed draws on from it. Before any seed it starts from fresh entropy."""
-        self._start_np_random()
-        return self._np_random
-
-    @np_random.setter
-    def np_random(self, generator: np.random.Generator) -> None:
-        self._np_random, self._np_random_seed = generator, -1  # a given generator's seed is unknown (Gymnasium's -1)
-
-    @property
-    def np_random_seed(self) -> int:
-        """The seed ``np_random`` was made from (the entropy drawn if no reset had a seed; -1 if a generator
-        was assigned), as Gymnasium's ``Env.np_random_seed``."""
-        self._start_np_random()
-        return self._np_random_seed
-
-    def _start_np_random(self) -> None:
-        if self._np_random is None:  # no seed yet: fresh entropy, kept so that np_random_seed replays it
-            self._seed(int(np.random.SeedSequence().entropy))
-
-    def _seed(self, seed: int) -> None:
-        self._np_random, self._np_random_seed = np.random.default_rng(seed), int(seed)
-
     def step(self, actions: dict):
         state, cfg = self._state, self.config
         if state is None or not self.agents:
             raise RuntimeError("step() called on a finished episode (or before reset()); call reset() first")
-        chosen = self._validated(actions)
+        chosen = checked_actions(actions, self.agents, self._agent_set, cfg.n_actions)
         if cfg.action_mode == "stop":
             for shuttle, targets, action in zip(state.shuttles, self._stop_targets, chosen):
                 shuttle.target = targets[action] or shuttle.cell
@@ -180,33 +222,6 @@ class ShuttleParallelEnv(ParallelEnv):
             dict.fromkeys(agents, truncated),
             infos,
         )
-
-    def _validated(self, actions: dict) -> list[int]:
-        if not isinstance(actions, dict):
-            raise ValueError(f"actions must be a dict {{agent: action}}, got {type(actions).__name__}")
-        if len(actions) != len(self.agents) or actions.keys() != self._agent_set:
-            unknown = sorted(map(str, set(actions) - set(self.agents)))
-            missing = sorted(set(self.agents) - set(actions))
-            raise ValueError(
-                "bad action dict:"
-                + (f" unknown agent(s) {unknown};" if unknown else "")
-                + (f" missing action for {missing};" if missing else "")
-            )
-        n = self.config.n_actions
-        chosen = []
-        for agent in self.agents:
-            value = actions[agent]
-            if type(value) is int and 0 <= value < n:  # the common case, checked cheaply
-                chosen.append(value)
-                continue
-            try:
-                action = operator.index(value)
-            except TypeError:
-                raise ValueError(f"action for {agent} must be an integer in [0, {n}), got {value!r}") from None
-            if not 0 <= action < n:
-                raise ValueError(f"action for {agent} must be in [0, {n}), got {action}")
-            chosen.append(action)
-        return chosen
 
     # -- views ---------------------------------------------------------------------------------
     def _observations(self) -> dict:
