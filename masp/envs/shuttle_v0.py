@@ -33,8 +33,9 @@ def env(**kwargs):
     return wrappers.OrderEnforcingWrapper(aec)
 
 
-def vector_env(task: str | None = None, num_envs: int = 1, **options) -> FleetVectorEnv:
+def vector_env(task: str | None = None, num_envs: int = 1, network=None, **options) -> FleetVectorEnv:
     """``num_envs`` copies of a stop-action fleet stepped as arrays with leading axes [B, N]; copy b plays what
     ``parallel_env(task=task, **options)`` plays with seed s + b after ``reset(seed=s)``. Options the array core
-    does not cover are refused in one line naming them (``masp.envs.fleet.spec``)."""
-    return FleetVectorEnv(task=task, num_envs=num_envs, **options)
+    does not cover are refused in one line naming them (``masp.envs.fleet.spec``). With ``network`` (a
+    ``masp.networks.RoadNetwork``) the fleet drives on it (docs/fleet-core.md, "On a road network")."""
+    return FleetVectorEnv(task=task, num_envs=num_envs, network=network, **options)

@@ -1,10 +1,12 @@
 """Road networks: nodes with coordinates, directed edges with integer travel times in steps, and the
 all-pairs shortest travel times and next hops computed once per network (docs/networks.md).
 
-``RoadNetwork`` is any strongly connected network; ``grid(width, height)`` is the env's grid as one.
+``RoadNetwork`` is any strongly connected network; ``grid(width, height)`` is the env's grid as one;
+``random_network(nodes, seed)`` a random one, for tests and benchmarks.
 Nothing here knows the env: the env, the planners and the evaluator build on a network."""
 
 from .grid import GridNetwork, grid
 from .network import EDGE_TIME, EDGES, NODES, RoadNetwork
+from .synthetic import random_network
 
-__all__ = ["EDGES", "EDGE_TIME", "NODES", "GridNetwork", "RoadNetwork", "grid"]
+__all__ = ["EDGES", "EDGE_TIME", "NODES", "GridNetwork", "RoadNetwork", "grid", "random_network"]

@@ -13,6 +13,7 @@ import numpy as np
 
 from ..shuttle.config import ShuttleConfig
 from .motion import HEADINGS, Motion
+from .network_motion import NetworkMotion
 from .state import FleetState
 
 
@@ -26,11 +27,23 @@ def drive(state: FleetState, motion: Motion, actions: np.ndarray) -> None:
     state.distance += state.position // HEADINGS != cell
 
 
-def serve(state: FleetState, config: ShuttleConfig) -> None:
-    """Drop-offs, then pickups, at every vehicle's cell at the (already advanced) clock."""
-    cell = state.position // HEADINGS
+def drive_on_network(state: FleetState, motion: NetworkMotion, actions: np.ndarray) -> None:
+    """Each vehicle steps toward its action's target node under the network's rule (``network_motion``): an
+    action with no target holds (finishes its edge, or stays at its node)."""
+    copies, vehicles = np.indices(actions.shape, sparse=True)
+    target = state.targets[copies, vehicles, actions]
+    target = np.where(target < 0, np.take(motion.reaches, state.position), target)
+    position = motion.step(state.position, target)
+    state.distance += position != state.position  # steps driven along edges
+    state.position = position
+
+
+def serve(state: FleetState, config: ShuttleConfig, where: np.ndarray | None = None) -> None:
+    """Drop-offs, then pickups, at every vehicle's place at the (already advanced) clock: ``where`` [B, N]
+    (a network's node, -1 inside an edge: no service there), the grid's cell when None."""
+    cell = state.position // HEADINGS if where is None else where
     _alight(state, config, cell)
-    _board(state, config, cell)
+    _board(state, config, cell, inside_edges=where is not None)
     state.load_steps += (state.seats >= 0).sum(-1)
 
 
@@ -51,10 +64,13 @@ def _tally(state: FleetState, config: ShuttleConfig, b: np.ndarray, p: np.ndarra
     in the order of ``state.py``'s ``TALLIES``."""
     if not len(b):
         return
-    w, t = config.width, state.t[b]
+    w, t, travel = config.width, state.t[b], state.places.travel
     pickup = state.pickup_time[b, p]
     origin, destination = state.origin[b, p], state.destination[b, p]
-    trip = np.abs(origin % w - destination % w) + np.abs(origin // w - destination // w)
+    if travel is None:  # the grid: Manhattan trips
+        trip = np.abs(origin % w - destination % w) + np.abs(origin // w - destination // w)
+    else:
+        trip = np.take(travel, origin * state.places.width + destination)
     late = t - pickup > config.max_ride if config.max_ride is not None else np.zeros_like(t)
     np.add.at(
         state.tallies, b, np.stack([np.ones_like(t), pickup - state.request_time[b, p], t - pickup, trip, late], 1)
@@ -62,15 +78,19 @@ def _tally(state: FleetState, config: ShuttleConfig, b: np.ndarray, p: np.ndarra
     state.last_dropoff[b] = t
 
 
-def _board(state: FleetState, config: ShuttleConfig, cell: np.ndarray) -> None:
+def _board(state: FleetState, config: ShuttleConfig, cell: np.ndarray, inside_edges: bool = False) -> None:
     """Greedy in vehicle order, as the per-object env boards: at each (copy, cell), the vehicles' free seats
-    laid end to end in vehicle order take the waiting requests there in request order."""
+    laid end to end in vehicle order take the waiting requests there in request order. With
+    ``inside_edges``, a vehicle at a cell below 0 (inside an edge) offers no seat."""
     copies, vehicles = cell.shape
     width = state.n_waiting.max(initial=0)
     if not width:
         return
-    cells = config.width * config.height
+    cells = state.places.count
     free = config.capacity - (state.seats >= 0).sum(-1)
+    if inside_edges:
+        free = np.where(cell >= 0, free, 0)
+        cell = np.maximum(cell, 0)
     group = (np.arange(copies)[:, None] * cells + cell).ravel()  # each vehicle's (copy, cell)
     order = np.argsort(group, kind="stable")  # vehicles by (copy, cell, index)
     group_sorted = group[order]

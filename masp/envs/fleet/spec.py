@@ -9,9 +9,14 @@ published env's quirks, the other-shuttle extras, rendering) is refused in one l
 
 from __future__ import annotations
 
+import functools
+from collections.abc import Callable
 from typing import Any
 
+from masp.networks import RoadNetwork, grid
+
 from ..shuttle.config import Quirks, ShuttleConfig, build_config
+from ..shuttle.tasks import task_options
 
 # Each option the core fixes, and the value it needs.
 REQUIRED: dict[str, Any] = {
@@ -27,15 +32,36 @@ REQUIRED: dict[str, Any] = {
     "render_mode": None,
 }
 DEMANDS = ("poisson", "paper")
+# The options of the grid alone: on a road network the network holds the places, ``start_nodes`` the starts,
+# and offsets are in the network's own axes.
+GRID_ONLY = ("grid_size", "start_cells", "start_headings", "observation_frame")
+# A task on a road network: its network (built on first use) and its env options.
+NETWORK_TASKS: dict[str, tuple[Callable[[], RoadNetwork], dict[str, Any]]] = {
+    # 1,000 vehicles on the 64 x 64 grid as a road network (4,096 nodes: 4 per vehicle, trips ~43 steps),
+    # 0.04 requests per vehicle per step for 100 steps after one each at t = 0: ~5,000 requests, the most a
+    # Poisson episode may expect.
+    "fleet_n1000": (
+        lambda: grid(64, 64),
+        {"n_shuttles": 1000, "initial_requests": 1000, "poisson_rate": 40.0, "max_cycles": 300},
+    ),
+}
 
 
-def core_config(task: str | None = None, **options: Any) -> ShuttleConfig:
+def core_config(task: str | None = None, *, on_network: bool = False, **options: Any) -> ShuttleConfig:
     """The validated config of ``task`` and ``options`` (as ``shuttle_v0.parallel_env`` builds it), if the
-    array core covers it; a one-line ValueError naming every option it does not cover otherwise."""
+    array core covers it; a one-line ValueError naming every option it does not cover otherwise.
+
+    ``on_network``: the fleet drives on a road network, where the grid's own options (``GRID_ONLY``) mean
+    nothing: given as options they are refused in one line; a task's are dropped (its fleet, demand and
+    listings kept)."""
+    if on_network:
+        options = _network_options(task, options)
+        task = None
     config = build_config(task=task, **options)
+    required = {k: v for k, v in REQUIRED.items() if not (on_network and k in GRID_ONLY)}
     refused = [
         f"{name}={getattr(config, name)!r} (it needs {value!r})"
-        for name, value in REQUIRED.items()
+        for name, value in required.items()
         if getattr(config, name) != value
     ]
     if config.demand not in DEMANDS:
@@ -45,3 +71,23 @@ def core_config(task: str | None = None, **options: Any) -> ShuttleConfig:
     if refused:
         raise ValueError(f"the array fleet core does not cover {'; '.join(refused)}")
     return config
+
+
+@functools.cache
+def task_network(task: str) -> RoadNetwork:
+    """The road network of the network task ``task`` (built once: every env of the task shares its tables)."""
+    return NETWORK_TASKS[task][0]()
+
+
+def _network_options(task: str | None, options: dict[str, Any]) -> dict[str, Any]:
+    given = [name for name in GRID_ONLY if name in options]
+    if given:
+        raise ValueError(
+            f"on a road network {', '.join(given)} do not apply (the network holds the places, start_nodes "
+            "places the vehicles): leave them out"
+        )
+    if task in NETWORK_TASKS:
+        base = {**task_options("fleet_n16"), **NETWORK_TASKS[task][1]}
+    else:
+        base = task_options(task) if task is not None else {}
+    return {**{k: v for k, v in base.items() if k not in GRID_ONLY}, **options}

@@ -47,6 +47,8 @@ array               axes        what
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from masp.core import validation
@@ -64,30 +66,61 @@ _COPY_ARRAYS = 4 + len(TALLIES) + 1  # the [B] arrays: t, n_requests, released, 
 _INT = 8  # bytes of one int64 entry
 
 
-def bytes_per_copy(config: ShuttleConfig, requests: int) -> int:
+def bytes_per_copy(config: ShuttleConfig, requests: int, view_floats: int | None = None) -> int:
     """What one copy holds: its state at ``requests`` request columns, and one step's observations, masks and
-    state()."""
+    state() (``view_floats`` floats of observations and state(); the grid's sizes when None)."""
     n, actions = config.n_shuttles, config.n_actions
     per_request = len(REQUEST_ARRAYS) + 2  # and ``due`` and ``waiting``
     state = _INT * (_COPY_ARRAYS + 4 * n + n * config.capacity + 2 * n * actions + per_request * requests)
-    views = 4 * (n * observation_size(config) + state_size(config)) + n * actions
+    if view_floats is None:
+        view_floats = n * observation_size(config) + state_size(config)
+    views = 4 * view_floats + n * actions
     return state + 2 * views  # the observations returned and the final ones of a finished copy
 
 
-def check_memory(config: ShuttleConfig, copies: int, requests: int) -> None:
+def check_memory(config: ShuttleConfig, copies: int, requests: int, view_floats: int | None = None) -> None:
     validation.within_memory(
         "the fleet core's arrays and one step's observations",
-        copies * bytes_per_copy(config, requests),
+        copies * bytes_per_copy(config, requests, view_floats),
         {"num_envs": copies, "env.n_shuttles": config.n_shuttles, "requests per episode": requests},
     )
+
+
+@dataclass(frozen=True)
+class Places:
+    """Where a fleet drives: trips are drawn as cells ``x + width * y`` of a ``width`` x ``height`` grid (a
+    network's V nodes as a V x 1 row); each vehicle's ``home`` place and ``start_position`` [N]; ``travel``
+    the raveled [V * V] travel times that measure a served trip (None: the grid's Manhattan distance);
+    ``view_floats`` the floats of one copy's observations and state() (None: the grid's)."""
+
+    width: int
+    height: int
+    home: np.ndarray
+    start_position: np.ndarray
+    travel: np.ndarray | None = None
+    view_floats: int | None = None
+
+    @property
+    def count(self) -> int:
+        return self.width * self.height
+
+
+def grid_places(config: ShuttleConfig) -> Places:
+    """The grid's places: each vehicle's start cell as its home, its start cell and heading as its position."""
+    w = config.width
+    starts = config.shuttle_starts()
+    home = np.array([x + w * y for (x, y), _ in starts], np.int64)
+    start_position = np.array([(x + w * y) * HEADINGS + h for (x, y), h in starts], np.int64)
+    return Places(w, config.height, home, start_position)
 
 
 class FleetState:
     """The arrays of ``copies`` copies of ``config``'s fleet (the table in the module's docstring)."""
 
-    def __init__(self, config: ShuttleConfig, copies: int) -> None:
+    def __init__(self, config: ShuttleConfig, copies: int, places: Places | None = None) -> None:
         n = config.n_shuttles
         self.config = config
+        self.places = grid_places(config) if places is None else places
         for name in ("t", "n_requests", "released", "n_waiting"):
             setattr(self, name, np.zeros(copies, np.int64))
         self.tallies = np.zeros((copies, len(TALLIES)), np.int64)  # [B, 5]: added to in one call per step
@@ -104,10 +137,7 @@ class FleetState:
         self.due = np.zeros((copies, 0), np.int64)
         self._grow_requests(1)  # one column at least, so that every gather has something to read
         self.targets = np.full((copies, n, config.n_actions), -1, np.int64)
-        w = config.width
-        starts = config.shuttle_starts()
-        self.home = np.array([x + w * y for (x, y), _ in starts], np.int64)  # [N] each vehicle's start cell
-        self.start_position = np.array([(x + w * y) * HEADINGS + h for (x, y), h in starts], np.int64)
+        self.home, self.start_position = self.places.home, self.places.start_position
 
     @property
     def copies(self) -> int:
@@ -126,18 +156,19 @@ class FleetState:
         """A new state of ``copies``' rows alone (copied, the arrays the observations read), to build their
         views without the others'."""
         part = object.__new__(FleetState)
-        part.config, part.home, part.start_position = self.config, self.home, self.start_position
+        part.config, part.places = self.config, self.places
+        part.home, part.start_position = self.home, self.start_position
         for name in VIEW_ARRAYS:
             setattr(part, name, getattr(self, name)[copies])
         return part
 
     def reset(self, copies: np.ndarray, generators: list[np.random.Generator]) -> None:
         """Start a new episode in each of ``copies``, its demand drawn from its own generator, in order."""
-        cfg = self.config
+        cfg, places = self.config, self.places
         drawn = []
         for generator in generators:  # each copy's own generator, as the per-object env draws its demand
             times = request_times(cfg, generator)
-            drawn.append((times, *draw_trips(generator, len(times), cfg.width, cfg.height)))
+            drawn.append((times, *draw_trips(generator, len(times), places.width, places.height)))
         self._grow_requests(max((len(times) for times, _, _ in drawn), default=0))
         never = cfg.max_cycles + 1
         for b, (times, origins, destinations) in zip(copies, drawn):
@@ -159,7 +190,7 @@ class FleetState:
         """At least ``columns`` request columns in every copy (new ones past every copy's requests)."""
         if columns <= self.request_columns:
             return
-        check_memory(self.config, self.copies, columns)
+        check_memory(self.config, self.copies, columns, self.places.view_floats)
         pad = ((0, 0), (0, columns - self.request_columns))
         for name in ("waiting", *REQUEST_ARRAYS):
             setattr(self, name, np.pad(getattr(self, name), pad, constant_values=-1))

@@ -27,35 +27,78 @@ from gymnasium import spaces
 
 from masp.core import validation
 from masp.core.validation import Limit
+from masp.networks import RoadNetwork
 
 from ..shuttle import observation as shuttle_observation
-from . import dynamics, observation
+from . import dynamics, network_observation, observation
 from .metrics import episode_metrics
-from .motion import grid_motion
-from .spec import core_config
-from .state import FleetState, check_memory
+from .motion import HEADINGS, grid_motion
+from .network_motion import network_motion
+from .spec import NETWORK_TASKS, core_config, task_network
+from .state import FleetState, Places, check_memory
 
 MAX_COPIES = Limit(1_048_576, "env copies one vector env steps")
 
 
 class FleetVectorEnv:
-    """``num_envs`` copies of the stop-action fleet that ``core_config(task, **options)`` describes."""
+    """``num_envs`` copies of the stop-action fleet that ``core_config(task, **options)`` describes, on the
+    grid, or on ``network`` (a ``masp.networks.RoadNetwork``; a network task such as ``"fleet_n1000"``
+    brings its own) with its vehicles at ``start_nodes`` (default: vehicle ``i`` at node ``(i * V) // N``)."""
 
-    def __init__(self, task: str | None = None, num_envs: int = 1, **options: Any) -> None:
+    def __init__(
+        self,
+        task: str | None = None,
+        num_envs: int = 1,
+        network: RoadNetwork | None = None,
+        start_nodes: Any = None,
+        **options: Any,
+    ) -> None:
         validation.integer("num_envs", num_envs, 1, MAX_COPIES)
-        self.config = config = core_config(task=task, **options)
-        check_memory(config, num_envs, max(1, config.initial_requests))
+        if network is None and task in NETWORK_TASKS:
+            network = task_network(task)
+        self.network = network
         self.num_envs = num_envs
+        if network is None:
+            if start_nodes is not None:
+                raise ValueError("start_nodes needs a network (on the grid, start_cells places the vehicles)")
+            self.config = config = core_config(task=task, **options)
+            check_memory(config, num_envs, max(1, config.initial_requests))
+            self.single_observation_space = shuttle_observation.observation_space(
+                dataclasses.replace(config, action_masks=True)
+            )
+            self.state_space = shuttle_observation.state_space(config)
+            self._motion = grid_motion(config.width, config.height)
+            places = None
+        else:
+            self._motion = network_motion(network)  # refuses what is not a RoadNetwork
+            self.config = config = core_config(task=task, on_network=True, **options)
+            places = self._network_places(start_nodes)
+            check_memory(config, num_envs, max(1, config.initial_requests), places.view_floats)
+            self.single_observation_space = network_observation.observation_space(config)
+            self.state_space = network_observation.state_space(config)
         self.possible_agents = [f"shuttle_{i}" for i in range(config.n_shuttles)]
-        self.single_observation_space = shuttle_observation.observation_space(
-            dataclasses.replace(config, action_masks=True)
-        )
         self.single_action_space = spaces.Discrete(config.n_actions)
-        self.state_space = shuttle_observation.state_space(config)
-        self._motion = grid_motion(config.width, config.height)
-        self._state = FleetState(config, num_envs)
+        self._state = FleetState(config, num_envs, places)
         self._generators: list[np.random.Generator] | None = None
         self._observations: dict[str, np.ndarray] | None = None
+
+    def _network_places(self, start_nodes: Any) -> Places:
+        network, config, n = self.network, self.config, self.config.n_shuttles
+        v = network.num_nodes
+        if start_nodes is None:
+            starts = np.arange(n, dtype=np.int64) * v // n  # spread over the node numbers
+        else:
+            starts = network.check_nodes(start_nodes, "start_nodes").astype(np.int64)
+            if starts.shape != (n,):
+                validation.fail("start_nodes", f"one node per vehicle ({n})", list(np.asarray(start_nodes).shape))
+        floats = n * network_observation.observation_size(config) + network_observation.state_size(config)
+        return Places(v, 1, starts, starts, self._motion.travel, floats)
+
+    def vehicle_nodes(self) -> np.ndarray:
+        """[B, N] the node each vehicle is at: on a network -1 inside an edge; on the grid its cell."""
+        if self.network is None:
+            return self._state.position // HEADINGS
+        return np.take(self._motion.node_at, self._state.position)
 
     # -- episode -------------------------------------------------------------------------------
     def reset(self, seed: int | None = None, options: dict | None = None):
@@ -77,9 +120,14 @@ class FleetVectorEnv:
             raise RuntimeError("step() called before reset(); call reset() first")
         actions = self._checked(actions)
         state, cfg = self._state, self.config
-        dynamics.drive(state, self._motion, actions)
-        state.t += 1
-        dynamics.serve(state, cfg)
+        if self.network is None:
+            dynamics.drive(state, self._motion, actions)
+            state.t += 1
+            dynamics.serve(state, cfg)
+        else:
+            dynamics.drive_on_network(state, self._motion, actions)
+            state.t += 1
+            dynamics.serve(state, cfg, np.take(self._motion.node_at, state.position))
         dynamics.release(state)
         done = dynamics.finished(state)
         truncated = (state.t >= cfg.max_cycles) & ~done
@@ -104,6 +152,9 @@ class FleetVectorEnv:
         """[B, state_size] every copy's centralized state (``parallel_env``'s ``state()``)."""
         if self._observations is None:
             raise RuntimeError("state() called before reset()")
+        if self.network is not None:
+            views = network_observation.NetworkViews(self._state, self.config, self._motion)
+            return network_observation.global_state(self._state, self.config, views)
         return observation.global_state(self._state, self.config, observation.Views(self._state, self.config))
 
     def close(self) -> None:
@@ -116,16 +167,19 @@ class FleetVectorEnv:
 
     def _observe(self, state: FleetState, copies: np.ndarray | None = None) -> dict[str, np.ndarray]:
         """The observations and masks of ``state``'s copies; their stop targets stored for the next step."""
-        views = observation.Views(state, self.config)
-        targets = observation.stop_targets(state, self.config, views)
+        if self.network is None:
+            views = observation.Views(state, self.config)
+            targets = observation.stop_targets(state, self.config, views)
+            seen = observation.full_observations(state, self.config, views)
+        else:
+            views = network_observation.NetworkViews(state, self.config, self._motion)
+            targets = network_observation.stop_targets(state, self.config, views)
+            seen = network_observation.observations(state, self.config, views)
         if copies is None:
             self._state.targets = targets
         else:
             self._state.targets[copies] = targets
-        return {
-            "observation": observation.full_observations(state, self.config, views),
-            "action_mask": (targets >= 0).astype(np.int8),
-        }
+        return {"observation": seen, "action_mask": (targets >= 0).astype(np.int8)}
 
     def _checked(self, actions: Any) -> np.ndarray:
         array = np.asarray(actions)

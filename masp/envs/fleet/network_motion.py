@@ -1,0 +1,120 @@
+"""Where one step toward a stop takes a vehicle on a road network: positions as a node or a point along an edge.
+
+A position ``p < V`` is "at node ``p``"; the positions from ``V`` on are the points inside the edges, in the
+network's edge order: an edge of travel time ``tau`` has ``tau - 1`` of them, the first one step after its
+source. Per position the tables hold the node it is at (-1 inside an edge), the node it reaches at the end of
+its edge (itself at a node), the steps left until then (0 at a node), the position one step on (inside an
+edge) and its coordinates (interpolated along the edge). They are made once per network (cached by the
+network's identity, their memory checked first) and shared by every copy.
+
+The rule of a step, for every vehicle at once: at node ``u`` with target ``v != u`` a vehicle enters the
+edge ``u -> next_hops[u, v]`` (arriving at its end at once when it takes one step); inside an edge it goes on
+whatever its target (no turning back on an edge); at its target it stays. The edge of ``(u, hop)`` is found by
+a binary search of the sorted edge keys ``u * V + hop``, not a V x V table. ``eta(position, target)`` is the
+steps left plus ``travel_times[node reached, target]``: the steps the rule takes to get there.
+"""
+
+from __future__ import annotations
+
+import weakref
+from dataclasses import dataclass
+
+import numpy as np
+
+from masp.core import validation
+from masp.networks import RoadNetwork
+
+# Per position: node_at, reaches, steps_left, ahead (int64 each), coordinates (2 float64), and the int64
+# intermediates that build them; per edge: its key, its entry position and its first inner position.
+_BYTES_PER_POSITION = 8 * 4 + 16 + 32
+_BYTES_PER_EDGE = 8 * 3
+
+
+@dataclass(frozen=True)
+class NetworkMotion:
+    """The position tables of one network (read-only int64 arrays over positions, unless said)."""
+
+    num_nodes: int
+    node_at: np.ndarray  # [P] the node a position is at, -1 inside an edge
+    reaches: np.ndarray  # [P] the node at the end of its edge (itself at a node)
+    steps_left: np.ndarray  # [P] steps until then (0 at a node)
+    ahead: np.ndarray  # [P] the position one step on along its edge (itself at a node)
+    coordinates: np.ndarray  # [P, 2] float64, interpolated along the edge
+    edge_keys: np.ndarray  # [E] source * V + target, sorted (the network's edge order)
+    entry: np.ndarray  # [E] the position one step into each edge (its target when it takes one step)
+    travel: np.ndarray  # [V * V] the network's travel times, raveled (a view: no copy)
+    next_hops: np.ndarray  # [V * V] the network's next hops, raveled (a view)
+    low: np.ndarray  # [2] the bounding box's lower corner ...
+    span: np.ndarray  # [2] ... and its sides (1 where the nodes have one coordinate)
+    time_scale: int  # the longest shortest travel time (at least 1): what the observations divide times by
+
+    @property
+    def num_positions(self) -> int:
+        return len(self.node_at)
+
+    def eta(self, position: np.ndarray, target: np.ndarray) -> np.ndarray:
+        """Steps from ``position`` to the node ``target`` (arrays that broadcast) under the rule of a step."""
+        v = self.num_nodes
+        return np.take(self.steps_left, position) + np.take(self.travel, np.take(self.reaches, position) * v + target)
+
+    def step(self, position: np.ndarray, target: np.ndarray) -> np.ndarray:
+        """The positions one step on toward the nodes ``target`` (same shape): the rule in the docstring."""
+        node = np.take(self.node_at, position)
+        leaving = np.flatnonzero((node >= 0) & (node != target))
+        after = np.take(self.ahead, position)  # inside an edge: on; at a node: stays
+        if len(leaving):
+            v = self.num_nodes
+            u = node.ravel()[leaving]
+            hop = np.take(self.next_hops, u * v + target.ravel()[leaving])
+            edge = np.searchsorted(self.edge_keys, u * v + hop)
+            after.ravel()[leaving] = np.take(self.entry, edge)
+        return after
+
+
+_CACHE: weakref.WeakKeyDictionary[RoadNetwork, NetworkMotion] = weakref.WeakKeyDictionary()
+
+
+def position_count(network: RoadNetwork) -> int:
+    """The positions of ``network``: its nodes and every edge's ``tau - 1`` inner points."""
+    return network.num_nodes + int(network.times.astype(np.int64).sum()) - network.num_edges
+
+
+def network_motion(network: RoadNetwork) -> NetworkMotion:
+    """The position tables of ``network`` (cached: one per network object, dropped with it)."""
+    if not isinstance(network, RoadNetwork):
+        validation.fail("network", "a masp.networks.RoadNetwork", type(network).__name__)
+    if network not in _CACHE:
+        nbytes = _BYTES_PER_POSITION * position_count(network) + _BYTES_PER_EDGE * network.num_edges
+        causes = {"network.num_nodes": network.num_nodes, "network.num_edges": network.num_edges}
+        validation.within_memory("the network's position tables", nbytes, causes)
+        _CACHE[network] = _tables(network)
+    return _CACHE[network]
+
+
+def _tables(network: RoadNetwork) -> NetworkMotion:
+    v = network.num_nodes
+    sources, targets = network.sources.astype(np.int64), network.targets.astype(np.int64)
+    times = network.times.astype(np.int64)
+    inner = times - 1
+    first_inner = v + np.cumsum(inner) - inner  # [E] the first inner position of each edge
+    edge = np.repeat(np.arange(network.num_edges), inner)  # [P - V] the edge of each inner position
+    along = np.arange(len(edge)) - (first_inner - v)[edge] + 1  # steps from the edge's source: 1 .. tau - 1
+    nodes = np.arange(v)
+    node_at = np.concatenate([nodes, np.full(len(edge), -1)])
+    reaches = np.concatenate([nodes, targets[edge]])
+    steps_left = np.concatenate([np.zeros(v, np.int64), times[edge] - along])
+    inner_ahead = np.where(along < times[edge] - 1, v + np.arange(len(edge)) + 1, targets[edge])
+    ahead = np.concatenate([nodes, inner_ahead])
+    fraction = (along / times[edge])[:, None]
+    start, end = network.coordinates[sources[edge]], network.coordinates[targets[edge]]
+    low, high = network.coordinates.min(0), network.coordinates.max(0)
+    inner_xy = np.clip(start + fraction * (end - start), low, high)  # inside the box, rounding aside
+    coordinates = np.concatenate([network.coordinates, inner_xy])
+    entry = np.where(times == 1, targets, first_inner)
+    tables = [node_at, reaches, steps_left, ahead, coordinates, sources * v + targets, entry]
+    for table in tables:
+        table.flags.writeable = False  # shared by every copy and every env on the network
+    # (no reference to the network itself: the cache's values must not keep its keys alive)
+    span = np.where(high > low, high - low, 1.0)
+    scale = max(1, int(network.travel_times.max()))
+    return NetworkMotion(v, *tables, network.travel_times.ravel(), network.next_hops.ravel(), low, span, scale)

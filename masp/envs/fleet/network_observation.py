@@ -1,0 +1,265 @@
+"""What a vehicle sees on a road network, its stop targets and masks, and ``state()``, for every copy at once.
+
+Its own layout (docs/fleet-core.md, "On a road network"), every entry in [-1, 1]: coordinates in the
+network's bounding box mapped to [-1, 1], offsets as differences of coordinates over the box's sides, travel
+times and ETAs over the network's longest shortest travel time, clocks over ``max_cycles`` (both capped at 1).
+An ETA is in steps under the motion rule (``network_motion.eta``). The listed waiting requests are each
+vehicle's soonest reached origins, ties to the earlier request; the listed onboard ones the soonest reached
+drop-offs, ties to the earlier boarded (pickup time, then request), as the grid's by distance.
+
+=========================  ===================================================================================
+block (size)               features
+=========================  ===================================================================================
+own (7)                    x, y, steps left on the edge, at a node (0/1), load / capacity, time, ETA home
+each listed onboard (5)    present, offset to its destination (2), ETA there, ride time so far
+each listed waiting (8)    present, offset to its origin (2), ETA there, trip offset (2), trip travel time, wait
+each other vehicle (4)     offset to it (2), ETA to the node it is at or reaching, load / capacity
+=========================  ===================================================================================
+
+``state()``: time; per vehicle x, y, steps left, at a node, load; the oldest ``max_waiting_observed`` waiting
+requests (present, origin x, y, destination x, y, wait); per vehicle its first ``max_onboard_observed`` riders
+by boarding order (present, destination x, y, ride time); the ``state_future_requests`` requests to come
+(present, steps until made, origin x, y, destination x, y).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from gymnasium import spaces
+
+from ..shuttle.config import ShuttleConfig
+from .network_motion import NetworkMotion
+from .observation import _NONE, _flat, _smallest, _waiting_lists
+from .state import FleetState
+
+OWN_FEATURES, ONBOARD_FEATURES, WAITING_FEATURES, OTHER_FEATURES = 7, 5, 8, 4
+STATE_VEHICLE_FEATURES, STATE_WAITING_FEATURES, STATE_ONBOARD_FEATURES, STATE_FUTURE_FEATURES = 5, 6, 4, 6
+
+
+def observation_size(config: ShuttleConfig) -> int:
+    return (
+        OWN_FEATURES
+        + ONBOARD_FEATURES * config.max_onboard_observed
+        + WAITING_FEATURES * config.max_waiting_observed
+        + OTHER_FEATURES * (config.n_shuttles - 1)
+    )
+
+
+def state_size(config: ShuttleConfig) -> int:
+    n = config.n_shuttles
+    return (
+        1
+        + STATE_VEHICLE_FEATURES * n
+        + STATE_WAITING_FEATURES * config.max_waiting_observed
+        + STATE_ONBOARD_FEATURES * config.max_onboard_observed * n
+        + STATE_FUTURE_FEATURES * config.state_future_requests
+    )
+
+
+def observation_space(config: ShuttleConfig) -> spaces.Dict:
+    box = spaces.Box(-1.0, 1.0, (observation_size(config),), np.float32)
+    return spaces.Dict({"observation": box, "action_mask": spaces.Box(0, 1, (config.n_actions,), np.int8)})
+
+
+def state_space(config: ShuttleConfig) -> spaces.Box:
+    return spaces.Box(-1.0, 1.0, (state_size(config),), np.float32)
+
+
+class NetworkViews:
+    """One step's positions and listings on a network, derived once and shared by the observation, the
+    targets and state()."""
+
+    def __init__(self, state: FleetState, config: ShuttleConfig, motion: NetworkMotion) -> None:
+        self.motion = motion
+        self.copies = np.arange(state.copies)[:, None, None]
+        position = state.position
+        self.node = np.take(motion.node_at, position)  # [B, N], -1 inside an edge
+        self.reaches = np.take(motion.reaches, position)
+        self.steps_left = np.take(motion.steps_left, position)
+        self.xy = np.take(motion.coordinates, position, axis=0)  # [B, N, 2]
+        self.load = (state.seats >= 0).sum(-1)
+        self.waiting = _waiting_lists(state)  # [B, W] requests
+        self.onboard = self._listed_onboard(state, config)  # [B, N, k_on] requests, -1 for none
+        self.nearest = self._listed_waiting(state, config)  # [B, N, k_wait] columns of ``waiting``, -1 for none
+
+    def eta(self, nodes: np.ndarray) -> np.ndarray:
+        """[B, N, ...] steps from each vehicle to ``nodes`` ([B, N, ...] or [B, 1, ...])."""
+        extra = (1,) * (nodes.ndim - 2)
+        reaches = self.reaches.reshape(*self.reaches.shape, *extra)
+        steps = self.steps_left.reshape(*self.steps_left.shape, *extra)
+        return steps + np.take(self.motion.travel, reaches * self.motion.num_nodes + nodes)
+
+    def offset(self, nodes: np.ndarray) -> np.ndarray:
+        """[B, N, ..., 2] the nodes' coordinates less each vehicle's, over the bounding box's sides."""
+        extra = (1,) * (nodes.ndim - 2)
+        own = self.xy.reshape(*self.xy.shape[:2], *extra, 2)
+        return (np.take(self.motion.coordinates, nodes, axis=0) - own) / self.motion.span
+
+    def _listed_onboard(self, state: FleetState, config: ShuttleConfig) -> np.ndarray:
+        seats, columns, capacity = state.seats, state.request_columns, config.capacity
+        taken = seats >= 0
+        flat = _flat(self.copies, np.where(taken, seats, 0), columns)
+        boarded = np.where(taken, np.take(state.pickup_time, flat) * columns + seats, _NONE)
+        order = np.argsort(boarded, axis=-1, kind="stable")  # seats in boarding order, free ones last
+        rank = np.argsort(order, axis=-1)
+        eta = self.eta(np.take(state.destination, flat))
+        keys = _smallest(np.where(taken, eta * capacity + rank, _NONE), config.max_onboard_observed)
+        seat = np.take_along_axis(order, np.where(keys == _NONE, 0, keys % capacity), -1)
+        return np.where(keys == _NONE, -1, np.take_along_axis(seats, seat, -1))
+
+    def _listed_waiting(self, state: FleetState, config: ShuttleConfig) -> np.ndarray:
+        width = self.waiting.shape[1]
+        listed = self.waiting >= 0
+        origin = np.take(state.origin, _flat(self.copies[..., 0], np.maximum(self.waiting, 0), state.request_columns))
+        keys = np.where(listed[:, None, :], self.eta(origin[:, None, :]) * width + np.arange(width), _NONE)
+        keys = _smallest(keys, config.max_waiting_observed)
+        return np.where(keys == _NONE, -1, keys % width)
+
+    def listed_requests(self, state: FleetState) -> tuple[np.ndarray, np.ndarray]:
+        """The listed waiting requests [B, N, k_wait] (-1 for none) and their present flags."""
+        listed = self.nearest >= 0
+        column = _flat(self.copies, np.maximum(self.nearest, 0), self.waiting.shape[1])
+        return np.where(listed, np.take(self.waiting, column), -1), listed
+
+
+def _capped(values: np.ndarray, scale: float) -> np.ndarray:
+    return np.minimum(1.0, values / scale)
+
+
+def _blocks(out: np.ndarray, start: int, count: int, size: int) -> np.ndarray:
+    """[B, N, count, size] the view of ``count`` blocks of ``size`` features from ``start``."""
+    return out[..., start : start + count * size].reshape(*out.shape[:2], count, size)
+
+
+def _placed(motion: NetworkMotion, xy: np.ndarray) -> np.ndarray:
+    """Coordinates mapped from the bounding box to [-1, 1]."""
+    return 2.0 * (xy - motion.low) / motion.span - 1.0
+
+
+def observations(state: FleetState, config: ShuttleConfig, views: NetworkViews) -> np.ndarray:
+    """[B, N, observation_size] float32 (the layout in the module's docstring)."""
+    motion, scale, horizon = views.motion, views.motion.time_scale, config.max_cycles
+    copies, n = views.node.shape
+    out = np.zeros((copies, n, observation_size(config)), np.float32)
+    out[..., 0:2] = _placed(motion, views.xy)
+    out[..., 2] = _capped(views.steps_left, scale)
+    out[..., 3] = views.node >= 0
+    out[..., 4] = views.load / config.capacity
+    out[..., 5] = _capped(state.t, horizon)[:, None]
+    out[..., 6] = _capped(views.eta(np.broadcast_to(state.home, (copies, n))), scale)
+    start = OWN_FEATURES
+
+    k_on, columns = config.max_onboard_observed, state.request_columns
+    listed = views.onboard >= 0
+    flat = _flat(views.copies, np.maximum(views.onboard, 0), columns)
+    destination = np.take(state.destination, flat)
+    block = _blocks(out, start, k_on, ONBOARD_FEATURES)
+    block[..., 0] = listed
+    block[..., 1:3] = np.where(listed[..., None], views.offset(destination), 0.0)
+    block[..., 3] = np.where(listed, _capped(views.eta(destination), scale), 0.0)
+    ride = _capped(state.t[:, None, None] - np.take(state.pickup_time, flat), horizon)
+    block[..., 4] = np.where(listed, ride, 0.0)
+    start += ONBOARD_FEATURES * k_on
+
+    k_wait = config.max_waiting_observed
+    request, listed = views.listed_requests(state)
+    flat = _flat(views.copies, np.maximum(request, 0), columns)
+    origin, destination = np.take(state.origin, flat), np.take(state.destination, flat)
+    trip = np.take(motion.travel, origin * motion.num_nodes + destination)
+    trip_offset = np.take(motion.coordinates, destination, axis=0) - np.take(motion.coordinates, origin, axis=0)
+    wait = _capped(state.t[:, None, None] - np.take(state.request_time, flat), horizon)
+    block = _blocks(out, start, k_wait, WAITING_FEATURES)
+    block[..., 0] = listed
+    block[..., 1:3] = np.where(listed[..., None], views.offset(origin), 0.0)
+    block[..., 3] = np.where(listed, _capped(views.eta(origin), scale), 0.0)
+    block[..., 4:6] = np.where(listed[..., None], trip_offset / motion.span, 0.0)
+    block[..., 6] = np.where(listed, _capped(trip, scale), 0.0)
+    block[..., 7] = np.where(listed, wait, 0.0)
+    start += WAITING_FEATURES * k_wait
+
+    if n > 1:  # the others in a fixed order relative to the observer: the next vehicle first
+        others = (np.arange(n)[:, None] + np.arange(1, n)[None, :]) % n  # [N, N - 1]
+        block = _blocks(out, start, n - 1, OTHER_FEATURES)
+        their_xy = np.take(views.xy, others, axis=1)  # [B, N, N - 1, 2]
+        block[..., 0:2] = (their_xy - views.xy[:, :, None, :]) / motion.span
+        block[..., 2] = _capped(views.eta(np.take(views.reaches, others, axis=1)), scale)
+        block[..., 3] = np.take(views.load / config.capacity, others, axis=1)
+    return out
+
+
+def stop_targets(state: FleetState, config: ShuttleConfig, views: NetworkViews) -> np.ndarray:
+    """[B, N, A] the node each action drives to: hold (the node a vehicle is at, or the end of its edge),
+    home, the listed drop-offs, the listed pickups (none for a full vehicle); -1 where there is none."""
+    copies, n = views.node.shape
+    columns = state.request_columns
+    drop_offs = np.take(state.destination, _flat(views.copies, np.maximum(views.onboard, 0), columns))
+    request, listed = views.listed_requests(state)
+    pickups = np.take(state.origin, _flat(views.copies, np.maximum(request, 0), columns))
+    room = (views.load < config.capacity)[..., None]
+    return np.concatenate(
+        [
+            views.reaches[..., None],
+            np.broadcast_to(state.home, (copies, n))[..., None],
+            np.where(views.onboard >= 0, drop_offs, -1),
+            np.where(listed & room, pickups, -1),
+        ],
+        -1,
+    )
+
+
+def global_state(state: FleetState, config: ShuttleConfig, views: NetworkViews) -> np.ndarray:
+    """[B, state_size] float32 (the layout in the module's docstring)."""
+    motion, horizon = views.motion, config.max_cycles
+    copies, n = views.node.shape
+    out = np.zeros((copies, state_size(config)), np.float64)
+    out[:, 0] = _capped(state.t, horizon)
+    vehicles = out[:, 1 : 1 + STATE_VEHICLE_FEATURES * n].reshape(copies, n, STATE_VEHICLE_FEATURES)
+    vehicles[..., 0:2] = _placed(motion, views.xy)
+    vehicles[..., 2] = _capped(views.steps_left, motion.time_scale)
+    vehicles[..., 3] = views.node >= 0
+    vehicles[..., 4] = views.load / config.capacity
+    start = 1 + STATE_VEHICLE_FEATURES * n
+
+    k_wait = config.max_waiting_observed
+    oldest = views.waiting[:, :k_wait]
+    _requests(out[:, start : start + STATE_WAITING_FEATURES * oldest.shape[1]], state, config, motion, oldest, False)
+    start += STATE_WAITING_FEATURES * k_wait
+
+    k_on, columns = config.max_onboard_observed, state.request_columns
+    seats = state.seats
+    taken = seats >= 0
+    flat = _flat(views.copies, np.maximum(seats, 0), columns)
+    boarded = _smallest(np.where(taken, np.take(state.pickup_time, flat) * columns + seats, _NONE), k_on)
+    listed = boarded != _NONE
+    flat = _flat(views.copies, np.where(listed, boarded % columns, 0), columns)
+    onboard = out[:, start : start + STATE_ONBOARD_FEATURES * k_on * n].reshape(copies, n, k_on, -1)
+    onboard[..., 0] = listed
+    destination_xy = _placed(motion, np.take(motion.coordinates, np.take(state.destination, flat), axis=0))
+    onboard[..., 1:3] = np.where(listed[..., None], destination_xy, 0.0)
+    ride = _capped(state.t[:, None, None] - np.take(state.pickup_time, flat), horizon)
+    onboard[..., 3] = np.where(listed, ride, 0.0)
+    start += STATE_ONBOARD_FEATURES * k_on * n
+
+    k_future = config.state_future_requests
+    if k_future:  # the requests still to come, soonest first: the columns after the last made
+        future = state.released[:, None] + np.arange(k_future)
+        future = np.where(future < state.n_requests[:, None], future, -1)
+        _requests(out[:, start:], state, config, motion, future, True)
+    return out.astype(np.float32)
+
+
+def _requests(
+    out: np.ndarray, state: FleetState, config: ShuttleConfig, motion: NetworkMotion, slots: np.ndarray, to_come: bool
+) -> None:
+    """Requests as state() lists them, 6 columns each: waiting ones as present, origin, destination, wait so
+    far; ones still to come (``to_come``) as present, steps until made, origin, destination."""
+    block = out.reshape(state.copies, slots.shape[1], 6)
+    listed = (slots >= 0)[..., None]
+    flat = _flat(np.arange(state.copies)[:, None], np.maximum(slots, 0), state.request_columns)
+    origin = _placed(motion, np.take(motion.coordinates, np.take(state.origin, flat), axis=0))
+    destination = _placed(motion, np.take(motion.coordinates, np.take(state.destination, flat), axis=0))
+    since_made = (state.t[:, None] - np.take(state.request_time, flat)) / config.max_cycles
+    clock = np.minimum(1.0, -since_made if to_come else since_made)[..., None]
+    present, places = np.ones_like(clock), np.concatenate([origin, destination], -1)
+    values = np.concatenate([present, clock, places] if to_come else [present, places, clock], -1)
+    block[...] = np.where(listed, values, 0.0)
