@@ -1,0 +1,273 @@
+"""The PettingZoo face of the array core: ``FleetParallelEnv``, one copy (B = 1) of a stop-action fleet with the
+per-object env's API (``shuttle_v0.parallel_env(..., backend="core")``).
+
+>>> from masp.envs import shuttle_v0
+>>> env = shuttle_v0.parallel_env(task="fleet_n4", backend="core")
+>>> observations, infos = env.reset(seed=0)  # what parallel_env(task="fleet_n4") gives with seed 0
+>>> observations["shuttle_0"]["observation"].shape, observations["shuttle_0"]["action_mask"].shape
+((69,), (12,))
+>>> env.world.shuttles[0].cell, len(env.world.waiting)  # the planners' view, built from the arrays when read
+((2, 2), 0)
+
+Given the same seeds and actions it returns what ``ShuttleParallelEnv`` returns (observations, masks, rewards
+as Python floats, terminations, truncations, infos with the end-of-episode report and its per-passenger
+records, ``state()``, ``action_masks()``, ``stop_targets()``, ``world``) on every config the core covers
+(``spec.py``); ``tests/test_fleet_parallel.py`` checks it on whole episodes.
+
+It steps the core's arrays with ``dynamics``' functions itself rather than through ``FleetVectorEnv.step``,
+because the batched face restarts a finished copy inside the step that ends it: the final state, which
+``state()``, ``world``, ``stop_targets()`` and the report must still show, would be gone, and the next demand
+would be drawn at the end of an episode instead of at ``reset()`` (a generator assigned to ``np_random`` in
+between would not be used). Driving the arrays directly also skips the [B, N] checks, the final-observation
+copies and the batched infos that one copy does not need. The step's order is the batched face's.
+
+What the arrays do not keep, the face records as it happens (``_Mirror``): when each passenger boarded and
+alighted, which vehicle carried it, the drop-off order, and the stop each vehicle drove to. ``world`` is built
+from the arrays and that record only when read, at most once a step, with one ``Passenger`` and one
+``Shuttle`` object per request and vehicle for the whole episode, updated in place (planners keep ``id(p)``).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+from pettingzoo import ParallelEnv
+
+from ..shuttle import observation as shuttle_observation
+from ..shuttle.config import reset_scenario
+from ..shuttle.env import DemandSeeding, ShuttleParallelEnv, agent_index, checked_actions
+from ..shuttle.guidance import UNRESTRICTED
+from ..shuttle.metrics import episode_report
+from ..shuttle.types import ONBOARD, SERVED, UNRELEASED, WAITING, EpisodeState, Passenger, Shuttle
+from . import dynamics, observation
+from .motion import HEADINGS, grid_motion
+from .spec import core_config
+from .state import FleetState
+from .vector import FleetVectorEnv
+
+_COPY = np.zeros(1, np.int64)  # the one copy's row, as the core's functions take rows
+# A request's status as a small code, so that one comparison finds those that changed since the world was read.
+_STATUSES = (UNRELEASED, WAITING, ONBOARD, SERVED)
+_WAITING_CODE, _ONBOARD_CODE, _SERVED_CODE = 1, 2, 3
+
+
+class _Mirror:
+    """One episode's record of what the arrays forget (a passenger's columns are not read after it alights)
+    and the ``EpisodeState`` built from both when someone reads it."""
+
+    def __init__(self, state: FleetState) -> None:
+        requests = int(state.n_requests[0])
+        self.pickup: list[int | None] = [None] * requests
+        self.dropoff: list[int | None] = [None] * requests
+        self.carrier: list[int | None] = [None] * requests
+        self.served: list[int] = []  # requests in drop-off order
+        self.aimed: list[int] | None = None  # the cell each vehicle's last action drove to (None before a step)
+        self.shown = np.zeros(requests, np.int8)  # the status codes of the world last built
+        self.world: EpisodeState | None = None  # built on the first read, then updated in place
+
+    def record(self, aimed: np.ndarray, before: np.ndarray, after: np.ndarray, t: int) -> None:
+        """One step at clock ``t``: the cells ``aimed`` at [N], the seats ``before`` and ``after`` it [N, S]."""
+        self.aimed = aimed.tolist()
+        if np.array_equal(before, after):  # most steps nobody boards or alights
+            return
+        alighted = []
+        for vehicle, (was, now) in enumerate(zip(before.tolist(), after.tolist())):
+            was, now = set(was), set(now)
+            alighted += [(vehicle, self.pickup[p], p) for p in was - now if p >= 0]
+            for p in now - was:
+                if p >= 0:
+                    self.pickup[p], self.carrier[p] = t, vehicle
+        for _, _, p in sorted(alighted):  # as the per-object env: vehicle by vehicle, each in boarding order
+            self.dropoff[p] = t
+            self.served.append(p)
+
+    def view(self, state: FleetState, config) -> EpisodeState:
+        """The episode's ``EpisodeState`` now (the same object all episode, its records updated in place)."""
+        w = config.width
+        if self.world is None:
+            origins, destinations, times = (
+                getattr(state, name)[0, : len(self.pickup)].tolist()
+                for name in ("origin", "destination", "request_time")
+            )
+            passengers = [
+                Passenger(r, (o % w, o // w), (d % w, d // w), rt, config.max_wait, config.max_ride)
+                for r, (o, d, rt) in enumerate(zip(origins, destinations, times))
+            ]
+            shuttles = [Shuttle(i, 0, 0, 0) for i in range(config.n_shuttles)]
+            self.world = EpisodeState(t=0, passengers=passengers, shuttles=shuttles)
+        world, passengers = self.world, self.world.passengers
+        released, waiting = int(state.released[0]), state.waiting[0, : int(state.n_waiting[0])].tolist()
+        seats = state.seats[0]
+        codes = np.zeros(len(passengers), np.int8)
+        codes[:released] = _SERVED_CODE  # a request made, neither waiting nor on board, was served
+        codes[waiting] = _WAITING_CODE
+        codes[seats[seats >= 0]] = _ONBOARD_CODE
+        for r in np.flatnonzero(codes != self.shown).tolist():
+            p = passengers[r]
+            p.status, p.pickup_time, p.shuttle, p.dropoff_time = (
+                _STATUSES[codes[r]],
+                self.pickup[r],
+                self.carrier[r],
+                self.dropoff[r],
+            )
+        self.shown = codes
+        world.t, world.next_release = int(state.t[0]), released
+        world.waiting = [passengers[r] for r in waiting]
+        world.served = [passengers[r] for r in self.served]
+        self._place_shuttles(state, w)
+        return world
+
+    def _place_shuttles(self, state: FleetState, width: int) -> None:
+        passengers = self.world.passengers
+        rows = zip(
+            self.world.shuttles,
+            state.position[0].tolist(),
+            state.seats[0].tolist(),
+            state.distance[0].tolist(),
+            state.load_steps[0].tolist(),
+        )
+        for i, (shuttle, position, seats, distance, load_steps) in enumerate(rows):
+            cell, shuttle.heading = divmod(position, HEADINGS)
+            shuttle.x, shuttle.y = cell % width, cell // width
+            riders = sorted((self.pickup[p], p) for p in seats if p >= 0)  # boarding order
+            shuttle.onboard = [passengers[p] for _, p in riders]
+            shuttle.distance, shuttle.load_steps, shuttle.guidance = distance, load_steps, UNRESTRICTED
+            if self.aimed is not None:
+                shuttle.target = (self.aimed[i] % width, self.aimed[i] // width)
+
+
+class FleetParallelEnv(DemandSeeding, ParallelEnv):
+    """``ShuttleParallelEnv``'s API on one copy of the array core, for the configs ``spec.core_config`` covers
+    (others are refused in one line naming each option). ``reset(options={"scenario": ...})`` is refused: the
+    core draws its demand."""
+
+    metadata = ShuttleParallelEnv.metadata
+
+    def __init__(self, render_mode: str | None = None, **kwargs: Any) -> None:
+        self.config = config = core_config(render_mode=render_mode, **kwargs)  # the per-object env's options only
+        self._core = FleetVectorEnv(num_envs=1, render_mode=render_mode, **kwargs)
+        self._motion = grid_motion(config.width, config.height)
+        self.render_mode = render_mode
+        self.possible_agents = self._core.possible_agents
+        self._index = {agent: i for i, agent in enumerate(self.possible_agents)}
+        self._agent_set = set(self.possible_agents)
+        self._vehicles = np.arange(config.n_shuttles)
+        self.agents: list[str] = []
+        self.state_space = self._core.state_space
+        self._observation_spaces = [shuttle_observation.observation_space(config) for _ in self.possible_agents]
+        self._action_spaces = [spaces.Discrete(config.n_actions) for _ in self.possible_agents]
+        self._np_random: np.random.Generator | None = None
+        self._np_random_seed: int | None = None
+        self._views: dict[str, np.ndarray] | None = None  # the core's observations and masks, [1, N, ...]
+        self._mirror: _Mirror | None = None
+        self._world_is_now = False  # whether the mirror's world shows the present step
+
+    # -- spaces: built once, so every call returns the same object ------------------------------
+    def observation_space(self, agent: str) -> spaces.Space:
+        return self._observation_spaces[agent_index(self._index, agent, self.possible_agents)]
+
+    def action_space(self, agent: str) -> spaces.Discrete:
+        return self._action_spaces[agent_index(self._index, agent, self.possible_agents)]
+
+    # -- episode -------------------------------------------------------------------------------
+    def reset(self, seed: int | None = None, options: dict | None = None):
+        if reset_scenario(seed, options) is not None:
+            raise ValueError(
+                "reset options['scenario'] is not covered by the array fleet core (it draws its demand); "
+                "use shuttle_v0.parallel_env(backend='objects')"
+            )
+        if seed is not None:
+            self._seed(seed)
+        state = self._core._state
+        state.reset(_COPY, [self.np_random])
+        dynamics.release(state)
+        self._views = self._core._observe(state)
+        self._mirror = _Mirror(state)
+        self._world_is_now = False
+        self.agents = self.possible_agents[:]
+        return self._observations(), {agent: {} for agent in self.agents}
+
+    def step(self, actions: dict):
+        if self._views is None or not self.agents:
+            raise RuntimeError("step() called on a finished episode (or before reset()); call reset() first")
+        cfg, state, agents = self.config, self._core._state, self.agents
+        chosen = np.array(checked_actions(actions, agents, self._agent_set, cfg.n_actions), np.int64)
+        aimed = state.targets[0, self._vehicles, chosen]
+        aimed = np.where(aimed < 0, state.position[0] // HEADINGS, aimed)  # an action with no stop holds
+        seats = state.seats[0].copy()
+        dynamics.drive(state, self._motion, chosen[None])
+        state.t += 1
+        dynamics.serve(state, cfg)
+        dynamics.release(state)
+        t = int(state.t[0])
+        terminated = bool(dynamics.finished(state)[0])
+        truncated = t >= cfg.max_cycles and not terminated
+        rewards = dynamics.rewards(state, cfg)
+        state.returns += rewards
+        self._views = self._core._observe(state)
+        self._mirror.record(aimed, seats, state.seats[0], t)
+        self._world_is_now = False
+        if terminated or truncated:
+            report = episode_report(self.world)
+            returns = state.returns[0].tolist()
+            # "r" and "l" follow the Gymnasium/SB3 episode-statistics convention, as the per-object env's.
+            infos = {a: {"episode": {"r": returns[i], "l": t, **report}} for i, a in enumerate(agents)}
+            self.agents = []
+        else:
+            infos = {a: {} for a in agents}
+        return (
+            self._observations(),
+            dict(zip(agents, rewards[0].tolist())),
+            dict.fromkeys(agents, terminated),
+            dict.fromkeys(agents, truncated),
+            infos,
+        )
+
+    # -- views ---------------------------------------------------------------------------------
+    def _observations(self) -> dict:
+        """Each agent's rows of this step's arrays (new arrays every step, so the rows are never overwritten)."""
+        rows = self._views["observation"][0]
+        if self.config.action_masks:
+            masks = self._views["action_mask"][0]
+            return {a: {"observation": o, "action_mask": m} for a, o, m in zip(self.possible_agents, rows, masks)}
+        return dict(zip(self.possible_agents, rows))
+
+    def state(self) -> np.ndarray:
+        if self._views is None:
+            raise RuntimeError("state() called before reset()")
+        state = self._core._state
+        return observation.global_state(state, self.config, observation.Views(state, self.config))[0]
+
+    def action_masks(self) -> dict[str, np.ndarray]:
+        """The current action mask of every shuttle (also in the observation with action_masks=True)."""
+        if self._views is None:
+            raise RuntimeError("action_masks() called before reset()")
+        return dict(zip(self.possible_agents, self._views["action_mask"][0].copy()))
+
+    def stop_targets(self, agent: str) -> list:
+        """The cell each of ``agent``'s actions drives to now (None: nothing there)."""
+        if self._views is None:
+            raise RuntimeError("stop_targets() called before reset()")
+        w = self.config.width
+        cells = self._core._state.targets[0, agent_index(self._index, agent, self.possible_agents)].tolist()
+        return [(c % w, c // w) if c >= 0 else None for c in cells]
+
+    @property
+    def world(self) -> EpisodeState:
+        """The current episode's state (read it; do not modify it), built from the arrays when read: read it
+        through ``env.world`` each step, as its fields are brought up to date then."""
+        if self._mirror is None:
+            raise RuntimeError("no episode yet: call reset() first")
+        if not self._world_is_now:
+            self._mirror.view(self._core._state, self.config)
+            self._world_is_now = True
+        return self._mirror.world
+
+    def render(self) -> None:
+        """Nothing: the core renders nothing (a ``render_mode`` is refused at construction)."""
+        return None
+
+    def close(self) -> None:
+        """Nothing to release (the face holds arrays only)."""
