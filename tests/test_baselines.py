@@ -237,10 +237,12 @@ def test_nearest_heads_for_the_nearest_stop_ties_to_drop_offs_then_to_the_older_
 
     world = env.world
     p1, p2 = world.passengers[0], world.passengers[1]
-    scores = sorted([nearest_score(0, (5, 5), Stop(p2, PICKUP)), nearest_score(0, (5, 5), Stop(p1, PICKUP))])
+
+    def score(stop):  # from the shuttle's cell (5, 5), the distance by the world's travel
+        return nearest_score(0, world.travel.time((5, 5), stop.cell), stop)
+
+    scores = sorted([score(Stop(p2, PICKUP)), score(Stop(p1, PICKUP))])
     assert scores[0][-1] == 0  # the generation order breaks the tie
     aboard = passenger(7, (5, 5), (5, 2))  # its drop-off is 3 away too
-    assert min(
-        [nearest_score(0, (5, 5), Stop(p1, PICKUP)), nearest_score(0, (5, 5), Stop(aboard, DROPOFF))]
-    ) == nearest_score(0, (5, 5), Stop(aboard, DROPOFF))  # a drop-off wins a tie with a pickup
-    assert nearest_score(0, (5, 5), Stop(p1, PICKUP)) < nearest_score(0, (5, 5), Stop(p2, DROPOFF))  # nearer wins
+    assert min([score(Stop(p1, PICKUP)), score(Stop(aboard, DROPOFF))]) == score(Stop(aboard, DROPOFF))
+    assert score(Stop(p1, PICKUP)) < score(Stop(p2, DROPOFF))  # nearer wins

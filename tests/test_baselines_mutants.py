@@ -19,7 +19,6 @@ from masp.algos.planners.heuristics import (
     Stop,
     WaitAwarePolicy,
     idle_cell,
-    manhattan,
     nearest_score,
     stop_action,
     wait_aware_score,
@@ -38,6 +37,7 @@ from masp.algos.planners.insertion import (
 from masp.envs.shuttle.config import build_config
 from masp.envs.shuttle.dynamics import FORWARD_ACTION, RIGHT_ACTION, STAY_ACTION
 from masp.envs.shuttle.types import ABANDONED, ONBOARD, SERVED, UNRELEASED, WAITING, EpisodeState, Passenger, Shuttle
+from masp.networks.travel import MANHATTAN
 
 
 def rider(index, origin, destination, request_time=0, **kwargs) -> Passenger:
@@ -100,22 +100,22 @@ def test_a_stop_is_at_the_origin_or_the_destination_and_done_once_passed():
 
 
 def test_manhattan_adds_both_axes_whatever_their_sign():
-    assert manhattan((1, 5), (4, 1)) == 7
-    assert manhattan((4, 1), (1, 5)) == 7
-    assert manhattan((2, 2), (2, 2)) == 0
+    assert MANHATTAN.time((1, 5), (4, 1)) == 7
+    assert MANHATTAN.time((4, 1), (1, 5)) == 7
+    assert MANHATTAN.time((2, 2), (2, 2)) == 0
 
 
 def test_the_nearest_score_is_distance_then_drop_offs_first_then_generation_order():
     p = rider(4, (3, 0), (0, 6))
-    assert nearest_score(99, (1, 1), Stop(p, PICKUP)) == (3, True, 4)
-    assert nearest_score(99, (1, 1), Stop(p, DROPOFF)) == (6, False, 4)
+    assert nearest_score(99, 3, Stop(p, PICKUP)) == (3, True, 4)
+    assert nearest_score(99, 6, Stop(p, DROPOFF)) == (6, False, 4)
 
 
 def test_the_wait_aware_score_takes_half_the_wait_or_a_quarter_of_the_ride_off_the_distance():
     p = rider(2, (3, 4), (1, 9), request_time=4, pickup_time=2)
     # t = 10: 7 to the origin, waited 6; 9 to the destination, riding for 8
-    assert wait_aware_score(10, (0, 0), Stop(p, PICKUP)) == (7 - 3.0, 7, True, 2)
-    assert wait_aware_score(10, (0, 1), Stop(p, DROPOFF)) == (9 - 2.0, 9, False, 2)
+    assert wait_aware_score(10, 7, Stop(p, PICKUP)) == (7 - 3.0, 7, True, 2)
+    assert wait_aware_score(10, 9, Stop(p, DROPOFF)) == (9 - 2.0, 9, False, 2)
 
 
 def test_the_heuristics_carry_their_names_and_scores():
@@ -197,7 +197,7 @@ def test_turn_actions_steer_to_the_target_or_home_and_only_live_agents_act():
 
 
 def test_stop_actions_name_the_listed_stop_nearest_the_target():
-    listed = {"shuttle_0": [None, (0, 0), (3, 3), (2, 2)], "shuttle_1": [(9, 9), (2, 6), (5, 5)]}
+    listed = {"shuttle_0": [None, (0, 0), (3, 3), (2, 2)], "shuttle_1": [(4, 4), (5, 4), (5, 5)]}
     env = fleet_env(
         [Shuttle(0, 0, 0, 0), Shuttle(1, 4, 4, 0)],
         start_cells=((0, 0), (5, 4)),
@@ -206,8 +206,8 @@ def test_stop_actions_name_the_listed_stop_nearest_the_target():
         observation="full",
         stop_targets=lambda agent: listed[agent],
     )
-    # (3, 4) is not listed: (3, 3) is 1 away; s1 idles toward its start (5, 4), 1 from (5, 5)
-    assert started(Fixed([(3, 4), None]), env).act({}, {}) == {"shuttle_0": 2, "shuttle_1": 2}
+    # (3, 4) is not listed: (3, 3) is 1 away; s1, with nothing to do, takes its home stop (its start)
+    assert started(Fixed([(3, 4), None]), env).act({}, {}) == {"shuttle_0": 2, "shuttle_1": 1}
 
 
 def test_stop_action_skips_empty_slots_and_ties_to_the_first_action():

@@ -14,13 +14,14 @@ from test_darp_exact import LIMITED, PLAIN, RIDE_TIGHT, _least_schedule, _sequen
 from masp.algos.darp import exact
 from masp.algos.darp.exact import ExactSolution, InfeasibleError, _dominates, _insert, _Label, _Search, solve_exact
 from masp.algos.darp.requests import GridRequest
+from masp.networks.travel import MANHATTAN
 
 INF = float("inf")
 ONE = GridRequest(origin=(2, 0), destination=(2, 3))
 
 
 def search(requests, start=(0, 0), capacity=6, objective="service_time", return_to_start=False, start_time=0):
-    return _Search(list(requests), start, capacity, objective, return_to_start, start_time)
+    return _Search(list(requests), start, capacity, objective, return_to_start, start_time, MANHATTAN)
 
 
 def label(time, cost=0, deadlines=(), distance=0, parent=None, event=None):

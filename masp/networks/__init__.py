@@ -8,5 +8,18 @@ Nothing here knows the env: the env, the planners and the evaluator build on a n
 from .grid import GridNetwork, grid
 from .network import EDGE_TIME, EDGES, NODES, RoadNetwork
 from .synthetic import random_network
+from .travel import MANHATTAN, ManhattanTravel, NetworkTravel, Travel
 
-__all__ = ["EDGES", "EDGE_TIME", "NODES", "GridNetwork", "RoadNetwork", "grid", "random_network"]
+__all__ = [
+    "EDGES",
+    "EDGE_TIME",
+    "MANHATTAN",
+    "NODES",
+    "GridNetwork",
+    "ManhattanTravel",
+    "NetworkTravel",
+    "RoadNetwork",
+    "Travel",
+    "grid",
+    "random_network",
+]

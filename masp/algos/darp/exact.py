@@ -42,7 +42,9 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import NamedTuple
 
-from .requests import Cell, GridRequest, manhattan
+from masp.networks.travel import MANHATTAN, Travel
+
+from .requests import Cell, GridRequest
 
 OBJECTIVES = ("service_time", "makespan", "distance", "wait")
 MAX_REQUESTS = 10  # 3^n states: 10 requests take from a fraction of a second to ~20 s
@@ -117,26 +119,29 @@ def solve_exact(
     objective: str = "service_time",
     return_to_start: bool = False,
     start_time: int = 0,
+    travel: Travel = MANHATTAN,
 ) -> ExactSolution:
-    """Optimal single-vehicle schedule serving every request (see the module docstring).
+    """Optimal single-vehicle schedule serving every request (see the module docstring), the legs timed by
+    ``travel`` (the grid's Manhattan distances; a road network's travel times, its node ids the places).
 
     Raises ``ValueError`` for bad input and ``InfeasibleError`` when the time constraints cannot all
     be met. Ties are broken by the end time (``makespan`` keeps the first optimum found).
     """
-    _validate(requests, start, capacity, objective, start_time)
-    search = _Search(list(requests), tuple(start), capacity, objective, return_to_start, start_time)
+    _validate(requests, start, capacity, objective, start_time, travel)
+    start = tuple(start) if travel is MANHATTAN else start
+    search = _Search(list(requests), start, capacity, objective, return_to_start, start_time, travel)
     search.check_each_request()
     return search.solve()
 
 
-def _validate(requests, start, capacity, objective, start_time) -> None:
+def _validate(requests, start, capacity, objective, start_time, travel) -> None:
     if objective not in OBJECTIVES:
         raise ValueError(f"unknown objective {objective!r}; expected one of {OBJECTIVES}")
     if not isinstance(capacity, int) or capacity < 1:
         raise ValueError(f"capacity must be an integer >= 1, got {capacity!r}")
     if start_time < 0:
         raise ValueError(f"start_time must be >= 0, got {start_time}")
-    if len(start) != 2:
+    if travel is MANHATTAN and len(start) != 2:
         raise ValueError(f"start must be an (x, y) cell, got {start!r}")
     if len(requests) > MAX_REQUESTS:
         raise ValueError(
@@ -157,7 +162,7 @@ class _Search:
     Nodes: 0 is the start, ``1 + i`` the origin of request ``i``, ``1 + n + i`` its destination.
     """
 
-    def __init__(self, requests, start, capacity, objective, return_to_start, start_time):
+    def __init__(self, requests, start, capacity, objective, return_to_start, start_time, travel):
         self.requests = requests
         self.n = len(requests)
         self.capacity = capacity
@@ -165,7 +170,7 @@ class _Search:
         self.return_to_start = return_to_start
         self.start_time = start_time
         cells = [start] + [r.origin for r in requests] + [r.destination for r in requests]
-        self.dist = [[manhattan(a, b) for b in cells] for a in cells]
+        self.dist = [[travel.time(a, b) for b in cells] for a in cells]
         self.release = [r.release_time for r in requests]
         self.latest_pickup = [_UNBOUNDED if r.max_wait is None else r.release_time + r.max_wait for r in requests]
         self.max_ride = [r.max_ride for r in requests]

@@ -15,8 +15,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from masp.algos.darp.problem import DarpProblem, DarpSolveError, DarpSolverConfig
-from masp.algos.darp.requests import Cell, GridRequest, manhattan
+from masp.algos.darp.requests import Cell, GridRequest
 from masp.algos.darp.solver import solve_darp
+from masp.networks.travel import MANHATTAN, Travel
 
 # Six requests are tiny for OR-Tools: 100 ruin-and-recreate steps (about 0.3 s) reach the distance optimum
 # of each of the paper's logged demands and of 500 seeded paper episodes (checked against the exact solver;
@@ -83,15 +84,17 @@ def solve_grid_darp(
     open_routes: bool = False,
     horizon: int | None = None,
     config: DarpSolverConfig | None = None,
+    travel: Travel = MANHATTAN,
 ) -> GridDarpSolution:
     """Route one vehicle per start cell; closed routes return to their start cell.
 
-    ``horizon`` bounds every service time (None: no bound). Raises DarpSolveError if no solution
-    serves every request.
+    ``horizon`` bounds every service time (None: no bound). ``travel`` times the legs: the grid's
+    Manhattan distances, or a road network's travel times (``masp.networks.travel``; the places are then
+    its node ids). Raises DarpSolveError if no solution serves every request.
     """
     requests = tuple(requests)  # none is a valid demand: every vehicle stays at its start
     config = dataclasses.replace(config or GRID_CONFIG, objective=objective)
-    problem = _grid_problem(requests, list(starts), capacity, open_routes, horizon)
+    problem = _grid_problem(requests, list(starts), capacity, open_routes, horizon, travel)
     solution = solve_darp(problem, config)
     if not solution.feasible:
         raise DarpSolveError(f"no solution serving every request: {solution.status}")
@@ -110,7 +113,9 @@ def solve_grid_darp(
         dropoff_time=dropoff_time,
         vehicle=vehicle,
         sequences=sequences,
-        vehicle_distance=[_distance(requests, start, seq, open_routes) for start, seq in zip(starts, sequences)],
+        vehicle_distance=[
+            _distance(requests, start, seq, open_routes, travel) for start, seq in zip(starts, sequences)
+        ],
     )
 
 
@@ -128,17 +133,22 @@ def paper_darp(requests: Sequence[GridRequest], config: DarpSolverConfig | None 
 
 
 def _grid_problem(
-    requests: tuple[GridRequest, ...], starts: list[Cell], capacity: int, open_routes: bool, horizon: int | None
+    requests: tuple[GridRequest, ...],
+    starts: list[Cell],
+    capacity: int,
+    open_routes: bool,
+    horizon: int | None,
+    travel: Travel,
 ) -> DarpProblem:
     """Nodes: pickups 0..n-1, drop-offs n..2n-1, then one start node per vehicle."""
     n = len(requests)
     cells = [r.origin for r in requests] + [r.destination for r in requests] + starts
-    travel = np.array([[manhattan(a, b) for b in cells] for a in cells], dtype=float)
+    times = travel.matrix(cells)
     release = np.array([r.release_time for r in requests], dtype=float)
     latest = math.inf if horizon is None else float(horizon)
     start_nodes = tuple(range(2 * n, 2 * n + len(starts)))
     return DarpProblem(
-        travel=travel,
+        travel=times,
         service_time=np.zeros(len(cells)),
         load=np.array([1] * n + [-1] * n + [0] * len(starts)),
         tw_start=np.concatenate([release, release, np.zeros(len(starts))]),
@@ -155,8 +165,10 @@ def _grid_problem(
     )
 
 
-def _distance(requests: tuple[GridRequest, ...], start: Cell, sequence: list[tuple[int, str]], open_route: bool) -> int:
+def _distance(
+    requests: tuple[GridRequest, ...], start: Cell, sequence: list[tuple[int, str]], open_route: bool, travel: Travel
+) -> int:
     cells = [start] + [requests[r].origin if kind == "pickup" else requests[r].destination for r, kind in sequence]
     if not open_route and sequence:
         cells.append(start)
-    return sum(manhattan(a, b) for a, b in itertools.pairwise(cells))
+    return sum(travel.time(a, b) for a, b in itertools.pairwise(cells))

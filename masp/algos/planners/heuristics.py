@@ -7,8 +7,10 @@
 * ``Stop`` (a pickup or drop-off on a route) and ``PlannerBase`` (live agents, steering toward a cell per
   shuttle): what the route-based planners (``masp.algos.planners.insertion``) build on.
 
-All planners read the env's world (perfect knowledge of the present, none of the future) and steer
-with the env's heading-aware path follower (``masp.envs.shuttle.steering``).
+All planners read the env's world (perfect knowledge of the present, none of the future), time their ways
+by the world's ``travel`` (Manhattan distances on the grid, shortest travel times on a road network:
+``masp.networks.travel``) and steer with the env's heading-aware path follower (``masp.envs.shuttle.steering``)
+or, with stop actions, by the stop each action names.
 """
 
 from __future__ import annotations
@@ -17,8 +19,10 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from masp.envs.shuttle.env import ShuttleParallelEnv
+from masp.envs.shuttle.observation import HOME_STOP
 from masp.envs.shuttle.steering import steer
 from masp.envs.shuttle.types import SERVED, WAITING, Cell, Passenger, Shuttle
+from masp.networks.travel import MANHATTAN, Travel
 
 PICKUP, DROPOFF = "pickup", "dropoff"
 
@@ -37,10 +41,6 @@ class Stop:
         if self.kind == PICKUP:
             return p.status != WAITING
         return p.status == SERVED
-
-
-def manhattan(a: Cell, b: Cell) -> int:
-    return abs(a[0] - b[0]) + abs(a[1] - b[1])
 
 
 def idle_cell(env: ShuttleParallelEnv, shuttle: Shuttle) -> Cell:
@@ -65,29 +65,32 @@ class PlannerBase:
         actions = {}
         stops = env.config.action_mode == "stop"
         for agent, shuttle, target in zip(env.possible_agents, env.world.shuttles, targets):
-            if agent in env.agents:
-                target = target if target is not None else idle_cell(env, shuttle)
-                actions[agent] = (
-                    stop_action(env.stop_targets(agent), target) if stops else steer(shuttle, target, env.config)
-                )
+            if agent not in env.agents:
+                continue
+            if stops:  # nothing to do: the home stop, the shuttle's start (on any network)
+                listed = env.stop_targets(agent)
+                actions[agent] = stop_action(listed, listed[HOME_STOP] if target is None else target, env.world.travel)
+            else:
+                actions[agent] = steer(shuttle, idle_cell(env, shuttle) if target is None else target, env.config)
         return actions
 
 
-def stop_action(stops: list[Cell | None], target: Cell) -> int:
+def stop_action(stops: list[Cell | None], target: Cell, travel: Travel = MANHATTAN) -> int:
     """The stop action that drives to ``target``; when the observation does not list it (a waiting
     request beyond the nearest ones), the listed stop nearest to it."""
-    listed = [(manhattan(cell, target), action) for action, cell in enumerate(stops) if cell is not None]
+    listed = [(travel.time(cell, target), action) for action, cell in enumerate(stops) if cell is not None]
     return min(listed)[1]
 
 
-def nearest_score(t: int, cell: Cell, stop: Stop) -> tuple:
-    """Distance; ties to drop-offs, then to the passenger's generation order (the published rule)."""
-    return (manhattan(cell, stop.cell), stop.kind != DROPOFF, stop.passenger.index)
+def nearest_score(t: int, distance: int, stop: Stop) -> tuple:
+    """Distance (the steps to the stop); ties to drop-offs, then to the passenger's generation order (the
+    published rule)."""
+    return (distance, stop.kind != DROPOFF, stop.passenger.index)
 
 
-def wait_aware_score(t: int, cell: Cell, stop: Stop) -> tuple:
+def wait_aware_score(t: int, distance: int, stop: Stop) -> tuple:
     """Distance minus 0.5 x wait (pickups) or 0.25 x ride time (drop-offs), as published."""
-    p, distance = stop.passenger, manhattan(cell, stop.cell)
+    p = stop.passenger
     if stop.kind == PICKUP:
         score = distance - 0.5 * (t - p.request_time)
     else:
@@ -98,7 +101,7 @@ def wait_aware_score(t: int, cell: Cell, stop: Stop) -> tuple:
 class GreedyPolicy(PlannerBase):
     """Every step, each shuttle heads for its best-scoring stop; a pickup is claimed once."""
 
-    def __init__(self, score: Callable[[int, Cell, Stop], tuple], name: str) -> None:
+    def __init__(self, score: Callable[[int, int, Stop], tuple], name: str) -> None:
         self.score = score
         self.name = name
 
@@ -110,7 +113,10 @@ class GreedyPolicy(PlannerBase):
             stops = [Stop(p, DROPOFF) for p in s.onboard]
             if len(s.onboard) < capacity:
                 stops += [Stop(p, PICKUP) for p in waiting]
-            options += [(self.score(world.t, s.cell, stop), s.index, stop) for stop in stops]
+            options += [
+                (self.score(world.t, s.steps_left + world.travel.time(s.cell, stop.cell), stop), s.index, stop)
+                for stop in stops
+            ]
         options.sort(key=lambda item: (item[0], item[1]))
         targets: list[Cell | None] = [None] * len(world.shuttles)
         claimed: set[int] = set()

@@ -16,27 +16,34 @@ from collections.abc import Callable
 
 import numpy as np
 
-from masp.algos.planners.heuristics import DROPOFF, PICKUP, PlannerBase, Stop, manhattan
+from masp.algos.planners.heuristics import DROPOFF, PICKUP, PlannerBase, Stop
 from masp.core import validation
 from masp.envs.shuttle.env import ShuttleParallelEnv
 from masp.envs.shuttle.steering import steps_to_reach
-from masp.envs.shuttle.types import UNRELEASED, WAITING, Cell, Passenger, Shuttle
+from masp.envs.shuttle.types import UNRELEASED, WAITING, Cell, EpisodeState, Passenger, Shuttle
+from masp.networks.travel import MANHATTAN, Travel
 
 
 def route_cost(
-    start: Cell, t: int, stops: list[Stop], onboard: int, capacity: int, heading: int | None = None
+    start: Cell,
+    t: int,
+    stops: list[Stop],
+    onboard: int,
+    capacity: int,
+    heading: int | None = None,
+    travel: Travel = MANHATTAN,
 ) -> float | None:
     """Total completion time (sum of drop-off ETAs) of ``stops`` from ``start`` at ``t``, or None
-    if the load would exceed capacity on the way.
+    if the load would exceed capacity on the way; the legs timed by ``travel``.
 
     A request not made yet (in a look-ahead planner's sampled future) boards from the step after it is
-    made. Given the shuttle's ``heading``, the first leg counts the U-turn it may need.
+    made. Given the shuttle's ``heading`` (on the grid), the first leg counts the U-turn it may need.
     """
     cell, clock, load, total = start, t, onboard, 0
     if heading is not None and stops:
-        clock += steps_to_reach(start, heading, stops[0].cell) - manhattan(start, stops[0].cell)
+        clock += steps_to_reach(start, heading, stops[0].cell) - travel.time(start, stops[0].cell)
     for stop in stops:
-        clock += manhattan(cell, stop.cell)
+        clock += travel.time(cell, stop.cell)
         cell = stop.cell
         if stop.kind == PICKUP:
             if stop.passenger.status == UNRELEASED:
@@ -48,6 +55,14 @@ def route_cost(
             load -= 1
             total += clock
     return total
+
+
+def shuttle_cost(world: EpisodeState, shuttle: Shuttle, stops: list[Stop], capacity: int) -> float | None:
+    """``route_cost`` of ``shuttle`` driving ``stops`` from now: from the place it is at or heading to (a
+    vehicle mid-edge on a road network reaches it ``steps_left`` steps from now)."""
+    return route_cost(
+        shuttle.cell, world.t + shuttle.steps_left, stops, len(shuttle.onboard), capacity, travel=world.travel
+    )
 
 
 class RoutePolicy(PlannerBase):
@@ -86,20 +101,24 @@ class RoutePolicy(PlannerBase):
             for p in s.onboard:
                 if id(p) not in planned:
                     # fits nowhere: then the route without it is over the seats too, and is rebuilt below
-                    route[:] = cheapest_insertion(s, world.t, route, [Stop(p, DROPOFF)], capacity) or route
-            if route_cost(s.cell, world.t, route, len(s.onboard), capacity) is None:
+                    route[:] = (
+                        cheapest_insertion(s, world.t, route, [Stop(p, DROPOFF)], capacity, world.travel) or route
+                    )
+            if shuttle_cost(world, s, route, capacity) is None:
                 route[:] = self._rebuilt(s, route)
 
     def _rebuilt(self, shuttle: Shuttle, route: list[Stop]) -> list[Stop]:
         """``route``'s stops re-inserted one by one: onboard drop-offs first, then the pickups in their
         planned order. Every trip fits: after the last drop-off of a rebuilt route a seat is free."""
-        t, capacity = self.env.world.t, self.env.config.capacity
+        world, capacity = self.env.world, self.env.config.capacity
         rebuilt: list[Stop] = []
         for p in shuttle.onboard:
-            rebuilt = cheapest_insertion(shuttle, t, rebuilt, [Stop(p, DROPOFF)], capacity)
+            rebuilt = cheapest_insertion(shuttle, world.t, rebuilt, [Stop(p, DROPOFF)], capacity, world.travel)
         for stop in route:
             if stop.kind == PICKUP:
-                rebuilt = cheapest_insertion(shuttle, t, rebuilt, [stop, Stop(stop.passenger, DROPOFF)], capacity)
+                rebuilt = cheapest_insertion(
+                    shuttle, world.t, rebuilt, [stop, Stop(stop.passenger, DROPOFF)], capacity, world.travel
+                )
         return rebuilt
 
     def plan(self, new: list[Passenger]) -> None:
@@ -119,15 +138,15 @@ def oldest_first(requests: list[Passenger]) -> list[Passenger]:
     return sorted(requests, key=lambda q: q.request_time)
 
 
-def insert_requests(routes: list[list[Stop]], world, capacity: int, new: list[Passenger]) -> None:
+def insert_requests(routes: list[list[Stop]], world: EpisodeState, capacity: int, new: list[Passenger]) -> None:
     """Put each new request, in the order given, into the route where it adds the least completion time."""
     for p in new:
         best = None
         for s, route in zip(world.shuttles, routes):
-            base = route_cost(s.cell, world.t, route, len(s.onboard), capacity)
-            trial = cheapest_insertion(s, world.t, route, [Stop(p, PICKUP), Stop(p, DROPOFF)], capacity)
+            base = shuttle_cost(world, s, route, capacity)
+            trial = cheapest_insertion(s, world.t, route, [Stop(p, PICKUP), Stop(p, DROPOFF)], capacity, world.travel)
             if trial is not None and base is not None:
-                cost = route_cost(s.cell, world.t, trial, len(s.onboard), capacity) - base
+                cost = shuttle_cost(world, s, trial, capacity) - base
                 if best is None or cost < best[0]:
                     best = (cost, s.index, trial)
         if best is not None:
@@ -159,7 +178,7 @@ class ReinsertionDispatcher(RoutePolicy):
         self.routes = insertion_plan(world, self.env.config.capacity, waiting, self.orders)
 
 
-def insertion_plan(world, capacity: int, requests: list[Passenger], orders: int = 1) -> list[list[Stop]]:
+def insertion_plan(world: EpisodeState, capacity: int, requests: list[Passenger], orders: int = 1) -> list[list[Stop]]:
     """Every shuttle's route from scratch: its onboard drop-offs by cheapest insertion, then ``requests`` in
     the order given. With ``orders`` > 1 also newest first and in ``orders - 2`` shuffled orders (from a
     generator seeded by the clock, so the plan depends on the present state only), keeping the fleet plan
@@ -173,20 +192,20 @@ def insertion_plan(world, capacity: int, requests: list[Passenger], orders: int 
     for s in world.shuttles:
         route: list[Stop] = []
         for p in s.onboard:
-            route = cheapest_insertion(s, world.t, route, [Stop(p, DROPOFF)], capacity)
+            route = cheapest_insertion(s, world.t, route, [Stop(p, DROPOFF)], capacity, world.travel)
         drop_offs.append(route)
     best = None
     for sequence in sequences:
         routes = list(drop_offs)
         insert_requests(routes, world, capacity, sequence)
-        cost = sum(route_cost(s.cell, world.t, r, len(s.onboard), capacity) for s, r in zip(world.shuttles, routes))
+        cost = sum(shuttle_cost(world, s, r, capacity) for s, r in zip(world.shuttles, routes))
         if best is None or cost < best[0]:
             best = (cost, routes)
     return best[1]
 
 
 def cheapest_insertion(
-    shuttle: Shuttle, t: int, route: list[Stop], stops: list[Stop], capacity: int
+    shuttle: Shuttle, t: int, route: list[Stop], stops: list[Stop], capacity: int, travel: Travel = MANHATTAN
 ) -> list[Stop] | None:
     """``route`` with ``stops`` (one stop, or a pickup and its drop-off in order) inserted where the
     total completion time grows least; None if no position respects capacity."""
@@ -200,7 +219,7 @@ def cheapest_insertion(
             trial = route[:i] + stops + route[i:]
         else:
             trial = route[:i] + [stops[0]] + route[i:j] + [stops[1]] + route[j:]
-        cost = route_cost(shuttle.cell, t, trial, len(shuttle.onboard), capacity)
+        cost = route_cost(shuttle.cell, t + shuttle.steps_left, trial, len(shuttle.onboard), capacity, travel=travel)
         if cost is not None and (best_cost is None or cost < best_cost):
             best, best_cost = trial, cost
     return best

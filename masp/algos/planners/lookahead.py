@@ -32,6 +32,7 @@ from masp.envs.shuttle.dynamics import FORWARD_ACTION, LEFT_ACTION, RIGHT_ACTION
 from masp.envs.shuttle.env import ShuttleParallelEnv
 from masp.envs.shuttle.steering import steer, steps_to_reach
 from masp.envs.shuttle.types import Cell, EpisodeState, Shuttle
+from masp.networks.travel import MANHATTAN
 
 RULES = ("consensus", "expectation")
 
@@ -52,6 +53,10 @@ class LookaheadPolicy:
         self.rule = rule
 
     def reset(self, env: ShuttleParallelEnv, seed: int | None = None) -> None:
+        if env.world.travel is not MANHATTAN:
+            raise ValueError(
+                f"{self.name} steers by the grid's headings and plays on the grid only, not on {env.world.travel!r}"
+            )
         self.env = env
 
     def act(self, observations: dict, infos: dict) -> dict[str, int]:

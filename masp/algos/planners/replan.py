@@ -4,7 +4,9 @@ Each call sees what has happened: every shuttle's cell, its onboard passengers a
 plus, for a look-ahead planner, one sampled future (requests not made yet, ``demand.sample_future``),
 which can board from the step after they are made. An onboard passenger becomes a request that starts
 at its shuttle's cell right now and must be "picked up" at once (``max_wait=0``), so the solvers need
-no notion of a half-served request. Routes minimise the total remaining passenger time from now on.
+no notion of a half-served request. Routes minimise the total remaining passenger time from now on, the
+legs timed by the world's ``travel``. On a road network a vehicle mid-edge is planned from the node it is
+heading to as if it were there now (its steps left on the edge, at most one edge, are not counted).
 """
 
 from __future__ import annotations
@@ -68,7 +70,9 @@ def exact_replanner() -> Replanner:
         passengers, requests, carrier = passengers[:keep], requests[:keep], carrier[:keep]
         if not requests:
             return [[]]
-        solution = solve_exact(requests, world.shuttles[0].cell, capacity, objective="service_time")
+        solution = solve_exact(
+            requests, world.shuttles[0].cell, capacity, objective="service_time", travel=world.travel
+        )
         return [_stops(passengers, carrier, solution.sequence)]
 
     return solve
@@ -102,6 +106,7 @@ def ortools_replanner(
             objective="service_time",
             open_routes=True,
             config=config,
+            travel=world.travel,
         )
         return [_stops(passengers, carrier, sequence) for sequence in solution.sequences]
 

@@ -308,6 +308,9 @@ def global_state(state: EpisodeState, config: ShuttleConfig) -> np.ndarray:
     return np.array(values, np.float32)
 
 
+HOLD_STOP, HOME_STOP = 0, 1  # the stop actions that drive to the shuttle's own cell and to its start
+
+
 def stop_targets(
     state: EpisodeState, config: ShuttleConfig, listed: tuple[list[Passenger], np.ndarray] | None = None
 ) -> list[list[Cell | None]]:

@@ -8,6 +8,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from masp.networks.travel import MANHATTAN, Travel
+
 Cell = tuple[int, int]
 
 # heading index -> forward step; north = +y, as in the published env
@@ -79,6 +81,7 @@ class Shuttle:
     distance: int = 0  # cells driven this episode
     load_steps: int = 0  # sum over steps of the number onboard, for mean occupancy
     target: Cell | None = None  # action_mode="stop": the cell its last action drove to
+    steps_left: int = 0  # steps until it is at ``cell``: 0 on the grid; mid-edge on a road network, > 0
 
     @property
     def cell(self) -> Cell:
@@ -86,10 +89,29 @@ class Shuttle:
 
 
 @dataclass(eq=False, slots=True)
+class NetworkVehicle:
+    """A vehicle on a road network, as a planner reads it (a ``Shuttle`` without headings): at ``node``, or
+    on its way there, ``steps_left`` steps away; places are node ids."""
+
+    index: int
+    node: int
+    steps_left: int = 0
+    onboard: list[Passenger] = field(default_factory=list)  # in pickup order
+    distance: int = 0
+    load_steps: int = 0
+    target: int | None = None
+
+    @property
+    def cell(self) -> int:
+        return self.node
+
+
+@dataclass(eq=False, slots=True)
 class EpisodeState:
     t: int
     passengers: list[Passenger]  # every request of the episode, released or not, by request time
-    shuttles: list[Shuttle]
+    shuttles: list[Shuttle] | list[NetworkVehicle]
     waiting: list[Passenger] = field(default_factory=list)  # released, not boarded; may hold ghosts
     next_release: int = 0  # index into `passengers` of the first request not yet released
     served: list[Passenger] = field(default_factory=list)  # drop-off order
+    travel: Travel = MANHATTAN  # how long a way between two places takes (a network's world: its times)
