@@ -24,6 +24,8 @@ by boarding order (present, destination x, y, ride time); the ``state_future_req
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 from gymnasium import spaces
 
@@ -177,14 +179,27 @@ def observations(state: FleetState, config: ShuttleConfig, views: NetworkViews) 
     block[..., 7] = np.where(listed, wait, 0.0)
     start += WAITING_FEATURES * k_wait
 
-    if n > 1:  # the others in a fixed order relative to the observer: the next vehicle first
-        others = (np.arange(n)[:, None] + np.arange(1, n)[None, :]) % n  # [N, N - 1]
-        block = _blocks(out, start, n - 1, OTHER_FEATURES)
-        their_xy = np.take(views.xy, others, axis=1)  # [B, N, N - 1, 2]
-        block[..., 0:2] = (their_xy - views.xy[:, :, None, :]) / motion.span
-        block[..., 2] = _capped(views.eta(np.take(views.reaches, others, axis=1)), scale)
-        block[..., 3] = np.take(views.load / config.capacity, others, axis=1)
+    if n > 1:
+        _others_block(_blocks(out, start, n - 1, OTHER_FEATURES), config, views)
     return out
+
+
+@functools.cache
+def _others(n: int) -> np.ndarray:
+    """[N, N - 1] the others in a fixed order relative to each observer: the next vehicle first."""
+    return (np.arange(n)[:, None] + np.arange(1, n)[None, :]) % n
+
+
+def _others_block(block: np.ndarray, config: ShuttleConfig, views: NetworkViews) -> None:
+    """Offset, ETA and load of every other vehicle, written in place in float32: with hundreds of vehicles
+    this block is most of the observation (N - 1 entries per vehicle), so it makes no float64 temporaries."""
+    motion, others = views.motion, _others(block.shape[1])
+    scaled = (views.xy / motion.span).astype(np.float32)  # [B, N, 2]
+    np.subtract(np.take(scaled, others, axis=1), scaled[:, :, None, :], out=block[..., 0:2])
+    eta = views.eta(np.take(views.reaches, others, axis=1))
+    np.multiply(eta, np.float32(1 / motion.time_scale), out=block[..., 2], casting="unsafe")
+    np.minimum(block[..., 2], np.float32(1), out=block[..., 2])
+    block[..., 3] = np.take((views.load / config.capacity).astype(np.float32), others, axis=1)
 
 
 def stop_targets(state: FleetState, config: ShuttleConfig, views: NetworkViews) -> np.ndarray:

@@ -1,0 +1,268 @@
+"""The array fleet core on road networks (masp/envs/fleet/network_motion.py, network_observation.py): the
+position tables by hand, the motion rule against the network's tables, and whole random episodes on random
+networks checked at every step (capacity, every request in exactly one place, the clocks, the metrics'
+counts, the spaces); the grid as a network; random_network; the refusals."""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+import pytest
+
+from masp.envs import shuttle_v0
+from masp.envs.fleet.demand import draw_trips, request_times
+from masp.envs.fleet.network_motion import network_motion, position_count
+from masp.networks import RoadNetwork, grid, random_network
+
+
+def ring() -> RoadNetwork:
+    """A one-way ring of four nodes whose edges take 1, 2, 3 and 4 steps."""
+    return RoadNetwork.from_edges([(0, 0), (1, 0), (1, 1), (0, 1)], [(0, 1, 1), (1, 2, 2), (2, 3, 3), (3, 0, 4)])
+
+
+def refused(message: str):
+    return pytest.raises(ValueError, match=f"^{re.escape(message)}$")
+
+
+def random_actions(masks: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    return (rng.random(masks.shape) * masks).argmax(-1)
+
+
+# -- random_network ------------------------------------------------------------------------------------
+def test_random_network_is_strongly_connected_seeded_and_within_its_bounds():
+    for nodes in (2, 3, 17, 200):
+        net = random_network(nodes, seed=nodes, longest=7)
+        assert net.num_nodes == nodes and (net.travel_times >= 0).all()  # built: every node reaches every other
+        assert net.times.min() >= 1 and net.times.max() <= 7
+        assert (net.coordinates >= 0).all() and (net.coordinates <= 1).all()
+        again = random_network(nodes, seed=nodes, longest=7)
+        assert (again.sources == net.sources).all() and (again.times == net.times).all()
+    assert random_network(50, seed=0, chords=0).num_edges == 50  # the ring alone
+    assert random_network(50, seed=0).num_edges > 100  # with chords: shortcuts
+
+
+def test_random_network_refuses_a_network_of_one_node():
+    with refused("nodes must be an integer >= 2, got 1"):
+        random_network(1, seed=0)
+
+
+# -- the position tables and the motion rule -----------------------------------------------------------
+def test_the_position_tables_of_a_ring_by_hand():
+    motion = network_motion(ring())
+    assert motion.num_positions == position_count(ring()) == 4 + 0 + 1 + 2 + 3
+    # positions 4 (edge 1 -> 2), 5, 6 (edge 2 -> 3), 7, 8, 9 (edge 3 -> 0)
+    assert motion.node_at.tolist() == [0, 1, 2, 3, -1, -1, -1, -1, -1, -1]
+    assert motion.reaches.tolist() == [0, 1, 2, 3, 2, 3, 3, 0, 0, 0]
+    assert motion.steps_left.tolist() == [0, 0, 0, 0, 1, 2, 1, 3, 2, 1]
+    assert motion.ahead.tolist() == [0, 1, 2, 3, 2, 6, 3, 8, 9, 0]
+    assert motion.entry.tolist() == [1, 4, 5, 7]  # the edge of one step arrives at once
+    assert motion.coordinates[4].tolist() == [1.0, 0.5] and motion.coordinates[8].tolist() == [0.0, 0.5]
+    assert network_motion(ring()) is not motion and network_motion(motion_net := ring()) is network_motion(motion_net)
+
+
+def test_a_vehicle_inside_an_edge_follows_it_whatever_its_target_and_one_at_its_target_stays():
+    net = random_network(30, seed=1, longest=6)
+    motion = network_motion(net)
+    inner = np.arange(net.num_nodes, motion.num_positions)
+    for target in (0, 7, 29):
+        targets = np.full(len(inner), target)
+        assert (motion.step(inner, targets) == motion.ahead[inner]).all()
+    nodes = np.arange(net.num_nodes)
+    assert (motion.step(nodes, nodes) == nodes).all()
+
+
+def test_a_vehicle_at_a_node_enters_the_edge_toward_the_next_hop():
+    net = random_network(40, seed=2, longest=4)
+    motion = network_motion(net)
+    u, v = np.meshgrid(np.arange(40), np.arange(40), indexing="ij")
+    u, v = u[u != v], v[u != v]
+    after = motion.step(u, v)
+    hop = net.next_hops[u, v]
+    arrived = motion.node_at[after] >= 0
+    assert (motion.node_at[after][arrived] == hop[arrived]).all()  # an edge of one step: at the hop at once
+    assert (net.edge_time(u[arrived], hop[arrived]) == 1).all()
+    assert (motion.reaches[after] == hop).all() and (motion.steps_left[after] == net.edge_time(u, hop) - 1).all()
+
+
+def test_a_vehicle_reaches_a_held_target_in_exactly_its_eta():
+    net = random_network(25, seed=3, longest=5)
+    motion = network_motion(net)
+    rng = np.random.default_rng(0)
+    position = rng.integers(0, motion.num_positions, 400)
+    target = rng.integers(0, net.num_nodes, 400)
+    eta = motion.eta(position, target)
+    for step in range(int(eta.max()) + 1):
+        assert ((position == target) == (eta <= step)).all()
+        position = motion.step(position, target)
+
+
+# -- whole episodes on random networks ------------------------------------------------------------------
+def _check_step(env, before: dict, after_positions: np.ndarray, motion) -> None:
+    """The invariants between one step's state before (``before``) and after."""
+    state, config = env._state, env.config
+    seats = state.seats
+    riding = seats >= 0
+    for b in range(env.num_envs):
+        onboard, waiting = seats[b][riding[b]], state.waiting[b, : state.n_waiting[b]]
+        present = np.concatenate([onboard, waiting])
+        assert len(np.unique(present)) == len(present)  # nobody twice
+        assert (present < state.released[b]).all() and (state.waiting[b, state.n_waiting[b] :] == -1).all()
+        assert state.released[b] - len(present) == state.served[b]  # every request made is in one place
+        assert (state.pickup_time[b, onboard] >= state.request_time[b, onboard]).all()
+        assert (state.pickup_time[b, onboard] <= state.t[b]).all()
+    assert (riding.sum(-1) <= config.capacity).all()
+    inner = motion.node_at[before["position"]] < 0
+    assert (after_positions[inner] == motion.ahead[before["position"][inner]]).all()  # no turning on an edge
+    # new riders boarded at their origin, at a node; riders who left did so at their destination, at a node
+    node = motion.node_at[after_positions]
+    boarded = riding & ~np.isin(seats, before["seats"])
+    b, n, s = np.nonzero(boarded)
+    assert (state.origin[b, seats[b, n, s]] == node[b, n]).all()
+    left = before["seats"] >= 0
+    b, n, s = np.nonzero(left & (seats != before["seats"]))
+    p = before["seats"][b, n, s]
+    assert (state.destination[b, p] == node[b, n]).all()
+    assert (state.t[b] - state.pickup_time[b, p] >= 1).all()
+
+
+@pytest.mark.parametrize("case", range(6))
+def test_random_fleets_on_random_networks_keep_every_invariant(case):
+    rng = np.random.default_rng(case)
+    net = random_network(int(rng.integers(2, 60)), seed=case, longest=int(rng.integers(1, 6)))
+    options = {
+        "n_shuttles": int(rng.integers(1, 6)),
+        "capacity": int(rng.integers(1, 4)),
+        "max_waiting_observed": int(rng.integers(1, 5)),
+        "max_onboard_observed": int(rng.integers(1, 5)),
+        "state_future_requests": int(rng.integers(0, 3)),
+        "reward_sharing": ("team", "individual")[case % 2],
+        "max_cycles": 60,
+        "poisson_horizon": 30,
+        "poisson_rate": float(rng.uniform(0.1, 1.5)),
+    }
+    env = shuttle_v0.vector_env(task="fleet_n4", num_envs=3, network=net, **options)
+    motion = network_motion(net)
+    observations, _ = env.reset(seed=case)
+    episodes = 0
+    for _ in range(150):
+        before = {"position": env._state.position.copy(), "seats": env._state.seats.copy()}
+        actions = random_actions(observations["action_mask"], rng)
+        observations, rewards, _, _, infos = env.step(actions)
+        for copy in range(env.num_envs):
+            for agent in range(env.config.n_shuttles):
+                seen = {"observation": observations["observation"][copy, agent]}
+                seen["action_mask"] = observations["action_mask"][copy, agent]
+                assert env.single_observation_space.contains(seen)
+            assert env.state_space.contains(env.state()[copy])
+        ended = infos["ended"]
+        if len(ended):  # a copy that ended reset itself: check the next step from its fresh state
+            episodes += len(ended)
+            for episode in infos["episode"]:
+                metrics = episode["metrics"]
+                assert metrics["served"] + metrics["unserved"] == metrics["requests"]
+                assert metrics["distance"] == sum(metrics["distance_per_shuttle"])
+            continue
+        _check_step(env, before, env._state.position, motion)
+        load = (env._state.seats >= 0).sum(-1)
+        team = -0.1 * (load.sum(-1) + env._state.n_waiting)[:, None]
+        expected = (
+            team
+            if options["reward_sharing"] == "team"
+            else -0.1 * (load + env._state.n_waiting[:, None] / load.shape[1])
+        )
+        assert np.allclose(rewards, expected)
+    assert episodes >= 3  # every copy ended at least once (the time limit is 60)
+
+
+def test_an_episode_is_counted_whole_and_its_trips_are_shortest_travel_times():
+    """A fleet that serves everyone (greedy: its first listed drop-off, else its first listed pickup) ends
+    terminated, every request served and measured by the network's travel times."""
+    net = random_network(20, seed=5, longest=3)
+    env = shuttle_v0.vector_env(task="fleet_n2", num_envs=2, network=net, max_cycles=2000, poisson_horizon=20)
+    observations, _ = env.reset(seed=7)
+    demand = [
+        (env._state.origin[b, :k].copy(), env._state.destination[b, :k].copy())
+        for b, k in enumerate(env._state.n_requests)
+    ]
+    ends = {}
+    for _ in range(2000):
+        masks = observations["action_mask"].astype(bool)
+        actions = np.where(masks[..., 2:].any(-1), 2 + masks[..., 2:].argmax(-1), 0)
+        observations, _, terminations, _, infos = env.step(actions)
+        for copy, episode in zip(infos["ended"], infos["episode"]):
+            ends.setdefault(int(copy), (episode, bool(terminations[copy, 0])))
+        if len(ends) == 2:
+            break
+    for copy, (episode, terminated) in ends.items():
+        metrics = episode["metrics"]
+        origins, destinations = demand[copy]
+        assert terminated and metrics["served"] == metrics["requests"] == len(origins)
+        assert metrics["cumulative_trip_distance"] == int(net.travel_times[origins, destinations].sum())
+
+
+def test_reset_seeds_copy_b_with_seed_plus_b_and_draws_trips_over_the_nodes():
+    net = random_network(15, seed=0)
+    env = shuttle_v0.vector_env(task="fleet_n4", num_envs=3, network=net)
+    env.reset(seed=11)
+    for b in range(3):
+        rng = np.random.default_rng(11 + b)
+        times = request_times(env.config, rng)
+        origins, destinations = draw_trips(rng, len(times), net.num_nodes, 1)
+        k = env._state.n_requests[b]
+        assert k == len(times) and (env._state.origin[b, :k] == origins).all()
+        assert (env._state.destination[b, :k] == destinations).all() and (origins != destinations).all()
+    assert env.vehicle_nodes().tolist() == [[0, 3, 7, 11]] * 3  # vehicle i at node (i * V) // N
+    assert env.network is net
+
+
+def test_the_grid_as_a_network_has_manhattan_travel_times_and_the_core_drives_them():
+    net = grid(6, 4)
+    xy = net.coordinates
+    manhattan = np.abs(xy[:, None, :] - xy[None, :, :]).sum(-1)
+    assert (net.travel_times == manhattan).all()
+    env = shuttle_v0.vector_env(task="fleet_n2", num_envs=1, network=net, start_nodes=[0, 23])
+    observations, _ = env.reset(seed=0)
+    home_eta = observations["observation"][0, :, 6] * network_motion(net).time_scale
+    assert home_eta.tolist() == [0.0, 0.0]
+    steps = 0
+    env._state.home[:] = [23, 0]  # each vehicle's home action now drives to the other's corner
+    env._observe(env._state)
+    while env.vehicle_nodes()[0].tolist() != [23, 0]:
+        observations, *_ = env.step(np.ones((1, 2), np.int64))
+        steps += 1
+    assert steps == 5 + 3 and env._state.distance[0].tolist() == [8, 8]
+
+
+def test_hold_inside_an_edge_finishes_the_edge():
+    net = ring()
+    env = shuttle_v0.vector_env(task="fleet_n2", num_envs=1, network=net, start_nodes=[2, 3])
+    env.reset(seed=0)
+    env._state.home[:] = [0, 0]
+    env._observe(env._state)  # the home action's target is node 0 now
+    env.step(np.ones((1, 2), np.int64))  # both leave: 2 -> 3 (3 steps), 3 -> 0 (4 steps)
+    nodes = []
+    for _ in range(4):
+        env.step(np.zeros((1, 2), np.int64))  # hold: finish the edge, then stay
+        nodes.append(env.vehicle_nodes()[0].tolist())
+    assert nodes == [[-1, -1], [3, -1], [3, 0], [3, 0]]
+
+
+# -- refusals ------------------------------------------------------------------------------------------
+def test_bad_networks_and_start_nodes_are_refused_in_one_line():
+    net = random_network(5, seed=0)
+    with refused("network must be a masp.networks.RoadNetwork, got 'dict'"):
+        shuttle_v0.vector_env(task="fleet_n2", network={"nodes": 5})
+    with refused("start_nodes[1] must be a node id in [0, 4] (the network has 5 nodes), got 5"):
+        shuttle_v0.vector_env(task="fleet_n2", network=net, start_nodes=[0, 5])
+    with refused("start_nodes must be one node per vehicle (2), got [3]"):
+        shuttle_v0.vector_env(task="fleet_n2", network=net, start_nodes=[0, 1, 2])
+    with refused("start_nodes needs a network (on the grid, start_cells places the vehicles)"):
+        shuttle_v0.vector_env(task="fleet_n2", start_nodes=[0, 1])
+    with refused(
+        "on a road network grid_size, start_cells do not apply (the network holds the places, start_nodes "
+        "places the vehicles): leave them out"
+    ):
+        shuttle_v0.vector_env(task="fleet_n2", network=net, grid_size=5, start_cells=[(0, 0), (1, 1)])
+    with refused("the array fleet core does not cover reward='paper' (it needs 'service')"):
+        shuttle_v0.vector_env(task="fleet_n2", network=net, reward="paper")
