@@ -5,12 +5,16 @@ batched ``vector_env`` on the array core.
 >>> env = shuttle_v0.parallel_env(preset="paper", faithful=True)
 >>> fleet = shuttle_v0.parallel_env(task="fleet_n4")  # a named benchmark task: shuttle_v0.TASKS
 >>> fleets = shuttle_v0.vector_env(task="fleet_n4", num_envs=64)  # 64 copies as arrays [64, 4, ...]
+>>> one = shuttle_v0.parallel_env(task="fleet_n4", backend="core")  # parallel_env's API on the array core
 """
 
 from __future__ import annotations
 
 from pettingzoo.utils import parallel_to_aec, wrappers
 
+from masp.core import validation
+
+from .fleet.parallel import FleetParallelEnv
 from .fleet.vector import FleetVectorEnv
 from .shuttle.env import ShuttleParallelEnv
 from .shuttle.tasks import TASKS
@@ -19,8 +23,17 @@ metadata = ShuttleParallelEnv.metadata
 __all__ = ["TASKS", "env", "metadata", "parallel_env", "raw_env", "vector_env"]
 
 
-def parallel_env(**kwargs) -> ShuttleParallelEnv:
-    return ShuttleParallelEnv(**kwargs)
+BACKENDS = ("objects", "core")
+
+
+def parallel_env(backend: str = "objects", **kwargs) -> ShuttleParallelEnv | FleetParallelEnv:
+    """The env of ``kwargs`` (``ShuttleParallelEnv``'s options). ``backend="objects"``: the per-object env, every
+    option; ``"core"``: the same API and outputs on one copy of the array core (``FleetParallelEnv``), for the
+    options it covers (others refused in one line naming them, as ``vector_env`` refuses them), with no
+    ``reset(options={"scenario": ...})``. At one copy the core is not faster than the per-object env on
+    every fleet task (``benchmarks/fleet_parallel_speed.py``), so it is not the default."""
+    validation.choice("backend", backend, BACKENDS)
+    return FleetParallelEnv(**kwargs) if backend == "core" else ShuttleParallelEnv(**kwargs)
 
 
 def raw_env(**kwargs):
