@@ -13,7 +13,8 @@ block (size)               features
 own (7)                    x, y, steps left on the edge, at a node (0/1), load / capacity, time, ETA home
 each listed onboard (5)    present, offset to its destination (2), ETA there, ride time so far
 each listed waiting (8)    present, offset to its origin (2), ETA there, trip offset (2), trip travel time, wait
-each other vehicle (4)     offset to it (2), ETA to the node it is at or reaching, load / capacity
+the other vehicles (4)     offset to each (x of each, then y of each), ETA to the node each is at or reaching,
+                           load / capacity of each: four planes of N - 1, the next vehicle first in each
 =========================  ===================================================================================
 
 ``state()``: time; per vehicle x, y, steps left, at a node, load; the oldest ``max_waiting_observed`` waiting
@@ -180,7 +181,7 @@ def observations(state: FleetState, config: ShuttleConfig, views: NetworkViews) 
     start += WAITING_FEATURES * k_wait
 
     if n > 1:
-        _others_block(_blocks(out, start, n - 1, OTHER_FEATURES), config, views)
+        _others_block(_blocks(out, start, OTHER_FEATURES, n - 1), config, views)
     return out
 
 
@@ -190,16 +191,25 @@ def _others(n: int) -> np.ndarray:
     return (np.arange(n)[:, None] + np.arange(1, n)[None, :]) % n
 
 
-def _others_block(block: np.ndarray, config: ShuttleConfig, views: NetworkViews) -> None:
-    """Offset, ETA and load of every other vehicle, written in place in float32: with hundreds of vehicles
-    this block is most of the observation (N - 1 entries per vehicle), so it makes no float64 temporaries."""
-    motion, others = views.motion, _others(block.shape[1])
+def _others_block(out: np.ndarray, config: ShuttleConfig, views: NetworkViews) -> None:
+    """The other vehicles' offsets, ETAs and loads in four planes of N - 1 (``out``: [B, N, 4, N - 1]), each
+    written whole in float32: with hundreds of vehicles this block is most of the observation, and a plane
+    is one gather and one operation where interleaved features would be strided writes several times slower."""
+    motion, others = views.motion, _others(out.shape[-1] + 1)
     scaled = (views.xy / motion.span).astype(np.float32)  # [B, N, 2]
-    np.subtract(np.take(scaled, others, axis=1), scaled[:, :, None, :], out=block[..., 0:2])
-    eta = views.eta(np.take(views.reaches, others, axis=1))
-    np.multiply(eta, np.float32(1 / motion.time_scale), out=block[..., 2], casting="unsafe")
-    np.minimum(block[..., 2], np.float32(1), out=block[..., 2])
-    block[..., 3] = np.take((views.load / config.capacity).astype(np.float32), others, axis=1)
+    for axis in (0, 1):
+        mine = np.ascontiguousarray(scaled[..., axis])
+        np.subtract(np.take(mine, others, axis=1), mine[..., None], out=out[:, :, axis])
+    v = motion.num_nodes
+    small = np.int32 if v * v < 2**31 else np.int64  # indices into the [V * V] table: half the bytes when they fit
+    reaches = views.reaches.astype(small)
+    index = np.take(reaches, others, axis=1)
+    index += (reaches * small(v))[..., None]
+    eta = np.take(motion.travel, index)
+    eta += views.steps_left.astype(eta.dtype)[..., None]
+    np.multiply(eta, np.float32(1 / motion.time_scale), out=out[:, :, 2], casting="unsafe")
+    np.minimum(out[:, :, 2], np.float32(1), out=out[:, :, 2])
+    np.take((views.load / config.capacity).astype(np.float32), others, axis=1, out=out[:, :, 3])
 
 
 def stop_targets(state: FleetState, config: ShuttleConfig, views: NetworkViews) -> np.ndarray:
