@@ -42,11 +42,14 @@ class NetworkMotion:
     coordinates: np.ndarray  # [P, 2] float64, interpolated along the edge
     edge_keys: np.ndarray  # [E] source * V + target, sorted (the network's edge order)
     entry: np.ndarray  # [E] the position one step into each edge (its target when it takes one step)
-    travel: np.ndarray  # [V * V] the network's travel times, raveled (a view: no copy)
+    travel: np.ndarray  # [V * V] the network's travel times, raveled: a uint16 copy where they fit (a gather
+    # of many random pairs, as the listings and the other vehicles' ETAs make, runs 3x faster on a table a
+    # quarter the size of int64), else a view of the network's
     next_hops: np.ndarray  # [V * V] the network's next hops, raveled (a view)
     low: np.ndarray  # [2] the bounding box's lower corner ...
     span: np.ndarray  # [2] ... and its sides (1 where the nodes have one coordinate)
     time_scale: int  # the longest shortest travel time (at least 1): what the observations divide times by
+    longest_eta: int  # the longest ETA from any position: the longest steps left plus the longest travel time
 
     @property
     def num_positions(self) -> int:
@@ -85,6 +88,7 @@ def network_motion(network: RoadNetwork) -> NetworkMotion:
         validation.fail("network", "a masp.networks.RoadNetwork", type(network).__name__)
     if network not in _CACHE:
         nbytes = _BYTES_PER_POSITION * position_count(network) + _BYTES_PER_EDGE * network.num_edges
+        nbytes += 2 * network.num_nodes**2  # the compact travel times
         causes = {"network.num_nodes": network.num_nodes, "network.num_edges": network.num_edges}
         validation.within_memory("the network's position tables", nbytes, causes)
         _CACHE[network] = _tables(network)
@@ -117,4 +121,9 @@ def _tables(network: RoadNetwork) -> NetworkMotion:
     # (no reference to the network itself: the cache's values must not keep its keys alive)
     span = np.where(high > low, high - low, 1.0)
     scale = max(1, int(network.travel_times.max()))
-    return NetworkMotion(v, *tables, network.travel_times.ravel(), network.next_hops.ravel(), low, span, scale)
+    travel = network.travel_times.ravel()
+    if scale < 2**16:
+        travel = travel.astype(np.uint16)
+        travel.flags.writeable = False
+    longest_eta = int(steps_left.max(initial=0)) + int(network.travel_times.max())
+    return NetworkMotion(v, *tables, travel, network.next_hops.ravel(), low, span, scale, longest_eta)

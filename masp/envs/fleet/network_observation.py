@@ -25,8 +25,6 @@ by boarding order (present, destination x, y, ride time); the ``state_future_req
 
 from __future__ import annotations
 
-import functools
-
 import numpy as np
 from gymnasium import spaces
 
@@ -111,12 +109,24 @@ class NetworkViews:
         return np.where(keys == _NONE, -1, np.take_along_axis(seats, seat, -1))
 
     def _listed_waiting(self, state: FleetState, config: ShuttleConfig) -> np.ndarray:
+        """The soonest reached origins, ties to the earlier request: the smallest keys ``eta * W + column``,
+        in int32 where every key fits (half the bytes of int64 to write and partition: this is the listing of
+        every vehicle's view of every waiting request, N x W keys)."""
         width = self.waiting.shape[1]
         listed = self.waiting >= 0
         origin = np.take(state.origin, _flat(self.copies[..., 0], np.maximum(self.waiting, 0), state.request_columns))
-        keys = np.where(listed[:, None, :], self.eta(origin[:, None, :]) * width + np.arange(width), _NONE)
-        keys = _smallest(keys, config.max_waiting_observed)
-        return np.where(keys == _NONE, -1, keys % width)
+        fits = (self.motion.longest_eta + 1) * width < np.iinfo(np.int32).max
+        dtype, none = (np.int32, np.iinfo(np.int32).max) if fits else (np.int64, _NONE)
+        reaches = self.reaches[..., None] * self.motion.num_nodes + origin[:, None, :]
+        keys = np.take(self.motion.travel, reaches).astype(dtype)
+        if self.steps_left.any():  # (none inside an edge: nothing to add)
+            keys += self.steps_left[..., None].astype(dtype)
+        keys *= dtype(width)
+        keys += np.arange(width, dtype=dtype)
+        if not listed.all():
+            keys = np.where(listed[:, None, :], keys, none)
+        keys = _smallest(keys, config.max_waiting_observed, none)
+        return np.where(keys == none, -1, keys % width)
 
     def listed_requests(self, state: FleetState) -> tuple[np.ndarray, np.ndarray]:
         """The listed waiting requests [B, N, k_wait] (-1 for none) and their present flags."""
@@ -143,7 +153,7 @@ def observations(state: FleetState, config: ShuttleConfig, views: NetworkViews) 
     """[B, N, observation_size] float32 (the layout in the module's docstring)."""
     motion, scale, horizon = views.motion, views.motion.time_scale, config.max_cycles
     copies, n = views.node.shape
-    out = np.zeros((copies, n, observation_size(config)), np.float32)
+    out = np.empty((copies, n, observation_size(config)), np.float32)  # every entry is written below
     out[..., 0:2] = _placed(motion, views.xy)
     out[..., 2] = _capped(views.steps_left, scale)
     out[..., 3] = views.node >= 0
@@ -185,31 +195,33 @@ def observations(state: FleetState, config: ShuttleConfig, views: NetworkViews) 
     return out
 
 
-@functools.cache
-def _others(n: int) -> np.ndarray:
-    """[N, N - 1] the others in a fixed order relative to each observer: the next vehicle first."""
-    return (np.arange(n)[:, None] + np.arange(1, n)[None, :]) % n
+def _rolled(values: np.ndarray) -> np.ndarray:
+    """[B, N, N - 1] a read-only view whose row ``i`` is ``values[:, i + 1], ..., values[:, i - 1]``: the
+    others in a fixed order relative to each observer, the next vehicle first. A strided view of the values
+    laid twice end to end, so that no gather is made."""
+    copies, n = values.shape
+    doubled = np.concatenate([values, values], axis=1)
+    row, column = doubled.strides
+    return np.lib.stride_tricks.as_strided(doubled[:, 1:], (copies, n, n - 1), (row, column, column), writeable=False)
 
 
 def _others_block(out: np.ndarray, config: ShuttleConfig, views: NetworkViews) -> None:
     """The other vehicles' offsets, ETAs and loads in four planes of N - 1 (``out``: [B, N, 4, N - 1]), each
     written whole in float32: with hundreds of vehicles this block is most of the observation, and a plane
-    is one gather and one operation where interleaved features would be strided writes several times slower."""
-    motion, others = views.motion, _others(out.shape[-1] + 1)
+    is one operation on a strided view where interleaved features would be strided writes several times
+    slower."""
+    motion = views.motion
     scaled = (views.xy / motion.span).astype(np.float32)  # [B, N, 2]
     for axis in (0, 1):
         mine = np.ascontiguousarray(scaled[..., axis])
-        np.subtract(np.take(mine, others, axis=1), mine[..., None], out=out[:, :, axis])
-    v = motion.num_nodes
-    small = np.int32 if v * v < 2**31 else np.int64  # indices into the [V * V] table: half the bytes when they fit
-    reaches = views.reaches.astype(small)
-    index = np.take(reaches, others, axis=1)
-    index += (reaches * small(v))[..., None]
-    eta = np.take(motion.travel, index)
-    eta += views.steps_left.astype(eta.dtype)[..., None]
-    np.multiply(eta, np.float32(1 / motion.time_scale), out=out[:, :, 2], casting="unsafe")
-    np.minimum(out[:, :, 2], np.float32(1), out=out[:, :, 2])
-    np.take((views.load / config.capacity).astype(np.float32), others, axis=1, out=out[:, :, 3])
+        np.subtract(_rolled(mine), mine[..., None], out=out[:, :, axis])
+    eta = out[:, :, 2]
+    travel = np.take(motion.travel, _rolled(views.reaches) + (views.reaches * motion.num_nodes)[..., None])
+    np.add(travel, views.steps_left.astype(np.float32)[..., None], out=eta)
+    np.multiply(eta, np.float32(1 / motion.time_scale), out=eta)
+    if motion.longest_eta > motion.time_scale:  # an ETA can pass the scale (from inside a slow edge): capped
+        np.minimum(eta, np.float32(1), out=eta)
+    out[:, :, 3] = _rolled((views.load / config.capacity).astype(np.float32))
 
 
 def stop_targets(state: FleetState, config: ShuttleConfig, views: NetworkViews) -> np.ndarray:
