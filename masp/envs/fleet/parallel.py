@@ -36,7 +36,7 @@ from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
 from ..shuttle import observation as shuttle_observation
-from ..shuttle.config import reset_scenario
+from ..shuttle.config import ShuttleConfig, reset_scenario
 from ..shuttle.env import DemandSeeding, ShuttleParallelEnv, agent_index, checked_actions
 from ..shuttle.guidance import UNRESTRICTED
 from ..shuttle.metrics import episode_report
@@ -63,17 +63,18 @@ class _Mirror:
         self.dropoff: list[int | None] = [None] * requests
         self.carrier: list[int | None] = [None] * requests
         self.served: list[int] = []  # requests in drop-off order
-        self.aimed: list[int] | None = None  # the cell each vehicle's last action drove to (None before a step)
+        self.aimed: np.ndarray | None = None  # the cell each vehicle's last action drove to (None before a step)
         self.shown = np.zeros(requests, np.int8)  # the status codes of the world last built
         self.world: EpisodeState | None = None  # built on the first read, then updated in place
 
     def record(self, aimed: np.ndarray, before: np.ndarray, after: np.ndarray, t: int) -> None:
         """One step at clock ``t``: the cells ``aimed`` at [N], the seats ``before`` and ``after`` it [N, S]."""
-        self.aimed = aimed.tolist()
-        if np.array_equal(before, after):  # most steps nobody boards or alights
+        self.aimed = aimed
+        changed = np.flatnonzero((before != after).any(1))  # most steps nobody boards or alights
+        if not len(changed):
             return
         alighted = []
-        for vehicle, (was, now) in enumerate(zip(before.tolist(), after.tolist())):
+        for vehicle, was, now in zip(changed.tolist(), before[changed].tolist(), after[changed].tolist()):
             was, now = set(was), set(now)
             alighted += [(vehicle, self.pickup[p], p) for p in was - now if p >= 0]
             for p in now - was:
@@ -83,7 +84,7 @@ class _Mirror:
             self.dropoff[p] = t
             self.served.append(p)
 
-    def view(self, state: FleetState, config) -> EpisodeState:
+    def view(self, state: FleetState, config: ShuttleConfig) -> EpisodeState:
         """The episode's ``EpisodeState`` now (the same object all episode, its records updated in place)."""
         w = config.width
         if self.world is None:
@@ -104,14 +105,11 @@ class _Mirror:
         codes[:released] = _SERVED_CODE  # a request made, neither waiting nor on board, was served
         codes[waiting] = _WAITING_CODE
         codes[seats[seats >= 0]] = _ONBOARD_CODE
-        for r in np.flatnonzero(codes != self.shown).tolist():
+        changed = np.flatnonzero(codes != self.shown)
+        for r, code in zip(changed.tolist(), codes[changed].tolist()):
             p = passengers[r]
-            p.status, p.pickup_time, p.shuttle, p.dropoff_time = (
-                _STATUSES[codes[r]],
-                self.pickup[r],
-                self.carrier[r],
-                self.dropoff[r],
-            )
+            p.status, p.pickup_time, p.dropoff_time = _STATUSES[code], self.pickup[r], self.dropoff[r]
+            p.shuttle = self.carrier[r]
         self.shown = codes
         world.t, world.next_release = int(state.t[0]), released
         world.waiting = [passengers[r] for r in waiting]
@@ -128,14 +126,15 @@ class _Mirror:
             state.distance[0].tolist(),
             state.load_steps[0].tolist(),
         )
+        aimed = None if self.aimed is None else self.aimed.tolist()
         for i, (shuttle, position, seats, distance, load_steps) in enumerate(rows):
             cell, shuttle.heading = divmod(position, HEADINGS)
             shuttle.x, shuttle.y = cell % width, cell // width
             riders = sorted((self.pickup[p], p) for p in seats if p >= 0)  # boarding order
             shuttle.onboard = [passengers[p] for _, p in riders]
             shuttle.distance, shuttle.load_steps, shuttle.guidance = distance, load_steps, UNRESTRICTED
-            if self.aimed is not None:
-                shuttle.target = (self.aimed[i] % width, self.aimed[i] // width)
+            if aimed is not None:
+                shuttle.target = (aimed[i] % width, aimed[i] // width)
 
 
 class FleetParallelEnv(DemandSeeding, ParallelEnv):
