@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from masp.envs import shuttle_v0
+from masp.envs.fleet import network_observation
 from masp.envs.fleet.demand import draw_trips, request_times
 from masp.envs.fleet.network_motion import network_motion, position_count
 from masp.networks import RoadNetwork, grid, random_network
@@ -266,3 +267,78 @@ def test_bad_networks_and_start_nodes_are_refused_in_one_line():
         shuttle_v0.vector_env(task="fleet_n2", network=net, grid_size=5, start_cells=[(0, 0), (1, 1)])
     with refused("the array fleet core does not cover reward='paper' (it needs 'service')"):
         shuttle_v0.vector_env(task="fleet_n2", network=net, reward="paper")
+
+
+# -- what a vehicle sees, by hand --------------------------------------------------------------------------
+def test_the_observation_of_two_vehicles_on_a_ring_by_hand():
+    """The ring's box is the unit square and its longest travel time 9 (from node 1 to node 0). Vehicle 0 at
+    node 0, vehicle 1 at node 2; request 0 from node 1 to node 3, request 1 from node 3 to node 0."""
+    options = {"capacity": 2, "max_waiting_observed": 2, "max_onboard_observed": 1, "poisson_rate": 0.0}
+    env = shuttle_v0.vector_env(task="fleet_n2", num_envs=1, network=ring(), start_nodes=[0, 2], **options)
+    env.reset(seed=0)
+    state = env._state
+    state.origin[0, :2], state.destination[0, :2] = [1, 3], [3, 0]
+    seen = env._observe(state)["observation"][0] * 9  # ETAs and travel times in steps
+    assert (seen[:, :7] / 9).tolist() == [[-1, -1, 0, 1, 0, 0, 0], [1, 1, 0, 1, 0, 0, 0]]
+    # own 7 | onboard 5 (none) | waiting 8 x 2: present, offset (2), ETA, trip offset (2), trip time, wait | other
+    assert seen[0, 7:12].tolist() == [0] * 5
+    assert seen[0, 12:20].tolist() == [9, 9, 0, 1, -9, 9, 5, 0]  # request 0 first: 1 step away
+    assert seen[0, 20:28].tolist() == [9, 0, 9, 6, 0, -9, 4, 0]  # request 1: 6 steps away, a 4-step trip
+    assert seen[1, 12:20].tolist() == [9, -9, 0, 3, 0, -9, 4, 0]  # from node 2 request 1 is 3 steps away
+    assert seen[0, 28:].tolist() == [9, 9, 3, 0] and seen[1, 28:].tolist() == [-9, -9, 7, 0]
+    pickup_first = 2 + 1 + 0  # hold, home, one drop-off slot, then the pickups
+    env.step(np.array([[pickup_first, 0]]))  # vehicle 0 drives to node 1 (one step) and boards request 0
+    seen = env._observe(state)["observation"][0]
+    assert seen[0, 7:12].tolist() == [1, -1, 1, pytest.approx(5 / 9), 0]  # its drop-off at node 3, 5 steps on
+    env.step(np.array([[2, 0]]))  # toward the drop-off: one step into the edge 1 -> 2 of 2 steps
+    seen = env._observe(state)["observation"][0]
+    assert seen[0, :7].tolist() == [1, 0, pytest.approx(1 / 9), 0, 0.5, pytest.approx(2 / 200), pytest.approx(8 / 9)]
+    assert env.vehicle_nodes().tolist() == [[-1, 2]]
+
+
+def test_every_entry_of_the_observation_is_written(monkeypatch):
+    """The observation is allocated unfilled: filled with NaN first, nothing of it may show."""
+    net = random_network(12, seed=4, longest=4)
+    env = shuttle_v0.vector_env(task="fleet_n4", num_envs=2, network=net, capacity=2)
+
+    class NanFilled:  # numpy, but what np.empty gives is NaN throughout
+        def __getattr__(self, name):
+            return getattr(np, name)
+
+        def empty(self, shape, dtype=float):
+            return np.full(shape, np.nan, dtype)
+
+    monkeypatch.setattr(network_observation, "np", NanFilled())
+    observations, _ = env.reset(seed=0)
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        observations, *_ = env.step(random_actions(observations["action_mask"], rng))
+        assert not np.isnan(observations["observation"]).any()
+
+
+def test_the_thousand_vehicle_task_keeps_its_fleet_and_demand_on_any_network():
+    env = shuttle_v0.vector_env(task="fleet_n1000", network=grid(8, 8))
+    config = env.config
+    assert config.n_shuttles == 1000 and config.initial_requests == 1000
+    assert config.initial_requests + config.poisson_rate * config.poisson_horizon == 5000  # 0.04 a vehicle a step
+    observations, _ = env.reset(seed=0)
+    assert observations["observation"].shape == (1, 1000, 7 + 5 * 4 + 8 * 6 + 4 * 999)
+    observations, *_ = env.step(random_actions(observations["action_mask"], np.random.default_rng(0)))
+    assert env.single_observation_space["observation"].contains(observations["observation"][0, 0])
+
+
+@pytest.mark.slow
+def test_the_thousand_vehicle_task_drives_on_the_64_by_64_grid():
+    env = shuttle_v0.vector_env(task="fleet_n1000")
+    assert repr(env.network) == "GridNetwork(64 x 64)"
+    observations, _ = env.reset(seed=0)
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        observations, *_ = env.step(random_actions(observations["action_mask"], rng))
+    assert (env._state.distance > 0).any()
+
+
+def test_the_others_come_in_a_fixed_order_relative_to_each_observer():
+    rolled = network_observation._rolled(np.array([[10, 11, 12, 13], [20, 21, 22, 23]]))
+    assert rolled[0].tolist() == [[11, 12, 13], [12, 13, 10], [13, 10, 11], [10, 11, 12]]
+    assert rolled[1, 3].tolist() == [20, 21, 22]
