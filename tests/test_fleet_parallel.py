@@ -6,15 +6,20 @@ without a seed; the planners acting the same on both; bad input refused with the
 
 from __future__ import annotations
 
+import doctest
+import functools
 import math
+import types
 
 import numpy as np
 import pytest
-from pettingzoo.test import parallel_api_test
+from pettingzoo.test import max_cycles_test, parallel_api_test, parallel_seed_test
+from pettingzoo.test.state_test import test_state as state_test
 
 from masp.algos.planners.registry import PLANNER_ENV, make_planner
 from masp.core.episode import play_episode
 from masp.envs import shuttle_v0
+from masp.envs.fleet import parallel
 from masp.envs.fleet.compare import choose
 from masp.envs.fleet.parallel import FleetParallelEnv
 from masp.envs.shuttle.env import ShuttleParallelEnv
@@ -94,6 +99,22 @@ def play_side_by_side(options: dict, seed: int, episodes: int, greedy: float) ->
 @pytest.mark.parametrize("options", [{"task": "fleet_n4"}, {"task": "corrected", "action_mode": "stop"}])
 def test_pettingzoo_parallel_api_test_passes(options):
     parallel_api_test(FleetParallelEnv(**options), num_cycles=300)
+
+
+def test_pettingzoo_seed_state_and_max_cycles_tests_pass():
+    core = {"task": "fleet_n4", "backend": "core"}
+    parallel_seed_test(functools.partial(shuttle_v0.parallel_env, **core), num_cycles=300)
+    state_test(shuttle_v0.env(**core), num_cycles=300)
+    max_cycles_test(
+        types.SimpleNamespace(
+            parallel_env=functools.partial(shuttle_v0.parallel_env, **core),
+            env=functools.partial(shuttle_v0.env, **core),
+        )
+    )
+
+
+def test_the_modules_example_runs():
+    assert doctest.testmod(parallel).failed == 0
 
 
 def test_the_face_has_the_per_object_envs_metadata_agents_and_spaces():

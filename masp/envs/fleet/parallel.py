@@ -6,8 +6,8 @@ per-object env's API (``shuttle_v0.parallel_env(..., backend="core")``).
 >>> observations, infos = env.reset(seed=0)  # what parallel_env(task="fleet_n4") gives with seed 0
 >>> observations["shuttle_0"]["observation"].shape, observations["shuttle_0"]["action_mask"].shape
 ((69,), (12,))
->>> env.world.shuttles[0].cell, len(env.world.waiting)  # the planners' view, built from the arrays when read
-((2, 2), 0)
+>>> env.world.shuttles[0].cell, [p.name for p in env.world.waiting]  # the planners' view, built when read
+((2, 2), ['P1', 'P2', 'P3', 'P4'])
 
 Given the same seeds and actions it returns what ``ShuttleParallelEnv`` returns (observations, masks, rewards
 as Python floats, terminations, truncations, infos with the end-of-episode report and its per-passenger
