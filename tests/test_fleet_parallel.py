@@ -148,8 +148,9 @@ def test_episodes_end_both_ways_in_the_comparison():
         {"task": "fleet_n4", "action_masks": False},  # observations as plain arrays
         {"task": "fleet_n4", "reward_sharing": "individual", "capacity": 1, "max_ride": 4},
         {"task": "fleet_n2", "grid_size": 3, "start_cells": None, "state_future_requests": 3},
+        {"task": "fleet_n4", "initial_requests": 0, "poisson_rate": 1e-9},  # episodes without a request
     ],
-    ids=["no-masks", "individual-capacity-1", "small-grid-future"],
+    ids=["no-masks", "individual-capacity-1", "small-grid-future", "no-requests"],
 )
 def test_variations_play_as_the_per_object_env(options):
     play_side_by_side(options, 3, 2, 0.5)
