@@ -217,8 +217,9 @@ def _others_block(out: np.ndarray, config: ShuttleConfig, views: NetworkViews) -
         np.subtract(_rolled(mine), mine[..., None], out=out[:, :, axis])
     eta = out[:, :, 2]
     travel = np.take(motion.travel, _rolled(views.reaches) + (views.reaches * motion.num_nodes)[..., None])
-    np.add(travel, views.steps_left.astype(np.float32)[..., None], out=eta)
-    np.multiply(eta, np.float32(1 / motion.time_scale), out=eta)
+    np.multiply(travel, np.float32(1 / motion.time_scale), out=eta)
+    if views.steps_left.any():  # (none inside an edge: nothing to add)
+        np.add(eta, (views.steps_left / motion.time_scale).astype(np.float32)[..., None], out=eta)
     if motion.longest_eta > motion.time_scale:  # an ETA can pass the scale (from inside a slow edge): capped
         np.minimum(eta, np.float32(1), out=eta)
     out[:, :, 3] = _rolled((views.load / config.capacity).astype(np.float32))

@@ -12,7 +12,8 @@ the requests to come are found by one binary search of ``due`` and read from the
 passenger who alights is tallied into the episode's sums and its columns are not read again. The waiting list
 has a slot per request column (no list can outgrow its episode's requests, so it never grows mid-episode), of
 which a step reads the first ``n_waiting.max()``. Cells are ``x + width * y``; a position is
-``cell * 4 + heading`` (``motion.py``). Times are steps; -1 marks "not yet" or "none".
+``cell * 4 + heading`` (``motion.py``). On a road network (``Places``) a cell is a node and a position a node or
+a point inside an edge (``network_motion.py``). Times are steps; -1 marks "not yet" or "none".
 
 ==================  ==========  =============================================================================
 array               axes        what
@@ -25,11 +26,11 @@ array               axes        what
                                 the columns of ``tallies`` [B, 5]):
 ``wait_steps``      [B]         waits,
 ``ride_steps``      [B]         rides,
-``trip_cells``      [B]         Manhattan trip lengths,
+``trip_cells``      [B]         Manhattan trip lengths (on a network: shortest travel times),
 ``late_rides``      [B]         rides longer than ``max_ride``
 ``last_dropoff``    [B]         the step of the last drop-off, -1 before the first
-``position``        [B, N]      each vehicle's cell and heading
-``distance``        [B, N]      cells driven this episode
+``position``        [B, N]      each vehicle's cell and heading (on a network: its node or edge point)
+``distance``        [B, N]      cells driven this episode (on a network: steps along edges)
 ``load_steps``      [B, N]      sum over steps of the passengers on board
 ``returns``         [B, N]      rewards summed this episode
 ``seats``           [B, N, S]   the request in each seat, -1 when free (seat order means nothing: boarding
