@@ -70,29 +70,32 @@ class FleetVectorEnv:
             self._motion = grid_motion(config.width, config.height)
             places = None
         else:
-            self._motion = network_motion(network)  # refuses what is not a RoadNetwork
+            if not isinstance(network, RoadNetwork):
+                validation.fail("network", "a masp.networks.RoadNetwork", type(network).__name__)
             self.config = config = core_config(task=task, on_network=True, **options)
-            places = self._network_places(start_nodes)
-            check_memory(config, num_envs, max(1, config.initial_requests), places.view_floats)
+            starts = self._start_nodes(start_nodes)
+            floats = config.n_shuttles * network_observation.observation_size(config)
+            floats += network_observation.state_size(config)
+            check_memory(config, num_envs, max(1, config.initial_requests), floats)
             self.single_observation_space = network_observation.observation_space(config)
             self.state_space = network_observation.state_space(config)
+            self._motion = network_motion(network)  # the tables: made last, once everything is checked
+            places = Places(network.num_nodes, 1, starts, starts, self._motion.travel, floats)
         self.possible_agents = [f"shuttle_{i}" for i in range(config.n_shuttles)]
         self.single_action_space = spaces.Discrete(config.n_actions)
         self._state = FleetState(config, num_envs, places)
         self._generators: list[np.random.Generator] | None = None
         self._observations: dict[str, np.ndarray] | None = None
 
-    def _network_places(self, start_nodes: Any) -> Places:
-        network, config, n = self.network, self.config, self.config.n_shuttles
-        v = network.num_nodes
+    def _start_nodes(self, start_nodes: Any) -> np.ndarray:
+        """[N] each vehicle's start node: ``start_nodes`` checked, or vehicle ``i`` at ``(i * V) // N``."""
+        network, n = self.network, self.config.n_shuttles
         if start_nodes is None:
-            starts = np.arange(n, dtype=np.int64) * v // n  # spread over the node numbers
-        else:
-            starts = network.check_nodes(start_nodes, "start_nodes").astype(np.int64)
-            if starts.shape != (n,):
-                validation.fail("start_nodes", f"one node per vehicle ({n})", list(np.asarray(start_nodes).shape))
-        floats = n * network_observation.observation_size(config) + network_observation.state_size(config)
-        return Places(v, 1, starts, starts, self._motion.travel, floats)
+            return np.arange(n, dtype=np.int64) * network.num_nodes // n  # spread over the node numbers
+        starts = network.check_nodes(start_nodes, "start_nodes").astype(np.int64)
+        if starts.shape != (n,):
+            validation.fail("start_nodes", f"one node per vehicle ({n})", list(np.asarray(start_nodes).shape))
+        return starts
 
     def vehicle_nodes(self) -> np.ndarray:
         """[B, N] the node each vehicle is at: on a network -1 inside an edge; on the grid its cell."""
