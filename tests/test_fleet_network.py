@@ -342,3 +342,11 @@ def test_the_others_come_in_a_fixed_order_relative_to_each_observer():
     rolled = network_observation._rolled(np.array([[10, 11, 12, 13], [20, 21, 22, 23]]))
     assert rolled[0].tolist() == [[11, 12, 13], [12, 13, 10], [13, 10, 11], [10, 11, 12]]
     assert rolled[1, 3].tolist() == [20, 21, 22]
+
+
+def test_bad_options_are_refused_before_the_network_tables_are_made():
+    big = random_network(17_000, seed=0, chords=0)  # its all-pairs tables would pass masp's memory limit
+    with refused("start_nodes[0] must be a node id in [0, 16999] (the network has 17000 nodes), got -1"):
+        shuttle_v0.vector_env(task="fleet_n2", network=big, start_nodes=[-1, 0])
+    with pytest.raises(ValueError, match=r"^nodes=17000: the network.s all-pairs travel times and next hops would"):
+        shuttle_v0.vector_env(task="fleet_n2", network=big)
