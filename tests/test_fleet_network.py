@@ -350,3 +350,25 @@ def test_bad_options_are_refused_before_the_network_tables_are_made():
         shuttle_v0.vector_env(task="fleet_n2", network=big, start_nodes=[-1, 0])
     with pytest.raises(ValueError, match=r"^nodes=17000: the network.s all-pairs travel times and next hops would"):
         shuttle_v0.vector_env(task="fleet_n2", network=big)
+
+
+def test_the_others_travel_times_come_skewed_in_the_same_order():
+    matrix = np.arange(16).reshape(1, 4, 4)  # matrix[0, i, j] = 4 i + j
+    skewed = network_observation._skewed(matrix)
+    assert skewed[0].tolist() == [[1, 2, 3], [6, 7, 4], [11, 8, 9], [12, 13, 14]]
+
+
+def test_one_copy_sees_what_the_same_copy_sees_among_several():
+    """One copy gathers its travel times row by row, several by pairs: the same numbers."""
+    net = random_network(30, seed=6, longest=4)
+    alone = shuttle_v0.vector_env(task="fleet_n4", num_envs=1, network=net)
+    among = shuttle_v0.vector_env(task="fleet_n4", num_envs=2, network=net)
+    seen_alone, _ = alone.reset(seed=1)  # copy 1 of a reset(seed=0) plays seed 1
+    seen_among, _ = among.reset(seed=0)
+    rng = np.random.default_rng(0)
+    for _ in range(60):
+        assert (seen_alone["observation"][0] == seen_among["observation"][1]).all()
+        assert (alone.state()[0] == among.state()[1]).all()
+        actions = random_actions(seen_among["action_mask"], rng)
+        seen_alone, *_ = alone.step(actions[1:])
+        seen_among, *_ = among.step(actions)

@@ -33,6 +33,7 @@ from .network_motion import NetworkMotion
 from .observation import _NONE, _flat, _smallest, _waiting_lists
 from .state import FleetState
 
+ROWS_BYTES = 64 * 1024**2  # the most a copy's rows of the travel times may take (NetworkViews.travel_to)
 OWN_FEATURES, ONBOARD_FEATURES, WAITING_FEATURES, OTHER_FEATURES = 7, 5, 8, 4
 STATE_VEHICLE_FEATURES, STATE_WAITING_FEATURES, STATE_ONBOARD_FEATURES, STATE_FUTURE_FEATURES = 5, 6, 4, 6
 
@@ -79,6 +80,10 @@ class NetworkViews:
         self.steps_left = np.take(motion.steps_left, position)
         self.xy = np.take(motion.coordinates, position, axis=0)  # [B, N, 2]
         self.load = (state.seats >= 0).sum(-1)
+        v = motion.num_nodes
+        self._rows = None  # one copy: the table's rows of the nodes its vehicles reach, [N, V]
+        if state.copies == 1 and self.reaches.size * v * motion.travel.itemsize <= ROWS_BYTES:
+            self._rows = np.take(motion.travel.reshape(v, v), self.reaches[0], axis=0)
         self.waiting = _waiting_lists(state)  # [B, W] requests
         self.onboard = self._listed_onboard(state, config)  # [B, N, k_on] requests, -1 for none
         self.nearest = self._listed_waiting(state, config)  # [B, N, k_wait] columns of ``waiting``, -1 for none
@@ -89,6 +94,14 @@ class NetworkViews:
         reaches = self.reaches.reshape(*self.reaches.shape, *extra)
         steps = self.steps_left.reshape(*self.steps_left.shape, *extra)
         return steps + np.take(self.motion.travel, reaches * self.motion.num_nodes + nodes)
+
+    def travel_to(self, nodes: np.ndarray) -> np.ndarray:
+        """[B, N, M] the travel times from the node each vehicle reaches to each of its copy's ``nodes`` [B, M]
+        (steps left not added). With one copy, a gather along each vehicle's row of the table (a row of V
+        fits in the cache), about twice as fast as a gather of random pairs."""
+        if self._rows is not None:
+            return np.take(self._rows, nodes[0], axis=1)[None]
+        return np.take(self.motion.travel, self.reaches[..., None] * self.motion.num_nodes + nodes[:, None, :])
 
     def offset(self, nodes: np.ndarray) -> np.ndarray:
         """[B, N, ..., 2] the nodes' coordinates less each vehicle's, over the bounding box's sides."""
@@ -117,8 +130,7 @@ class NetworkViews:
         origin = np.take(state.origin, _flat(self.copies[..., 0], np.maximum(self.waiting, 0), state.request_columns))
         fits = (self.motion.longest_eta + 1) * width < np.iinfo(np.int32).max
         dtype, none = (np.int32, np.iinfo(np.int32).max) if fits else (np.int64, _NONE)
-        reaches = self.reaches[..., None] * self.motion.num_nodes + origin[:, None, :]
-        keys = np.take(self.motion.travel, reaches).astype(dtype)
+        keys = self.travel_to(origin).astype(dtype)
         if self.steps_left.any():  # (none inside an edge: nothing to add)
             keys += self.steps_left[..., None].astype(dtype)
         keys *= dtype(width)
@@ -205,6 +217,16 @@ def _rolled(values: np.ndarray) -> np.ndarray:
     return np.lib.stride_tricks.as_strided(doubled[:, 1:], (copies, n, n - 1), (row, column, column), writeable=False)
 
 
+def _skewed(matrix: np.ndarray) -> np.ndarray:
+    """[B, N, N - 1] a read-only view whose row ``i`` is ``matrix[:, i, i + 1], ..., matrix[:, i, i - 1]``
+    (``matrix`` [B, N, N]): the pairs of ``_rolled``'s order, from a matrix laid twice end to end."""
+    copies, n, _ = matrix.shape
+    doubled = np.concatenate([matrix, matrix], axis=2)
+    copy, row, column = doubled.strides
+    view = doubled[:, :, 1:]
+    return np.lib.stride_tricks.as_strided(view, (copies, n, n - 1), (copy, row + column, column), writeable=False)
+
+
 def _others_block(out: np.ndarray, config: ShuttleConfig, views: NetworkViews) -> None:
     """The other vehicles' offsets, ETAs and loads in four planes of N - 1 (``out``: [B, N, 4, N - 1]), each
     written whole in float32: with hundreds of vehicles this block is most of the observation, and a plane
@@ -216,8 +238,7 @@ def _others_block(out: np.ndarray, config: ShuttleConfig, views: NetworkViews) -
         mine = np.ascontiguousarray(scaled[..., axis])
         np.subtract(_rolled(mine), mine[..., None], out=out[:, :, axis])
     eta = out[:, :, 2]
-    travel = np.take(motion.travel, _rolled(views.reaches) + (views.reaches * motion.num_nodes)[..., None])
-    np.multiply(travel, np.float32(1 / motion.time_scale), out=eta)
+    np.multiply(_skewed(views.travel_to(views.reaches)), np.float32(1 / motion.time_scale), out=eta)
     if views.steps_left.any():  # (none inside an edge: nothing to add)
         np.add(eta, (views.steps_left / motion.time_scale).astype(np.float32)[..., None], out=eta)
     if motion.longest_eta > motion.time_scale:  # an ETA can pass the scale (from inside a slow edge): capped
