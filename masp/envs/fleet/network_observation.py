@@ -130,10 +130,9 @@ class NetworkViews:
         origin = np.take(state.origin, _flat(self.copies[..., 0], np.maximum(self.waiting, 0), state.request_columns))
         fits = (self.motion.longest_eta + 1) * width < np.iinfo(np.int32).max
         dtype, none = (np.int32, np.iinfo(np.int32).max) if fits else (np.int64, _NONE)
-        keys = self.travel_to(origin).astype(dtype)
+        keys = np.multiply(self.travel_to(origin), dtype(width), dtype=dtype)  # (eta - steps left) * W
         if self.steps_left.any():  # (none inside an edge: nothing to add)
-            keys += self.steps_left[..., None].astype(dtype)
-        keys *= dtype(width)
+            keys += (self.steps_left * width).astype(dtype)[..., None]
         keys += np.arange(width, dtype=dtype)
         if not listed.all():
             keys = np.where(listed[:, None, :], keys, none)
