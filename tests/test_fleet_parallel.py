@@ -132,8 +132,17 @@ def test_the_face_has_the_per_object_envs_metadata_agents_and_spaces():
 # -- equal to the per-object env --------------------------------------------------------------------------
 @pytest.mark.parametrize("options", COVERED, ids=lambda o: "-".join(map(str, o.values())))
 def test_every_covered_task_plays_as_the_per_object_env_over_whole_episodes(options):
-    ended = [done for seed, greedy in ((0, 0.0), (1, 0.9)) for done in play_side_by_side(options, seed, 2, greedy)]
-    assert len(ended) == 4
+    ended = [
+        done for seed, greedy in ((0, 0.0), (1, 0.9), (2, 0.5)) for done in play_side_by_side(options, seed, 2, greedy)
+    ]
+    assert len(ended) == 6
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("options", COVERED, ids=lambda o: "-".join(map(str, o.values())))
+def test_every_covered_task_plays_as_the_per_object_env_on_many_seeds(options):
+    for seed in range(10, 40):
+        play_side_by_side(options, seed, 2, (seed % 4) / 3)
 
 
 def test_episodes_end_both_ways_in_the_comparison():
