@@ -24,9 +24,10 @@ import numpy as np
 from masp.core import validation
 from masp.networks import RoadNetwork
 
-# Per position: node_at, reaches, steps_left, ahead (int64 each), coordinates (2 float64), and the int64
-# intermediates that build them; per edge: its key, its entry position and its first inner position.
-_BYTES_PER_POSITION = 8 * 4 + 16 + 32
+# Per position: node_at, reaches, steps_left, ahead (int64 each), coordinates (2 float64), scaled and placed
+# (2 float32 each), and the int64 intermediates that build them; per edge: its key, its entry position and its
+# first inner position.
+_BYTES_PER_POSITION = 8 * 4 + 16 + 16 + 32
 _BYTES_PER_EDGE = 8 * 3
 
 
@@ -50,6 +51,8 @@ class NetworkMotion:
     span: np.ndarray  # [2] ... and its sides (1 where the nodes have one coordinate)
     time_scale: int  # the longest shortest travel time (at least 1): what the observations divide times by
     longest_eta: int  # the longest ETA from any position: the longest steps left plus the longest travel time
+    scaled: np.ndarray  # [2, P] float32 x and y of each position in the box, in [0, 1]: offsets are differences
+    placed: np.ndarray  # [2, P] float32 x and y mapped to [-1, 1]
 
     @property
     def num_positions(self) -> int:
@@ -126,4 +129,7 @@ def _tables(network: RoadNetwork) -> NetworkMotion:
         travel = travel.astype(np.uint16)
         travel.flags.writeable = False
     longest_eta = int(steps_left.max(initial=0)) + int(network.travel_times.max())
-    return NetworkMotion(v, *tables, travel, network.next_hops.ravel(), low, span, scale, longest_eta)
+    box = (coordinates - low) / span  # in [0, 1] exactly (rounding is monotone), so differences stay in [-1, 1]
+    scaled, placed = np.ascontiguousarray(box.T, np.float32), np.ascontiguousarray((2 * box - 1).T, np.float32)
+    scaled.flags.writeable = placed.flags.writeable = False
+    return NetworkMotion(v, *tables, travel, network.next_hops.ravel(), low, span, scale, longest_eta, scaled, placed)

@@ -78,7 +78,7 @@ class NetworkViews:
         self.node = np.take(motion.node_at, position)  # [B, N], -1 inside an edge
         self.reaches = np.take(motion.reaches, position)
         self.steps_left = np.take(motion.steps_left, position)
-        self.xy = np.take(motion.coordinates, position, axis=0)  # [B, N, 2]
+        self.x, self.y = np.take(motion.scaled[0], position), np.take(motion.scaled[1], position)  # in [0, 1]
         self.load = (state.seats >= 0).sum(-1)
         v = motion.num_nodes
         self._rows = None  # one copy: the table's rows of the nodes its vehicles reach, [N, V]
@@ -103,11 +103,12 @@ class NetworkViews:
             return np.take(self._rows, nodes[0], axis=1)[None]
         return np.take(self.motion.travel, self.reaches[..., None] * self.motion.num_nodes + nodes[:, None, :])
 
-    def offset(self, nodes: np.ndarray) -> np.ndarray:
-        """[B, N, ..., 2] the nodes' coordinates less each vehicle's, over the bounding box's sides."""
+    def offset(self, nodes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """[B, N, ...] twice: the x and y offsets from each vehicle to ``nodes`` ([B, N, ...]) over the box's
+        sides, in float32, one array per axis (interleaved pairs would be strided writes several times slower)."""
         extra = (1,) * (nodes.ndim - 2)
-        own = self.xy.reshape(*self.xy.shape[:2], *extra, 2)
-        return (np.take(self.motion.coordinates, nodes, axis=0) - own) / self.motion.span
+        x, y = self.x.reshape(*self.x.shape, *extra), self.y.reshape(*self.y.shape, *extra)
+        return np.take(self.motion.scaled[0], nodes) - x, np.take(self.motion.scaled[1], nodes) - y
 
     def _listed_onboard(self, state: FleetState, config: ShuttleConfig) -> np.ndarray:
         seats, columns, capacity = state.seats, state.request_columns, config.capacity
@@ -147,7 +148,7 @@ class NetworkViews:
 
 
 def _capped(values: np.ndarray, scale: float) -> np.ndarray:
-    return np.minimum(1.0, values / scale)
+    return np.minimum(np.float32(1), values * np.float32(1 / scale))
 
 
 def _blocks(out: np.ndarray, start: int, count: int, size: int) -> np.ndarray:
@@ -155,9 +156,12 @@ def _blocks(out: np.ndarray, start: int, count: int, size: int) -> np.ndarray:
     return out[..., start : start + count * size].reshape(*out.shape[:2], count, size)
 
 
-def _placed(motion: NetworkMotion, xy: np.ndarray) -> np.ndarray:
-    """Coordinates mapped from the bounding box to [-1, 1]."""
-    return 2.0 * (xy - motion.low) / motion.span - 1.0
+def _write(block: np.ndarray, listed: np.ndarray, *features: np.ndarray) -> None:
+    """Feature ``f`` of every slot of ``block`` [B, N, k, F]: ``listed`` (0/1) first, then ``features[f - 1]``
+    where listed, 0 elsewhere."""
+    block[..., 0] = listed
+    for column, values in enumerate(features, 1):
+        np.multiply(values, listed, out=block[..., column], casting="unsafe")
 
 
 def observations(state: FleetState, config: ShuttleConfig, views: NetworkViews) -> np.ndarray:
@@ -165,7 +169,8 @@ def observations(state: FleetState, config: ShuttleConfig, views: NetworkViews) 
     motion, scale, horizon = views.motion, views.motion.time_scale, config.max_cycles
     copies, n = views.node.shape
     out = np.empty((copies, n, observation_size(config)), np.float32)  # every entry is written below
-    out[..., 0:2] = _placed(motion, views.xy)
+    out[..., 0] = np.take(motion.placed[0], state.position)
+    out[..., 1] = np.take(motion.placed[1], state.position)
     out[..., 2] = _capped(views.steps_left, scale)
     out[..., 3] = views.node >= 0
     out[..., 4] = views.load / config.capacity
@@ -177,12 +182,9 @@ def observations(state: FleetState, config: ShuttleConfig, views: NetworkViews) 
     listed = views.onboard >= 0
     flat = _flat(views.copies, np.maximum(views.onboard, 0), columns)
     destination = np.take(state.destination, flat)
-    block = _blocks(out, start, k_on, ONBOARD_FEATURES)
-    block[..., 0] = listed
-    block[..., 1:3] = np.where(listed[..., None], views.offset(destination), 0.0)
-    block[..., 3] = np.where(listed, _capped(views.eta(destination), scale), 0.0)
     ride = _capped(state.t[:, None, None] - np.take(state.pickup_time, flat), horizon)
-    block[..., 4] = np.where(listed, ride, 0.0)
+    block = _blocks(out, start, k_on, ONBOARD_FEATURES)
+    _write(block, listed, *views.offset(destination), _capped(views.eta(destination), scale), ride)
     start += ONBOARD_FEATURES * k_on
 
     k_wait = config.max_waiting_observed
@@ -190,15 +192,11 @@ def observations(state: FleetState, config: ShuttleConfig, views: NetworkViews) 
     flat = _flat(views.copies, np.maximum(request, 0), columns)
     origin, destination = np.take(state.origin, flat), np.take(state.destination, flat)
     trip = np.take(motion.travel, origin * motion.num_nodes + destination)
-    trip_offset = np.take(motion.coordinates, destination, axis=0) - np.take(motion.coordinates, origin, axis=0)
+    trip_x, trip_y = (np.take(axis, destination) - np.take(axis, origin) for axis in motion.scaled)
     wait = _capped(state.t[:, None, None] - np.take(state.request_time, flat), horizon)
+    eta = _capped(views.eta(origin), scale)
     block = _blocks(out, start, k_wait, WAITING_FEATURES)
-    block[..., 0] = listed
-    block[..., 1:3] = np.where(listed[..., None], views.offset(origin), 0.0)
-    block[..., 3] = np.where(listed, _capped(views.eta(origin), scale), 0.0)
-    block[..., 4:6] = np.where(listed[..., None], trip_offset / motion.span, 0.0)
-    block[..., 6] = np.where(listed, _capped(trip, scale), 0.0)
-    block[..., 7] = np.where(listed, wait, 0.0)
+    _write(block, listed, *views.offset(origin), eta, trip_x, trip_y, _capped(trip, scale), wait)
     start += WAITING_FEATURES * k_wait
 
     if n > 1:
@@ -232,9 +230,7 @@ def _others_block(out: np.ndarray, config: ShuttleConfig, views: NetworkViews) -
     is one operation on a strided view where interleaved features would be strided writes several times
     slower."""
     motion = views.motion
-    scaled = (views.xy / motion.span).astype(np.float32)  # [B, N, 2]
-    for axis in (0, 1):
-        mine = np.ascontiguousarray(scaled[..., axis])
+    for axis, mine in enumerate((views.x, views.y)):
         np.subtract(_rolled(mine), mine[..., None], out=out[:, :, axis])
     eta = out[:, :, 2]
     np.multiply(_skewed(views.travel_to(views.reaches)), np.float32(1 / motion.time_scale), out=eta)
@@ -272,7 +268,8 @@ def global_state(state: FleetState, config: ShuttleConfig, views: NetworkViews) 
     out = np.zeros((copies, state_size(config)), np.float64)
     out[:, 0] = _capped(state.t, horizon)
     vehicles = out[:, 1 : 1 + STATE_VEHICLE_FEATURES * n].reshape(copies, n, STATE_VEHICLE_FEATURES)
-    vehicles[..., 0:2] = _placed(motion, views.xy)
+    vehicles[..., 0] = np.take(motion.placed[0], state.position)
+    vehicles[..., 1] = np.take(motion.placed[1], state.position)
     vehicles[..., 2] = _capped(views.steps_left, motion.time_scale)
     vehicles[..., 3] = views.node >= 0
     vehicles[..., 4] = views.load / config.capacity
@@ -291,11 +288,9 @@ def global_state(state: FleetState, config: ShuttleConfig, views: NetworkViews) 
     listed = boarded != _NONE
     flat = _flat(views.copies, np.where(listed, boarded % columns, 0), columns)
     onboard = out[:, start : start + STATE_ONBOARD_FEATURES * k_on * n].reshape(copies, n, k_on, -1)
-    onboard[..., 0] = listed
-    destination_xy = _placed(motion, np.take(motion.coordinates, np.take(state.destination, flat), axis=0))
-    onboard[..., 1:3] = np.where(listed[..., None], destination_xy, 0.0)
+    destination = np.take(state.destination, flat)
     ride = _capped(state.t[:, None, None] - np.take(state.pickup_time, flat), horizon)
-    onboard[..., 3] = np.where(listed, ride, 0.0)
+    _write(onboard, listed, *(np.take(axis, destination) for axis in motion.placed), ride)
     start += STATE_ONBOARD_FEATURES * k_on * n
 
     k_future = config.state_future_requests
@@ -311,13 +306,11 @@ def _requests(
 ) -> None:
     """Requests as state() lists them, 6 columns each: waiting ones as present, origin, destination, wait so
     far; ones still to come (``to_come``) as present, steps until made, origin, destination."""
-    block = out.reshape(state.copies, slots.shape[1], 6)
-    listed = (slots >= 0)[..., None]
+    block = out.reshape(state.copies, slots.shape[1], 1, 6)  # one slot per request: _write's [B, N, k, F]
     flat = _flat(np.arange(state.copies)[:, None], np.maximum(slots, 0), state.request_columns)
-    origin = _placed(motion, np.take(motion.coordinates, np.take(state.origin, flat), axis=0))
-    destination = _placed(motion, np.take(motion.coordinates, np.take(state.destination, flat), axis=0))
+    origin, destination = np.take(state.origin, flat), np.take(state.destination, flat)
+    places = [np.take(axis, nodes) for nodes in (origin, destination) for axis in motion.placed]
     since_made = (state.t[:, None] - np.take(state.request_time, flat)) / config.max_cycles
-    clock = np.minimum(1.0, -since_made if to_come else since_made)[..., None]
-    present, places = np.ones_like(clock), np.concatenate([origin, destination], -1)
-    values = np.concatenate([present, clock, places] if to_come else [present, places, clock], -1)
-    block[...] = np.where(listed, values, 0.0)
+    clock = np.minimum(1.0, -since_made if to_come else since_made)
+    values = [clock, *places] if to_come else [*places, clock]
+    _write(block, (slots >= 0)[..., None], *(value[..., None] for value in values))
