@@ -4,8 +4,9 @@ A position ``p < V`` is "at node ``p``"; the positions from ``V`` on are the poi
 network's edge order: an edge of travel time ``tau`` has ``tau - 1`` of them, the first one step after its
 source. Per position the tables hold the node it is at (-1 inside an edge), the node it reaches at the end of
 its edge (itself at a node), the steps left until then (0 at a node), the position one step on (inside an
-edge) and its coordinates (interpolated along the edge). They are made once per network (cached by the
-network's identity, their memory checked first) and shared by every copy.
+edge) and its coordinates (interpolated along the edge; also in float32, per axis, in the bounding box, for
+the observations). They are made once per network (cached by the network's identity, their memory checked
+first) and shared by every copy.
 
 The rule of a step, for every vehicle at once: at node ``u`` with target ``v != u`` a vehicle enters the
 edge ``u -> next_hops[u, v]`` (arriving at its end at once when it takes one step); inside an edge it goes on
@@ -47,8 +48,6 @@ class NetworkMotion:
     # of many random pairs, as the listings and the other vehicles' ETAs make, runs 3x faster on a table a
     # quarter the size of int64), else a view of the network's
     next_hops: np.ndarray  # [V * V] the network's next hops, raveled (a view)
-    low: np.ndarray  # [2] the bounding box's lower corner ...
-    span: np.ndarray  # [2] ... and its sides (1 where the nodes have one coordinate)
     time_scale: int  # the longest shortest travel time (at least 1): what the observations divide times by
     longest_eta: int  # the longest ETA from any position: the longest steps left plus the longest travel time
     scaled: np.ndarray  # [2, P] float32 x and y of each position in the box, in [0, 1]: offsets are differences
@@ -122,14 +121,15 @@ def _tables(network: RoadNetwork) -> NetworkMotion:
     for table in tables:
         table.flags.writeable = False  # shared by every copy and every env on the network
     # (no reference to the network itself: the cache's values must not keep its keys alive)
-    span = np.where(high > low, high - low, 1.0)
-    scale = max(1, int(network.travel_times.max()))
+    span = np.where(high > low, high - low, 1.0)  # the bounding box's sides (1 where the nodes share a coordinate)
+    longest_trip = int(network.travel_times.max())
     travel = network.travel_times.ravel()
-    if scale < 2**16:
+    if longest_trip < 2**16:
         travel = travel.astype(np.uint16)
         travel.flags.writeable = False
-    longest_eta = int(steps_left.max(initial=0)) + int(network.travel_times.max())
+    longest_eta = int(steps_left.max(initial=0)) + longest_trip
+    scale = max(1, longest_trip)
     box = (coordinates - low) / span  # in [0, 1] exactly (rounding is monotone), so differences stay in [-1, 1]
     scaled, placed = np.ascontiguousarray(box.T, np.float32), np.ascontiguousarray((2 * box - 1).T, np.float32)
     scaled.flags.writeable = placed.flags.writeable = False
-    return NetworkMotion(v, *tables, travel, network.next_hops.ravel(), low, span, scale, longest_eta, scaled, placed)
+    return NetworkMotion(v, *tables, travel, network.next_hops.ravel(), scale, longest_eta, scaled, placed)
