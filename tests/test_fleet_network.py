@@ -141,7 +141,10 @@ def test_random_fleets_on_random_networks_keep_every_invariant(case):
         "max_cycles": 60,
         "poisson_horizon": 30,
         "poisson_rate": float(rng.uniform(0.1, 1.5)),
+        "max_ride": (None, 4)[case % 2],
     }
+    if case == 2:  # the paper's schedule: requests at t = 0, then one every few steps
+        options.update(demand="paper", initial_requests=3, request_interval=4, total_requests=12)
     env = shuttle_v0.vector_env(task="fleet_n4", num_envs=3, network=net, **options)
     motion = network_motion(net)
     observations, _ = env.reset(seed=case)
@@ -162,6 +165,7 @@ def test_random_fleets_on_random_networks_keep_every_invariant(case):
             for episode in infos["episode"]:
                 metrics = episode["metrics"]
                 assert metrics["served"] + metrics["unserved"] == metrics["requests"]
+                assert 0 <= metrics["ride_time_violations"] <= metrics["served"]
                 assert metrics["distance"] == sum(metrics["distance_per_shuttle"])
             continue
         _check_step(env, before, env._state.position, motion)
@@ -286,10 +290,17 @@ def test_the_observation_of_two_vehicles_on_a_ring_by_hand():
     assert seen[0, 20:28].tolist() == [9, 0, 9, 6, 0, -9, 4, 0]  # request 1: 6 steps away, a 4-step trip
     assert seen[1, 12:20].tolist() == [9, -9, 0, 3, 0, -9, 4, 0]  # from node 2 request 1 is 3 steps away
     assert seen[0, 28:].tolist() == [9, 9, 3, 0] and seen[1, 28:].tolist() == [-9, -9, 7, 0]
+    # state(): time | per vehicle x, y, steps left, at a node, load | the oldest waiting: present, origin x, y,
+    # destination x, y, wait | per vehicle its rider: present, destination x, y, ride
+    vehicles, waiting = [-1, -1, 0, 1, 0, 1, 1, 0, 1, 0], [1, 1, -1, -1, 1, 0, 1, -1, 1, -1, -1, 0]
+    assert env.state()[0].tolist() == [0, *vehicles, *waiting, *[0] * 8]
     pickup_first = 2 + 1 + 0  # hold, home, one drop-off slot, then the pickups
     env.step(np.array([[pickup_first, 0]]))  # vehicle 0 drives to node 1 (one step) and boards request 0
     seen = env._observe(state)["observation"][0]
     assert seen[0, 7:12].tolist() == [1, -1, 1, pytest.approx(5 / 9), 0]  # its drop-off at node 3, 5 steps on
+    after = env.state()[0]
+    assert after[11:23].tolist() == [1, -1, 1, -1, -1, pytest.approx(1 / 200), *[0] * 6]  # request 1 waits on
+    assert after[23:31].tolist() == [1, -1, 1, 0, 0, 0, 0, 0]  # vehicle 0 carries request 0 to node 3
     env.step(np.array([[2, 0]]))  # toward the drop-off: one step into the edge 1 -> 2 of 2 steps
     seen = env._observe(state)["observation"][0]
     assert seen[0, :7].tolist() == [1, 0, pytest.approx(1 / 9), 0, 0.5, pytest.approx(2 / 200), pytest.approx(8 / 9)]
