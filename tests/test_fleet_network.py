@@ -333,7 +333,8 @@ def test_the_thousand_vehicle_task_keeps_its_fleet_and_demand_on_any_network():
     assert config.n_shuttles == 1000 and config.initial_requests == 1000
     assert config.initial_requests + config.poisson_rate * config.poisson_horizon == 5000  # 0.04 a vehicle a step
     observations, _ = env.reset(seed=0)
-    assert observations["observation"].shape == (1, 1000, 7 + 5 * 4 + 8 * 6 + 4 * 999)
+    assert env.others_observed == 16  # its 16 nearest others, not all 999
+    assert observations["observation"].shape == (1, 1000, 7 + 5 * 4 + 8 * 6 + 4 * 16)
     observations, *_ = env.step(random_actions(observations["action_mask"], np.random.default_rng(0)))
     assert env.single_observation_space["observation"].contains(observations["observation"][0, 0])
 

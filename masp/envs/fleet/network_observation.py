@@ -15,6 +15,10 @@ each listed onboard (5)    present, offset to its destination (2), ETA there, ri
 each listed waiting (8)    present, offset to its origin (2), ETA there, trip offset (2), trip travel time, wait
 the other vehicles (4)     offset to each (x of each, then y of each), ETA to the node each is at or reaching,
                            load / capacity of each: four planes of N - 1, the next vehicle first in each
+the nearest others (4)     with ``others_observed = k``, in place of the block above: the same four planes of
+                           k, for the k other vehicles soonest reached (ETA to the node each is at or
+                           reaching, ties to the lower vehicle index), the nearest first (k <= N - 1: every
+                           slot holds a vehicle, so no present flag)
 =========================  ===================================================================================
 
 ``state()``: time; per vehicle x, y, steps left, at a node, load; the oldest ``max_waiting_observed`` waiting
@@ -28,6 +32,8 @@ from __future__ import annotations
 import numpy as np
 from gymnasium import spaces
 
+from masp.core import validation
+
 from ..shuttle.config import ShuttleConfig
 from .network_motion import NetworkMotion
 from .observation import _NONE, _flat, _smallest, _waiting_lists
@@ -38,12 +44,24 @@ OWN_FEATURES, ONBOARD_FEATURES, WAITING_FEATURES, OTHER_FEATURES = 7, 5, 8, 4
 STATE_VEHICLE_FEATURES, STATE_WAITING_FEATURES, STATE_ONBOARD_FEATURES, STATE_FUTURE_FEATURES = 5, 6, 4, 6
 
 
-def observation_size(config: ShuttleConfig) -> int:
+def check_others_observed(config: ShuttleConfig, others_observed: int | None) -> None:
+    """``others_observed``: None (all N - 1 others) or a count of nearest others in [1, N - 1]."""
+    if others_observed is not None and config.n_shuttles < 2:
+        validation.fail("others_observed", "None with a single vehicle (there are no others)", others_observed)
+    validation.integer("others_observed", others_observed, 1, config.n_shuttles - 1, optional=True)
+
+
+def others_slots(config: ShuttleConfig, others_observed: int | None = None) -> int:
+    """The slots of the other-vehicles block: ``others_observed``, or all N - 1 others with None."""
+    return config.n_shuttles - 1 if others_observed is None else others_observed
+
+
+def observation_size(config: ShuttleConfig, others_observed: int | None = None) -> int:
     return (
         OWN_FEATURES
         + ONBOARD_FEATURES * config.max_onboard_observed
         + WAITING_FEATURES * config.max_waiting_observed
-        + OTHER_FEATURES * (config.n_shuttles - 1)
+        + OTHER_FEATURES * others_slots(config, others_observed)
     )
 
 
@@ -58,8 +76,8 @@ def state_size(config: ShuttleConfig) -> int:
     )
 
 
-def observation_space(config: ShuttleConfig) -> spaces.Dict:
-    box = spaces.Box(-1.0, 1.0, (observation_size(config),), np.float32)
+def observation_space(config: ShuttleConfig, others_observed: int | None = None) -> spaces.Dict:
+    box = spaces.Box(-1.0, 1.0, (observation_size(config, others_observed),), np.float32)
     return spaces.Dict({"observation": box, "action_mask": spaces.Box(0, 1, (config.n_actions,), np.int8)})
 
 
@@ -123,17 +141,16 @@ class NetworkViews:
         return np.where(keys == _NONE, -1, np.take_along_axis(seats, seat, -1))
 
     def _listed_waiting(self, state: FleetState, config: ShuttleConfig) -> np.ndarray:
-        """The soonest reached origins, ties to the earlier request: the smallest keys ``eta * W + column``,
-        in int32 where every key fits (half the bytes of int64 to write and partition: this is the listing of
-        every vehicle's view of every waiting request, N x W keys)."""
+        """The soonest reached origins, ties to the earlier request: the smallest keys ``travel * W + column``
+        (the vehicle's steps left on its edge are in every ETA it ranks, so they change no order), in int32
+        where every key fits (half the bytes of int64 to write and partition: this is the listing of every
+        vehicle's view of every waiting request, N x W keys)."""
         width = self.waiting.shape[1]
         listed = self.waiting >= 0
         origin = np.take(state.origin, _flat(self.copies[..., 0], np.maximum(self.waiting, 0), state.request_columns))
         fits = (self.motion.longest_eta + 1) * width < np.iinfo(np.int32).max
         dtype, none = (np.int32, np.iinfo(np.int32).max) if fits else (np.int64, _NONE)
-        keys = np.multiply(self.travel_to(origin), dtype(width), dtype=dtype)  # (eta - steps left) * W
-        if self.steps_left.any():  # (none inside an edge: nothing to add)
-            keys += (self.steps_left * width).astype(dtype)[..., None]
+        keys = np.multiply(self.travel_to(origin), dtype(width), dtype=dtype)
         keys += np.arange(width, dtype=dtype)
         if not listed.all():
             keys = np.where(listed[:, None, :], keys, none)
@@ -164,11 +181,14 @@ def _write(block: np.ndarray, listed: np.ndarray, *features: np.ndarray) -> None
         np.multiply(values, listed, out=block[..., column], casting="unsafe")
 
 
-def observations(state: FleetState, config: ShuttleConfig, views: NetworkViews) -> np.ndarray:
-    """[B, N, observation_size] float32 (the layout in the module's docstring)."""
+def observations(
+    state: FleetState, config: ShuttleConfig, views: NetworkViews, others_observed: int | None = None
+) -> np.ndarray:
+    """[B, N, observation_size] float32 (the layout in the module's docstring); ``others_observed``: the
+    nearest others listed, or None for all N - 1."""
     motion, scale, horizon = views.motion, views.motion.time_scale, config.max_cycles
     copies, n = views.node.shape
-    out = np.empty((copies, n, observation_size(config)), np.float32)  # every entry is written below
+    out = np.empty((copies, n, observation_size(config, others_observed)), np.float32)  # every entry written
     out[..., 0] = np.take(motion.placed[0], state.position)
     out[..., 1] = np.take(motion.placed[1], state.position)
     out[..., 2] = _capped(views.steps_left, scale)
@@ -199,7 +219,9 @@ def observations(state: FleetState, config: ShuttleConfig, views: NetworkViews) 
     _write(block, listed, *views.offset(origin), eta, trip_x, trip_y, _capped(trip, scale), wait)
     start += WAITING_FEATURES * k_wait
 
-    if n > 1:
+    if others_observed is not None:
+        _nearest_block(_blocks(out, start, OTHER_FEATURES, others_observed), config, views)
+    elif n > 1:
         _others_block(_blocks(out, start, OTHER_FEATURES, n - 1), config, views)
     return out
 
@@ -239,6 +261,31 @@ def _others_block(out: np.ndarray, config: ShuttleConfig, views: NetworkViews) -
     if motion.longest_eta > motion.time_scale:  # an ETA can pass the scale (from inside a slow edge): capped
         np.minimum(eta, np.float32(1), out=eta)
     out[:, :, 3] = _rolled((views.load / config.capacity).astype(np.float32))
+
+
+def nearest_others(views: NetworkViews, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """[B, N, k] twice: the ``k`` other vehicles each vehicle reaches soonest (ETA to the node each is at or
+    reaching, ties to the lower vehicle index), the nearest first, and those ETAs in steps. The smallest keys
+    ``travel * N + other`` of each row, in int32 where every key fits: the vehicle's own steps left on its
+    edge are the same for every other it ranks, so they are added to the k listed only."""
+    copies, n = views.node.shape
+    fits = (views.motion.longest_eta + 1) * n < np.iinfo(np.int32).max
+    dtype, none = (np.int32, np.iinfo(np.int32).max) if fits else (np.int64, _NONE)
+    keys = np.multiply(views.travel_to(views.reaches), dtype(n), dtype=dtype)
+    keys += np.arange(n, dtype=dtype)
+    keys.reshape(copies, n * n)[:, :: n + 1] = none  # a vehicle is not among its own others
+    keys = _smallest(keys, k, none)
+    return keys % n, keys // n + views.steps_left[..., None]
+
+
+def _nearest_block(out: np.ndarray, config: ShuttleConfig, views: NetworkViews) -> None:
+    """The ``k`` nearest others' offsets, ETAs and loads in four planes of k (``out``: [B, N, 4, k])."""
+    others, eta = nearest_others(views, out.shape[-1])
+    flat = _flat(np.arange(others.shape[0])[:, None, None], others, others.shape[1])
+    for axis, mine in enumerate((views.x, views.y)):
+        out[:, :, axis] = np.take(mine, flat) - mine[..., None]
+    out[:, :, 2] = _capped(eta, views.motion.time_scale)
+    out[:, :, 3] = np.take(views.load, flat) / config.capacity
 
 
 def stop_targets(state: FleetState, config: ShuttleConfig, views: NetworkViews) -> np.ndarray:

@@ -34,7 +34,7 @@ from . import dynamics, network_observation, observation
 from .metrics import episode_metrics
 from .motion import HEADINGS, grid_motion
 from .network_motion import network_motion
-from .spec import NETWORK_TASKS, core_config, task_network
+from .spec import NETWORK_TASKS, core_config, task_network, task_others_observed
 from .state import FleetState, Places, check_memory
 
 MAX_COPIES = Limit(1_048_576, "env copies one vector env steps")
@@ -43,7 +43,9 @@ MAX_COPIES = Limit(1_048_576, "env copies one vector env steps")
 class FleetVectorEnv:
     """``num_envs`` copies of the stop-action fleet that ``core_config(task, **options)`` describes, on the
     grid, or on ``network`` (a ``masp.networks.RoadNetwork``; a network task such as ``"fleet_n1000"``
-    brings its own) with its vehicles at ``start_nodes`` (default: vehicle ``i`` at node ``(i * V) // N``)."""
+    brings its own) with its vehicles at ``start_nodes`` (default: vehicle ``i`` at node ``(i * V) // N``),
+    each observing its ``others_observed`` nearest other vehicles (default: the task's, all N - 1 but for
+    ``"fleet_n1000"``'s 16)."""
 
     def __init__(
         self,
@@ -51,6 +53,7 @@ class FleetVectorEnv:
         num_envs: int = 1,
         network: RoadNetwork | None = None,
         start_nodes: Any = None,
+        others_observed: int | None = None,
         **options: Any,
     ) -> None:
         validation.integer("num_envs", num_envs, 1, MAX_COPIES)
@@ -61,6 +64,9 @@ class FleetVectorEnv:
         if network is None:
             if start_nodes is not None:
                 raise ValueError("start_nodes needs a network (on the grid, start_cells places the vehicles)")
+            if others_observed is not None:
+                raise ValueError("others_observed needs a network (the grid core observes every other vehicle)")
+            self.others_observed = None
             self.config = config = core_config(task=task, **options)
             check_memory(config, num_envs, max(1, config.initial_requests))
             self.single_observation_space = shuttle_observation.observation_space(
@@ -74,10 +80,14 @@ class FleetVectorEnv:
                 validation.fail("network", "a masp.networks.RoadNetwork", type(network).__name__)
             self.config = config = core_config(task=task, on_network=True, **options)
             starts = self._start_nodes(start_nodes)
-            floats = config.n_shuttles * network_observation.observation_size(config)
+            if others_observed is None:
+                others_observed = task_others_observed(task)
+            network_observation.check_others_observed(config, others_observed)
+            self.others_observed = others_observed
+            floats = config.n_shuttles * network_observation.observation_size(config, others_observed)
             floats += network_observation.state_size(config)
             check_memory(config, num_envs, max(1, config.initial_requests), floats)
-            self.single_observation_space = network_observation.observation_space(config)
+            self.single_observation_space = network_observation.observation_space(config, others_observed)
             self.state_space = network_observation.state_space(config)
             self._motion = network_motion(network)  # the tables: made last, once everything is checked
             places = Places(network.num_nodes, 1, starts, starts, self._motion.travel, floats)
@@ -177,7 +187,7 @@ class FleetVectorEnv:
         else:
             views = network_observation.NetworkViews(state, self.config, self._motion)
             targets = network_observation.stop_targets(state, self.config, views)
-            seen = network_observation.observations(state, self.config, views)
+            seen = network_observation.observations(state, self.config, views, self.others_observed)
         if copies is None:
             self._state.targets = targets
         else:
