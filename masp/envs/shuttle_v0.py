@@ -15,6 +15,7 @@ from pettingzoo.utils import parallel_to_aec, wrappers
 from masp.core import validation
 
 from .fleet.parallel import FleetParallelEnv
+from .fleet.spec import NETWORK_TASKS
 from .fleet.vector import FleetVectorEnv
 from .shuttle.env import ShuttleParallelEnv
 from .shuttle.tasks import TASKS
@@ -23,16 +24,23 @@ metadata = ShuttleParallelEnv.metadata
 __all__ = ["TASKS", "env", "metadata", "parallel_env", "raw_env", "vector_env"]
 
 
-BACKENDS = ("objects", "core")
+BACKENDS = ("auto", "objects", "core")
 
 
-def parallel_env(backend: str = "objects", **kwargs) -> ShuttleParallelEnv | FleetParallelEnv:
-    """The env of ``kwargs`` (``ShuttleParallelEnv``'s options). ``backend="objects"``: the per-object env, every
-    option; ``"core"``: the same API and outputs on one copy of the array core (``FleetParallelEnv``), for the
-    options it covers (others refused in one line naming them, as ``vector_env`` refuses them), with no
-    ``reset(options={"scenario": ...})``. At one copy the core is not faster than the per-object env on
-    every fleet task (``benchmarks/fleet_parallel_speed.py``), so it is not the default."""
+def parallel_env(backend: str = "auto", **kwargs) -> ShuttleParallelEnv | FleetParallelEnv:
+    """The env of ``kwargs`` (``ShuttleParallelEnv``'s options, and ``network``/``start_nodes`` on a road
+    network). ``backend="objects"``: the per-object env, every option, on the grid; ``"core"``: the same API and
+    outputs on one copy of the array core (``FleetParallelEnv``), for the options it covers (others refused in
+    one line naming them, as ``vector_env`` refuses them), with no ``reset(options={"scenario": ...})``, on the
+    grid or a road network. ``"auto"`` (the default) takes the core on a road network (a ``network`` or a network
+    task such as ``"fleet_n1000"``), which only the core drives, and the per-object env on the grid: at one copy
+    the core is not faster than the per-object env on every fleet task (``benchmarks/fleet_parallel_speed.py``)."""
     validation.choice("backend", backend, BACKENDS)
+    on_network = kwargs.get("network") is not None or kwargs.get("task") in NETWORK_TASKS
+    if on_network and backend == "objects":
+        raise ValueError("backend='objects' drives the grid only: a road network needs backend='core' (or 'auto')")
+    if backend == "auto":
+        backend = "core" if on_network else "objects"
     return FleetParallelEnv(**kwargs) if backend == "core" else ShuttleParallelEnv(**kwargs)
 
 

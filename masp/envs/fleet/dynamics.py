@@ -17,6 +17,28 @@ from .network_motion import NetworkMotion
 from .state import FleetState
 
 
+def step(
+    state: FleetState, config: ShuttleConfig, motion: Motion | NetworkMotion, actions: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """One step of every copy, in the per-object env's order: drive, advance the clock, drop off and pick up,
+    release the new requests; the rewards added to the returns. ``(done, truncated, rewards)``: [B] every
+    request served, [B] out of time and not done, [B, N]. The one step rule both faces play."""
+    if isinstance(motion, NetworkMotion):
+        drive_on_network(state, motion, actions)
+        state.t += 1
+        serve(state, config, np.take(motion.node_at, state.position))
+    else:
+        drive(state, motion, actions)
+        state.t += 1
+        serve(state, config)
+    release(state)
+    done = finished(state)
+    truncated = (state.t >= config.max_cycles) & ~done
+    reward = rewards(state, config)
+    state.returns += reward
+    return done, truncated, reward
+
+
 def drive(state: FleetState, motion: Motion, actions: np.ndarray) -> None:
     """Each vehicle steps toward its action's target (an action with no target holds)."""
     copies, vehicles = np.indices(actions.shape, sparse=True)

@@ -14,17 +14,22 @@ as Python floats, terminations, truncations, infos with the end-of-episode repor
 records, ``state()``, ``action_masks()``, ``stop_targets()``, ``world``) on every config the core covers
 (``spec.py``); ``tests/test_fleet_parallel.py`` checks it on whole episodes.
 
-It steps the core's arrays with ``dynamics``' functions itself rather than through ``FleetVectorEnv.step``,
+On a road network (``parallel_env(task="fleet_n1000")``, or ``network=`` a ``masp.networks.RoadNetwork``) the
+places are node ids: the world's vehicles are ``NetworkVehicle``s (the node each is at or heading to, and the
+steps left until it is there), its ``travel`` the network's travel times, so that the planners route by road.
+
+It steps the core's arrays with ``dynamics.step`` itself rather than through ``FleetVectorEnv.step``,
 because the batched face restarts a finished copy inside the step that ends it: the final state, which
 ``state()``, ``world``, ``stop_targets()`` and the report must still show, would be gone, and the next demand
 would be drawn at the end of an episode instead of at ``reset()`` (a generator assigned to ``np_random`` in
 between would not be used). Driving the arrays directly also skips the [B, N] checks, the final-observation
-copies and the batched infos that one copy does not need. The step's order is the batched face's.
+copies and the batched infos that one copy does not need.
 
 What the arrays do not keep, the face records as it happens (``_Mirror``): when each passenger boarded and
 alighted, which vehicle carried it, the drop-off order, and the stop each vehicle drove to. ``world`` is built
-from the arrays and that record only when read, at most once a step, with one ``Passenger`` and one
-``Shuttle`` object per request and vehicle for the whole episode, updated in place (planners keep ``id(p)``).
+from the arrays and that record only when read, at most once a step, with one ``Passenger`` and one ``Shuttle``
+(or ``NetworkVehicle``) object per request and vehicle for the whole episode, updated in place (planners keep
+``id(p)``).
 """
 
 from __future__ import annotations
@@ -35,15 +40,15 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
-from ..shuttle import observation as shuttle_observation
-from ..shuttle.config import ShuttleConfig, reset_scenario
+from masp.networks.travel import MANHATTAN, NetworkTravel
+
+from ..shuttle.config import reset_scenario
 from ..shuttle.env import DemandSeeding, ShuttleParallelEnv, agent_index, checked_actions
 from ..shuttle.guidance import UNRESTRICTED
 from ..shuttle.metrics import episode_report
-from ..shuttle.types import ONBOARD, SERVED, UNRELEASED, WAITING, EpisodeState, Passenger, Shuttle
-from . import dynamics, observation
-from .motion import HEADINGS, grid_motion
-from .spec import core_config
+from ..shuttle.types import ONBOARD, SERVED, UNRELEASED, WAITING, EpisodeState, NetworkVehicle, Passenger, Shuttle
+from . import dynamics
+from .motion import HEADINGS
 from .state import FleetState
 from .vector import FleetVectorEnv
 
@@ -53,17 +58,51 @@ _STATUSES = (UNRELEASED, WAITING, ONBOARD, SERVED)
 _WAITING_CODE, _ONBOARD_CODE, _SERVED_CODE = 1, 2, 3
 
 
+class _Places:
+    """How the core's place numbers read in the world: (x, y) cells on the grid, node ids on a network."""
+
+    def __init__(self, core: FleetVectorEnv) -> None:
+        self.width = core.config.width
+        self.motion = core._motion
+        self.on_network = core.network is not None
+        self.travel = NetworkTravel(core.network) if self.on_network else MANHATTAN
+
+    def named(self, places: list[int]) -> list:
+        """The world's names of the core's ``places`` (-1: none)."""
+        if self.on_network:
+            return [p if p >= 0 else None for p in places]
+        w = self.width
+        return [(p % w, p // w) if p >= 0 else None for p in places]
+
+    def here(self, positions: np.ndarray) -> np.ndarray:
+        """The place each position is at, or on a network heading to (where a hold drives)."""
+        return np.take(self.motion.reaches, positions) if self.on_network else positions // HEADINGS
+
+    def vehicles(self, n: int) -> list[Shuttle] | list[NetworkVehicle]:
+        return [NetworkVehicle(i, 0) if self.on_network else Shuttle(i, 0, 0, 0) for i in range(n)]
+
+    def move(self, vehicle: Shuttle | NetworkVehicle, position: int) -> None:
+        if self.on_network:
+            vehicle.node = int(self.motion.reaches[position])
+            vehicle.steps_left = int(self.motion.steps_left[position])
+        else:
+            cell, vehicle.heading = divmod(position, HEADINGS)
+            vehicle.x, vehicle.y = cell % self.width, cell // self.width
+            vehicle.guidance = UNRESTRICTED
+
+
 class _Mirror:
     """One episode's record of what the arrays forget (a passenger's columns are not read after it alights)
     and the ``EpisodeState`` built from both when someone reads it."""
 
-    def __init__(self, state: FleetState) -> None:
+    def __init__(self, state: FleetState, places: _Places) -> None:
         requests = int(state.n_requests[0])
+        self.places = places
         self.pickup: list[int | None] = [None] * requests
         self.dropoff: list[int | None] = [None] * requests
         self.carrier: list[int | None] = [None] * requests
         self.served: list[int] = []  # requests in drop-off order
-        self.aimed: np.ndarray | None = None  # the cell each vehicle's last action drove to (None before a step)
+        self.aimed: np.ndarray | None = None  # the place each vehicle's last action drove to (None before a step)
         self.shown = np.zeros(requests, np.int8)  # the status codes of the world last built
         self.world: EpisodeState | None = None  # built on the first read, then updated in place
 
@@ -84,20 +123,20 @@ class _Mirror:
             self.dropoff[p] = t
             self.served.append(p)
 
-    def view(self, state: FleetState, config: ShuttleConfig) -> EpisodeState:
+    def view(self, state: FleetState) -> EpisodeState:
         """The episode's ``EpisodeState`` now (the same object all episode, its records updated in place)."""
-        w = config.width
+        config, places = state.config, self.places
         if self.world is None:
-            origins, destinations, times = (
-                getattr(state, name)[0, : len(self.pickup)].tolist()
-                for name in ("origin", "destination", "request_time")
+            origins, destinations = (
+                places.named(getattr(state, name)[0, : len(self.pickup)].tolist()) for name in ("origin", "destination")
             )
+            times = state.request_time[0, : len(self.pickup)].tolist()
             passengers = [
-                Passenger(r, (o % w, o // w), (d % w, d // w), rt, config.max_wait, config.max_ride)
+                Passenger(r, o, d, rt, config.max_wait, config.max_ride)
                 for r, (o, d, rt) in enumerate(zip(origins, destinations, times))
             ]
-            shuttles = [Shuttle(i, 0, 0, 0) for i in range(config.n_shuttles)]
-            self.world = EpisodeState(t=0, passengers=passengers, shuttles=shuttles)
+            vehicles = places.vehicles(config.n_shuttles)
+            self.world = EpisodeState(t=0, passengers=passengers, shuttles=vehicles, travel=places.travel)
         world, passengers = self.world, self.world.passengers
         released, waiting = int(state.released[0]), state.waiting[0, : int(state.n_waiting[0])].tolist()
         seats = state.seats[0]
@@ -114,10 +153,10 @@ class _Mirror:
         world.t, world.next_release = int(state.t[0]), released
         world.waiting = [passengers[r] for r in waiting]
         world.served = [passengers[r] for r in self.served]
-        self._place_shuttles(state, w)
+        self._place_vehicles(state)
         return world
 
-    def _place_shuttles(self, state: FleetState, width: int) -> None:
+    def _place_vehicles(self, state: FleetState) -> None:
         passengers = self.world.passengers
         rows = zip(
             self.world.shuttles,
@@ -126,15 +165,14 @@ class _Mirror:
             state.distance[0].tolist(),
             state.load_steps[0].tolist(),
         )
-        aimed = None if self.aimed is None else self.aimed.tolist()
-        for i, (shuttle, position, seats, distance, load_steps) in enumerate(rows):
-            cell, shuttle.heading = divmod(position, HEADINGS)
-            shuttle.x, shuttle.y = cell % width, cell // width
+        aimed = None if self.aimed is None else self.places.named(self.aimed.tolist())
+        for i, (vehicle, position, seats, distance, load_steps) in enumerate(rows):
+            self.places.move(vehicle, position)
             riders = sorted((self.pickup[p], p) for p in seats if p >= 0)  # boarding order
-            shuttle.onboard = [passengers[p] for _, p in riders]
-            shuttle.distance, shuttle.load_steps, shuttle.guidance = distance, load_steps, UNRESTRICTED
+            vehicle.onboard = [passengers[p] for _, p in riders]
+            vehicle.distance, vehicle.load_steps = distance, load_steps
             if aimed is not None:
-                shuttle.target = (aimed[i] % width, aimed[i] // width)
+                vehicle.target = aimed[i]
 
 
 class FleetParallelEnv(DemandSeeding, ParallelEnv):
@@ -145,9 +183,10 @@ class FleetParallelEnv(DemandSeeding, ParallelEnv):
     metadata = ShuttleParallelEnv.metadata
 
     def __init__(self, render_mode: str | None = None, **kwargs: Any) -> None:
-        self.config = config = core_config(render_mode=render_mode, **kwargs)  # the per-object env's options only
-        self._core = FleetVectorEnv(num_envs=1, render_mode=render_mode, **kwargs)
-        self._motion = grid_motion(config.width, config.height)
+        self._core = core = FleetVectorEnv(num_envs=1, render_mode=render_mode, **kwargs)
+        self.config = config = core.config
+        self.network = core.network
+        self._places = _Places(core)
         self.render_mode = render_mode
         self.possible_agents = self._core.possible_agents
         self._index = {agent: i for i, agent in enumerate(self.possible_agents)}
@@ -155,7 +194,9 @@ class FleetParallelEnv(DemandSeeding, ParallelEnv):
         self._vehicles = np.arange(config.n_shuttles)
         self.agents: list[str] = []
         self.state_space = self._core.state_space
-        self._observation_spaces = [shuttle_observation.observation_space(config) for _ in self.possible_agents]
+        # The core's spaces hold the mask; without action_masks an agent observes the array alone.
+        space = core.single_observation_space if config.action_masks else core.single_observation_space["observation"]
+        self._observation_spaces = [space for _ in self.possible_agents]
         self._action_spaces = [spaces.Discrete(config.n_actions) for _ in self.possible_agents]
         self._np_random: np.random.Generator | None = None
         self._np_random_seed: int | None = None
@@ -183,7 +224,7 @@ class FleetParallelEnv(DemandSeeding, ParallelEnv):
         state.reset(_COPY, [self.np_random])
         dynamics.release(state)
         self._views = self._core._observe(state)
-        self._mirror = _Mirror(state)
+        self._mirror = _Mirror(state, self._places)
         self._world_is_now = False
         self.agents = self.possible_agents[:]
         return self._observations(), {agent: {} for agent in self.agents}
@@ -194,17 +235,10 @@ class FleetParallelEnv(DemandSeeding, ParallelEnv):
         cfg, state, agents = self.config, self._core._state, self.agents
         chosen = np.array(checked_actions(actions, agents, self._agent_set, cfg.n_actions), np.int64)
         aimed = state.targets[0, self._vehicles, chosen]
-        aimed = np.where(aimed < 0, state.position[0] // HEADINGS, aimed)  # an action with no stop holds
+        aimed = np.where(aimed < 0, self._places.here(state.position[0]), aimed)  # an action with no stop holds
         seats = state.seats[0].copy()
-        dynamics.drive(state, self._motion, chosen[None])
-        state.t += 1
-        dynamics.serve(state, cfg)
-        dynamics.release(state)
-        t = int(state.t[0])
-        terminated = bool(dynamics.finished(state)[0])
-        truncated = t >= cfg.max_cycles and not terminated
-        rewards = dynamics.rewards(state, cfg)
-        state.returns += rewards
+        done, out_of_time, rewards = dynamics.step(state, cfg, self._core._motion, chosen[None])
+        t, terminated, truncated = int(state.t[0]), bool(done[0]), bool(out_of_time[0])
         self._views = self._core._observe(state)
         self._mirror.record(aimed, seats, state.seats[0], t)
         self._world_is_now = False
@@ -236,8 +270,7 @@ class FleetParallelEnv(DemandSeeding, ParallelEnv):
     def state(self) -> np.ndarray:
         if self._views is None:
             raise RuntimeError("state() called before reset()")
-        state = self._core._state
-        return observation.global_state(state, self.config, observation.Views(state, self.config))[0]
+        return self._core._global_state()[0]
 
     def action_masks(self) -> dict[str, np.ndarray]:
         """The current action mask of every shuttle (also in the observation with action_masks=True)."""
@@ -246,12 +279,11 @@ class FleetParallelEnv(DemandSeeding, ParallelEnv):
         return dict(zip(self.possible_agents, self._views["action_mask"][0].copy()))
 
     def stop_targets(self, agent: str) -> list:
-        """The cell each of ``agent``'s actions drives to now (None: nothing there)."""
+        """The place each of ``agent``'s actions drives to now (a cell, or a network's node; None: nothing there)."""
         if self._views is None:
             raise RuntimeError("stop_targets() called before reset()")
-        w = self.config.width
-        cells = self._core._state.targets[0, agent_index(self._index, agent, self.possible_agents)].tolist()
-        return [(c % w, c // w) if c >= 0 else None for c in cells]
+        places = self._core._state.targets[0, agent_index(self._index, agent, self.possible_agents)].tolist()
+        return self._places.named(places)
 
     @property
     def world(self) -> EpisodeState:
@@ -260,7 +292,7 @@ class FleetParallelEnv(DemandSeeding, ParallelEnv):
         if self._mirror is None:
             raise RuntimeError("no episode yet: call reset() first")
         if not self._world_is_now:
-            self._mirror.view(self._core._state, self.config)
+            self._mirror.view(self._core._state)
             self._world_is_now = True
         return self._mirror.world
 

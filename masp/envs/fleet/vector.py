@@ -133,19 +133,7 @@ class FleetVectorEnv:
             raise RuntimeError("step() called before reset(); call reset() first")
         actions = self._checked(actions)
         state, cfg = self._state, self.config
-        if self.network is None:
-            dynamics.drive(state, self._motion, actions)
-            state.t += 1
-            dynamics.serve(state, cfg)
-        else:
-            dynamics.drive_on_network(state, self._motion, actions)
-            state.t += 1
-            dynamics.serve(state, cfg, np.take(self._motion.node_at, state.position))
-        dynamics.release(state)
-        done = dynamics.finished(state)
-        truncated = (state.t >= cfg.max_cycles) & ~done
-        rewards = dynamics.rewards(state, cfg)
-        state.returns += rewards
+        done, truncated, rewards = dynamics.step(state, cfg, self._motion, actions)
         observations = self._observe(state)
         ended = np.flatnonzero(done | truncated)
         infos = {"ended": ended, "episode": (), "final_observation": {k: v[ended] for k, v in observations.items()}}
@@ -165,6 +153,9 @@ class FleetVectorEnv:
         """[B, state_size] every copy's centralized state (``parallel_env``'s ``state()``)."""
         if self._observations is None:
             raise RuntimeError("state() called before reset()")
+        return self._global_state()
+
+    def _global_state(self) -> np.ndarray:
         if self.network is not None:
             views = network_observation.NetworkViews(self._state, self.config, self._motion)
             return network_observation.global_state(self._state, self.config, views)

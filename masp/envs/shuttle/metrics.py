@@ -21,20 +21,28 @@ from __future__ import annotations
 
 import math
 
+from masp.networks.travel import MANHATTAN, Travel
+
 from .types import ABANDONED, SERVED, UNRELEASED, EpisodeState, Passenger
 
 
-def passenger_record(p: Passenger) -> dict:
+def _place(place: tuple[int, int] | int) -> list[int] | int:
+    """A place as JSON writes it: an (x, y) cell as a list, a network's node id as itself."""
+    return list(place) if isinstance(place, tuple) else place
+
+
+def passenger_record(p: Passenger, travel: Travel = MANHATTAN) -> dict:
+    """``trip_distance``: the trip's shortest travel time (the Manhattan distance on the grid)."""
     record = {
         "name": p.name,
-        "origin": list(p.origin),
-        "destination": list(p.destination),
+        "origin": _place(p.origin),
+        "destination": _place(p.destination),
         "request_time": p.request_time,
         "pickup_time": p.pickup_time,
         "dropoff_time": p.dropoff_time,
         "shuttle": p.shuttle,
         "status": p.status,
-        "trip_distance": p.trip_distance,
+        "trip_distance": travel.time(p.origin, p.destination),
     }
     if p.status == SERVED:
         record.update(
@@ -76,12 +84,12 @@ def episode_metrics(state: EpisodeState) -> dict:
         "ride_time_violations": sum(
             1 for p in served if p.max_ride is not None and p.dropoff_time - p.pickup_time > p.max_ride
         ),
-        "cumulative_trip_distance": sum(p.trip_distance for p in served),
+        "cumulative_trip_distance": sum(state.travel.time(p.origin, p.destination) for p in served),
     }
 
 
 def episode_report(state: EpisodeState) -> dict:
     return {
-        "passengers": [passenger_record(p) for p in state.passengers if p.status != UNRELEASED],
+        "passengers": [passenger_record(p, state.travel) for p in state.passengers if p.status != UNRELEASED],
         "metrics": episode_metrics(state),
     }
