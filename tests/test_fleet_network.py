@@ -360,6 +360,8 @@ def test_bad_options_are_refused_before_the_network_tables_are_made():
     big = random_network(17_000, seed=0, chords=0)  # its all-pairs tables would pass masp's memory limit
     with refused("start_nodes[0] must be a node id in [0, 16999] (the network has 17000 nodes), got -1"):
         shuttle_v0.vector_env(task="fleet_n2", network=big, start_nodes=[-1, 0])
+    with refused("others_observed must be None or an integer in [1, 1], got 2"):
+        shuttle_v0.vector_env(task="fleet_n2", network=big, others_observed=2)
     with pytest.raises(ValueError, match=r"^nodes=17000: the network.s all-pairs travel times and next hops would"):
         shuttle_v0.vector_env(task="fleet_n2", network=big)
 
@@ -384,3 +386,83 @@ def test_one_copy_sees_what_the_same_copy_sees_among_several():
         actions = random_actions(seen_among["action_mask"], rng)
         seen_alone, *_ = alone.step(actions[1:])
         seen_among, *_ = among.step(actions)
+
+
+# -- others_observed: the nearest other vehicles -----------------------------------------------------------
+def test_the_nearest_others_on_a_ring_by_hand():
+    """The ring's travel times: from node 0 to 1, 2, 3: 1, 3, 6; from 1: 2, 5, 9 (to 2, 3, 0); from 2: 3, 7, 8
+    (to 3, 0, 1). Four vehicles, the two nearest others observed: ties go to the lower vehicle index."""
+    options = {"capacity": 2, "max_waiting_observed": 1, "max_onboard_observed": 1, "poisson_rate": 0.0}
+    env = shuttle_v0.vector_env(task="fleet_n4", network=ring(), start_nodes=[0, 2, 1, 2], others_observed=2, **options)
+    env.reset(seed=0)
+    state = env._state
+    assert env.single_observation_space["observation"].shape == (7 + 5 + 8 + 4 * 2,)
+    views = network_observation.NetworkViews(state, env.config, env._motion)
+    others, eta = network_observation.nearest_others(views, 2)
+    assert others[0].tolist() == [[2, 1], [3, 0], [1, 3], [1, 0]]  # vehicle 0: 2 at 1 step, then 1 and 3 tie at 3
+    assert eta[0].tolist() == [[1, 3], [0, 7], [2, 2], [0, 7]]
+    state.seats[0, 1, 0] = 0  # vehicle 1 carries one rider (load 1 / 2)
+    seen = env._observe(state)["observation"][0, :, 20:] * 9  # x offsets (2), y offsets (2), ETAs (2), loads (2)
+    assert seen[0].tolist() == [9, 9, 0, 9, 1, 3, 0, 4.5]  # to node 1 (1, 0), then node 2 (1, 1)
+    assert seen[1].tolist() == [0, -9, 0, -9, 0, 7, 0, 0]  # vehicle 3 at its own node, then vehicle 0
+    assert seen[2].tolist() == [0, 0, 9, 9, 2, 2, 4.5, 0]  # from node 1 (1, 0) both at node 2 (1, 1)
+    state.position[0, 2] = 4  # vehicle 2 inside the edge 1 -> 2, one step from node 2
+    others, eta = network_observation.nearest_others(
+        network_observation.NetworkViews(state, env.config, env._motion), 2
+    )
+    assert others[0].tolist() == [[1, 2], [2, 3], [1, 3], [1, 2]]  # from vehicle 0 all three tie at 3 steps
+    assert eta[0].tolist() == [[3, 3], [0, 0], [1, 1], [0, 0]]  # vehicle 2 counts its step left
+    assert env._observe(state)["observation"][0, 2, 24:26].tolist() == [pytest.approx(1 / 9)] * 2
+
+
+def test_others_observed_is_refused_out_of_its_bounds_and_on_the_grid():
+    net = random_network(6, seed=0)
+    for bad in (0, 4, 2.0, "2"):
+        with refused(f"others_observed must be None or an integer in [1, 3], got {bad!r}"):
+            shuttle_v0.vector_env(task="fleet_n4", network=net, others_observed=bad)
+    with refused("others_observed must be None with a single vehicle (there are no others), got 1"):
+        shuttle_v0.vector_env(task="fleet_n4", network=net, n_shuttles=1, others_observed=1)
+    with refused("others_observed needs a network (the grid core observes every other vehicle)"):
+        shuttle_v0.vector_env(task="fleet_n4", others_observed=2)
+    with refused("unknown shuttle env option(s): others_observed"):  # the per-object env keeps its layout
+        shuttle_v0.parallel_env(task="fleet_n4", others_observed=2)
+
+
+def _nearest_by_hand(env, copy: int) -> tuple[list, list]:
+    """Each vehicle's others and waiting requests ranked one by one: (ETA, vehicle) and (ETA, column)."""
+    state, motion, n = env._state, env._motion, env.config.n_shuttles
+    position = state.position[copy]
+    reaches, steps_left = motion.reaches[position], motion.steps_left[position]
+    v, waiting = motion.num_nodes, state.waiting[copy, : state.n_waiting[copy]]
+    others, listed = [], []
+    for i in range(n):
+        eta = [int(steps_left[i] + motion.travel[reaches[i] * v + reaches[j]]) for j in range(n)]
+        others.append(sorted((eta[j], j) for j in range(n) if j != i)[: env.others_observed])
+        origins = state.origin[copy, waiting]
+        ranked = sorted((int(motion.travel[reaches[i] * v + o]), w) for w, o in enumerate(origins))
+        listed.append([int(waiting[w]) for _, w in ranked[: env.config.max_waiting_observed]])
+    return others, listed
+
+
+@pytest.mark.parametrize("case", range(4))
+def test_the_nearest_others_and_waiting_listings_match_a_ranking_by_hand_on_random_networks(case):
+    rng = np.random.default_rng(100 + case)
+    net = random_network(int(rng.integers(3, 40)), seed=case, longest=int(rng.integers(1, 5)))
+    n = int(rng.integers(2, 12))
+    k = int(rng.integers(1, n))
+    options = {"n_shuttles": n, "max_waiting_observed": int(rng.integers(1, 4)), "poisson_rate": 1.0}
+    env = shuttle_v0.vector_env(task="fleet_n4", num_envs=(1, 2)[case % 2], network=net, others_observed=k, **options)
+    observations, _ = env.reset(seed=case)
+    for _ in range(25):
+        for copy in range(env.num_envs):
+            others, listed = _nearest_by_hand(env, copy)
+            views = network_observation.NetworkViews(env._state, env.config, env._motion)
+            chosen, eta = network_observation.nearest_others(views, k)
+            assert [list(zip(e, o)) for e, o in zip(eta[copy].tolist(), chosen[copy].tolist())] == others
+            requests, present = views.listed_requests(env._state)
+            assert [r[p].tolist() for r, p in zip(requests[copy], present[copy])] == listed
+            for agent in range(n):
+                seen = {"observation": observations["observation"][copy, agent]}
+                seen["action_mask"] = observations["action_mask"][copy, agent]
+                assert env.single_observation_space.contains(seen)
+        observations, *_ = env.step(random_actions(observations["action_mask"], rng))
