@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from masp.envs import shuttle_v0
+from masp.envs.fleet import network_motion as network_motion_module
 from masp.envs.fleet import network_observation
 from masp.envs.fleet.demand import draw_trips, request_times
 from masp.envs.fleet.network_motion import network_motion, position_count
@@ -444,8 +445,12 @@ def _nearest_by_hand(env, copy: int) -> tuple[list, list]:
     return others, listed
 
 
-@pytest.mark.parametrize("case", range(4))
-def test_the_nearest_others_and_waiting_listings_match_a_ranking_by_hand_on_random_networks(case):
+@pytest.mark.parametrize("case", range(6))
+def test_the_nearest_others_and_waiting_listings_match_a_ranking_by_hand_on_random_networks(case, monkeypatch):
+    """At B = 1 from the items at the nearest nodes (here at any size; 2 or 5 nodes read first: many rows
+    ranked in full), at B = 2 by ranking every key."""
+    monkeypatch.setattr(network_observation, "NEAR_FIRST_KEYS", 0)
+    monkeypatch.setattr(network_motion_module, "NEAREST_NODES", (2, 5, 256)[case // 2])
     rng = np.random.default_rng(100 + case)
     net = random_network(int(rng.integers(3, 40)), seed=case, longest=int(rng.integers(1, 5)))
     n = int(rng.integers(2, 12))
@@ -466,3 +471,26 @@ def test_the_nearest_others_and_waiting_listings_match_a_ranking_by_hand_on_rand
                 seen["action_mask"] = observations["action_mask"][copy, agent]
                 assert env.single_observation_space.contains(seen)
         observations, *_ = env.step(random_actions(observations["action_mask"], rng))
+
+
+@pytest.mark.parametrize("nearest_nodes", [1, 2, 4, 256])
+def test_the_items_at_the_nearest_nodes_rank_as_every_key_does(nearest_nodes, monkeypatch):
+    """_nearest_items against the smallest keys of the full ranking, with observers among the items or not,
+    on grids (many ties) and random networks, whatever the nodes read first."""
+    monkeypatch.setattr(network_motion_module, "NEAREST_NODES", nearest_nodes)
+    rng = np.random.default_rng(nearest_nodes)
+    for case in range(40):
+        net = grid(int(rng.integers(2, 9)), int(rng.integers(2, 9))) if case % 2 else random_network(30, seed=case)
+        motion = network_motion(net)
+        mine = case % 4 < 2
+        at = rng.integers(0, net.num_nodes, int(rng.integers(2, 25)))
+        items = at if mine else rng.integers(0, net.num_nodes, int(rng.integers(1, 30)))
+        k = int(rng.integers(1, len(items))) if mine else int(rng.integers(1, 8))
+        keys = np.take(motion.travel, at[:, None] * net.num_nodes + items).astype(np.int64) * len(items)
+        keys += np.arange(len(items))
+        if mine:
+            keys[np.arange(len(at)), np.arange(len(at))] = np.iinfo(np.int64).max
+        expected = np.sort(keys, axis=-1)[:, :k]
+        if expected.shape[1] < k:
+            expected = np.pad(expected, ((0, 0), (0, k - expected.shape[1])), constant_values=np.iinfo(np.int64).max)
+        assert (network_observation._nearest_items(motion, at, items, k, mine) == expected).all()

@@ -18,7 +18,7 @@ steps left plus ``travel_times[node reached, target]``: the steps the rule takes
 from __future__ import annotations
 
 import weakref
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -30,6 +30,9 @@ from masp.networks import RoadNetwork
 # first inner position.
 _BYTES_PER_POSITION = 8 * 4 + 16 + 16 + 32
 _BYTES_PER_EDGE = 8 * 3
+# The nearest nodes the observation's one-copy listings read first (NetworkMotion.nearest_nodes): enough to
+# hold the nearest few vehicles or requests when each node has about one of them or fewer.
+NEAREST_NODES = 256
 
 
 @dataclass(frozen=True)
@@ -52,6 +55,7 @@ class NetworkMotion:
     longest_eta: int  # the longest ETA from any position: the longest steps left plus the longest travel time
     scaled: np.ndarray  # [2, P] float32 x and y of each position in the box, in [0, 1]: offsets are differences
     placed: np.ndarray  # [2, P] float32 x and y mapped to [-1, 1]
+    _nearest: dict = field(default_factory=dict, compare=False, repr=False)  # nearest_nodes' tables, by count
 
     @property
     def num_positions(self) -> int:
@@ -61,6 +65,26 @@ class NetworkMotion:
         """Steps from ``position`` to the node ``target`` (arrays that broadcast) under the rule of a step."""
         v = self.num_nodes
         return np.take(self.steps_left, position) + np.take(self.travel, np.take(self.reaches, position) * v + target)
+
+    def nearest_nodes(self, count: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The ``count`` nodes nearest each node (``min(count, V)``), by travel time from it, ties to the lower
+        node: [V, count] the nodes (int32) and their travel times (int32), and [V] the travel time to the next
+        nearest beyond them (int32 max where they are all the nodes). Made on first use, row blocks at a time."""
+        if count not in self._nearest:
+            v = self.num_nodes
+            kept = min(count, v)
+            nodes, times = np.empty((v, kept), np.int32), np.empty((v, kept), np.int32)
+            beyond = np.full(v, np.iinfo(np.int32).max, np.int32)
+            for start in range(0, v, 256):  # 256 rows of int64 keys at a time
+                rows = self.travel[start * v : min(start + 256, v) * v].reshape(-1, v)
+                keys = rows.astype(np.int64) * v + np.arange(v)
+                if kept < v:
+                    keys = np.partition(keys, kept, axis=-1)
+                    beyond[start : start + len(rows)] = keys[:, kept] // v
+                keys = np.sort(keys[:, :kept], axis=-1)
+                nodes[start : start + len(rows)], times[start : start + len(rows)] = keys % v, keys // v
+            self._nearest[count] = (nodes, times, beyond)
+        return self._nearest[count]
 
     def step(self, position: np.ndarray, target: np.ndarray) -> np.ndarray:
         """The positions one step on toward the nodes ``target`` (same shape): the rule in the docstring."""
@@ -91,6 +115,7 @@ def network_motion(network: RoadNetwork) -> NetworkMotion:
     if network not in _CACHE:
         nbytes = _BYTES_PER_POSITION * position_count(network) + _BYTES_PER_EDGE * network.num_edges
         nbytes += 2 * network.num_nodes**2  # the compact travel times
+        nbytes += 8 * network.num_nodes * min(network.num_nodes, NEAREST_NODES)  # nearest_nodes' tables, if made
         causes = {"network.num_nodes": network.num_nodes, "network.num_edges": network.num_edges}
         validation.within_memory("the network's position tables", nbytes, causes)
         _CACHE[network] = _tables(network)

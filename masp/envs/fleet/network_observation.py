@@ -35,11 +35,15 @@ from gymnasium import spaces
 from masp.core import validation
 
 from ..shuttle.config import ShuttleConfig
+from . import network_motion
 from .network_motion import NetworkMotion
 from .observation import _NONE, _flat, _smallest, _waiting_lists
 from .state import FleetState
 
 ROWS_BYTES = 64 * 1024**2  # the most a copy's rows of the travel times may take (NetworkViews.travel_to)
+# One copy ranks its listings from the items at each vehicle's nearest nodes (_nearest_items) from this many
+# keys (vehicles x items) on: below it, ranking every key costs less than the candidates' bookkeeping.
+NEAR_FIRST_KEYS = 1 << 16
 OWN_FEATURES, ONBOARD_FEATURES, WAITING_FEATURES, OTHER_FEATURES = 7, 5, 8, 4
 STATE_VEHICLE_FEATURES, STATE_WAITING_FEATURES, STATE_ONBOARD_FEATURES, STATE_FUTURE_FEATURES = 5, 6, 4, 6
 
@@ -99,9 +103,8 @@ class NetworkViews:
         self.x, self.y = np.take(motion.scaled[0], position), np.take(motion.scaled[1], position)  # in [0, 1]
         self.load = (state.seats >= 0).sum(-1)
         v = motion.num_nodes
-        self._rows = None  # one copy: the table's rows of the nodes its vehicles reach, [N, V]
-        if state.copies == 1 and self.reaches.size * v * motion.travel.itemsize <= ROWS_BYTES:
-            self._rows = np.take(motion.travel.reshape(v, v), self.reaches[0], axis=0)
+        self._rows = None  # one copy: the table's rows of the nodes its vehicles reach, [N, V], made when read
+        self._by_rows = state.copies == 1 and self.reaches.size * v * motion.travel.itemsize <= ROWS_BYTES
         self.waiting = _waiting_lists(state)  # [B, W] requests
         self.onboard = self._listed_onboard(state, config)  # [B, N, k_on] requests, -1 for none
         self.nearest = self._listed_waiting(state, config)  # [B, N, k_wait] columns of ``waiting``, -1 for none
@@ -117,7 +120,10 @@ class NetworkViews:
         """[B, N, M] the travel times from the node each vehicle reaches to each of its copy's ``nodes`` [B, M]
         (steps left not added). With one copy, a gather along each vehicle's row of the table (a row of V
         fits in the cache), about twice as fast as a gather of random pairs."""
-        if self._rows is not None:
+        if self._by_rows:
+            if self._rows is None:
+                v = self.motion.num_nodes
+                self._rows = np.take(self.motion.travel.reshape(v, v), self.reaches[0], axis=0)
             return np.take(self._rows, nodes[0], axis=1)[None]
         return np.take(self.motion.travel, self.reaches[..., None] * self.motion.num_nodes + nodes[:, None, :])
 
@@ -148,6 +154,9 @@ class NetworkViews:
         width = self.waiting.shape[1]
         listed = self.waiting >= 0
         origin = np.take(state.origin, _flat(self.copies[..., 0], np.maximum(self.waiting, 0), state.request_columns))
+        if state.copies == 1 and listed.all() and self.reaches.size * width >= NEAR_FIRST_KEYS:
+            keys = _nearest_items(self.motion, self.reaches[0], origin[0], config.max_waiting_observed, False)
+            return np.where(keys == _NONE, -1, keys % width)[None]
         fits = (self.motion.longest_eta + 1) * width < np.iinfo(np.int32).max
         dtype, none = (np.int32, np.iinfo(np.int32).max) if fits else (np.int64, _NONE)
         keys = np.multiply(self.travel_to(origin), dtype(width), dtype=dtype)
@@ -162,6 +171,58 @@ class NetworkViews:
         listed = self.nearest >= 0
         column = _flat(self.copies, np.maximum(self.nearest, 0), self.waiting.shape[1])
         return np.where(listed, np.take(self.waiting, column), -1), listed
+
+
+def _nearest_items(motion: NetworkMotion, at: np.ndarray, items: np.ndarray, k: int, mine: bool) -> np.ndarray:
+    """[N, k] the smallest keys ``travel * M + item`` of each observer at the nodes ``at`` [N] over the items
+    at the nodes ``items`` [M] (``mine``: item ``i`` is observer ``i``'s own, left out), ``_NONE`` after the
+    last: the full ranking's keys exactly, from the items at each observer's ``NEAREST_NODES`` nearest nodes
+    (a few thousand candidates, not N x M keys). Those hold every item as near as the k-th but where nodes
+    as near lie beyond them: those rows fall back to the full ranking."""
+    nodes, times, beyond = motion.nearest_nodes(network_motion.NEAREST_NODES)
+    count = np.bincount(items, minlength=motion.num_nodes)
+    near, near_times = np.take(nodes, at, axis=0), np.take(times, at, axis=0)  # [N, C], nearest first
+    held = np.cumsum(np.take(count, near), axis=1)  # items up to each near node, the observer's own included
+    reached = held[:, -1] >= k + mine
+    threshold = np.take_along_axis(near_times, np.argmax(held >= k + mine, axis=1)[:, None], 1)[:, 0]
+    threshold = np.where(reached, threshold, np.iinfo(np.int32).max)  # too few near: all the near nodes' items
+    outside = np.take(beyond, at)
+    exact = (threshold < outside) | (outside == np.iinfo(np.int32).max)  # no node as near lies beyond
+    threshold = np.where(exact, threshold, -1)  # (the others: none here, ranked in full below)
+    within = near_times <= threshold[:, None]
+    width = int(within.sum(1).max(initial=1))
+    row, column = np.divmod(np.flatnonzero(within[:, :width] & (np.take(count, near[:, :width]) > 0)), width)
+    node, span = near[row, column], (motion.longest_eta + 1) * len(items)
+    item, pair = _items_at(items, count, node)
+    observer = row[pair]
+    keys = observer * span + near_times[row, column][pair].astype(np.int64) * len(items) + item
+    if mine:
+        keys = keys[item != observer]
+    keys.sort()
+    listed = np.bincount(keys // span, minlength=len(at))
+    slot = (np.cumsum(listed) - listed)[:, None] + np.arange(k)
+    present = np.arange(k) < listed[:, None]
+    out = np.full((len(at), k), _NONE, np.int64)
+    out[present] = keys[slot[present]] - np.repeat(np.arange(len(at)) * span, np.minimum(listed, k))
+    missed = np.flatnonzero(~exact)
+    if len(missed):
+        full = np.take(motion.travel, at[missed, None] * motion.num_nodes + items).astype(np.int64) * len(items)
+        full += np.arange(len(items))
+        if mine:
+            full[np.arange(len(missed)), missed] = _NONE
+        out[missed] = _smallest(full, k)
+    return out
+
+
+def _items_at(items: np.ndarray, count: np.ndarray, nodes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Every item at each of ``nodes`` (the items at node ``nodes[0]`` first, in item order, then at
+    ``nodes[1]``...), and for each the place in ``nodes`` it came from."""
+    grouped = np.argsort(items, kind="stable")  # the items node by node, in item order
+    first = np.cumsum(count) - count  # each node's first place in ``grouped``
+    per_node = np.take(count, nodes)
+    pair = np.repeat(np.arange(len(nodes)), per_node)
+    rank = np.arange(len(pair)) - np.repeat(np.cumsum(per_node) - per_node, per_node)
+    return np.take(grouped, np.take(first, nodes)[pair] + rank), pair
 
 
 def _capped(values: np.ndarray, scale: float) -> np.ndarray:
@@ -269,6 +330,9 @@ def nearest_others(views: NetworkViews, k: int) -> tuple[np.ndarray, np.ndarray]
     ``travel * N + other`` of each row, in int32 where every key fits: the vehicle's own steps left on its
     edge are the same for every other it ranks, so they are added to the k listed only."""
     copies, n = views.node.shape
+    if copies == 1 and n * n >= NEAR_FIRST_KEYS:
+        keys = _nearest_items(views.motion, views.reaches[0], views.reaches[0], k, True)[None]
+        return keys % n, keys // n + views.steps_left[..., None]
     fits = (views.motion.longest_eta + 1) * n < np.iinfo(np.int32).max
     dtype, none = (np.int32, np.iinfo(np.int32).max) if fits else (np.int64, _NONE)
     keys = np.multiply(views.travel_to(views.reaches), dtype(n), dtype=dtype)
