@@ -60,7 +60,8 @@ def large_task(steps: int, profile: bool) -> None:
     rate = steps / spent
     waiting = int(envs._state.n_waiting[0])
     print(
-        f"{LARGE_TASK}: {envs.config.n_shuttles} vehicles on {envs.network}, B = 1: {rate:,.1f} env steps per "
+        f"{LARGE_TASK}: {envs.config.n_shuttles} vehicles on {envs.network}, each observing its "
+        f"{envs.others_observed} nearest others, B = 1: {rate:,.1f} env steps per "
         f"CPU-second ({rate * envs.config.n_shuttles:,.0f} vehicle-steps; goal {GOAL_STEPS_PER_SECOND}), "
         f"{memory_per_copy(envs) / 1024**2:.1f} MiB per copy, {waiting} waiting at the end, tables made in "
         f"{built:.1f} s"

@@ -180,9 +180,10 @@ def _nearest_items(motion: NetworkMotion, at: np.ndarray, items: np.ndarray, k: 
     (a few thousand candidates, not N x M keys). Those hold every item as near as the k-th but where nodes
     as near lie beyond them: those rows fall back to the full ranking."""
     nodes, times, beyond = motion.nearest_nodes(network_motion.NEAREST_NODES)
-    count = np.bincount(items, minlength=motion.num_nodes)
+    count = np.bincount(items, minlength=motion.num_nodes).astype(np.int32)
     near, near_times = np.take(nodes, at, axis=0), np.take(times, at, axis=0)  # [N, C], nearest first
-    held = np.cumsum(np.take(count, near), axis=1)  # items up to each near node, the observer's own included
+    near_count = np.take(count, near)
+    held = np.cumsum(near_count, axis=1, dtype=np.int32)  # items up to each near node, the observer's own too
     reached = held[:, -1] >= k + mine
     threshold = np.take_along_axis(near_times, np.argmax(held >= k + mine, axis=1)[:, None], 1)[:, 0]
     threshold = np.where(reached, threshold, np.iinfo(np.int32).max)  # too few near: all the near nodes' items
@@ -191,7 +192,7 @@ def _nearest_items(motion: NetworkMotion, at: np.ndarray, items: np.ndarray, k: 
     threshold = np.where(exact, threshold, -1)  # (the others: none here, ranked in full below)
     within = near_times <= threshold[:, None]
     width = int(within.sum(1).max(initial=1))
-    row, column = np.divmod(np.flatnonzero(within[:, :width] & (np.take(count, near[:, :width]) > 0)), width)
+    row, column = np.divmod(np.flatnonzero(within[:, :width] & (near_count[:, :width] > 0)), width)
     node, span = near[row, column], (motion.longest_eta + 1) * len(items)
     item, pair = _items_at(items, count, node)
     observer = row[pair]
