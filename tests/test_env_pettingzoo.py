@@ -10,7 +10,7 @@ from pettingzoo.test import max_cycles_test, parallel_api_test, parallel_seed_te
 from pettingzoo.test.state_test import test_state as state_test
 
 from masp.envs import ShuttleGymEnv, shuttle_v0
-from masp.envs.shuttle.tasks import TASKS
+from masp.envs.shuttle.tasks import TASKS, on_network
 
 matplotlib.use("Agg")
 
@@ -59,8 +59,9 @@ CONFIGS = {
         other_targets_observed=True,
         state_future_requests=5,
     ),
-    # every named benchmark task but "paper", which is paper-faithful above
-    **{f"task-{name}": dict(task=name) for name in TASKS if name != "paper"},
+    # every named benchmark task on the grid but "paper", which is paper-faithful above (the road-network
+    # tasks play on the array core's face: tests/test_network_face.py)
+    **{f"task-{name}": dict(task=name) for name in TASKS if name != "paper" and not on_network(name)},
 }
 
 

@@ -11,7 +11,9 @@ from pettingzoo.test import parallel_api_test
 from masp.algos.planners.registry import make_planner
 from masp.core.episode import play_episode
 from masp.envs import shuttle_v0
+from masp.envs.shuttle.tasks import TASKS
 from masp.envs.shuttle.types import NetworkVehicle
+from masp.eval.methods import MethodSpec
 from masp.networks import NetworkTravel, random_network
 
 NETWORK = random_network(40, seed=3)
@@ -101,3 +103,20 @@ def test_the_lookahead_planners_refuse_the_network_face():
     env.reset(seed=0)
     with pytest.raises(ValueError, match="steers by the grid's headings"):
         make_planner("lookahead_insert").reset(env)
+
+
+def test_the_evaluator_scores_planners_and_an_offline_solver_on_a_road_network_task():
+    pytest.importorskip("ortools")
+    from masp.eval.runner import episodes_from_seeds, evaluate
+
+    methods = ["nearest", "dispatch", MethodSpec("offline_darp", {"lns_iterations": 0})]
+    rows = evaluate(methods, {"task": "network_n8"}, episodes_from_seeds(1, 100_000), progress=False)
+    assert [row["method"] for row in rows] == ["nearest", "dispatch", "offline_darp"]
+    for row in rows:
+        assert row["served"] + row["unserved"] == row["requests"] > 0, row["method"]
+    # Every method faced the same demand, and the trips are timed by road (the same sum for all).
+    assert len({(row["requests"], row["cumulative_trip_distance"]) for row in rows}) == 1
+    network, env = TASKS["network_n8"].network(), shuttle_v0.parallel_env(task="network_n8")
+    env.reset(seed=100_000)
+    trips = sum(NetworkTravel(network).time(p.origin, p.destination) for p in env.world.passengers)
+    assert rows[-1]["cumulative_trip_distance"] == trips

@@ -13,14 +13,17 @@ from masp.cli import main
 from masp.core.episode import RandomPolicy, play_episode
 from masp.envs import shuttle_v0
 from masp.envs.shuttle import build_config
-from masp.envs.shuttle.tasks import TASKS
+from masp.envs.shuttle.tasks import TASKS, on_network
+from masp.envs.shuttle_v0 import task_config
 from masp.eval.tasks import table_methods
 
-FLEETS = [name for name in TASKS if build_config(task=name).n_shuttles > 1]
+FLEETS = [name for name in TASKS if not on_network(name) and build_config(task=name).n_shuttles > 1]
+NETWORKED = [name for name in TASKS if on_network(name)]
 
 
-def test_the_tasks_are_the_paper_env_the_corrected_env_and_four_fleet_sizes():
-    assert list(TASKS) == ["paper", "corrected", "fleet_n2", "fleet_n4", "fleet_n8", "fleet_n16"]
+def test_the_tasks_are_the_paper_env_the_corrected_env_four_fleet_sizes_and_two_road_networks():
+    assert list(TASKS) == ["paper", "corrected", "fleet_n2", "fleet_n4", "fleet_n8", "fleet_n16", *NETWORKED]
+    assert NETWORKED == ["network_n8", "fleet_n1000"]
     assert build_config(task="paper") == build_config(preset="paper", faithful=True)
     corrected = build_config(task="corrected")
     assert not any(vars(corrected.quirks).values()) and corrected.guidance == "off"
@@ -47,6 +50,22 @@ def test_a_fleet_task_makes_the_load_its_summary_states(name):
     assert abs(np.mean(counts) - expected) < 4 * np.sqrt(expected / len(counts))
     cells = {cell for cell, _ in config.shuttle_starts()}
     assert len(cells) == config.n_shuttles  # every shuttle starts in its own cell
+
+
+@pytest.mark.parametrize("name", NETWORKED)
+def test_a_road_network_task_makes_the_fleet_and_load_its_summary_states_and_only_the_core_plays_it(name):
+    config, network = task_config(name), TASKS[name].network()
+    expected = config.initial_requests + config.poisson_rate * config.poisson_horizon
+    assert f"~{round(expected)} Poisson requests" in TASKS[name].summary
+    assert f"{config.n_shuttles} shuttles" in TASKS[name].summary
+    nodes = {"network_n8": 400, "fleet_n1000": 64 * 64}[name]
+    assert network.num_nodes == nodes and (name != "network_n8" or "400 nodes" in TASKS[name].summary)
+    per_vehicle = config.poisson_rate / config.n_shuttles
+    assert per_vehicle == pytest.approx({"network_n8": 0.05, "fleet_n1000": 0.04}[name])
+    with pytest.raises(ValueError, match=f"task '{name}' drives on a road network, which only the array core"):
+        build_config(task=name)
+    with pytest.raises(ValueError, match="backend='objects' drives the grid only"):
+        shuttle_v0.parallel_env(task=name, backend="objects")
 
 
 def test_options_given_beside_a_task_override_it_and_a_bad_task_is_named():
@@ -113,7 +132,7 @@ def number(text: str) -> int:
 
 
 def check_stated_settings(name: str, text: str) -> None:
-    config = build_config(task=name)
+    config = task_config(name)
     for pattern, field, value in STATED:
         for match in re.finditer(pattern, text):
             assert value(match) == getattr(config, field), (

@@ -15,13 +15,14 @@ from pettingzoo.utils import parallel_to_aec, wrappers
 from masp.core import validation
 
 from .fleet.parallel import FleetParallelEnv
-from .fleet.spec import NETWORK_TASKS
+from .fleet.spec import core_config
 from .fleet.vector import FleetVectorEnv
+from .shuttle.config import ShuttleConfig, build_config
 from .shuttle.env import ShuttleParallelEnv
-from .shuttle.tasks import TASKS
+from .shuttle.tasks import TASKS, on_network
 
 metadata = ShuttleParallelEnv.metadata
-__all__ = ["TASKS", "env", "metadata", "parallel_env", "raw_env", "vector_env"]
+__all__ = ["TASKS", "env", "metadata", "parallel_env", "raw_env", "task_config", "vector_env"]
 
 
 BACKENDS = ("auto", "objects", "core")
@@ -36,12 +37,18 @@ def parallel_env(backend: str = "auto", **kwargs) -> ShuttleParallelEnv | FleetP
     task such as ``"fleet_n1000"``), which only the core drives, and the per-object env on the grid: at one copy
     the core is not faster than the per-object env on every fleet task (``benchmarks/fleet_parallel_speed.py``)."""
     validation.choice("backend", backend, BACKENDS)
-    on_network = kwargs.get("network") is not None or kwargs.get("task") in NETWORK_TASKS
-    if on_network and backend == "objects":
+    networked = kwargs.get("network") is not None or on_network(kwargs.get("task"))
+    if networked and backend == "objects":
         raise ValueError("backend='objects' drives the grid only: a road network needs backend='core' (or 'auto')")
     if backend == "auto":
-        backend = "core" if on_network else "objects"
+        backend = "core" if networked else "objects"
     return FleetParallelEnv(**kwargs) if backend == "core" else ShuttleParallelEnv(**kwargs)
+
+
+def task_config(task: str) -> ShuttleConfig:
+    """The config of the named task ``task``, on the grid or on its road network (the array core's reading)."""
+    validation.choice("task", task, tuple(TASKS))
+    return core_config(task=task, on_network=True) if on_network(task) else build_config(task=task)
 
 
 def raw_env(**kwargs):

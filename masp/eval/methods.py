@@ -22,7 +22,8 @@ from masp.core.episode import Policy
 from masp.core.extras import require
 from masp.data import pretrained_env, pretrained_model
 from masp.envs.shuttle.config import ShuttleConfig
-from masp.envs.shuttle.types import Passenger
+from masp.envs.shuttle.types import Cell, Passenger
+from masp.networks.travel import MANHATTAN, Travel
 
 
 @dataclass(frozen=True)
@@ -174,65 +175,80 @@ def _solver_config(options: dict, lns_iterations: int):
     )
 
 
-def offline_darp(passengers: list[Passenger], config: ShuttleConfig, options: dict) -> OfflineSchedule:
+def _starts(config: ShuttleConfig, starts: list[Cell] | None) -> list[Cell]:
+    """Where the vehicles start: ``starts`` (the world's places at its reset), else the config's grid cells."""
+    return [cell for cell, _ in config.shuttle_starts()] if starts is None else list(starts)
+
+
+def offline_darp(
+    passengers: list[Passenger], config: ShuttleConfig, options: dict, travel: Travel = MANHATTAN, starts=None
+) -> OfflineSchedule:
     """The paper's DARP: minimum route distance, closed routes, waiting free, release = request time."""
     from masp.algos.darp.grid import GRID_CONFIG, paper_darp, solve_grid_darp
 
     requests = _requests(passengers, env_clock=False)
     solver_config = _solver_config(options, GRID_CONFIG.lns_iterations)
-    starts = [cell for cell, _ in config.shuttle_starts()]
-    if config.n_shuttles == 1 and starts[0] == (5, 5) and config.capacity == 6:
+    starts = _starts(config, starts)
+    if travel is MANHATTAN and config.n_shuttles == 1 and starts[0] == (5, 5) and config.capacity == 6:
         solution = paper_darp(requests, solver_config)
     else:
-        solution = solve_grid_darp(requests, starts, config.capacity, objective="distance", config=solver_config)
+        solution = solve_grid_darp(
+            requests, starts, config.capacity, objective="distance", config=solver_config, travel=travel
+        )
     return OfflineSchedule(solution.pickup_time, solution.dropoff_time, solution.route_distance)
 
 
-def offline_service(passengers: list[Passenger], config: ShuttleConfig, options: dict) -> OfflineSchedule:
+def offline_service(
+    passengers: list[Passenger], config: ShuttleConfig, options: dict, travel: Travel = MANHATTAN, starts=None
+) -> OfflineSchedule:
     """OR-Tools on total passenger service time, open routes, on the env's clock, any fleet size."""
     from masp.algos.darp.grid import SERVICE_LNS_ITERATIONS, solve_grid_darp
 
     solver_config = _solver_config(options, SERVICE_LNS_ITERATIONS)
-    starts = [cell for cell, _ in config.shuttle_starts()]
     solution = solve_grid_darp(
         _requests(passengers, env_clock=True),
-        starts,
+        _starts(config, starts),
         config.capacity,
         objective="service_time",
         open_routes=True,
         config=solver_config,
+        travel=travel,
     )
     return OfflineSchedule(solution.pickup_time, solution.dropoff_time, solution.route_distance)
 
 
-def exact_bound(passengers: list[Passenger], config: ShuttleConfig, options: dict) -> OfflineSchedule:
+def exact_bound(
+    passengers: list[Passenger], config: ShuttleConfig, options: dict, travel: Travel = MANHATTAN, starts=None
+) -> OfflineSchedule:
     """The perfect-information optimum of total service time for one shuttle with free moves, on
     the env's clock: no online policy in the env can do better on the same demand."""
     from masp.algos.darp.exact import solve_exact
 
     if config.n_shuttles != 1:
         raise ValueError("exact_bound solves single-shuttle instances only")
-    start = config.shuttle_starts()[0][0]
     solution = solve_exact(
         _requests(passengers, env_clock=True),
-        start,
+        _starts(config, starts)[0],
         config.capacity,
         objective=options.get("objective", "service_time"),
+        travel=travel,
     )
     return OfflineSchedule(list(solution.pickup_times), list(solution.dropoff_times), solution.distance)
 
 
-OFFLINE: dict[str, Callable[[list[Passenger], ShuttleConfig, dict], OfflineSchedule]] = {
+# (passengers, config, options, travel, starts) -> the schedule; ``travel`` and ``starts`` are the world's
+OFFLINE: dict[str, Callable[..., OfflineSchedule]] = {
     "offline_darp": offline_darp,
     "offline_service": offline_service,
     "exact_bound": exact_bound,
 }
 
 
-def method_env(spec: MethodSpec) -> dict:
+def method_env(spec: MethodSpec, on_network: bool = False) -> dict:
     """The env options a method drives in over the evaluated env's: a planner's defaults, or those a shipped
-    model was trained in (its entry's ``env`` in ``models.json``, e.g. stop actions)."""
-    if spec.name in OFFLINE:
+    model was trained in (its entry's ``env`` in ``models.json``, e.g. stop actions). On a road network a
+    planner drives with the task's stop actions (the array core has no guidance and no turn actions)."""
+    if spec.name in OFFLINE or (on_network and spec.name in PLANNERS):
         return {}
     path = spec.options.get("path", "")
     if path.startswith(PRETRAINED):
@@ -252,10 +268,13 @@ def check_offline(name: str, config: ShuttleConfig) -> None:
         raise ValueError(f"exact_bound solves single-shuttle instances only (this env has {config.n_shuttles})")
 
 
-def schedule_metrics(passengers: list[Passenger], schedule: OfflineSchedule) -> dict[str, Any]:
+def schedule_metrics(
+    passengers: list[Passenger], schedule: OfflineSchedule, travel: Travel = MANHATTAN
+) -> dict[str, Any]:
     """The env's episode metrics for an offline schedule, with the same definitions (an offline method
-    sees every request of the episode, so none is left unreleased)."""
+    sees every request of the episode, so none is left unreleased); trips timed by ``travel``."""
     n = len(passengers)
+    trips = sum(travel.time(p.origin, p.destination) for p in passengers)
     known = {"requests": n, "released": n, "ended_early": False}
     if schedule.pickup is None:
         nan = math.nan
@@ -268,7 +287,7 @@ def schedule_metrics(passengers: list[Passenger], schedule: OfflineSchedule) -> 
             "mean_service": nan,
             "end_time": nan,
             "distance": nan,
-            "cumulative_trip_distance": sum(p.trip_distance for p in passengers),
+            "cumulative_trip_distance": trips,
         }
     waits = [pick - p.request_time for p, pick in zip(passengers, schedule.pickup)]
     rides = [drop - pick for pick, drop in zip(schedule.pickup, schedule.dropoff)]
@@ -282,5 +301,5 @@ def schedule_metrics(passengers: list[Passenger], schedule: OfflineSchedule) -> 
         "mean_service": mean([w + r for w, r in zip(waits, rides)]),
         "end_time": max(schedule.dropoff, default=math.nan),
         "distance": schedule.distance,
-        "cumulative_trip_distance": sum(p.trip_distance for p in passengers),
+        "cumulative_trip_distance": trips,
     }

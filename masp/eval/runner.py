@@ -19,7 +19,10 @@ import numpy as np
 
 from masp.core.episode import Policy, play_episode
 from masp.core.extras import require
+from masp.envs import shuttle_v0
+from masp.envs.fleet.parallel import FleetParallelEnv
 from masp.envs.shuttle.env import ShuttleParallelEnv
+from masp.envs.shuttle.tasks import on_network
 
 from .methods import OFFLINE, ONLINE, MethodSpec, OfflineSchedule, check_offline, method_env, schedule_metrics
 
@@ -41,9 +44,11 @@ def episodes_from_scenarios(scenarios: Sequence[list[dict]]) -> list[Episode]:
     return [Episode(i, i, tuple(s)) for i, s in enumerate(scenarios)]
 
 
-def _env_for(env_kwargs: dict, spec: MethodSpec, same_env: bool) -> ShuttleParallelEnv:
-    overrides = {} if same_env else method_env(spec)
-    return ShuttleParallelEnv(**{**env_kwargs, **overrides})
+def _env_for(env_kwargs: dict, spec: MethodSpec, same_env: bool) -> ShuttleParallelEnv | FleetParallelEnv:
+    """The env ``spec`` plays in: the per-object env on the grid, the array core's face on a road network."""
+    networked = env_kwargs.get("network") is not None or on_network(env_kwargs.get("task"))
+    overrides = {} if same_env else method_env(spec, networked)
+    return shuttle_v0.parallel_env(**{**env_kwargs, **overrides})
 
 
 def _options(episode: Episode) -> dict | None:
@@ -94,13 +99,14 @@ def run_offline(env: ShuttleParallelEnv, solve, options: dict, episode: Episode)
     from masp.algos.darp.problem import DarpSolveError
 
     _reset(env, episode)
-    passengers = env.world.passengers
+    world = env.world
+    passengers, starts = world.passengers, [vehicle.cell for vehicle in world.shuttles]
     start = time.perf_counter()
     try:
-        schedule = solve(passengers, env.config, options)
+        schedule = solve(passengers, env.config, options, world.travel, starts)
     except (DarpSolveError, InfeasibleError) as exc:
         schedule = OfflineSchedule(None, None, math.nan, status=f"no solution: {exc}")
-    metrics = schedule_metrics(passengers, schedule)
+    metrics = schedule_metrics(passengers, schedule, world.travel)
     metrics["status"] = schedule.status
     return {**metrics, **_decision_times([time.perf_counter() - start])}  # one decision: the whole schedule
 

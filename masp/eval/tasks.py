@@ -12,7 +12,7 @@ from __future__ import annotations
 import json
 
 from masp.data import PRETRAINED_MODELS
-from masp.envs.shuttle.config import build_config
+from masp.envs.shuttle_v0 import task_config
 
 from .methods import PRETRAINED, MethodSpec
 
@@ -29,6 +29,10 @@ _FLEET_SOLVERS = (
 )
 
 
+# Fleets of hundreds: the planners that keep up there (the insertion planners try every vehicle's route for
+# every request, and OR-Tools every pair: minutes a step at 1,000 vehicles).
+LARGE_FLEET = 100
+_LARGE = ("nearest", "random")
 # Without a shipped model, the report's subject is the strongest online planner (docs/tasks.md).
 _SINGLE_SUBJECT, _FLEET_SUBJECT = "rolling_exact", "reinsert_6"
 
@@ -45,7 +49,9 @@ def table_methods(task: str) -> list[str | MethodSpec]:
     its strongest online planner), then the other shipped models and baselines, the paired comparisons'
     baseline (the task's reference method) last; the paper-style tables and figures compare the first with
     the last."""
-    config = build_config(task=task)  # the task's settings over the env's defaults
+    config = task_config(task)  # the task's settings over the env's defaults
+    if config.n_shuttles >= LARGE_FLEET:
+        return list(_LARGE)
     if config.n_shuttles > 1:
         baselines, subject = [*_FLEET, *_FLEET_SOLVERS], _FLEET_SUBJECT
     else:

@@ -10,13 +10,12 @@ published env's quirks, the other-shuttle extras, rendering) is refused in one l
 from __future__ import annotations
 
 import functools
-from collections.abc import Callable
 from typing import Any
 
-from masp.networks import RoadNetwork, grid
+from masp.networks import RoadNetwork
 
 from ..shuttle.config import Quirks, ShuttleConfig, build_config
-from ..shuttle.tasks import task_options
+from ..shuttle.tasks import TASKS, on_network, task_options
 
 # Each option the core fixes, and the value it needs.
 REQUIRED: dict[str, Any] = {
@@ -38,17 +37,6 @@ GRID_ONLY = ("grid_size", "start_cells", "start_headings", "observation_frame")
 # The options of the network core's observation, not of the config: vector_env takes them as keywords, and a
 # network task's options may carry them as its defaults.
 NETWORK_ONLY = ("others_observed",)
-# A task on a road network: its network (built on first use) and its env options.
-NETWORK_TASKS: dict[str, tuple[Callable[[], RoadNetwork], dict[str, Any]]] = {
-    # 1,000 vehicles on the 64 x 64 grid as a road network (4,096 nodes: 4 per vehicle, trips ~43 steps),
-    # 0.04 requests per vehicle per step for 100 steps after one each at t = 0: ~5,000 requests, the most a
-    # Poisson episode may expect. Each vehicle observes its 16 nearest others (the neighbours a dispatcher could
-    # coordinate with), not all 999: the full block would be 4 M floats a step, most of the observation.
-    "fleet_n1000": (
-        lambda: grid(64, 64),
-        {"n_shuttles": 1000, "initial_requests": 1000, "poisson_rate": 40.0, "max_cycles": 300, "others_observed": 16},
-    ),
-}
 
 
 def core_config(task: str | None = None, *, on_network: bool = False, **options: Any) -> ShuttleConfig:
@@ -80,12 +68,12 @@ def core_config(task: str | None = None, *, on_network: bool = False, **options:
 @functools.cache
 def task_network(task: str) -> RoadNetwork:
     """The road network of the network task ``task`` (built once: every env of the task shares its tables)."""
-    return NETWORK_TASKS[task][0]()
+    return TASKS[task].network()
 
 
 def task_others_observed(task: str | None) -> int | None:
     """The network task ``task``'s ``others_observed`` (None, all others, for any other task)."""
-    return NETWORK_TASKS[task][1].get("others_observed") if task in NETWORK_TASKS else None
+    return TASKS[task].options.get("others_observed") if on_network(task) else None
 
 
 def _network_options(task: str | None, options: dict[str, Any]) -> dict[str, Any]:
@@ -95,9 +83,5 @@ def _network_options(task: str | None, options: dict[str, Any]) -> dict[str, Any
             f"on a road network {', '.join(given)} do not apply (the network holds the places, start_nodes "
             "places the vehicles): leave them out"
         )
-    if task in NETWORK_TASKS:
-        own = {k: v for k, v in NETWORK_TASKS[task][1].items() if k not in NETWORK_ONLY}
-        base = {**task_options("fleet_n16"), **own}
-    else:
-        base = task_options(task) if task is not None else {}
-    return {**{k: v for k, v in base.items() if k not in GRID_ONLY}, **options}
+    base = task_options(task) if task is not None else {}
+    return {**{k: v for k, v in base.items() if k not in GRID_ONLY + NETWORK_ONLY}, **options}

@@ -30,11 +30,12 @@ from masp.core.validation import Limit
 from masp.networks import RoadNetwork
 
 from ..shuttle import observation as shuttle_observation
+from ..shuttle.tasks import on_network
 from . import dynamics, network_observation, observation
 from .metrics import episode_metrics
 from .motion import HEADINGS, grid_motion
 from .network_motion import network_motion
-from .spec import NETWORK_TASKS, core_config, task_network, task_others_observed
+from .spec import core_config, task_network, task_others_observed
 from .state import FleetState, Places, check_memory
 
 MAX_COPIES = Limit(1_048_576, "env copies one vector env steps")
@@ -57,7 +58,7 @@ class FleetVectorEnv:
         **options: Any,
     ) -> None:
         validation.integer("num_envs", num_envs, 1, MAX_COPIES)
-        if network is None and task in NETWORK_TASKS:
+        if network is None and on_network(task):
             network = task_network(task)
         self.network = network
         self.num_envs = num_envs

@@ -18,7 +18,7 @@ from masp.core.validation import Limit
 from masp.core.validation import is_int as _is_int
 
 from .observation import observation_size, state_size
-from .tasks import task_options
+from .tasks import on_network, task_options
 
 Cell = tuple[int, int]
 
@@ -321,6 +321,11 @@ def build_config(task: str | None = None, **options: Any) -> ShuttleConfig:
     """
     if task is not None:
         options = {**task_options(task), **options}
+        if on_network(task):
+            raise ValueError(
+                f"task {task!r} drives on a road network, which only the array core plays: "
+                f"shuttle_v0.parallel_env(task={task!r}) or vector_env(task={task!r})"
+            )
     return _build(**options)
 
 

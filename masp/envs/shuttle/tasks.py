@@ -7,15 +7,21 @@ on each task's seeds and writes the tables of ``docs/tasks.md``.
 
 The fleet loads keep the requests per shuttle per step fixed: 0.1 on the 10x10 grid (N = 2, 4), 0.05 on
 the 20x20 grid (N = 8, 16), where trips are twice as long.
+
+A task with a ``network`` drives on that road network (``masp.networks``): only the array core plays it
+(``shuttle_v0.parallel_env`` picks the core for it; the per-object env refuses it in one line), its vehicles at
+nodes spread over the network, the grid's own options dropped (``masp.envs.fleet.spec``).
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from types import MappingProxyType
 from typing import Any
 
 from masp.core import validation
+from masp.networks import RoadNetwork, grid, random_network
 
 
 @dataclass(frozen=True)
@@ -25,6 +31,7 @@ class Task:
     options: MappingProxyType  # env options (config.build_config's keywords)
     seed: int  # the results table's episodes use seeds seed, seed + 1, ...
     episodes: int  # how many episodes its results table averages
+    network: Callable[[], RoadNetwork] | None = None  # its road network (built when first driven); None: the grid
 
 
 # The fleet's env (the stop actions and team reward every fleet recipe trains on); see docs/env.md
@@ -118,6 +125,35 @@ _TASKS = (
         seed=100_000,
         episodes=20,  # ~1,900 passengers in all; an OR-Tools re-planning episode takes ~10 s here
     ),
+    Task(
+        "network_n8",
+        "8 shuttles on a random road network of 400 nodes (one-way ring and chords, 1-5 steps an edge), "
+        "~48 Poisson requests (0.4 per step for 100 steps)",
+        MappingProxyType({**_FLEET, "n_shuttles": 8, "initial_requests": 8, "poisson_rate": 0.4, "max_cycles": 250}),
+        seed=100_000,
+        episodes=100,
+        network=lambda: random_network(400, seed=8),
+    ),
+    Task(
+        "fleet_n1000",
+        "1000 shuttles on grid(64, 64) as a road network, ~5000 Poisson requests (40 per step for 100 steps after "
+        "one each at t = 0); each observes its 16 nearest others",
+        # Each vehicle observes its 16 nearest others (the neighbours a dispatcher could coordinate with), not
+        # all 999: the full block would be 4 M floats a step, most of the observation.
+        MappingProxyType(
+            {
+                **_FLEET,
+                "n_shuttles": 1000,
+                "initial_requests": 1000,
+                "poisson_rate": 40.0,
+                "max_cycles": 300,
+                "others_observed": 16,
+            }
+        ),
+        seed=100_000,
+        episodes=2,  # a scale task: the greedy planner takes ~1 s a step at this size in Python
+        network=lambda: grid(64, 64),
+    ),
 )
 TASKS: MappingProxyType = MappingProxyType({task.name: task for task in _TASKS})
 
@@ -126,3 +162,8 @@ def task_options(name: str) -> dict[str, Any]:
     """The env options of the task ``name``; ValueError naming the known tasks otherwise."""
     validation.choice("env.task", name, tuple(TASKS))
     return dict(TASKS[name].options)
+
+
+def on_network(name: str | None) -> bool:
+    """Whether the task ``name`` drives on a road network (None, no task: the grid)."""
+    return name in TASKS and TASKS[name].network is not None
