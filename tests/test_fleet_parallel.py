@@ -23,9 +23,9 @@ from masp.envs.fleet import parallel
 from masp.envs.fleet.compare import choose
 from masp.envs.fleet.parallel import FleetParallelEnv
 from masp.envs.shuttle.env import ShuttleParallelEnv
-from masp.envs.shuttle.tasks import TASKS
+from masp.envs.shuttle.tasks import TASKS, on_network
 
-FLEET_TASKS = tuple(name for name in TASKS if name.startswith("fleet_"))
+FLEET_TASKS = tuple(name for name in TASKS if name.startswith("fleet_") and not on_network(name))
 COVERED = [{"task": task} for task in FLEET_TASKS] + [{"task": "corrected", "action_mode": "stop"}]
 
 
@@ -322,7 +322,7 @@ def test_parallel_env_keeps_the_per_object_env_by_default_and_takes_the_core_on_
     aec = shuttle_v0.env(task="fleet_n4", backend="core")
     aec.reset(seed=0)
     assert aec.observe("shuttle_0")["observation"].shape == (69,)
-    with pytest.raises(ValueError, match=r"^backend must be one of 'objects', 'core', got 'gpu'$"):
+    with pytest.raises(ValueError, match=r"^backend must be one of 'auto', 'objects', 'core', got 'gpu'$"):
         shuttle_v0.parallel_env(task="fleet_n4", backend="gpu")
     with pytest.raises(ValueError, match=r"^the array fleet core does not cover action_mode='turn'"):
         shuttle_v0.parallel_env(task="corrected", backend="core")

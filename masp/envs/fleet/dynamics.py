@@ -26,7 +26,7 @@ def step(
     if isinstance(motion, NetworkMotion):
         drive_on_network(state, motion, actions)
         state.t += 1
-        serve(state, config, np.take(motion.node_at, state.position))
+        serve(state, config, motion.node_at.take(state.position))
     else:
         drive(state, motion, actions)
         state.t += 1
@@ -54,7 +54,7 @@ def drive_on_network(state: FleetState, motion: NetworkMotion, actions: np.ndarr
     action with no target holds (finishes its edge, or stays at its node)."""
     copies, vehicles = np.indices(actions.shape, sparse=True)
     target = state.targets[copies, vehicles, actions]
-    target = np.where(target < 0, np.take(motion.reaches, state.position), target)
+    target = np.where(target < 0, motion.reaches.take(state.position), target)
     position = motion.step(state.position, target)
     state.distance += position != state.position  # steps driven along edges
     state.position = position
@@ -74,7 +74,7 @@ def _alight(state: FleetState, config: ShuttleConfig, cell: np.ndarray) -> None:
     occupied = seats >= 0
     copies = np.arange(state.copies)[:, None, None]
     flat = copies * state.request_columns + np.where(occupied, seats, 0)
-    arriving = occupied & (np.take(state.destination, flat) == cell[..., None])
+    arriving = occupied & (state.destination.take(flat) == cell[..., None])
     b, n, s = np.nonzero(arriving)
     p = seats[b, n, s]
     seats[b, n, s] = -1
@@ -92,7 +92,7 @@ def _tally(state: FleetState, config: ShuttleConfig, b: np.ndarray, p: np.ndarra
     if travel is None:  # the grid: Manhattan trips
         trip = np.abs(origin % w - destination % w) + np.abs(origin // w - destination // w)
     else:
-        trip = np.take(travel, origin * state.places.width + destination)
+        trip = travel.take(origin * state.places.width + destination)
     late = t - pickup > config.max_ride if config.max_ride is not None else np.zeros_like(t)
     np.add.at(
         state.tallies, b, np.stack([np.ones_like(t), pickup - state.request_time[b, p], t - pickup, trip, late], 1)
@@ -124,7 +124,7 @@ def _board(state: FleetState, config: ShuttleConfig, cell: np.ndarray, inside_ed
     waiting = state.waiting[:, :width]
     listed = waiting >= 0
     row = np.arange(copies)[:, None]
-    origin_group = row * cells + np.take(state.origin, row * state.request_columns + np.maximum(waiting, 0))
+    origin_group = row * cells + state.origin.take(row * state.request_columns + np.maximum(waiting, 0))
     b, column = np.nonzero(listed & occupied[origin_group])  # in (copy, request) order
     wanted = origin_group[b, column]
     first = np.searchsorted(group_sorted, wanted, "left")

@@ -64,7 +64,7 @@ class NetworkMotion:
     def eta(self, position: np.ndarray, target: np.ndarray) -> np.ndarray:
         """Steps from ``position`` to the node ``target`` (arrays that broadcast) under the rule of a step."""
         v = self.num_nodes
-        return np.take(self.steps_left, position) + np.take(self.travel, np.take(self.reaches, position) * v + target)
+        return self.steps_left.take(position) + self.travel.take(self.reaches.take(position) * v + target)
 
     def nearest_nodes(self, count: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The ``count`` nodes nearest each node (``min(count, V)``), by travel time from it, ties to the lower
@@ -88,15 +88,15 @@ class NetworkMotion:
 
     def step(self, position: np.ndarray, target: np.ndarray) -> np.ndarray:
         """The positions one step on toward the nodes ``target`` (same shape): the rule in the docstring."""
-        node = np.take(self.node_at, position)
+        node = self.node_at.take(position)
         leaving = np.flatnonzero((node >= 0) & (node != target))
-        after = np.take(self.ahead, position)  # inside an edge: on; at a node: stays
+        after = self.ahead.take(position)  # inside an edge: on; at a node: stays
         if len(leaving):
             v = self.num_nodes
             u = node.ravel()[leaving]
-            hop = np.take(self.next_hops, u * v + target.ravel()[leaving])
+            hop = self.next_hops.take(u * v + target.ravel()[leaving])
             edge = np.searchsorted(self.edge_keys, u * v + hop)
-            after.ravel()[leaving] = np.take(self.entry, edge)
+            after.ravel()[leaving] = self.entry.take(edge)
         return after
 
 

@@ -97,9 +97,9 @@ class NetworkViews:
         self.motion = motion
         self.copies = np.arange(state.copies)[:, None, None]
         position = state.position
-        self.node = np.take(motion.node_at, position)  # [B, N], -1 inside an edge
-        self.reaches = np.take(motion.reaches, position)
-        self.steps_left = np.take(motion.steps_left, position)
+        self.node = motion.node_at.take(position)  # [B, N], -1 inside an edge
+        self.reaches = motion.reaches.take(position)
+        self.steps_left = motion.steps_left.take(position)
         self.x, self.y = np.take(motion.scaled[0], position), np.take(motion.scaled[1], position)  # in [0, 1]
         self.load = (state.seats >= 0).sum(-1)
         v = motion.num_nodes
@@ -114,7 +114,7 @@ class NetworkViews:
         extra = (1,) * (nodes.ndim - 2)
         reaches = self.reaches.reshape(*self.reaches.shape, *extra)
         steps = self.steps_left.reshape(*self.steps_left.shape, *extra)
-        return steps + np.take(self.motion.travel, reaches * self.motion.num_nodes + nodes)
+        return steps + self.motion.travel.take(reaches * self.motion.num_nodes + nodes)
 
     def travel_to(self, nodes: np.ndarray) -> np.ndarray:
         """[B, N, M] the travel times from the node each vehicle reaches to each of its copy's ``nodes`` [B, M]
@@ -124,8 +124,8 @@ class NetworkViews:
             if self._rows is None:
                 v = self.motion.num_nodes
                 self._rows = np.take(self.motion.travel.reshape(v, v), self.reaches[0], axis=0)
-            return np.take(self._rows, nodes[0], axis=1)[None]
-        return np.take(self.motion.travel, self.reaches[..., None] * self.motion.num_nodes + nodes[:, None, :])
+            return self._rows.take(nodes[0], axis=1)[None]
+        return self.motion.travel.take(self.reaches[..., None] * self.motion.num_nodes + nodes[:, None, :])
 
     def offset(self, nodes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """[B, N, ...] twice: the x and y offsets from each vehicle to ``nodes`` ([B, N, ...]) over the box's
@@ -138,10 +138,10 @@ class NetworkViews:
         seats, columns, capacity = state.seats, state.request_columns, config.capacity
         taken = seats >= 0
         flat = _flat(self.copies, np.where(taken, seats, 0), columns)
-        boarded = np.where(taken, np.take(state.pickup_time, flat) * columns + seats, _NONE)
+        boarded = np.where(taken, state.pickup_time.take(flat) * columns + seats, _NONE)
         order = np.argsort(boarded, axis=-1, kind="stable")  # seats in boarding order, free ones last
         rank = np.argsort(order, axis=-1)
-        eta = self.eta(np.take(state.destination, flat))
+        eta = self.eta(state.destination.take(flat))
         keys = _smallest(np.where(taken, eta * capacity + rank, _NONE), config.max_onboard_observed)
         seat = np.take_along_axis(order, np.where(keys == _NONE, 0, keys % capacity), -1)
         return np.where(keys == _NONE, -1, np.take_along_axis(seats, seat, -1))
@@ -153,7 +153,7 @@ class NetworkViews:
         vehicle's view of every waiting request, N x W keys)."""
         width = self.waiting.shape[1]
         listed = self.waiting >= 0
-        origin = np.take(state.origin, _flat(self.copies[..., 0], np.maximum(self.waiting, 0), state.request_columns))
+        origin = state.origin.take(_flat(self.copies[..., 0], np.maximum(self.waiting, 0), state.request_columns))
         if state.copies == 1 and listed.all() and self.reaches.size * width >= NEAR_FIRST_KEYS:
             keys = _nearest_items(self.motion, self.reaches[0], origin[0], config.max_waiting_observed, False)
             return np.where(keys == _NONE, -1, keys % width)[None]
@@ -170,7 +170,7 @@ class NetworkViews:
         """The listed waiting requests [B, N, k_wait] (-1 for none) and their present flags."""
         listed = self.nearest >= 0
         column = _flat(self.copies, np.maximum(self.nearest, 0), self.waiting.shape[1])
-        return np.where(listed, np.take(self.waiting, column), -1), listed
+        return np.where(listed, self.waiting.take(column), -1), listed
 
 
 def _nearest_items(motion: NetworkMotion, at: np.ndarray, items: np.ndarray, k: int, mine: bool) -> np.ndarray:
@@ -181,13 +181,13 @@ def _nearest_items(motion: NetworkMotion, at: np.ndarray, items: np.ndarray, k: 
     as near lie beyond them: those rows fall back to the full ranking."""
     nodes, times, beyond = motion.nearest_nodes(network_motion.NEAREST_NODES)
     count = np.bincount(items, minlength=motion.num_nodes).astype(np.int32)
-    near, near_times = np.take(nodes, at, axis=0), np.take(times, at, axis=0)  # [N, C], nearest first
-    near_count = np.take(count, near)
+    near, near_times = nodes.take(at, axis=0), times.take(at, axis=0)  # [N, C], nearest first
+    near_count = count.take(near)
     held = np.cumsum(near_count, axis=1, dtype=np.int32)  # items up to each near node, the observer's own too
     reached = held[:, -1] >= k + mine
     threshold = np.take_along_axis(near_times, np.argmax(held >= k + mine, axis=1)[:, None], 1)[:, 0]
     threshold = np.where(reached, threshold, np.iinfo(np.int32).max)  # too few near: all the near nodes' items
-    outside = np.take(beyond, at)
+    outside = beyond.take(at)
     exact = (threshold < outside) | (outside == np.iinfo(np.int32).max)  # no node as near lies beyond
     threshold = np.where(exact, threshold, -1)  # (the others: none here, ranked in full below)
     within = near_times <= threshold[:, None]
@@ -207,7 +207,7 @@ def _nearest_items(motion: NetworkMotion, at: np.ndarray, items: np.ndarray, k: 
     out[present] = keys[slot[present]] - np.repeat(np.arange(len(at)) * span, np.minimum(listed, k))
     missed = np.flatnonzero(~exact)
     if len(missed):
-        full = np.take(motion.travel, at[missed, None] * motion.num_nodes + items).astype(np.int64) * len(items)
+        full = motion.travel.take(at[missed, None] * motion.num_nodes + items).astype(np.int64) * len(items)
         full += np.arange(len(items))
         if mine:
             full[np.arange(len(missed)), missed] = _NONE
@@ -220,10 +220,10 @@ def _items_at(items: np.ndarray, count: np.ndarray, nodes: np.ndarray) -> tuple[
     ``nodes[1]``...), and for each the place in ``nodes`` it came from."""
     grouped = np.argsort(items, kind="stable")  # the items node by node, in item order
     first = np.cumsum(count) - count  # each node's first place in ``grouped``
-    per_node = np.take(count, nodes)
+    per_node = count.take(nodes)
     pair = np.repeat(np.arange(len(nodes)), per_node)
     rank = np.arange(len(pair)) - np.repeat(np.cumsum(per_node) - per_node, per_node)
-    return np.take(grouped, np.take(first, nodes)[pair] + rank), pair
+    return grouped.take(first.take(nodes)[pair] + rank), pair
 
 
 def _capped(values: np.ndarray, scale: float) -> np.ndarray:
@@ -263,8 +263,8 @@ def observations(
     k_on, columns = config.max_onboard_observed, state.request_columns
     listed = views.onboard >= 0
     flat = _flat(views.copies, np.maximum(views.onboard, 0), columns)
-    destination = np.take(state.destination, flat)
-    ride = _capped(state.t[:, None, None] - np.take(state.pickup_time, flat), horizon)
+    destination = state.destination.take(flat)
+    ride = _capped(state.t[:, None, None] - state.pickup_time.take(flat), horizon)
     block = _blocks(out, start, k_on, ONBOARD_FEATURES)
     _write(block, listed, *views.offset(destination), _capped(views.eta(destination), scale), ride)
     start += ONBOARD_FEATURES * k_on
@@ -272,10 +272,10 @@ def observations(
     k_wait = config.max_waiting_observed
     request, listed = views.listed_requests(state)
     flat = _flat(views.copies, np.maximum(request, 0), columns)
-    origin, destination = np.take(state.origin, flat), np.take(state.destination, flat)
-    trip = np.take(motion.travel, origin * motion.num_nodes + destination)
-    trip_x, trip_y = (np.take(axis, destination) - np.take(axis, origin) for axis in motion.scaled)
-    wait = _capped(state.t[:, None, None] - np.take(state.request_time, flat), horizon)
+    origin, destination = state.origin.take(flat), state.destination.take(flat)
+    trip = motion.travel.take(origin * motion.num_nodes + destination)
+    trip_x, trip_y = (axis.take(destination) - axis.take(origin) for axis in motion.scaled)
+    wait = _capped(state.t[:, None, None] - state.request_time.take(flat), horizon)
     eta = _capped(views.eta(origin), scale)
     block = _blocks(out, start, k_wait, WAITING_FEATURES)
     _write(block, listed, *views.offset(origin), eta, trip_x, trip_y, _capped(trip, scale), wait)
@@ -348,9 +348,9 @@ def _nearest_block(out: np.ndarray, config: ShuttleConfig, views: NetworkViews) 
     others, eta = nearest_others(views, out.shape[-1])
     flat = _flat(np.arange(others.shape[0])[:, None, None], others, others.shape[1])
     for axis, mine in enumerate((views.x, views.y)):
-        out[:, :, axis] = np.take(mine, flat) - mine[..., None]
+        out[:, :, axis] = mine.take(flat) - mine[..., None]
     out[:, :, 2] = _capped(eta, views.motion.time_scale)
-    out[:, :, 3] = np.take(views.load, flat) / config.capacity
+    out[:, :, 3] = views.load.take(flat) / config.capacity
 
 
 def stop_targets(state: FleetState, config: ShuttleConfig, views: NetworkViews) -> np.ndarray:
@@ -358,9 +358,9 @@ def stop_targets(state: FleetState, config: ShuttleConfig, views: NetworkViews) 
     home, the listed drop-offs, the listed pickups (none for a full vehicle); -1 where there is none."""
     copies, n = views.node.shape
     columns = state.request_columns
-    drop_offs = np.take(state.destination, _flat(views.copies, np.maximum(views.onboard, 0), columns))
+    drop_offs = state.destination.take(_flat(views.copies, np.maximum(views.onboard, 0), columns))
     request, listed = views.listed_requests(state)
-    pickups = np.take(state.origin, _flat(views.copies, np.maximum(request, 0), columns))
+    pickups = state.origin.take(_flat(views.copies, np.maximum(request, 0), columns))
     room = (views.load < config.capacity)[..., None]
     return np.concatenate(
         [
@@ -396,13 +396,13 @@ def global_state(state: FleetState, config: ShuttleConfig, views: NetworkViews) 
     seats = state.seats
     taken = seats >= 0
     flat = _flat(views.copies, np.maximum(seats, 0), columns)
-    boarded = _smallest(np.where(taken, np.take(state.pickup_time, flat) * columns + seats, _NONE), k_on)
+    boarded = _smallest(np.where(taken, state.pickup_time.take(flat) * columns + seats, _NONE), k_on)
     listed = boarded != _NONE
     flat = _flat(views.copies, np.where(listed, boarded % columns, 0), columns)
     onboard = out[:, start : start + STATE_ONBOARD_FEATURES * k_on * n].reshape(copies, n, k_on, -1)
-    destination = np.take(state.destination, flat)
-    ride = _capped(state.t[:, None, None] - np.take(state.pickup_time, flat), horizon)
-    _write(onboard, listed, *(np.take(axis, destination) for axis in motion.placed), ride)
+    destination = state.destination.take(flat)
+    ride = _capped(state.t[:, None, None] - state.pickup_time.take(flat), horizon)
+    _write(onboard, listed, *(axis.take(destination) for axis in motion.placed), ride)
     start += STATE_ONBOARD_FEATURES * k_on * n
 
     k_future = config.state_future_requests
@@ -420,9 +420,9 @@ def _requests(
     far; ones still to come (``to_come``) as present, steps until made, origin, destination."""
     block = out.reshape(state.copies, slots.shape[1], 1, 6)  # one slot per request: _write's [B, N, k, F]
     flat = _flat(np.arange(state.copies)[:, None], np.maximum(slots, 0), state.request_columns)
-    origin, destination = np.take(state.origin, flat), np.take(state.destination, flat)
-    places = [np.take(axis, nodes) for nodes in (origin, destination) for axis in motion.placed]
-    since_made = (state.t[:, None] - np.take(state.request_time, flat)) / config.max_cycles
+    origin, destination = state.origin.take(flat), state.destination.take(flat)
+    places = [axis.take(nodes) for nodes in (origin, destination) for axis in motion.placed]
+    since_made = (state.t[:, None] - state.request_time.take(flat)) / config.max_cycles
     clock = np.minimum(1.0, -since_made if to_come else since_made)
     values = [clock, *places] if to_come else [*places, clock]
     _write(block, (slots >= 0)[..., None], *(value[..., None] for value in values))

@@ -115,7 +115,7 @@ class Views:
         self.cell = state.position // HEADINGS  # [B, N]
         self.heading = state.position % HEADINGS
         self.x, self.y = self.cell % w, self.cell // w
-        self.base = np.take(relative.base, state.position)  # [B, N] each vehicle as an observer
+        self.base = relative.base.take(state.position)  # [B, N] each vehicle as an observer
         self.load = (state.seats >= 0).sum(-1)
         self.onboard = self._listed_onboard(state, config)
         self.waiting = _waiting_lists(state)  # [B, W] requests
@@ -127,9 +127,9 @@ class Views:
         seats, columns = state.seats, state.request_columns
         taken = seats >= 0
         flat = _flat(self.copies, np.where(taken, seats, 0), columns)
-        destination = np.take(state.destination, flat)
-        distance = np.take(self.relative.distance, self.base[..., None] + np.take(self.relative.key, destination))
-        boarded = np.take(state.pickup_time, flat) * columns + seats
+        destination = state.destination.take(flat)
+        distance = self.relative.distance.take(self.base[..., None] + self.relative.key.take(destination))
+        boarded = state.pickup_time.take(flat) * columns + seats
         keys = np.where(taken, (distance >> SHIFT) * ((config.max_cycles + 1) * columns) + boarded, _NONE)
         keys = _smallest(keys, config.max_onboard_observed)
         return np.where(keys == _NONE, -1, keys % columns)
@@ -139,18 +139,18 @@ class Views:
         earlier request), -1 for none."""
         width, k = self.waiting.shape[1], config.max_waiting_observed
         listed = self.waiting >= 0
-        origin = np.take(state.origin, _flat(self.copies[..., 0], np.maximum(self.waiting, 0), state.request_columns))
+        origin = state.origin.take(_flat(self.copies[..., 0], np.maximum(self.waiting, 0), state.request_columns))
         order = np.where(listed, np.arange(width, dtype=np.int32), _LAST)  # [B, W]: ties to the earlier request
-        where = self.base[..., None] + np.take(self.relative.key, origin)[:, None, :]
-        keys = _smallest(np.take(self.relative.distance, where) + order[:, None], k, _LAST)
+        where = self.base[..., None] + self.relative.key.take(origin)[:, None, :]
+        keys = _smallest(self.relative.distance.take(where) + order[:, None], k, _LAST)
         return np.where(keys >= _LAST, -1, keys & ((1 << SHIFT) - 1))
 
     def seen(self, cells: np.ndarray, listed: np.ndarray) -> np.ndarray:
         """[B, N, ...] ``cells`` (at [B, N, ...]) as each observer sees them: (ahead, right) over the side as a
         float32 pair in one int64; (0, 0) where not ``listed``."""
         base = self.base.reshape(*self.base.shape, *(1,) * (cells.ndim - 2))
-        index = np.where(listed, base + np.take(self.relative.key, cells), len(self.relative.offset) - 1)
-        return np.take(self.relative.offset, index)
+        index = np.where(listed, base + self.relative.key.take(cells), len(self.relative.offset) - 1)
+        return self.relative.offset.take(index)
 
 
 def _pairs(out: np.ndarray, start: int, count: int, step: int) -> np.ndarray:
@@ -171,7 +171,7 @@ def full_observations(state: FleetState, config: ShuttleConfig, views: Views) ->
     copies, n = views.cell.shape
     t, horizon = state.t, config.max_cycles
     out = np.empty((copies, n, observation_size(config)), np.float32)
-    _pairs(out, 0, 3, 2)[...] = np.take(views.relative.own, views.position, axis=0)
+    _pairs(out, 0, 3, 2)[...] = views.relative.own.take(views.position, axis=0)
     out[..., 6] = views.load / config.capacity
     out[..., 7] = (t / horizon)[:, None]
     start = OWN_FEATURES
@@ -179,9 +179,9 @@ def full_observations(state: FleetState, config: ShuttleConfig, views: Views) ->
     k_on = config.max_onboard_observed
     listed = views.onboard >= 0
     flat = _flat(views.copies, np.maximum(views.onboard, 0), state.request_columns)
-    ride = np.minimum(1.0, (t[:, None, None] - np.take(state.pickup_time, flat)) / horizon)
+    ride = np.minimum(1.0, (t[:, None, None] - state.pickup_time.take(flat)) / horizon)
     _every(out, start, k_on, ONBOARD_FEATURES)[...] = listed
-    _pairs(out, start + 1, k_on, ONBOARD_FEATURES)[...] = views.seen(np.take(state.destination, flat), listed)
+    _pairs(out, start + 1, k_on, ONBOARD_FEATURES)[...] = views.seen(state.destination.take(flat), listed)
     _every(out, start + 3, k_on, ONBOARD_FEATURES)[...] = np.where(listed, ride, 0.0)
     start += ONBOARD_FEATURES * k_on
 
@@ -190,10 +190,10 @@ def full_observations(state: FleetState, config: ShuttleConfig, views: Views) ->
 
     if n > 1:  # the others in a fixed order relative to the observer: offset and load
         others = (np.arange(n)[:, None] + np.arange(1, n)[None, :]) % n  # [N, N - 1]
-        seen = views.base[..., None] + np.take(np.take(views.relative.key, views.cell), others, axis=1)
-        _pairs(out, start, n - 1, OTHER_FEATURES)[...] = np.take(views.relative.offset, seen)
+        seen = views.base[..., None] + np.take(views.relative.key.take(views.cell), others, axis=1)
+        _pairs(out, start, n - 1, OTHER_FEATURES)[...] = views.relative.offset.take(seen)
         loads = (views.load / config.capacity).astype(np.float32)
-        _every(out, start + 2, n - 1, OTHER_FEATURES)[...] = np.take(loads, others, axis=1)
+        _every(out, start + 2, n - 1, OTHER_FEATURES)[...] = loads.take(others, axis=1)
     return out
 
 
@@ -201,27 +201,27 @@ def _waiting_block(out: np.ndarray, start: int, state: FleetState, config: Shutt
     """Per listed waiting request: present, its origin as seen, its trip as seen, its wait so far."""
     relative, width, k = views.relative, views.waiting.shape[1], config.max_waiting_observed
     slots = _flat(views.copies[..., 0], np.maximum(views.waiting, 0), state.request_columns)  # [B, W]
-    origin, destination = np.take(state.origin, slots), np.take(state.destination, slots)
-    trip = np.take(relative.key, destination) - np.take(relative.key, origin) + relative.centre  # [B, W]
-    wait = (state.t[:, None] - np.take(state.request_time, slots)).astype(np.float32) / np.float32(config.max_cycles)
+    origin, destination = state.origin.take(slots), state.destination.take(slots)
+    trip = relative.key.take(destination) - relative.key.take(origin) + relative.centre  # [B, W]
+    wait = (state.t[:, None] - state.request_time.take(slots)).astype(np.float32) / np.float32(config.max_cycles)
     wait = np.minimum(np.float32(1.0), wait)
     listed = views.nearest >= 0
     column = _flat(views.copies, np.maximum(views.nearest, 0), width)  # [B, N, k]
     heading_base = (views.heading * relative.per_heading)[..., None]
-    trip_index = np.where(listed, heading_base + np.take(trip, column), len(relative.offset) - 1)
+    trip_index = np.where(listed, heading_base + trip.take(column), len(relative.offset) - 1)
     _every(out, start, k, WAITING_FEATURES)[...] = listed
-    _pairs(out, start + 1, k, WAITING_FEATURES)[...] = views.seen(np.take(origin, column), listed)
-    _pairs(out, start + 3, k, WAITING_FEATURES)[...] = np.take(relative.offset, trip_index)
-    _every(out, start + 5, k, WAITING_FEATURES)[...] = np.where(listed, np.take(wait, column), np.float32(0))
+    _pairs(out, start + 1, k, WAITING_FEATURES)[...] = views.seen(origin.take(column), listed)
+    _pairs(out, start + 3, k, WAITING_FEATURES)[...] = relative.offset.take(trip_index)
+    _every(out, start + 5, k, WAITING_FEATURES)[...] = np.where(listed, wait.take(column), np.float32(0))
 
 
 def stop_targets(state: FleetState, config: ShuttleConfig, views: Views) -> np.ndarray:
     """[B, N, A] the cell each action drives to: hold, home, the listed drop-offs, the listed pickups (none for
     a full vehicle); -1 where there is nothing to drive to."""
     copies, n = views.cell.shape
-    drop_offs = np.take(state.destination, _flat(views.copies, np.maximum(views.onboard, 0), state.request_columns))
-    slots = np.take(views.waiting, _flat(views.copies, np.maximum(views.nearest, 0), views.waiting.shape[1]))
-    pickups = np.take(state.origin, _flat(views.copies, np.maximum(slots, 0), state.request_columns))
+    drop_offs = state.destination.take(_flat(views.copies, np.maximum(views.onboard, 0), state.request_columns))
+    slots = views.waiting.take(_flat(views.copies, np.maximum(views.nearest, 0), views.waiting.shape[1]))
+    pickups = state.origin.take(_flat(views.copies, np.maximum(slots, 0), state.request_columns))
     room = (views.load < config.capacity)[..., None]
     return np.concatenate(
         [

@@ -76,7 +76,7 @@ class _Places:
 
     def here(self, positions: np.ndarray) -> np.ndarray:
         """The place each position is at, or on a network heading to (where a hold drives)."""
-        return np.take(self.motion.reaches, positions) if self.on_network else positions // HEADINGS
+        return self.motion.reaches.take(positions) if self.on_network else positions // HEADINGS
 
     def vehicles(self, n: int) -> list[Shuttle] | list[NetworkVehicle]:
         return [NetworkVehicle(i, 0) if self.on_network else Shuttle(i, 0, 0, 0) for i in range(n)]

@@ -112,7 +112,7 @@ class FleetVectorEnv:
         """[B, N] the node each vehicle is at: on a network -1 inside an edge; on the grid its cell."""
         if self.network is None:
             return self._state.position // HEADINGS
-        return np.take(self._motion.node_at, self._state.position)
+        return self._motion.node_at.take(self._state.position)
 
     # -- episode -------------------------------------------------------------------------------
     def reset(self, seed: int | None = None, options: dict | None = None):
