@@ -127,7 +127,9 @@ def prose_commands() -> list:
 def check_masp_command(command: str) -> None:
     from masp.cli import _evaluation_plan, build_parser, env_kwargs_from_args
     from masp.core.extras import MissingExtraError
+    from masp.envs import shuttle_v0
     from masp.envs.shuttle import build_config
+    from masp.envs.shuttle.tasks import on_network
     from masp.train import check_config
 
     try:
@@ -137,7 +139,11 @@ def check_masp_command(command: str) -> None:
             return
         raise AssertionError(f"{command!r} does not parse") from None
     if hasattr(args, "env_config"):
-        build_config(**env_kwargs_from_args(args))
+        kwargs = env_kwargs_from_args(args)
+        if on_network(kwargs.get("task")):  # only the array core reads a road-network task's options
+            shuttle_v0.parallel_env(**kwargs)
+        else:
+            build_config(**kwargs)
     if args.command == "evaluate":
         _evaluation_plan(args)
     if args.command == "train":
