@@ -16,7 +16,7 @@ import cProfile
 import pstats
 import time
 
-import numpy as np
+from fleet_core_speed import timed_steps  # the same timed loop (benchmarks/ is on the path)
 
 from masp.envs import shuttle_v0
 from masp.envs.fleet.network_motion import network_motion
@@ -25,26 +25,6 @@ from masp.networks import random_network
 
 LARGE_TASK = "fleet_n1000"
 GOAL_STEPS_PER_SECOND = 100
-
-
-def random_actions(masks: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-    """[..., N] a uniformly random allowed action of each vehicle."""
-    return (rng.random(masks.shape) * masks).argmax(-1)
-
-
-def timed_steps(envs, steps: int, warm_up: int = 10, seed: int = 0) -> float:
-    """CPU-seconds of ``steps`` steps of ``envs`` after ``warm_up`` untimed ones."""
-    observations, _ = envs.reset(seed=seed)
-    rng = np.random.default_rng(seed)
-    for _ in range(warm_up):
-        observations, *_ = envs.step(random_actions(observations["action_mask"], rng))
-    spent = 0.0
-    for _ in range(steps):
-        actions = random_actions(observations["action_mask"], rng)
-        start = time.process_time()
-        observations, *_ = envs.step(actions)
-        spent += time.process_time() - start
-    return spent
 
 
 def memory_per_copy(envs) -> int:

@@ -32,12 +32,12 @@ def random_actions(masks: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     return (rng.random(masks.shape) * masks).argmax(-1)
 
 
-def core_rate(task: str, copies: int, steps: int, options: dict, seed: int = 0) -> tuple[float, int]:
-    """(vehicle-steps per CPU-second of ``vector_env``'s steps, bytes per copy at the columns it reached)."""
-    envs = shuttle_v0.vector_env(task=task, num_envs=copies, **options)
+def timed_steps(envs, steps: int, warm_up: int = 10, seed: int = 0) -> float:
+    """CPU-seconds of ``steps`` steps of ``envs`` after ``warm_up`` untimed ones (the motion table, the first
+    slots), random allowed actions drawn outside the timed calls."""
     observations, _ = envs.reset(seed=seed)
     rng = np.random.default_rng(seed)
-    for _ in range(10):  # warm up: the motion table, the first slots
+    for _ in range(warm_up):
         observations, *_ = envs.step(random_actions(observations["action_mask"], rng))
     spent = 0.0
     for _ in range(steps):
@@ -45,6 +45,13 @@ def core_rate(task: str, copies: int, steps: int, options: dict, seed: int = 0) 
         start = time.process_time()
         observations, *_ = envs.step(actions)
         spent += time.process_time() - start
+    return spent
+
+
+def core_rate(task: str, copies: int, steps: int, options: dict, seed: int = 0) -> tuple[float, int]:
+    """(vehicle-steps per CPU-second of ``vector_env``'s steps, bytes per copy at the columns it reached)."""
+    envs = shuttle_v0.vector_env(task=task, num_envs=copies, **options)
+    spent = timed_steps(envs, steps, seed=seed)
     vehicles = envs.config.n_shuttles
     return copies * vehicles * steps / spent, bytes_per_copy(envs.config, envs._state.request_columns)
 
