@@ -16,6 +16,7 @@ PACKAGE = ROOT / "masp"
 LAYERS = (
     ("masp.data", "masp.core"),
     ("masp.networks",),
+    ("masp.demand",),
     ("masp.envs",),
     ("masp.algos.darp",),
     ("masp.algos.planners",),
