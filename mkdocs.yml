@@ -14,6 +14,7 @@ nav:
   - Getting started: getting-started.md
   - The environment: env.md
   - Road networks: networks.md
+  - Demand from trips: demand.md
   - The array fleet core: fleet-core.md
   - Benchmark tasks: tasks.md
   - Baselines: baselines.md
