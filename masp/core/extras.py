@@ -17,6 +17,7 @@ EXTRAS = {
     "gail": ("imitation", "torch", "stable_baselines3"),
     "render": ("PIL", "matplotlib", "yaml"),
     "ray": ("ray",),
+    "city": ("pyrosm", "geopandas"),
     # ray[rllib]'s own extras (dm-tree, lz4, ormsgpack): RLlib imports them, plain ray does not
     "rllib": ("ray", "tree", "lz4", "ormsgpack", "torch", "yaml"),
 }
