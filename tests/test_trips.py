@@ -9,6 +9,7 @@ import pytest
 
 from masp.data import data_path
 from masp.demand import read_trips
+from masp.demand.generator import NodeDemand, node_weights
 from masp.demand.sample import read_zones, write_sample
 from masp.networks import RoadNetwork, random_network
 
@@ -119,3 +120,42 @@ def test_bad_arguments_are_refused_before_reading(tmp_path):
         read_trips(tmp_path / "trips.txt", LINE)
     with pytest.raises(ValueError, match="its places are zone ids"):
         read_trips(SAMPLE, NETWORK)
+
+
+# -- drawn demand over a network -------------------------------------------------------------
+
+
+def test_node_weights_sum_what_stands_nearest_each_node():
+    weights = node_weights(LINE, [(0.1, 0), (0.4, 0.3), (2.6, 0), (9, 9)], [1.0, 2.0, 5.0, 0.5])
+    assert weights.tolist() == [3.0, 0.0, 0.0, 5.5]  # (9, 9) is nearest node 3 at (3, 0)
+    assert node_weights(LINE, [(1, 0)]).tolist() == [0.0, 1.0, 0.0, 0.0]
+    with pytest.raises(ValueError, match=r"weights must be 2 finite numbers >= 0"):
+        node_weights(LINE, [(0, 0), (1, 0)], [1.0, -1.0])
+
+
+def test_drawn_requests_follow_the_weights_and_the_hourly_profile():
+    weights = np.array([0.0, 1.0, 3.0, 0.0])  # only nodes 1 and 2 make or take trips
+    profile = (1.0,) * 8 + (3.0,) + (1.0,) * 15  # 08:00-09:00 three times as busy as any other hour
+    demand = NodeDemand(weights, rate=2.0, step_seconds=60, profile=profile, start_hour=6.5)
+    rates = demand.rates(120)  # 06:30 .. 08:30
+    assert rates[:30].tolist() == pytest.approx([2.0 / (26 / 24)] * 30)  # the profile's mean factor is 26 / 24
+    assert rates[90:].tolist() == pytest.approx([3 * 2.0 / (26 / 24)] * 30)
+    times, origins, destinations = demand.draw(np.random.default_rng(7), 120)
+    again = demand.draw(np.random.default_rng(7), 120)
+    assert all(np.array_equal(a, b) for a, b in zip((times, origins, destinations), again))
+    assert np.all(np.diff(times) >= 0) and (origins != destinations).all()
+    assert set(origins.tolist()) <= {1, 2} and set(destinations.tolist()) <= {1, 2}
+    late = (times >= 90).sum() / 30  # requests per step after 08:00
+    early = (times < 30).sum() / 30
+    assert late > 2 * early  # three times the rate, with room for the draw's noise
+
+
+def test_a_bad_demand_is_refused_in_one_line():
+    with pytest.raises(ValueError, match="weights must be finite numbers >= 0 per node, at least two"):
+        NodeDemand(np.array([0.0, 1.0, 0.0]), rate=1.0)
+    with pytest.raises(ValueError, match="rate must be a finite number"):
+        NodeDemand(np.ones(3), rate=0)
+    with pytest.raises(ValueError, match="profile must be 24 finite factors"):
+        NodeDemand(np.ones(3), rate=1.0, profile=(1.0,) * 23)
+    with pytest.raises(ValueError, match="over masp's limit"):
+        NodeDemand(np.ones(3), rate=1e6).draw(np.random.default_rng(0), 100)
