@@ -58,8 +58,11 @@ def check_data(data: dict, path: str | Path) -> str:
         shuttle_env_factory(data.get("env", {}))
         if trainer == "mappo":
             from masp.algos.mappo import MAPPOConfig
+            from masp.algos.mappo.batched import fleet_batched_factory
 
-            check_mappo_memory(build_section(MAPPOConfig, data.get("mappo", {}), "mappo"), data.get("env", {}))
+            mappo = build_section(MAPPOConfig, data.get("mappo", {}), "mappo")
+            check_mappo_memory(mappo, data.get("env", {}))
+            fleet_batched_factory(data.get("env", {}), mappo.env_backend)  # "core" on options it does not cover
             if data.get("pretrain"):
                 build_section(FleetPretrainConfig, data["pretrain"], "pretrain")
         elif trainer == "rllib":

@@ -21,6 +21,10 @@ class MAPPOConfig:
     vectorization: str = "sync"  # "sync": copies stepped in this process; "subproc": worker processes
     n_workers: int | None = None  # subproc only; None -> min(n_envs, cpu count)
     start_method: str = "forkserver"  # multiprocessing start method for subproc workers
+    # Where the rollout's copies come from: "core" the env's batched array face (every copy stepped at once;
+    # the fleet's ``vector_env``), "objects" one PettingZoo env per copy (``vectorization`` applies to these
+    # only), "auto" the batched face where the env has one covering its options. Same seeds, same results.
+    env_backend: str = "auto"
 
     gamma: float = 0.99
     gae_lambda: float = 0.95
@@ -92,6 +96,7 @@ def _check(config: MAPPOConfig) -> None:
     validation.integer(where("torch_threads"), config.torch_threads, 1, validation.THREADS, optional=True)
     for name, choices in (
         ("vectorization", ("sync", "subproc")),
+        ("env_backend", ("auto", "core", "objects")),
         ("start_method", mp.get_all_start_methods()),
         ("activation", ("relu", "tanh")),
         ("critic_input", ("state", "agent_specific")),
@@ -126,6 +131,7 @@ RUNTIME_FIELDS = frozenset(
     {
         "total_timesteps",
         "vectorization",
+        "env_backend",
         "n_workers",
         "start_method",
         "device",

@@ -19,11 +19,12 @@ SAMPLE_KEYS = ("obs", "masks", "actions")  # what a fleet recording holds per jo
 
 
 def shuttle_env_factory(env_kwargs: dict):
-    """A picklable zero-argument env constructor (subprocess workers rebuild envs from it)."""
-    from masp.envs.shuttle.env import ShuttleParallelEnv
+    """A picklable zero-argument env constructor (subprocess workers rebuild envs from it): the per-object env
+    on the grid, the array core's PettingZoo face on a road network (``shuttle_v0.parallel_env``)."""
+    from masp.envs import shuttle_v0
 
-    ShuttleParallelEnv(**env_kwargs)  # fail on a bad env config now, not inside a worker
-    return partial(ShuttleParallelEnv, **env_kwargs)
+    shuttle_v0.parallel_env(**env_kwargs).close()  # fail on a bad env config now, not inside a worker
+    return partial(shuttle_v0.parallel_env, **env_kwargs)
 
 
 @dataclass
@@ -131,6 +132,7 @@ def train_mappo(data: dict, run_dir: Path, resume_from: str | None, progress: bo
     """The MAPPO run of config ``data`` in ``run_dir``: warm start (or, resuming with ``bc_coef``, the
     clone's saved data set), training, ``mappo_final.pt``, ``mappo_curves.csv``/``.png``, ``config.json``."""
     from masp.algos.mappo import MAPPO, MAPPOConfig
+    from masp.algos.mappo.batched import fleet_batched_factory
     from masp.core.checkpoints import load_arrays
 
     values = {
@@ -142,7 +144,8 @@ def train_mappo(data: dict, run_dir: Path, resume_from: str | None, progress: bo
     config = build_section(MAPPOConfig, values, "mappo")
     pretrain = build_section(FleetPretrainConfig, data["pretrain"], "pretrain") if data.get("pretrain") else None
     check_mappo_memory(config, data.get("env", {}))
-    trainer = MAPPO(shuttle_env_factory(data.get("env", {})), config)
+    env_kwargs = data.get("env", {})
+    trainer = MAPPO(shuttle_env_factory(env_kwargs), config, fleet_batched_factory(env_kwargs, config.env_backend))
     try:
         if pretrain is not None and resume_from is None:
             record, clone_data = pretrain_mappo(trainer, pretrain, data.get("env", {}), progress)
@@ -180,9 +183,25 @@ def check_mappo_memory(config, env_kwargs: dict) -> None:
     from masp.algos.mappo.config import check_rollout_memory
     from masp.envs.shuttle.config import build_config
     from masp.envs.shuttle.observation import observation_size, state_size
+    from masp.envs.shuttle.tasks import on_network
 
+    if on_network(env_kwargs.get("task")) or env_kwargs.get("network") is not None:
+        spec = _network_spec(env_kwargs)  # the network core's sizes: read from one copy's spaces
+        check_rollout_memory(config, spec.n_agents, spec.obs_dim, spec.state_dim, spec.n_actions)
+        return
     env = build_config(**env_kwargs)
     check_rollout_memory(config, env.n_shuttles, observation_size(env), state_size(env), env.n_actions)
+
+
+def _network_spec(env_kwargs: dict):
+    from masp.algos.mappo.vec_env import inspect_env
+    from masp.envs import shuttle_v0
+
+    env = shuttle_v0.parallel_env(**env_kwargs)
+    try:
+        return inspect_env(env)
+    finally:
+        env.close()
 
 
 def write_mappo_curves(history: list[dict], stem: Path) -> None:

@@ -10,6 +10,7 @@ import math
 import multiprocessing as mp
 import time
 from collections import defaultdict
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any, NamedTuple
 
@@ -26,7 +27,11 @@ from .checkpoint import checkpoint_spec, read_checkpoint, write_checkpoint
 from .config import RUNTIME_FIELDS, MAPPOConfig
 from .networks import Actor, Critic, ValueNormalizer
 from .policy import MAPPOPolicy
-from .vec_env import EnvFn, SubprocParallelVecEnv, SyncParallelVecEnv, inspect_env
+from .vec_env import EnvFn, EnvSpec, SubprocParallelVecEnv, SyncParallelVecEnv, inspect_env
+
+# The batched copies of an env that has an array face: ``(n_envs, spec)`` -> an object with
+# SyncParallelVecEnv's ``reset(seeds)``, ``step(actions)`` and ``close()`` (``batched.BatchedFleetVecEnv``).
+BatchedEnvFn = Callable[[int, EnvSpec], Any]
 
 
 def compute_gae(
@@ -123,11 +128,18 @@ class _MaskedActor:
 
 
 class MAPPO:
-    """MAPPO trainer. ``train()`` alternates ``collect_rollout()`` and ``learn()``."""
+    """MAPPO trainer. ``train()`` alternates ``collect_rollout()`` and ``learn()``.
 
-    def __init__(self, env_fn: EnvFn, config: MAPPOConfig | None = None):
+    ``batched_env_fn``: the env's batched copies, which ``config.env_backend`` "auto" and "core" step in place
+    of ``env_fn``'s copies (``batched.fleet_batched_factory`` makes the fleet's); ``env_fn`` still gives the spec.
+    """
+
+    def __init__(self, env_fn: EnvFn, config: MAPPOConfig | None = None, batched_env_fn: BatchedEnvFn | None = None):
         self.env_fn = env_fn
         self.config = cfg = config if config is not None else MAPPOConfig()
+        if cfg.env_backend == "core" and batched_env_fn is None:
+            raise ValueError("mappo.env_backend='core' needs the env's batched face, and this env has none")
+        self.batched_env_fn = batched_env_fn if cfg.env_backend != "objects" else None
         probe = env_fn()
         try:
             self.spec = inspect_env(probe)
@@ -164,7 +176,7 @@ class MAPPO:
         self.n_episodes = 0
         self.demonstrations: tuple[torch.Tensor, torch.Tensor, torch.Tensor] | None = None  # set by clone()
         self.history: list[dict] = []  # one record per update since update 1 (restored by load)
-        self.vec_env: SyncParallelVecEnv | SubprocParallelVecEnv | None = None
+        self.vec_env: Any = None  # SyncParallelVecEnv, SubprocParallelVecEnv or batched_env_fn's copies
         self._next: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # obs, masks, states
 
     # ---- inputs ---------------------------------------------------------------------------------
@@ -187,8 +199,10 @@ class MAPPO:
 
     # ---- environments ---------------------------------------------------------------------------
 
-    def _make_vec_env(self) -> SyncParallelVecEnv | SubprocParallelVecEnv:
+    def _make_vec_env(self) -> Any:
         cfg = self.config
+        if self.batched_env_fn is not None:
+            return self.batched_env_fn(cfg.n_envs, self.spec)
         if cfg.vectorization == "subproc":
             n_workers = cfg.n_workers or min(cfg.n_envs, mp.cpu_count())
             return SubprocParallelVecEnv(self.env_fn, cfg.n_envs, self.spec, n_workers, cfg.start_method)
@@ -200,14 +214,15 @@ class MAPPO:
             self.vec_env = self._make_vec_env()
         if self._next is None:
             # Copy i starts from seed + i. Checkpoints hold no env state (it could only be restored by
-            # unpickling), so after a resume, or close(), episodes restart at seeds derived from
-            # (seed, update): reproducible, though not the episodes an uninterrupted run was in.
-            seeds = (
-                [cfg.seed + i for i in range(cfg.n_envs)]
+            # unpickling), so after a resume, or close(), episodes restart at first + i, first derived from
+            # (seed, update): reproducible, though not the episodes an uninterrupted run was in. Consecutive
+            # seeds both backends take (the batched face seeds copy i with s + i).
+            first = (
+                cfg.seed
                 if self.n_updates == 0
-                else np.random.SeedSequence([cfg.seed, self.n_updates]).generate_state(cfg.n_envs).tolist()
+                else int(np.random.SeedSequence([cfg.seed, self.n_updates]).generate_state(1)[0])
             )
-            self._next = self.vec_env.reset(seeds)
+            self._next = self.vec_env.reset([first + i for i in range(cfg.n_envs)])
 
     def close(self) -> None:
         if self.vec_env is not None:

@@ -1,0 +1,151 @@
+"""The rollout's env copies on the fleet's array core: ``shuttle_v0.vector_env`` behind the interface
+``SyncParallelVecEnv`` gives the trainer (``reset(seeds)`` -> observations, masks, states; ``step(actions)`` ->
+``VecStep``; ``close()``), every copy stepped at once as arrays, with no Python loop over copies.
+
+``fleet_batched_factory`` picks it from ``mappo.env_backend``: ``"core"`` demands it, ``"auto"`` takes it where
+the core covers the env's options (``masp.envs.fleet.spec.core_config``, on the grid or a road network),
+``"objects"`` keeps the per-object PettingZoo copies. Copy b of the batched face plays what
+``parallel_env`` plays with seed s + b, and after an auto-reset draws on from its own generator as an unseeded
+``reset()`` does: the copies the trainer resets with consecutive seeds play the same episodes on either backend.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from masp.core import validation
+from masp.envs.fleet import network_observation, observation
+from masp.envs.fleet.vector import FleetVectorEnv
+
+from .vec_env import EnvSpec, VecStep
+
+ENV_BACKENDS = ("auto", "core", "objects")
+
+
+class _FleetKeepingFinalStates(FleetVectorEnv):
+    """The batched face, keeping the centralized state each copy that ended in the last ``step()`` had before
+    its auto-reset (``final_states``, [E, state_size]): the critic bootstraps a truncated episode from it, and
+    the face's infos carry only the final observations."""
+
+    final_states: np.ndarray
+    _stepping = False
+
+    def step(self, actions: Any):
+        self.final_states = np.zeros((0, *self.state_space.shape), np.float32)
+        self._stepping = True
+        try:
+            return super().step(actions)
+        finally:
+            self._stepping = False
+
+    def _start(self, copies: np.ndarray) -> None:
+        if self._stepping:  # the auto-reset of the copies that ended: their state is still the final one
+            rows = self._state.rows(copies)
+            if self.network is None:
+                self.final_states = observation.global_state(rows, self.config, observation.Views(rows, self.config))
+            else:
+                views = network_observation.NetworkViews(rows, self.config, self._motion)
+                self.final_states = network_observation.global_state(rows, self.config, views)
+        super()._start(copies)
+
+
+class BatchedFleetVecEnv:
+    """``n_envs`` copies of the fleet of ``env_kwargs`` (``parallel_env``'s options) on the array core, with the
+    trainer's vec-env interface and the episode records ``SyncParallelVecEnv`` writes."""
+
+    def __init__(self, env_kwargs: dict, n_envs: int, spec: EnvSpec):
+        self.envs = _FleetKeepingFinalStates(num_envs=n_envs, **env_kwargs)
+        self.spec = spec
+        sizes = {
+            "agents": tuple(self.envs.possible_agents),
+            "obs_dim": int(np.prod(self.envs.single_observation_space["observation"].shape)),
+            "n_actions": int(self.envs.single_action_space.n),
+            "state_dim": int(np.prod(self.envs.state_space.shape)),
+        }
+        differing = {name: value for name, value in sizes.items() if value != getattr(spec, name)}
+        if differing or not spec.has_action_mask:
+            raise ValueError(f"the array core's env differs from the per-object env's spec {spec}: {differing}")
+        self.ep_returns = np.zeros((n_envs, spec.n_agents), dtype=np.float64)
+        self.ep_lengths = np.zeros(n_envs, dtype=np.int64)
+
+    def reset(self, seeds: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Copy b starts from ``seeds[b]``; the face seeds copy b with s + b, so the seeds must be consecutive."""
+        seeds = np.asarray(seeds, dtype=np.int64)
+        if seeds.shape != (self.envs.num_envs,) or (seeds != seeds[0] + np.arange(len(seeds))).any():
+            raise ValueError(f"seeds: the batched face needs {self.envs.num_envs} consecutive seeds s, s + 1, ...")
+        observations, _ = self.envs.reset(seed=int(seeds[0]))
+        self.ep_returns[:] = 0.0
+        self.ep_lengths[:] = 0
+        return (*self._read(observations), self.envs.state())
+
+    def step(self, actions: np.ndarray) -> VecStep:
+        observations, rewards, terminations, truncations, infos = self.envs.step(actions)
+        rewards = rewards.astype(np.float32)  # as the per-object copies read them, so the sums agree
+        self.ep_lengths += 1
+        self.ep_returns += rewards
+        obs, masks = self._read(observations)
+        states = self.envs.state()
+        ended = infos["ended"]
+        final_obs, final_states = obs, states
+        if ended.size:
+            final_obs, final_states = obs.copy(), states.copy()
+            final_obs[ended] = infos["final_observation"]["observation"]
+            final_states[ended] = self.envs.final_states
+        episodes = [
+            {
+                "env": int(b),
+                "return": float(self.ep_returns[b].mean()),
+                "length": int(self.ep_lengths[b]),
+                "metrics": _numeric(episode["metrics"]),
+            }
+            for b, episode in zip(ended, infos["episode"])
+        ]
+        self.ep_returns[ended] = 0.0
+        self.ep_lengths[ended] = 0
+        return VecStep(
+            obs,
+            masks,
+            states,
+            rewards,
+            terminations[:, 0].copy(),
+            truncations[:, 0].copy(),
+            final_obs,
+            final_states,
+            episodes,
+        )
+
+    def _read(self, observations: dict) -> tuple[np.ndarray, np.ndarray]:
+        masks = observations["action_mask"] != 0
+        stuck = np.argwhere(~masks.any(-1))
+        if stuck.size:
+            copy, agent = stuck[0]
+            raise ValueError(f"env copy {copy}: action mask of agent {self.spec.agents[agent]!r} forbids every action")
+        return observations["observation"], masks
+
+    def close(self) -> None:
+        self.envs.close()
+
+
+def _numeric(metrics: dict) -> dict[str, float]:
+    """The numeric episode metrics, as floats (``SyncParallelVecEnv`` logs those)."""
+    return {key: float(value) for key, value in metrics.items() if isinstance(value, (int, float, np.number))}
+
+
+def fleet_batched_factory(env_kwargs: dict, backend: str) -> Callable[[int, EnvSpec], BatchedFleetVecEnv] | None:
+    """The trainer's batched copies of the fleet of ``env_kwargs`` under ``mappo.env_backend=backend``: a factory
+    ``(n_envs, spec) -> BatchedFleetVecEnv``, or None for the per-object copies (``"objects"``, or ``"auto"``
+    where the core does not cover the options). ``"core"`` on options the core does not cover: the core's
+    one-line ValueError, naming them."""
+    validation.choice("mappo.env_backend", backend, ENV_BACKENDS)
+    if backend == "objects":
+        return None
+    try:
+        FleetVectorEnv(num_envs=1, **env_kwargs).close()
+    except ValueError as error:
+        if backend == "core":
+            raise ValueError(f"mappo.env_backend='core': {error}") from None
+        return None
+    return lambda n_envs, spec: BatchedFleetVecEnv(env_kwargs, n_envs, spec)
