@@ -6,6 +6,7 @@ batched ``vector_env`` on the array core.
 >>> fleet = shuttle_v0.parallel_env(task="fleet_n4")  # a named benchmark task: shuttle_v0.TASKS
 >>> fleets = shuttle_v0.vector_env(task="fleet_n4", num_envs=64)  # 64 copies as arrays [64, 4, ...]
 >>> one = shuttle_v0.parallel_env(task="fleet_n4", backend="core")  # parallel_env's API on the array core
+>>> # shuttle_v0.torchrl_env(task="fleet_n4", num_envs=64): the batched core as a TorchRL env (the torchrl extra)
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ from .shuttle.env import ShuttleParallelEnv
 from .shuttle.tasks import TASKS, on_network
 
 metadata = ShuttleParallelEnv.metadata
-__all__ = ["TASKS", "env", "metadata", "parallel_env", "raw_env", "task_config", "vector_env"]
+__all__ = ["TASKS", "env", "metadata", "parallel_env", "raw_env", "task_config", "torchrl_env", "vector_env"]
 
 
 BACKENDS = ("auto", "objects", "core")
@@ -67,3 +68,14 @@ def vector_env(task: str | None = None, num_envs: int = 1, network=None, **optio
     does not cover are refused in one line naming them (``masp.envs.fleet.spec``). With ``network`` (a
     ``masp.networks.RoadNetwork``) the fleet drives on it (docs/fleet-core.md, "On a road network")."""
     return FleetVectorEnv(task=task, num_envs=num_envs, network=network, **options)
+
+
+def torchrl_env(task: str | None = None, num_envs: int = 1, device="cpu", **options):
+    """``vector_env(task, num_envs, **options)`` as a TorchRL ``EnvBase`` of batch size [num_envs], with the
+    vehicles in the group ``"agents"`` (``masp.envs.torchrl.TorchRLFleetEnv``; docs/fleet-core.md, "The TorchRL
+    face"). Needs the ``torchrl`` extra; imported here only when called, so that this module never imports torch."""
+    try:
+        from .torchrl import TorchRLFleetEnv
+    except ImportError as error:
+        raise ImportError(f'torchrl_env needs the torchrl extra: pip install "masp[torchrl]" ({error})') from error
+    return TorchRLFleetEnv(task=task, num_envs=num_envs, device=device, **options)

@@ -15,6 +15,12 @@ as ``parallel_env`` does on a reset without a seed: the observation returned for
 first; ``infos`` names the copies that ended (``ended`` [E]), and holds their episodes (``episode``: one
 dict per ended copy with ``r`` [N], ``l`` and ``metrics``, those of ``parallel_env``'s
 ``infos[agent]["episode"]``) and their last observations (``final_observation``, arrays [E, N, ...]).
+
+With ``autoreset=False`` a copy whose episode ends keeps its final state: the step returns its last
+observation (and ``state()`` its final state), the infos are the same, and the copy waits for
+``reset(copies=...)``, which restarts the copies named (a [B] bool mask or their indices) and leaves the
+others' episodes as they are; stepping a copy that ended and was not restarted is refused. The TorchRL face
+(``masp.envs.torchrl``) plays it so.
 """
 
 from __future__ import annotations
@@ -55,9 +61,13 @@ class FleetVectorEnv:
         network: RoadNetwork | None = None,
         start_nodes: Any = None,
         others_observed: int | None = None,
+        autoreset: bool = True,
         **options: Any,
     ) -> None:
         validation.integer("num_envs", num_envs, 1, MAX_COPIES)
+        if not isinstance(autoreset, bool):
+            validation.fail("autoreset", "True or False", autoreset)
+        self.autoreset = autoreset
         if network is None and on_network(task):
             network = task_network(task)
         self.network = network
@@ -97,6 +107,7 @@ class FleetVectorEnv:
         self._state = FleetState(config, num_envs, places)
         self._generators: list[np.random.Generator] | None = None
         self._observations: dict[str, np.ndarray] | None = None
+        self._ended = np.zeros(num_envs, bool)  # without autoreset: the copies that ended and wait for a reset
 
     def _start_nodes(self, start_nodes: Any) -> np.ndarray:
         """[N] each vehicle's start node: ``start_nodes`` checked, or vehicle ``i`` at ``(i * V) // N``."""
@@ -115,11 +126,15 @@ class FleetVectorEnv:
         return self._motion.node_at.take(self._state.position)
 
     # -- episode -------------------------------------------------------------------------------
-    def reset(self, seed: int | None = None, options: dict | None = None):
-        """Every copy starts an episode; with ``seed``, copy b's demand generator is ``default_rng(seed + b)``."""
+    def reset(self, seed: int | None = None, options: dict | None = None, copies: Any = None):
+        """Every copy starts an episode, or with ``copies`` (a [B] bool mask or copy indices) those copies only,
+        the others keeping theirs; with ``seed``, copy b's demand generator is ``default_rng(seed + b)`` (of the
+        copies restarted). The observations of every copy (new arrays), and ``{}``."""
         validation.integer("seed", seed, 0, optional=True)
         if options is not None:
             raise ValueError(f"vector_env reset takes no options (scenarios are not covered), got {options!r}")
+        if copies is not None:
+            return self._reset_copies(self._checked_copies(copies), seed), {}
         copies = np.arange(self.num_envs)
         if seed is not None:
             self._generators = [np.random.default_rng(seed + b) for b in copies]
@@ -129,10 +144,42 @@ class FleetVectorEnv:
         self._observations = self._observe(self._state)
         return self._observations, {}
 
+    def _reset_copies(self, copies: np.ndarray, seed: int | None) -> dict[str, np.ndarray]:
+        if self._observations is None:
+            raise RuntimeError("reset(copies=...) called before reset(); call reset() first")
+        if seed is not None:
+            for b in copies.tolist():
+                self._generators[b] = np.random.default_rng(seed + b)
+        observations = {name: value.copy() for name, value in self._observations.items()}
+        if len(copies):
+            self._start(copies)
+            for name, value in self._observe(self._state.rows(copies), copies).items():
+                observations[name][copies] = value
+        self._observations = observations
+        return observations
+
+    def _checked_copies(self, copies: Any) -> np.ndarray:
+        """The sorted indices of ``copies``: a [B] bool mask, or distinct indices in [0, B)."""
+        array, b = np.asarray(copies), self.num_envs
+        if array.dtype == bool:
+            if array.shape != (b,):
+                validation.fail("copies", f"a bool mask of shape ({b},)", array.shape)
+            return np.flatnonzero(array)
+        if array.ndim != 1 or not (np.issubdtype(array.dtype, np.integer) or array.size == 0):
+            validation.fail("copies", "a [B] bool mask or a list of copy indices", array.tolist())
+        array = np.unique(array.astype(np.int64))
+        if len(array) and (array[0] < 0 or array[-1] >= b):
+            validation.fail("copies", f"indices in [0, {b})", array.tolist())
+        return array
+
     def step(self, actions: Any):
         if self._observations is None:
             raise RuntimeError("step() called before reset(); call reset() first")
         actions = self._checked(actions)
+        if self._ended.any():  # only without autoreset
+            raise RuntimeError(
+                f"copies {np.flatnonzero(self._ended).tolist()} ended: reset(copies=...) them before stepping"
+            )
         state, cfg = self._state, self.config
         done, truncated, rewards = dynamics.step(state, cfg, self._motion, actions)
         observations = self._observe(state)
@@ -143,6 +190,9 @@ class FleetVectorEnv:
             infos["episode"] = tuple(
                 {"r": state.returns[b].copy(), "l": int(state.t[b]), "metrics": m} for b, m in zip(ended, metrics)
             )
+        if len(ended) and not self.autoreset:
+            self._ended[ended] = True
+        elif len(ended):
             self._start(ended)
             for name, value in self._observe(self._state.rows(ended), ended).items():
                 observations[name][ended] = value
@@ -168,6 +218,7 @@ class FleetVectorEnv:
     # -- internals -----------------------------------------------------------------------------
     def _start(self, copies: np.ndarray) -> None:
         self._state.reset(copies, [self._generators[b] for b in copies])
+        self._ended[copies] = False
         dynamics.release(self._state)
 
     def _observe(self, state: FleetState, copies: np.ndarray | None = None) -> dict[str, np.ndarray]:
