@@ -44,7 +44,7 @@ OSM_CREDIT = "© OpenStreetMap contributors, ODbL 1.0"
 
 _UNITS_KMH = {None: 1.0, "km/h": 1.0, "kmh": 1.0, "kph": 1.0, "mph": 1.609344, "knots": 1.852}
 _SPEED = re.compile(r"^\s*(\d+(?:\.\d+)?)\s*(km/h|kmh|kph|mph|knots)?\s*$")
-_ROUNDING = 1e-9  # steps: 250 m at 30 km/h in 30 s steps is 1.0000000000000002 steps in floats, and 1 step
+_ROUNDING = 1e-9  # steps: 5 steps of 30 s at 25 km/h is 1041.666... m, which floats read back as 5.000000000000001
 
 
 @dataclass(frozen=True)
