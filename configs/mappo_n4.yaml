@@ -38,3 +38,4 @@ mappo:
   seed: 0
   torch_threads: 2  # the fits dominate: both cores (reruns then differ in the last digits; 1: bit-identical)
   checkpoint_every: 20  # every 20k env steps; update_000020.pt is the clone with its warmed-up critic
+  env_backend: objects  # the shipped model's copies; mappo_n4_batched.yaml runs the same on the array core
