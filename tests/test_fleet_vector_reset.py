@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from masp.envs import shuttle_v0
+from masp.envs.fleet import observation
 
 # Small episodes that end at different steps: one request and no Poisson demand, so that a copy whose vehicles
 # serve it ends early (terminated) while the others run to the horizon (truncated).
@@ -19,6 +20,11 @@ SHORT = {"task": "fleet_n4", "max_cycles": 40, "poisson_rate": 0.0, "initial_req
 def allowed_actions(masks: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     """[B, N] a random allowed action of each vehicle."""
     return (rng.random(masks.shape) * masks).argmax(-1)
+
+
+def state_now(env) -> np.ndarray:
+    """[B, state_size] the grid's centralized state read from the arrays as they are now (no views kept)."""
+    return observation.global_state(env._state, env.config, observation.Views(env._state, env.config))
 
 
 def test_resetting_the_ended_copies_plays_what_the_auto_reset_plays():
@@ -45,6 +51,7 @@ def test_resetting_the_ended_copies_plays_what_the_auto_reset_plays():
         for name, value in expected.items():
             np.testing.assert_array_equal(observations[name], value)
         np.testing.assert_array_equal(manual.state(), auto.state())
+        np.testing.assert_array_equal(auto.state(), state_now(auto))  # the views kept are not stale
     assert partial >= 5 and ends.min() >= 2  # partial resets happened, every copy ended twice or more
 
 

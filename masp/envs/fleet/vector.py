@@ -108,6 +108,8 @@ class FleetVectorEnv:
         self._generators: list[np.random.Generator] | None = None
         self._observations: dict[str, np.ndarray] | None = None
         self._ended = np.zeros(num_envs, bool)  # without autoreset: the copies that ended and wait for a reset
+        # the views of the last full observation: the arrays every step changes and every reset calls _start
+        self._views: observation.Views | network_observation.NetworkViews | None = None
 
     def _start_nodes(self, start_nodes: Any) -> np.ndarray:
         """[N] each vehicle's start node: ``start_nodes`` checked, or vehicle ``i`` at ``(i * V) // N``."""
@@ -207,10 +209,10 @@ class FleetVectorEnv:
         return self._global_state()
 
     def _global_state(self) -> np.ndarray:
+        views = self._views if self._views is not None else self._views_of(self._state)
         if self.network is not None:
-            views = network_observation.NetworkViews(self._state, self.config, self._motion)
             return network_observation.global_state(self._state, self.config, views)
-        return observation.global_state(self._state, self.config, observation.Views(self._state, self.config))
+        return observation.global_state(self._state, self.config, views)
 
     def close(self) -> None:
         """Nothing to release (the face holds arrays only); there for the vector-env protocol."""
@@ -219,20 +221,26 @@ class FleetVectorEnv:
     def _start(self, copies: np.ndarray) -> None:
         self._state.reset(copies, [self._generators[b] for b in copies])
         self._ended[copies] = False
+        self._views = None
         dynamics.release(self._state)
 
-    def _observe(self, state: FleetState, copies: np.ndarray | None = None) -> dict[str, np.ndarray]:
-        """The observations and masks of ``state``'s copies; their stop targets stored for the next step."""
+    def _views_of(self, state: FleetState) -> observation.Views | network_observation.NetworkViews:
         if self.network is None:
-            views = observation.Views(state, self.config)
+            return observation.Views(state, self.config)
+        return network_observation.NetworkViews(state, self.config, self._motion)
+
+    def _observe(self, state: FleetState, copies: np.ndarray | None = None) -> dict[str, np.ndarray]:
+        """The observations and masks of ``state``'s copies; their stop targets stored for the next step, and
+        with every copy observed its views, which ``state()`` reads until the arrays next change."""
+        views = self._views_of(state)
+        if self.network is None:
             targets = observation.stop_targets(state, self.config, views)
             seen = observation.full_observations(state, self.config, views)
         else:
-            views = network_observation.NetworkViews(state, self.config, self._motion)
             targets = network_observation.stop_targets(state, self.config, views)
             seen = network_observation.observations(state, self.config, views, self.others_observed)
         if copies is None:
-            self._state.targets = targets
+            self._state.targets, self._views = targets, views
         else:
             self._state.targets[copies] = targets
         return {"observation": seen, "action_mask": (targets >= 0).astype(np.int8)}
