@@ -38,7 +38,7 @@ SPEEDS_KMH: Mapping[str, float] = {
 FALLBACK_KMH = 10.0
 STEP_SECONDS_MAX = 86_400.0  # a step of a day: past it a network's times say nothing a fleet could use
 PBF_BYTES = Limit(512 * 1024**2, "bytes of one .pbf file read (a city's extract; pyrosm holds it all in memory)")
-NETWORK_TYPES = ("driving", "driving+service", "cycling", "walking", "all", "all_public")  # pyrosm's names
+NETWORK_TYPES = ("driving", "driving+service")  # pyrosm's road networks for cars: the speeds are a car's
 EARTH_RADIUS_M = 6_371_008.8  # the mean radius (IUGG)
 OSM_CREDIT = "© OpenStreetMap contributors, ODbL 1.0"
 
@@ -138,9 +138,10 @@ def from_pbf(
     speeds: Mapping[str, float] | None = None,
 ) -> OsmNetwork:
     """The network of an OpenStreetMap ``.pbf`` file, read offline with pyrosm: its ``network_type`` ways
-    (pyrosm's filters, which follow OSMnx's), made a directed graph by pyrosm's ``to_graph`` (one-way tags
-    and roundabouts honoured for driving and cycling; ``simplify``: nodes only at junctions and dead ends,
-    chains of segments merged into one edge), then built as ``from_osmnx`` builds a graph."""
+    (``"driving"``, or ``"driving+service"`` with service roads: pyrosm's filters, which follow OSMnx's), made
+    a directed graph by pyrosm's ``to_graph`` (one-way tags and roundabouts honoured; ``simplify``: nodes only
+    at junctions and dead ends, chains of segments merged into one edge), then built as ``from_osmnx`` builds
+    a graph."""
     _check_step(step_seconds)
     choice("network_type", network_type, NETWORK_TYPES)
     path = Path(path)
