@@ -175,6 +175,12 @@ def test_a_pbf_path_must_be_an_existing_pbf_file(tmp_path):
         from_pbf(text)
     with refused("network_type must be one of 'driving', 'driving+service', got 'walking'"):
         from_pbf(text, network_type="walking")  # the speeds are a car's
+    fake = tmp_path / "city.osm.pbf"
+    fake.write_text("not a pbf file")
+    with pytest.raises(ValueError, match=r"^'.*city\.osm\.pbf' is not a valid OSM PBF file\. .*\(declared BlobHeader"):
+        from_pbf(fake)
+    with refused("simplify must be True or False, got 1"):
+        from_pbf(fake, simplify=1)
 
 
 def test_without_pyrosm_the_city_extra_is_named(monkeypatch):

@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from masp.core.extras import require
-from masp.core.validation import Limit, choice, fail, number
+from masp.core.validation import Limit, choice, fail, flag, number
 
 from .network import EDGES, NODES, RoadNetwork
 
@@ -105,7 +105,8 @@ def from_osmnx(
     """The network of a networkx directed graph as OSMnx builds it: nodes with ``x`` and ``y`` (degrees
     where ``graph.graph["crs"]`` is geographic or missing, as OSMnx leaves them unprojected; metres else),
     edges with ``length`` in metres, ``maxspeed`` and ``highway`` (strings or lists). A two-way street is
-    two edges, as in OSMnx. ``speeds`` replaces entries of ``SPEEDS_KMH``."""
+    two edges, as in OSMnx. ``speeds`` replaces entries of ``SPEEDS_KMH``; ``source`` names the graph in the
+    record and in errors."""
     _check_step(step_seconds)
     table = _speed_table(speeds)
     if not (hasattr(graph, "is_directed") and hasattr(graph, "nodes") and graph.is_directed()):
@@ -144,6 +145,7 @@ def from_pbf(
     a graph."""
     _check_step(step_seconds)
     choice("network_type", network_type, NETWORK_TYPES)
+    flag("simplify", simplify)
     path = Path(path)
     if not path.is_file():
         raise ValueError(f"path must be an OpenStreetMap .pbf file, got {str(path)!r}, which does not exist")
@@ -153,8 +155,13 @@ def from_pbf(
         fail(f"the size of {path}", f"at most {PBF_BYTES.value} bytes (masp's limit on {PBF_BYTES.counts})",
              path.stat().st_size)  # fmt: skip
     pyrosm = _pyrosm()
-    osm = pyrosm.OSM(str(path))
-    nodes, edges = osm.get_network(network_type, nodes=True)
+    from pyrosm.exceptions import InvalidOSMFileError
+
+    try:
+        osm = pyrosm.OSM(str(path))
+        nodes, edges = osm.get_network(network_type, nodes=True)
+    except InvalidOSMFileError as error:  # a file named .pbf that is not one: pyrosm says why in one line
+        raise ValueError(str(error)) from None
     if edges is None or len(edges) == 0:
         raise ValueError(f"{path} holds no {network_type} network: no way passes pyrosm's {network_type} filter")
     graph = osm.to_graph(nodes, edges, graph_type="networkx", network_type=network_type, retain_all=True,
