@@ -1,0 +1,189 @@
+"""MAPPO on masp's 4-shuttle fleet with TorchRL, on the batched core: ``shuttle_v0.torchrl_env``.
+
+The same learner as ``examples/torchrl_mappo.py`` (a shared ``MultiAgentMLP`` actor over a ``MaskedCategorical``,
+a centralized critic on the global state, ``GAE`` and ``ClipPPOLoss``), but the env is
+``shuttle_v0.torchrl_env(task="fleet_n4", num_envs=B)``: B copies of the fleet stepped as arrays in one TorchRL
+env of batch size [B] (no ``PettingZooWrapper``, no Python dict per step), the vehicles in the group ``"agents"``.
+A copy whose episode ends is restarted by the collector's partial reset while the others play on.
+
+Each iteration prints the mean return of the episodes finished in its batch and the collector's frames per
+second; at the end the greedy policy (the argmax of the masked logits) and uniformly random valid actions play
+seeded episodes on the numpy face (``shuttle_v0.vector_env``, one copy per episode), scored with masp's metrics:
+W, IV and W + IV are means over the passengers served, so read them beside "served" (a few thousand frames is a
+smoke run; masp.algos holds the real baselines).
+
+Run (needs the torchrl extra: ``pip install torchrl==0.15.0`` beside masp):
+
+    python examples/torchrl_batched.py --frames 8000 --num-envs 16 --seed 0
+"""
+
+import argparse
+import time
+
+import numpy as np
+import torch
+from tensordict.nn import TensorDictModule
+from torch import nn
+from torchrl.collectors import Collector
+from torchrl.data import LazyTensorStorage, ReplayBuffer, SamplerWithoutReplacement
+from torchrl.envs import RewardSum, TransformedEnv
+from torchrl.envs.utils import check_env_specs
+from torchrl.modules import MLP, MaskedCategorical, MultiAgentMLP, ProbabilisticActor
+from torchrl.objectives import ClipPPOLoss
+from torchrl.objectives.value import GAE
+
+from masp.envs import shuttle_v0
+
+parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+parser.add_argument("--frames", type=int, default=8000, help="total env steps over all copies (default 8000)")
+parser.add_argument("--num-envs", type=int, default=16, help="copies of the fleet stepped together (default 16)")
+parser.add_argument("--frames-per-batch", type=int, default=1600, help="env steps per PPO iteration (default 1600)")
+parser.add_argument("--epochs", type=int, default=4, help="PPO epochs per batch (default 4)")
+parser.add_argument("--minibatch", type=int, default=400, help="env steps per PPO minibatch (default 400)")
+parser.add_argument("--eval-episodes", type=int, default=5, help="seeded episodes per policy at the end (default 5)")
+parser.add_argument("--seed", type=int, default=0, help="seed of torch, the env and the eval (default 0)")
+args = parser.parse_args()
+for name in ("frames", "num_envs", "frames_per_batch", "epochs", "minibatch", "eval_episodes"):
+    if getattr(args, name) < 1:
+        parser.error(f"--{name.replace('_', '-')} must be at least 1, got {getattr(args, name)}")
+if args.frames_per_batch % args.num_envs:
+    parser.error(f"--frames-per-batch ({args.frames_per_batch}) must be a multiple of --num-envs ({args.num_envs})")
+torch.manual_seed(args.seed)
+torch.set_num_threads(1)
+
+# --- the env: B copies of masp's N = 4 fleet as one TorchRL env ---------------------------------------
+TASK, GROUP = "fleet_n4", "agents"
+env = shuttle_v0.torchrl_env(task=TASK, num_envs=args.num_envs)
+env.set_seed(args.seed)  # copy b's demand from default_rng(seed + b), as vector_env(...).reset(seed=seed)
+env = TransformedEnv(env, RewardSum(in_keys=[(GROUP, "reward")], out_keys=[(GROUP, "episode_reward")]))
+check_env_specs(env)
+OBS = (GROUP, "observation")
+n_agents = env.full_observation_spec[GROUP].shape[-1]
+obs_dim = env.observation_spec[OBS].shape[-1]
+state_dim = env.observation_spec["state"].shape[-1]
+n_actions = env.full_action_spec[GROUP, "action"].space.n
+print(f"{args.num_envs} copies x {n_agents} shuttles, observation {obs_dim}, state {state_dim}, {n_actions} actions")
+
+# --- the shared actor and the centralized critic (as in examples/torchrl_mappo.py) ----------------------
+actor_net = MultiAgentMLP(
+    n_agent_inputs=obs_dim,
+    n_agent_outputs=n_actions,
+    n_agents=n_agents,
+    centralized=False,
+    share_params=True,
+    depth=2,
+    num_cells=64,
+    activation_class=nn.Tanh,
+)
+actor = ProbabilisticActor(
+    TensorDictModule(actor_net, in_keys=[OBS], out_keys=[(GROUP, "logits")]),
+    spec=env.full_action_spec[GROUP, "action"],
+    in_keys={"logits": (GROUP, "logits"), "mask": (GROUP, "action_mask")},
+    out_keys=[(GROUP, "action")],
+    distribution_class=MaskedCategorical,
+    return_log_prob=True,
+    log_prob_key=(GROUP, "action_log_prob"),
+)
+
+
+class StateCritic(nn.Module):
+    def __init__(self):
+        super().__init__()
+        self.mlp = MLP(in_features=state_dim, out_features=n_agents, depth=2, num_cells=128, activation_class=nn.Tanh)
+
+    def forward(self, state):
+        return self.mlp(state).unsqueeze(-1)  # (..., n_agents, 1), the shape of ("agents", "reward")
+
+
+critic = TensorDictModule(StateCritic(), in_keys=["state"], out_keys=[(GROUP, "state_value")])
+
+# --- collector, PPO loss, GAE ------------------------------------------------------------------------
+collector = Collector(
+    env,
+    actor,
+    frames_per_batch=args.frames_per_batch,  # [B, frames_per_batch / B] per batch
+    total_frames=args.frames,
+    device="cpu",
+    auto_register_policy_transforms=False,
+)
+buffer = ReplayBuffer(
+    storage=LazyTensorStorage(args.frames_per_batch), sampler=SamplerWithoutReplacement(), batch_size=args.minibatch
+)
+loss_module = ClipPPOLoss(
+    actor_network=actor,
+    critic_network=critic,
+    clip_epsilon=0.2,
+    entropy_coeff=0.01,
+    normalize_advantage=True,
+    normalize_advantage_exclude_dims=(-2,),  # advantages are (batch, agent, 1): normalize each agent apart
+)
+loss_module.make_value_estimator(GAE, gamma=0.99, lmbda=0.95, value_network=critic)
+loss_module.set_keys(
+    reward=(GROUP, "reward"),
+    action=(GROUP, "action"),
+    sample_log_prob=(GROUP, "action_log_prob"),
+    value=(GROUP, "state_value"),
+    done=(GROUP, "done"),
+    terminated=(GROUP, "terminated"),
+)
+optimizer = torch.optim.Adam(loss_module.parameters(), lr=3e-4)
+
+# --- training --------------------------------------------------------------------------------------
+start = collected_at = time.time()
+collect_seconds, frames = 0.0, 0
+for iteration, batch in enumerate(collector):  # batch: [B, T], time last
+    collect_seconds += time.time() - collected_at
+    frames += batch.numel()
+    with torch.no_grad():
+        loss_module.value_estimator(batch, params=loss_module.critic_network_params, target_params=None)
+    buffer.extend(batch.reshape(-1))
+    for _ in range(args.epochs):
+        for _ in range(max(1, batch.numel() // args.minibatch)):
+            losses = loss_module(buffer.sample())
+            loss = losses["loss_objective"] + losses["loss_critic"] + losses["loss_entropy"]
+            optimizer.zero_grad()
+            loss.backward()
+            nn.utils.clip_grad_norm_(loss_module.parameters(), 1.0)
+            optimizer.step()
+    collector.update_policy_weights_()
+    done = batch["next", "done"].squeeze(-1)  # [B, T]: the steps that ended a copy's episode
+    returns = batch["next", GROUP, "episode_reward"][done].mean(-2)  # per episode, averaged over agents
+    mean_return = (
+        f"{returns.mean().item():8.2f} over {len(returns)} episodes" if len(returns) else "     (no episode ended)"
+    )
+    print(
+        f"iteration {iteration}: frames {frames:6d}, mean episode reward {mean_return}, "
+        f"collector {frames / collect_seconds:7.0f} frames/s"
+    )
+    collected_at = time.time()
+collector.shutdown()
+print(f"trained on {frames} frames in {time.time() - start:.1f} s (collecting {collect_seconds:.1f} s)")
+
+
+# --- evaluation on the numpy face, with masp's own metrics --------------------------------------------
+def first_episodes(greedy: bool) -> list[dict]:
+    """The metrics of each copy's first episode: copy i plays seed 1000 + i (as parallel_env with that seed)."""
+    faces = shuttle_v0.vector_env(task=TASK, num_envs=args.eval_episodes)
+    observations, _ = faces.reset(seed=1000)
+    rng, metrics = np.random.default_rng(args.seed), {}
+    while len(metrics) < args.eval_episodes:
+        mask = torch.as_tensor(observations["action_mask"]).bool()
+        if greedy:
+            with torch.no_grad():
+                logits = actor_net(torch.as_tensor(observations["observation"]))
+            actions = logits.masked_fill(~mask, float("-inf")).argmax(-1).numpy()
+        else:
+            actions = (rng.random(mask.shape) * mask.numpy()).argmax(-1)  # a uniform allowed action
+        observations, _, _, _, infos = faces.step(actions)
+        for copy, episode in zip(infos["ended"].tolist(), infos["episode"]):
+            metrics.setdefault(copy, episode["metrics"])
+    return list(metrics.values())
+
+
+print(f"\nmasp metrics over {args.eval_episodes} seeded episodes (means over served passengers, then episodes)")
+print(f"{'policy':>14} {'served':>12} {'wait W':>8} {'in-veh IV':>10} {'W+IV':>8}")
+for name, greedy in (("MAPPO greedy", True), ("random valid", False)):
+    runs = first_episodes(greedy)
+    served = f"{sum(m['served'] for m in runs)}/{sum(m['requests'] for m in runs)}"
+    wait, ride, service = (np.nanmean([m[k] for m in runs]) for k in ("mean_wait", "mean_in_vehicle", "mean_service"))
+    print(f"{name:>14} {served:>12} {wait:8.2f} {ride:10.2f} {service:8.2f}")
