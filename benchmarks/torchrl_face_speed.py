@@ -1,7 +1,8 @@
 """Env frames (one copy's step: N vehicle actions) per CPU-second that a TorchRL ``Collector`` gathers from masp's
 fleet: through ``PettingZooWrapper`` on ``parallel_env`` (what ``examples/torchrl_mappo.py`` trains on), and
 through the batched core's TorchRL face ``shuttle_v0.torchrl_env(num_envs=B)`` (``examples/torchrl_batched.py``),
-beside the numpy face ``vector_env`` stepped bare at the same B (the core's own cost).
+beside the TorchRL face stepped by hand without a policy, and the numpy face ``vector_env`` stepped bare at the
+same B (the core's own cost, ``state()`` included).
 
 The collector's policy is the one of the examples (a shared ``MultiAgentMLP`` actor sampling a
 ``MaskedCategorical`` over the action mask, untrained), so the figures hold the policy's forward pass and
@@ -84,6 +85,22 @@ def torchrl_face(task: str, copies: int, frames: int) -> float:
     return collected_per_second(env, masked_actor(env, "agents", ("agents", "observation")), frames, per_batch)
 
 
+def torchrl_face_bare(task: str, copies: int, frames: int) -> float:
+    """The TorchRL face stepped by hand (``step_and_maybe_reset``, as the collector steps it) under random
+    allowed actions drawn outside the timed calls: the face without the policy and the collector."""
+    env = shuttle_v0.torchrl_env(task=task, num_envs=copies)
+    env.set_seed(0)
+    td = env.reset()
+    steps, spent = max(1, frames // copies), 0.0
+    for _ in range(steps):
+        masks = td["agents", "action_mask"]
+        td["agents", "action"] = (torch.rand(masks.shape) * masks).argmax(-1)
+        start = time.process_time()
+        _, td = env.step_and_maybe_reset(td)
+        spent += time.process_time() - start
+    return steps * copies / spent
+
+
 def numpy_face(task: str, copies: int, frames: int) -> float:
     env = shuttle_v0.vector_env(task=task, num_envs=copies)
     observations, _ = env.reset(seed=0)
@@ -113,6 +130,7 @@ def main() -> None:
     faces = {"PettingZooWrapper(parallel_env)": lambda: pettingzoo_wrapper(args.task, args.frames)}
     for b in batches:
         faces[f"torchrl_env B={b}"] = lambda b=b: torchrl_face(args.task, b, max(args.frames, 4 * b))
+        faces[f"torchrl_env B={b} (no policy)"] = lambda b=b: torchrl_face_bare(args.task, b, max(args.frames, 4 * b))
         faces[f"vector_env B={b} (bare)"] = lambda b=b: numpy_face(args.task, b, max(args.frames, 4 * b))
     best = dict.fromkeys(faces, 0.0)
     for _ in range(args.rounds):
