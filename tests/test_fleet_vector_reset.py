@@ -1,9 +1,9 @@
 """The batched face without auto-reset (``vector_env(..., autoreset=False)``) and its partial resets
-(``reset(copies=...)``), which the TorchRL face plays on; and ``shuttle_v0``'s lazy door to that face."""
+(``reset(copies=...)``), which the TorchRL face plays on; and ``shuttle_v0``'s lazy door to that face, refused
+in one line without the torchrl extra (test_env_imports checks that importing shuttle_v0 imports no torch)."""
 
 from __future__ import annotations
 
-import subprocess
 import sys
 
 import numpy as np
@@ -121,12 +121,6 @@ def test_bad_copies_and_autoreset_are_refused_in_one_line():
         shuttle_v0.vector_env(task="fleet_n4", autoreset="no")
     observations, _ = env.reset(copies=[])  # nothing restarted
     assert observations["observation"].shape == (3, 4, 69)
-
-
-def test_importing_shuttle_v0_imports_no_torch():
-    code = "import sys, masp.envs.shuttle_v0; print('torch' in sys.modules, 'torchrl' in sys.modules)"
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
-    assert out.split() == ["False", "False"]
 
 
 def test_the_torchrl_face_without_its_extra_is_refused_in_one_line(monkeypatch):
