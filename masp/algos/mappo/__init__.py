@@ -16,7 +16,9 @@ Reading order, one file at a time:
   * ``policy``: ``MAPPOPolicy`` (a trained actor behind the ``masp.core.episode`` policy contract) and
     ``evaluate_policy``;
   * ``fleet``: the run on masp's shuttle fleet from a training config, with its warm start from a planner
-    (not imported here: it needs the planners).
+    (not imported here: it needs the planners);
+  * ``batched``: the fleet's copies on the array core's batched face, behind the vec-env interface
+    (``mappo.env_backend``; not imported here either).
 """
 
 from .checkpoint import CHECKPOINT_FORMAT, CHECKPOINT_VERSION, convert_legacy_checkpoint

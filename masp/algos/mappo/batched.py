@@ -28,7 +28,8 @@ ENV_BACKENDS = ("auto", "core", "objects")
 class _FleetKeepingFinalStates(FleetVectorEnv):
     """The batched face, keeping the centralized state each copy that ended in the last ``step()`` had before
     its auto-reset (``final_states``, [E, state_size]): the critic bootstraps a truncated episode from it, and
-    the face's infos carry only the final observations."""
+    the face's infos carry only the final observations. It hooks ``_start``, where the face starts a copy's
+    episode; tests/test_mappo_batched.py compares these states with the per-object env's."""
 
     final_states: np.ndarray
     _stepping = False
