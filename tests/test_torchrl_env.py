@@ -151,3 +151,9 @@ def test_bad_input_is_refused_in_one_line(options, message):
 
 def test_the_modules_example_runs():
     assert doctest.testmod(torchrl_face).failed == 0
+
+
+@pytest.mark.skipif(torch.cuda.is_available(), reason="refused only where torch sees no CUDA device")
+def test_a_cuda_device_without_one_is_refused_before_any_work():
+    with pytest.raises(ValueError, match=r"^device is 'cuda:0', but torch sees no CUDA device here"):
+        shuttle_v0.torchrl_env(task="fleet_n4", num_envs=2, device="cuda:0")

@@ -21,7 +21,7 @@ and at the root ``"done" | "terminated" | "truncated"`` [B, 1] bool and ``"state
 The core runs without auto-reset: the step that ends a copy returns its final observation, and TorchRL's
 ``reset`` with a partial ``"_reset"`` mask (at the root or in the group; the collectors pass both) restarts only
 the copies named, drawing each one's next demand from its own generator, the others keeping their episodes.
-``set_seed(s)`` makes copy b's generator ``default_rng(s + b)`` at the next reset, as
+``set_seed(s)`` makes copy b's generator ``default_rng(s + b)`` at the next reset (of the copies it restarts), as
 ``vector_env(...).reset(seed=s)`` does, so that the TorchRL face and the numpy face play the same episodes. The
 core's arrays stay numpy on the CPU: ``device`` is where the tensors are put (one copy each way per step).
 """
@@ -49,11 +49,13 @@ class TorchRLFleetEnv(EnvBase):
     options) as a TorchRL env of batch size [num_envs] on ``device``."""
 
     def __init__(self, task: str | None = None, num_envs: int = 1, device: Any = "cpu", **options: Any) -> None:
-        core = FleetVectorEnv(task=task, num_envs=num_envs, autoreset=False, **options)  # checks every option
         try:
             device = torch.device(device)
         except (RuntimeError, TypeError) as error:
             raise ValueError(f"device must be a torch device such as 'cpu' or 'cuda', got {device!r}") from error
+        if device.type == "cuda" and not torch.cuda.is_available():
+            raise ValueError(f"device is {str(device)!r}, but torch sees no CUDA device here (use device='cpu')")
+        core = FleetVectorEnv(task=task, num_envs=num_envs, autoreset=False, **options)  # checks every option
         super().__init__(device=device, batch_size=torch.Size([num_envs]))
         self.core = core
         self.n_agents = core.config.n_shuttles
