@@ -133,3 +133,20 @@ def test_the_batched_copies_take_consecutive_seeds_only():
         core.reset([0, 1])
     _, masks, _ = core.reset([5, 6, 7])
     assert isinstance(core.step(masks.argmax(-1)), VecStep)
+
+
+def test_a_road_network_task_is_sized_and_trained_on_the_core():
+    from masp.algos.mappo.fleet import check_mappo_memory
+
+    env = {"task": "network_n8", "max_cycles": 12}
+    config = MAPPOConfig(
+        total_timesteps=2 * 12, n_envs=2, n_steps=12, n_epochs=1, hidden_sizes=(16,), progress_bar=False
+    )
+    check_mappo_memory(config, env)  # the network core's sizes, read from one copy
+    with pytest.raises(ValueError, match=r"mappo\.n_steps=1000000, mappo\.n_envs=1024, env\.n_shuttles=8"):
+        check_mappo_memory(MAPPOConfig(n_envs=1024, n_steps=1_000_000), env)
+    trainer = MAPPO(shuttle_env_factory(env), config, fleet_batched_factory(env, "auto"))
+    history = trainer.train()
+    assert isinstance(trainer.vec_env, BatchedFleetVecEnv) and trainer.n_episodes == 2
+    assert history[0]["episode/length"] == 12
+    trainer.close()
