@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from masp.envs import shuttle_v0
-from masp.envs.fleet import observation
+from masp.envs.fleet import network_observation, observation
+from masp.networks import random_network
 
 # Small episodes that end at different steps: one request and no Poisson demand, so that a copy whose vehicles
 # serve it ends early (terminated) while the others run to the horizon (truncated).
@@ -23,13 +24,17 @@ def allowed_actions(masks: np.ndarray, rng: np.random.Generator) -> np.ndarray:
 
 
 def state_now(env) -> np.ndarray:
-    """[B, state_size] the grid's centralized state read from the arrays as they are now (no views kept)."""
-    return observation.global_state(env._state, env.config, observation.Views(env._state, env.config))
+    """[B, state_size] the centralized state read from the arrays as they are now (no views kept)."""
+    if env.network is None:
+        return observation.global_state(env._state, env.config, observation.Views(env._state, env.config))
+    views = network_observation.NetworkViews(env._state, env.config, env._motion)
+    return network_observation.global_state(env._state, env.config, views)
 
 
-def test_resetting_the_ended_copies_plays_what_the_auto_reset_plays():
-    auto = shuttle_v0.vector_env(num_envs=6, **SHORT)
-    manual = shuttle_v0.vector_env(num_envs=6, autoreset=False, **SHORT)
+@pytest.mark.parametrize("network", [None, random_network(40, seed=1)], ids=["grid", "network"])
+def test_resetting_the_ended_copies_plays_what_the_auto_reset_plays(network):
+    auto = shuttle_v0.vector_env(num_envs=6, network=network, **SHORT)
+    manual = shuttle_v0.vector_env(num_envs=6, network=network, autoreset=False, **SHORT)
     expected, _ = auto.reset(seed=3)
     observations, _ = manual.reset(seed=3)
     rng, partial, ends = np.random.default_rng(0), 0, np.zeros(6, int)

@@ -55,9 +55,10 @@ def assert_same_views(td, observations, state=None, copies=slice(None)):
         np.testing.assert_array_equal(td["state"].numpy()[copies], state)
 
 
-def test_the_torchrl_face_plays_the_numpy_face_through_partial_resets():
-    env = shuttle_v0.torchrl_env(num_envs=6, **SHORT)
-    numpy_face = shuttle_v0.vector_env(num_envs=6, **SHORT)  # auto-reset, the default
+@pytest.mark.parametrize("network", [None, masp.networks.random_network(40, seed=1)], ids=["grid", "network"])
+def test_the_torchrl_face_plays_the_numpy_face_through_partial_resets(network):
+    env = shuttle_v0.torchrl_env(num_envs=6, network=network, **SHORT)
+    numpy_face = shuttle_v0.vector_env(num_envs=6, network=network, **SHORT)  # auto-reset, the default
     env.set_seed(3)
     td = env.reset()
     observations, _ = numpy_face.reset(seed=3)
