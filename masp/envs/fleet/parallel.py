@@ -4,7 +4,8 @@ per-object env's API (``shuttle_v0.parallel_env(..., backend="core")``).
 >>> from masp.envs import shuttle_v0
 >>> env = shuttle_v0.parallel_env(task="fleet_n4", backend="core")
 >>> observations, infos = env.reset(seed=0)  # what parallel_env(task="fleet_n4") gives with seed 0
->>> observations["shuttle_0"]["observation"].shape, observations["shuttle_0"]["action_mask"].shape
+>>> first = observations["shuttle_0"]
+>>> first["observation"].shape, first["action_mask"].shape
 ((69,), (12,))
 >>> env.world.shuttles[0].cell, [p.name for p in env.world.waiting]  # the planners' view, built when read
 ((2, 2), ['P1', 'P2', 'P3', 'P4'])
