@@ -17,7 +17,6 @@ from typing import Any
 import numpy as np
 
 from masp.core import validation
-from masp.envs.fleet import network_observation, observation
 from masp.envs.fleet.vector import FleetVectorEnv
 
 from .vec_env import EnvSpec, VecStep
@@ -25,40 +24,14 @@ from .vec_env import EnvSpec, VecStep
 ENV_BACKENDS = ("auto", "core", "objects")
 
 
-class _FleetKeepingFinalStates(FleetVectorEnv):
-    """The batched face, keeping the centralized state each copy that ended in the last ``step()`` had before
-    its auto-reset (``final_states``, [E, state_size]): the critic bootstraps a truncated episode from it, and
-    the face's infos carry only the final observations. It hooks ``_start``, where the face starts a copy's
-    episode; tests/test_mappo_batched.py compares these states with the per-object env's."""
-
-    final_states: np.ndarray
-    _stepping = False
-
-    def step(self, actions: Any):
-        self.final_states = np.zeros((0, *self.state_space.shape), np.float32)
-        self._stepping = True
-        try:
-            return super().step(actions)
-        finally:
-            self._stepping = False
-
-    def _start(self, copies: np.ndarray) -> None:
-        if self._stepping:  # the auto-reset of the copies that ended: their state is still the final one
-            rows = self._state.rows(copies)
-            if self.network is None:
-                self.final_states = observation.global_state(rows, self.config, observation.Views(rows, self.config))
-            else:
-                views = network_observation.NetworkViews(rows, self.config, self._motion)
-                self.final_states = network_observation.global_state(rows, self.config, views)
-        super()._start(copies)
-
-
 class BatchedFleetVecEnv:
     """``n_envs`` copies of the fleet of ``env_kwargs`` (``parallel_env``'s options) on the array core, with the
     trainer's vec-env interface and the episode records ``SyncParallelVecEnv`` writes."""
 
     def __init__(self, env_kwargs: dict, n_envs: int, spec: EnvSpec):
-        self.envs = _FleetKeepingFinalStates(num_envs=n_envs, **env_kwargs)
+        # Without auto-reset a copy that ends keeps its final state, which the critic bootstraps a truncated
+        # episode from, until the step restarts it.
+        self.envs = FleetVectorEnv(num_envs=n_envs, autoreset=False, **env_kwargs)
         self.spec = spec
         sizes = {
             "agents": tuple(self.envs.possible_agents),
@@ -87,14 +60,12 @@ class BatchedFleetVecEnv:
         rewards = rewards.astype(np.float32)  # as the per-object copies read them, so the sums agree
         self.ep_lengths += 1
         self.ep_returns += rewards
-        obs, masks = self._read(observations)
-        states = self.envs.state()
         ended = infos["ended"]
-        final_obs, final_states = obs, states
-        if ended.size:
-            final_obs, final_states = obs.copy(), states.copy()
-            final_obs[ended] = infos["final_observation"]["observation"]
-            final_states[ended] = self.envs.final_states
+        final_obs, final_states = observations["observation"], self.envs.state()
+        if ended.size:  # restart the copies that ended (new arrays: the final ones stay as they are)
+            observations, _ = self.envs.reset(copies=ended)
+        obs, masks = self._read(observations)
+        states = self.envs.state() if ended.size else final_states
         episodes = [
             {
                 "env": int(b),
