@@ -1,6 +1,6 @@
 """Env frames (one copy's step: N vehicle actions) per CPU-second that a TorchRL ``Collector`` gathers from masp's
-fleet: through ``PettingZooWrapper`` on ``parallel_env`` (what ``examples/torchrl_mappo.py`` trains on), and
-through the batched core's TorchRL face ``shuttle_v0.torchrl_env(num_envs=B)`` (``examples/torchrl_batched.py``),
+fleet: through ``PettingZooWrapper`` on ``parallel_env`` (``examples/torchrl_mappo.py --face pettingzoo``), and
+through the batched core's TorchRL face ``shuttle_v0.torchrl_env(num_envs=B)`` (its default ``--face batched``),
 beside the TorchRL face stepped by hand without a policy, and the numpy face ``vector_env`` stepped bare at the
 same B (the core's own cost, ``state()`` included).
 
