@@ -159,3 +159,57 @@ def test_a_bad_demand_is_refused_in_one_line():
         NodeDemand(np.ones(3), rate=1.0, profile=(1.0,) * 23)
     with pytest.raises(ValueError, match="over masp's limit"):
         NodeDemand(np.ones(3), rate=1e6).draw(np.random.default_rng(0), 100)
+
+
+# -- the array core playing a drawn demand ---------------------------------------------------
+
+
+def test_the_core_plays_a_node_demand_each_copy_from_its_own_seed():
+    from masp.envs import shuttle_v0
+
+    network = random_network(40, seed=2)
+    weights = np.zeros(network.num_nodes)
+    weights[[3, 7, 11]] = [1.0, 2.0, 1.0]  # requests start and end at these three nodes only
+    demand = NodeDemand(weights, rate=0.5, step_seconds=30, profile=(1.0,) * 24)
+    options = {"task": "fleet_n4", "network": network, "node_demand": demand, "poisson_horizon": 40, "max_cycles": 300}
+    envs = shuttle_v0.vector_env(num_envs=3, **options)
+    envs.reset(seed=10)
+    state = envs._state
+    for b in range(3):
+        times, origins, destinations = demand.draw(np.random.default_rng(10 + b), 40)
+        k = int(state.n_requests[b])
+        assert k == len(times) > 0
+        assert state.request_time[b, :k].tolist() == (times + 1).tolist()  # made from step 1 on
+        assert (state.origin[b, :k].tolist(), state.destination[b, :k].tolist()) == (
+            origins.tolist(),
+            destinations.tolist(),
+        )
+    rng, served = np.random.default_rng(0), {}
+    observations = envs.reset(seed=10)[0]
+    for _ in range(300):
+        observations, _, _, _, infos = envs.step(
+            (rng.random(observations["action_mask"].shape) * observations["action_mask"]).argmax(-1)
+        )
+        for b, episode in zip(infos["ended"].tolist(), infos["episode"]):
+            served.setdefault(b, episode["metrics"])
+    assert all(m["served"] + m["unserved"] == m["requests"] for m in served.values()) and served
+    face = shuttle_v0.parallel_env(**options)
+    face.reset(seed=10)
+    assert {p.origin for p in face.world.passengers} <= {3, 7, 11}
+
+
+def test_a_node_demand_is_refused_in_one_line_where_it_does_not_fit():
+    from masp.envs import shuttle_v0
+
+    network = random_network(40, seed=2)
+    demand = NodeDemand(np.ones(network.num_nodes), rate=1.0)
+    with pytest.raises(ValueError, match="node_demand needs a network"):
+        shuttle_v0.vector_env(task="fleet_n4", node_demand=demand)
+    with pytest.raises(ValueError, match="node_demand must be weights for the network's 40 nodes"):
+        shuttle_v0.vector_env(task="fleet_n4", network=network, node_demand=NodeDemand(np.ones(5), rate=1.0))
+    with pytest.raises(ValueError, match="leave out poisson_rate"):
+        shuttle_v0.vector_env(task="fleet_n4", network=network, node_demand=demand, poisson_rate=0.3)
+    with pytest.raises(ValueError, match=r"node_demand expects \d+ requests over poisson_horizon=100 steps"):
+        shuttle_v0.vector_env(task="fleet_n4", network=network, node_demand=NodeDemand(np.ones(40), rate=1000.0))
+    with pytest.raises(ValueError, match=r"node_demand must be a masp\.demand\.NodeDemand"):
+        shuttle_v0.vector_env(task="fleet_n4", network=network, node_demand="uniform")

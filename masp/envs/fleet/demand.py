@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from masp.demand import NodeDemand
+
 from ..shuttle.config import MAX_REQUESTS, ShuttleConfig
 from ..shuttle.demand import paper_request_times
 
@@ -24,6 +26,15 @@ def request_times(config: ShuttleConfig, rng: np.random.Generator) -> np.ndarray
     per_step = rng.poisson(config.poisson_rate, size=config.poisson_horizon)
     later = np.repeat(np.arange(1, config.poisson_horizon + 1), per_step)[: MAX_REQUESTS - config.initial_requests]
     return np.concatenate([np.zeros(config.initial_requests, np.int64), later])
+
+
+def node_demand_trips(
+    demand: NodeDemand, config: ShuttleConfig, rng: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """One copy's requests from ``demand`` over the config's ``poisson_horizon`` steps, made from step 1 on as
+    the Poisson demand's are (a draw past ``MAX_REQUESTS`` is cut, as a Poisson draw is)."""
+    times, origins, destinations = (a[:MAX_REQUESTS] for a in demand.draw(rng, config.poisson_horizon))
+    return times + 1, origins, destinations
 
 
 def draw_trips(rng: np.random.Generator, count: int, width: int, height: int) -> tuple[np.ndarray, np.ndarray]:

@@ -53,10 +53,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from masp.core import validation
+from masp.demand import NodeDemand
 
 from ..shuttle.config import ShuttleConfig
 from ..shuttle.observation import observation_size, state_size
-from .demand import draw_trips, request_times
+from .demand import draw_trips, node_demand_trips, request_times
 from .motion import HEADINGS
 
 REQUEST_ARRAYS = ("origin", "destination", "request_time", "pickup_time")
@@ -92,7 +93,8 @@ class Places:
     """Where a fleet drives: trips are drawn as cells ``x + width * y`` of a ``width`` x ``height`` grid (a
     network's V nodes as a V x 1 row); each vehicle's ``home`` place and ``start_position`` [N]; ``travel``
     the raveled [V * V] travel times that measure a served trip (None: the grid's Manhattan distance);
-    ``view_floats`` the floats of one copy's observations and state() (None: the grid's)."""
+    ``view_floats`` the floats of one copy's observations and state() (None: the grid's); ``demand`` a
+    ``masp.demand.NodeDemand`` the requests are drawn from (None: the config's, uniform over the places)."""
 
     width: int
     height: int
@@ -100,6 +102,7 @@ class Places:
     start_position: np.ndarray
     travel: np.ndarray | None = None
     view_floats: int | None = None
+    demand: NodeDemand | None = None
 
     @property
     def count(self) -> int:
@@ -168,6 +171,9 @@ class FleetState:
         cfg, places = self.config, self.places
         drawn = []
         for generator in generators:  # each copy's own generator, as the per-object env draws its demand
+            if places.demand is not None:
+                drawn.append(node_demand_trips(places.demand, cfg, generator))
+                continue
             times = request_times(cfg, generator)
             drawn.append((times, *draw_trips(generator, len(times), places.width, places.height)))
         self._grow_requests(max((len(times) for times, _, _ in drawn), default=0))

@@ -33,9 +33,11 @@ from gymnasium import spaces
 
 from masp.core import validation
 from masp.core.validation import Limit
+from masp.demand import NodeDemand
 from masp.networks import RoadNetwork
 
 from ..shuttle import observation as shuttle_observation
+from ..shuttle.config import MAX_EXPECTED_POISSON_REQUESTS
 from ..shuttle.tasks import on_network
 from . import dynamics, network_observation, observation
 from .metrics import episode_metrics
@@ -52,7 +54,8 @@ class FleetVectorEnv:
     grid, or on ``network`` (a ``masp.networks.RoadNetwork``; a network task such as ``"fleet_n1000"``
     brings its own) with its vehicles at ``start_nodes`` (default: vehicle ``i`` at node ``(i * V) // N``),
     each observing its ``others_observed`` nearest other vehicles (default: the task's, all N - 1 but for
-    ``"fleet_n1000"``'s 16)."""
+    ``"fleet_n1000"``'s 16), its requests drawn from ``node_demand`` (a ``masp.demand.NodeDemand`` over the
+    ``poisson_horizon`` steps from step 1 on, in place of the config's Poisson requests uniform over the nodes)."""
 
     def __init__(
         self,
@@ -62,6 +65,7 @@ class FleetVectorEnv:
         start_nodes: Any = None,
         others_observed: int | None = None,
         autoreset: bool = True,
+        node_demand: NodeDemand | None = None,
         **options: Any,
     ) -> None:
         validation.integer("num_envs", num_envs, 1, MAX_COPIES)
@@ -77,6 +81,8 @@ class FleetVectorEnv:
                 raise ValueError("start_nodes needs a network (on the grid, start_cells places the vehicles)")
             if others_observed is not None:
                 raise ValueError("others_observed needs a network (the grid core observes every other vehicle)")
+            if node_demand is not None:
+                raise ValueError("node_demand needs a network (on the grid the config's demand is drawn)")
             self.others_observed = None
             self.config = config = core_config(task=task, **options)
             check_memory(config, num_envs, max(1, config.initial_requests))
@@ -101,7 +107,8 @@ class FleetVectorEnv:
             self.single_observation_space = network_observation.observation_space(config, others_observed)
             self.state_space = network_observation.state_space(config)
             self._motion = network_motion(network)  # the tables: made last, once everything is checked
-            places = Places(network.num_nodes, 1, starts, starts, self._motion.travel, floats)
+            demand = self._checked_demand(node_demand, options)
+            places = Places(network.num_nodes, 1, starts, starts, self._motion.travel, floats, demand)
         self.possible_agents = [f"shuttle_{i}" for i in range(config.n_shuttles)]
         self.single_action_space = spaces.Discrete(config.n_actions)
         self._state = FleetState(config, num_envs, places)
@@ -110,6 +117,30 @@ class FleetVectorEnv:
         self._ended = np.zeros(num_envs, bool)  # without autoreset: the copies that ended and wait for a reset
         # the views of the last full observation: the arrays every step changes and every reset calls _start
         self._views: observation.Views | network_observation.NetworkViews | None = None
+
+    def _checked_demand(self, demand: NodeDemand | None, options: dict) -> NodeDemand | None:
+        """``demand`` if it can draw this network's requests: a weight per node, an expected count within the
+        Poisson demand's bound over ``poisson_horizon`` steps, and no Poisson options beside it."""
+        if demand is None:
+            return None
+        if not isinstance(demand, NodeDemand):
+            validation.fail("node_demand", "a masp.demand.NodeDemand", type(demand).__name__)
+        if len(demand.weights) != self.network.num_nodes:
+            validation.fail(
+                "node_demand", f"weights for the network's {self.network.num_nodes} nodes", len(demand.weights)
+            )
+        given = [name for name in ("poisson_rate", "initial_requests") if name in options]
+        if given:
+            raise ValueError(
+                f"node_demand draws the requests: leave out {', '.join(given)} (its rate and profile set them)"
+            )
+        expected = float(demand.rates(self.config.poisson_horizon).sum())
+        if expected > MAX_EXPECTED_POISSON_REQUESTS:
+            raise ValueError(
+                f"node_demand expects {expected:.0f} requests over poisson_horizon={self.config.poisson_horizon} "
+                f"steps, more than masp's limit of {MAX_EXPECTED_POISSON_REQUESTS} an episode"
+            )
+        return demand
 
     def _start_nodes(self, start_nodes: Any) -> np.ndarray:
         """[N] each vehicle's start node: ``start_nodes`` checked, or vehicle ``i`` at ``(i * V) // N``."""
