@@ -213,3 +213,23 @@ def test_a_node_demand_is_refused_in_one_line_where_it_does_not_fit():
         shuttle_v0.vector_env(task="fleet_n4", network=network, node_demand=NodeDemand(np.ones(40), rate=1000.0))
     with pytest.raises(ValueError, match=r"node_demand must be a masp\.demand\.NodeDemand"):
         shuttle_v0.vector_env(task="fleet_n4", network=network, node_demand="uniform")
+
+
+# -- buildings as node weights (OpenStreetMap, the city extra) ------------------------------
+
+
+def test_the_helsinki_buildings_weigh_the_nodes_they_stand_nearest():
+    from masp.demand.buildings import building_weights
+    from masp.networks.osm import EARTH_RADIUS_M, helsinki, helsinki_extract
+
+    osm = helsinki()
+    weights = building_weights(osm, helsinki_extract())
+    assert weights.shape == (osm.network.num_nodes,) == (166,)
+    assert (weights > 0).sum() == 129 and round(weights.sum(), -3) == 1_388_000  # m² of floor, 486 buildings
+    lon, lat = osm.centre
+    x, y = osm.project([lon, lon, lon + 0.01], [lat, lat + 0.01, lat])
+    metres = EARTH_RADIUS_M * np.radians(0.01)
+    assert np.allclose(x, [0, 0, metres * np.cos(np.radians(lat))]) and np.allclose(y, [0, metres, 0])
+    NodeDemand(weights, rate=1.0)  # a demand can draw from them
+    with pytest.raises(ValueError, match="osm must be an OsmNetwork"):
+        building_weights(osm.network, helsinki_extract())
