@@ -17,18 +17,29 @@ from .network_motion import NetworkMotion
 from .state import FleetState
 
 
-def step(
-    state: FleetState, config: ShuttleConfig, motion: Motion | NetworkMotion, actions: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """One step of every copy, in the per-object env's order: drive, advance the clock, drop off and pick up,
-    release the new requests; the rewards added to the returns. ``(done, truncated, rewards)``: [B] every
-    request served, [B] out of time and not done, [B, N]. The one step rule both faces play."""
+def aimed(state: FleetState, motion: Motion | NetworkMotion, actions: np.ndarray) -> np.ndarray:
+    """[B, N] the place each vehicle's action drives to: its stop, or for an action with no stop where the
+    vehicle is (on a network, the node its edge reaches): it holds."""
+    copies, vehicles = np.indices(actions.shape, sparse=True)
+    target = state.targets[copies, vehicles, actions]
     if isinstance(motion, NetworkMotion):
-        drive_on_network(state, motion, actions)
+        return np.where(target < 0, motion.reaches.take(state.position), target)
+    return np.where(target < 0, state.position // HEADINGS, target)
+
+
+def step(
+    state: FleetState, config: ShuttleConfig, motion: Motion | NetworkMotion, target: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """One step of every copy toward ``target`` [B, N] (``aimed``), in the per-object env's order: drive,
+    advance the clock, drop off and pick up, release the new requests; the rewards added to the returns.
+    ``(done, truncated, rewards)``: [B] every request served, [B] out of time and not done, [B, N]. The one
+    step rule both faces play."""
+    if isinstance(motion, NetworkMotion):
+        drive_on_network(state, motion, target)
         state.t += 1
         serve(state, config, motion.node_at.take(state.position))
     else:
-        drive(state, motion, actions)
+        drive(state, motion, target)
         state.t += 1
         serve(state, config)
     release(state)
@@ -39,22 +50,16 @@ def step(
     return done, truncated, reward
 
 
-def drive(state: FleetState, motion: Motion, actions: np.ndarray) -> None:
-    """Each vehicle steps toward its action's target (an action with no target holds)."""
-    copies, vehicles = np.indices(actions.shape, sparse=True)
+def drive(state: FleetState, motion: Motion, target: np.ndarray) -> None:
+    """Each vehicle steps toward its ``target`` cell [B, N]."""
     cell = state.position // HEADINGS
-    target = state.targets[copies, vehicles, actions]
-    target = np.where(target < 0, cell, target)
     state.position = motion.next_position[state.position, target].astype(np.int64)
     state.distance += state.position // HEADINGS != cell
 
 
-def drive_on_network(state: FleetState, motion: NetworkMotion, actions: np.ndarray) -> None:
-    """Each vehicle steps toward its action's target node under the network's rule (``network_motion``): an
-    action with no target holds (finishes its edge, or stays at its node)."""
-    copies, vehicles = np.indices(actions.shape, sparse=True)
-    target = state.targets[copies, vehicles, actions]
-    target = np.where(target < 0, motion.reaches.take(state.position), target)
+def drive_on_network(state: FleetState, motion: NetworkMotion, target: np.ndarray) -> None:
+    """Each vehicle steps toward its ``target`` node [B, N] under the network's rule (``network_motion``): one
+    aimed at the node its edge reaches finishes its edge, or stays at its node."""
     position = motion.step(state.position, target)
     state.distance += position != state.position  # steps driven along edges
     state.position = position

@@ -75,10 +75,6 @@ class _Places:
         w = self.width
         return [(p % w, p // w) if p >= 0 else None for p in places]
 
-    def here(self, positions: np.ndarray) -> np.ndarray:
-        """The place each position is at, or on a network heading to (where a hold drives)."""
-        return self.motion.reaches.take(positions) if self.on_network else positions // HEADINGS
-
     def vehicles(self, n: int) -> list[Shuttle] | list[NetworkVehicle]:
         return [NetworkVehicle(i, 0) if self.on_network else Shuttle(i, 0, 0, 0) for i in range(n)]
 
@@ -192,7 +188,6 @@ class FleetParallelEnv(DemandSeeding, ParallelEnv):
         self.possible_agents = self._core.possible_agents
         self._index = {agent: i for i, agent in enumerate(self.possible_agents)}
         self._agent_set = set(self.possible_agents)
-        self._vehicles = np.arange(config.n_shuttles)
         self.agents: list[str] = []
         self.state_space = self._core.state_space
         # The core's spaces hold the mask; without action_masks an agent observes the array alone.
@@ -235,13 +230,12 @@ class FleetParallelEnv(DemandSeeding, ParallelEnv):
             raise RuntimeError("step() called on a finished episode (or before reset()); call reset() first")
         cfg, state, agents = self.config, self._core._state, self.agents
         chosen = np.array(checked_actions(actions, agents, self._agent_set, cfg.n_actions), np.int64)
-        aimed = state.targets[0, self._vehicles, chosen]
-        aimed = np.where(aimed < 0, self._places.here(state.position[0]), aimed)  # an action with no stop holds
+        aimed = dynamics.aimed(state, self._core._motion, chosen[None])
         seats = state.seats[0].copy()
-        done, out_of_time, rewards = dynamics.step(state, cfg, self._core._motion, chosen[None])
+        done, out_of_time, rewards = dynamics.step(state, cfg, self._core._motion, aimed)
         t, terminated, truncated = int(state.t[0]), bool(done[0]), bool(out_of_time[0])
         self._views = self._core._observe(state)
-        self._mirror.record(aimed, seats, state.seats[0], t)
+        self._mirror.record(aimed[0], seats, state.seats[0], t)
         self._world_is_now = False
         if terminated or truncated:
             report = episode_report(self.world)

@@ -69,8 +69,7 @@ class FleetVectorEnv:
         **options: Any,
     ) -> None:
         validation.integer("num_envs", num_envs, 1, MAX_COPIES)
-        if not isinstance(autoreset, bool):
-            validation.fail("autoreset", "True or False", autoreset)
+        validation.flag("autoreset", autoreset)
         self.autoreset = autoreset
         if network is None and on_network(task):
             network = task_network(task)
@@ -214,7 +213,7 @@ class FleetVectorEnv:
                 f"copies {np.flatnonzero(self._ended).tolist()} ended: reset(copies=...) them before stepping"
             )
         state, cfg = self._state, self.config
-        done, truncated, rewards = dynamics.step(state, cfg, self._motion, actions)
+        done, truncated, rewards = dynamics.step(state, cfg, self._motion, dynamics.aimed(state, self._motion, actions))
         observations = self._observe(state)
         ended = np.flatnonzero(done | truncated)
         infos = {"ended": ended, "episode": (), "final_observation": {k: v[ended] for k, v in observations.items()}}
