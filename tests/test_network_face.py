@@ -120,3 +120,24 @@ def test_the_evaluator_scores_planners_and_an_offline_solver_on_a_road_network_t
     env.reset(seed=100_000)
     trips = sum(NetworkTravel(network).time(p.origin, p.destination) for p in env.world.passengers)
     assert rows[-1]["cumulative_trip_distance"] == trips
+
+
+def test_an_action_with_no_stop_holds_and_the_world_names_where_the_vehicle_goes():
+    env = face()
+    observations, _ = env.reset(seed=4)
+    motion, state = env._core._motion, env._core._state
+    for _ in range(60):  # drive with allowed stops until some vehicle is inside an edge
+        masks = {a: o["action_mask"] for a, o in observations.items()}
+        inside = [i for i, p in enumerate(state.position[0]) if motion.node_at[p] < 0]
+        if inside:
+            break
+        observations, *_ = env.step({a: int(np.flatnonzero(m)[-1]) for a, m in masks.items()})
+    assert inside, "no vehicle entered a longer edge in 60 steps"
+    vehicle = inside[0]
+    empty = {
+        a: int(np.flatnonzero(o["action_mask"] == 0)[0]) if (o["action_mask"] == 0).any() else 0
+        for a, o in observations.items()
+    }
+    ahead = int(motion.reaches[state.position[0, vehicle]])
+    env.step(empty)
+    assert env.world.shuttles[vehicle].target == ahead  # held: on to the node its edge reaches
