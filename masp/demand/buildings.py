@@ -33,14 +33,12 @@ def building_weights(osm: OsmNetwork, path: str | Path) -> np.ndarray:
     buildings = pyrosm.OSM(str(path)).get_buildings()
     if buildings is None or len(buildings) == 0:
         raise ValueError(f"{path} holds no buildings")
-    with warnings.catch_warnings():  # a centroid in degrees: exact enough for a building's few metres
+    with warnings.catch_warnings():  # shapes in degrees: exact enough over a building's few metres
         warnings.simplefilter("ignore", UserWarning)
-        centroids = buildings.geometry.centroid
+        centroids, square_degrees = buildings.geometry.centroid, buildings.geometry.area.to_numpy(float)
     lat0 = math.radians(float(centroids.y.mean()))
     metres_squared = (EARTH_RADIUS_M * math.pi / 180) ** 2 * math.cos(lat0)  # one square degree, here
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", UserWarning)
-        footprint = buildings.geometry.area.to_numpy(float) * metres_squared
+    footprint = square_degrees * metres_squared
     x, y = osm.project(centroids.x.to_numpy(float), centroids.y.to_numpy(float))
     return node_weights(osm.network, np.stack([x, y], 1), footprint * _levels(buildings))
 

@@ -76,12 +76,13 @@ class NodeDemand:
     def draw(self, rng: np.random.Generator, steps: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """One episode of ``steps`` steps: (request steps, origins, destinations) [R], by request step."""
         validation.integer("steps", steps, 1)
-        expected = float(self.rates(steps).sum())
+        rates = self.rates(steps)
+        expected = float(rates.sum())
         if expected > REQUESTS.value / 2:  # a Poisson draw stays well within twice its mean
             raise ValueError(
                 f"rate x steps expects {expected:.0f} requests, over masp's limit of {REQUESTS.value // 2}"
             )
-        counts = rng.poisson(self.rates(steps))
+        counts = rng.poisson(rates)
         times = np.repeat(np.arange(steps), counts)
         origins = rng.choice(len(self._p), size=len(times), p=self._p)
         destinations = rng.choice(len(self._p), size=len(times), p=self._p)
