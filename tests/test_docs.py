@@ -129,7 +129,6 @@ def check_masp_command(command: str) -> None:
     from masp.core.extras import MissingExtraError
     from masp.envs import shuttle_v0
     from masp.envs.shuttle import build_config
-    from masp.envs.shuttle.tasks import on_network
     from masp.train import check_config
 
     try:
@@ -140,7 +139,7 @@ def check_masp_command(command: str) -> None:
         raise AssertionError(f"{command!r} does not parse") from None
     if hasattr(args, "env_config"):
         kwargs = env_kwargs_from_args(args)
-        if on_network(kwargs.get("task")):  # only the array core reads a road-network task's options
+        if shuttle_v0.drives_on_network(kwargs):  # only the array core reads a road-network env's options
             shuttle_v0.parallel_env(**kwargs)
         else:
             build_config(**kwargs)

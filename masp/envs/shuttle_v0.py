@@ -23,10 +23,16 @@ from .shuttle.env import ShuttleParallelEnv
 from .shuttle.tasks import TASKS, on_network
 
 metadata = ShuttleParallelEnv.metadata
-__all__ = ["TASKS", "env", "metadata", "parallel_env", "raw_env", "task_config", "torchrl_env", "vector_env"]
+__all__ = ["TASKS", "drives_on_network", "env", "metadata", "parallel_env", "raw_env", "task_config", "torchrl_env", "vector_env"]
 
 
 BACKENDS = ("auto", "objects", "core")
+
+
+def drives_on_network(options: dict) -> bool:
+    """Whether the env of ``options`` (``parallel_env``'s keywords) drives on a road network: a ``network``, or a
+    task with one; only the array core plays those."""
+    return options.get("network") is not None or on_network(options.get("task"))
 
 
 def parallel_env(backend: str = "auto", **kwargs) -> ShuttleParallelEnv | FleetParallelEnv:
@@ -38,7 +44,7 @@ def parallel_env(backend: str = "auto", **kwargs) -> ShuttleParallelEnv | FleetP
     task such as ``"fleet_n1000"``), which only the core drives, and the per-object env on the grid: at one copy
     the core is not faster than the per-object env on every fleet task (``benchmarks/fleet_parallel_speed.py``)."""
     validation.choice("backend", backend, BACKENDS)
-    networked = kwargs.get("network") is not None or on_network(kwargs.get("task"))
+    networked = drives_on_network(kwargs)
     if networked and backend == "objects":
         raise ValueError("backend='objects' drives the grid only: a road network needs backend='core' (or 'auto')")
     if backend == "auto":

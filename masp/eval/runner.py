@@ -22,7 +22,6 @@ from masp.core.extras import require
 from masp.envs import shuttle_v0
 from masp.envs.fleet.parallel import FleetParallelEnv
 from masp.envs.shuttle.env import ShuttleParallelEnv
-from masp.envs.shuttle.tasks import on_network
 
 from .methods import OFFLINE, ONLINE, MethodSpec, OfflineSchedule, check_offline, method_env, schedule_metrics
 
@@ -46,8 +45,7 @@ def episodes_from_scenarios(scenarios: Sequence[list[dict]]) -> list[Episode]:
 
 def _env_for(env_kwargs: dict, spec: MethodSpec, same_env: bool) -> ShuttleParallelEnv | FleetParallelEnv:
     """The env ``spec`` plays in: the per-object env on the grid, the array core's face on a road network."""
-    networked = env_kwargs.get("network") is not None or on_network(env_kwargs.get("task"))
-    overrides = {} if same_env else method_env(spec, networked)
+    overrides = {} if same_env else method_env(spec, shuttle_v0.drives_on_network(env_kwargs))
     return shuttle_v0.parallel_env(**{**env_kwargs, **overrides})
 
 

@@ -183,9 +183,9 @@ def check_mappo_memory(config, env_kwargs: dict) -> None:
     from masp.algos.mappo.config import check_rollout_memory
     from masp.envs.shuttle.config import build_config
     from masp.envs.shuttle.observation import observation_size, state_size
-    from masp.envs.shuttle.tasks import on_network
+    from masp.envs.shuttle_v0 import drives_on_network
 
-    if on_network(env_kwargs.get("task")) or env_kwargs.get("network") is not None:
+    if drives_on_network(env_kwargs):
         spec = _network_spec(env_kwargs)  # the network core's sizes: read from one copy's spaces
         check_rollout_memory(config, spec.n_agents, spec.obs_dim, spec.state_dim, spec.n_actions)
         return
