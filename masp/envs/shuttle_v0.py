@@ -23,7 +23,17 @@ from .shuttle.env import ShuttleParallelEnv
 from .shuttle.tasks import TASKS, on_network
 
 metadata = ShuttleParallelEnv.metadata
-__all__ = ["TASKS", "drives_on_network", "env", "metadata", "parallel_env", "raw_env", "task_config", "torchrl_env", "vector_env"]
+__all__ = [
+    "TASKS",
+    "drives_on_network",
+    "env",
+    "metadata",
+    "parallel_env",
+    "raw_env",
+    "task_config",
+    "torchrl_env",
+    "vector_env",
+]
 
 
 BACKENDS = ("auto", "objects", "core")
