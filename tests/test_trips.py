@@ -159,6 +159,8 @@ def test_a_bad_demand_is_refused_in_one_line():
         NodeDemand(np.ones(3), rate=1.0, profile=(1.0,) * 23)
     with pytest.raises(ValueError, match="over masp's limit"):
         NodeDemand(np.ones(3), rate=1e6).draw(np.random.default_rng(0), 100)
+    with pytest.raises(ValueError, match="steps must be"):
+        NodeDemand(np.ones(3), rate=1.0).draw(np.random.default_rng(0), 10**12)
 
 
 # -- the array core playing a drawn demand ---------------------------------------------------

@@ -19,6 +19,7 @@ from masp.networks import RoadNetwork
 
 HOURS = 24
 REQUESTS = Limit(10_000_000, "requests of one drawn episode")
+STEPS = Limit(10_000_000, "steps of one drawn episode")
 # A weekday's shape, relative to its mean (morning and evening peaks, a quiet night); each hour one value.
 WEEKDAY = (
     0.25, 0.15, 0.1, 0.1, 0.2, 0.5, 1.2, 1.9, 1.8, 1.2, 1.0, 1.0,
@@ -75,7 +76,7 @@ class NodeDemand:
 
     def draw(self, rng: np.random.Generator, steps: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """One episode of ``steps`` steps: (request steps, origins, destinations) [R], by request step."""
-        validation.integer("steps", steps, 1)
+        validation.integer("steps", steps, 1, STEPS)
         rates = self.rates(steps)
         expected = float(rates.sum())
         if expected > REQUESTS.value / 2:  # a Poisson draw stays well within twice its mean
