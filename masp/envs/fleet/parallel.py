@@ -217,8 +217,8 @@ class FleetParallelEnv(DemandSeeding, ParallelEnv):
         if seed is not None:
             self._seed(seed)
         state = self._core._state
-        state.reset(_COPY, [self.np_random])
-        dynamics.release(state)
+        self._core._generators = [self.np_random]  # the copy's demand from this env's own generator
+        self._core._start(_COPY)
         self._views = self._core._observe(state)
         self._mirror = _Mirror(state, self._places)
         self._world_is_now = False
