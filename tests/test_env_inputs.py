@@ -86,7 +86,7 @@ def test_a_poisson_draw_keeps_at_most_max_requests(monkeypatch):
     env.reset(seed=0)
     times = [p.request_time for p in env.world.passengers]
     assert len(times) == 7 and times[:3] == [0, 0, 0] and times == sorted(times)
-    assert config_module.MAX_REQUESTS == 10_000  # the real cap is untouched
+    assert config_module.MAX_REQUESTS == 100_000  # the real cap is untouched
 
 
 def test_a_scenario_of_numpy_integers_plays_as_one_of_python_ints():

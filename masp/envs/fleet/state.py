@@ -2,7 +2,7 @@
 
 Axes: ``B`` copies, ``N`` vehicles, ``S`` seats (the capacity), ``R`` request columns, ``A`` actions. Request
 ``r`` of copy ``b`` is that episode's ``r``-th request (by request time, as the per-object env numbers them);
-``R`` is the most requests any copy's episode has had (at most ``MAX_REQUESTS``, 10,000), grown at a reset
+``R`` is the most requests any copy's episode has had (at most ``MAX_REQUESTS``, 100,000), grown at a reset
 with its memory estimated first.
 
 A step reads only the live passengers, so that its cost grows with B·N and the passengers waiting or riding,
@@ -28,9 +28,14 @@ array               axes        what
 ``ride_steps``      [B]         rides,
 ``trip_cells``      [B]         Manhattan trip lengths (on a network: shortest travel times),
 ``late_rides``      [B]         rides longer than ``max_ride``
+``detours``         [B]         the sum of the served passengers' ride / trip travel time, float, added in the
+                                per-object env's drop-off order (vehicle by vehicle, each in boarding order)
+                                so that the float sum is the same
+``abandoned``       [B]         requests that left after waiting ``max_wait`` steps
 ``last_dropoff``    [B]         the step of the last drop-off, -1 before the first
 ``position``        [B, N]      each vehicle's cell and heading (on a network: its node or edge point)
 ``distance``        [B, N]      cells driven this episode (on a network: steps along edges)
+``empty_distance``  [B, N]      of them, those begun with nobody on board
 ``load_steps``      [B, N]      sum over steps of the passengers on board
 ``returns``         [B, N]      rewards summed this episode
 ``seats``           [B, N, S]   the request in each seat, -1 when free (seat order means nothing: boarding
@@ -64,7 +69,9 @@ REQUEST_ARRAYS = ("origin", "destination", "request_time", "pickup_time")
 TALLIES = ("served", "wait_steps", "ride_steps", "trip_cells", "late_rides")
 # What the observations read: a state of some copies' rows holds these alone (``FleetState.rows``).
 VIEW_ARRAYS = ("t", "n_requests", "released", "n_waiting", "position", "seats", "waiting") + REQUEST_ARRAYS
-_COPY_ARRAYS = 4 + len(TALLIES) + 1  # the [B] arrays: t, n_requests, released, n_waiting, tallies, last_dropoff
+# the [B] arrays: t, n_requests, released, n_waiting, tallies, detours, abandoned, last_dropoff
+_COPY_ARRAYS = 4 + len(TALLIES) + 3
+_VEHICLE_ARRAYS = 5  # the [B, N] arrays: position, distance, empty_distance, load_steps, returns
 _INT = 8  # bytes of one int64 entry
 
 
@@ -73,7 +80,7 @@ def bytes_per_copy(config: ShuttleConfig, requests: int, view_floats: int | None
     state() (``view_floats`` floats of observations and state(); the grid's sizes when None)."""
     n, actions = config.n_shuttles, config.n_actions
     per_request = len(REQUEST_ARRAYS) + 2  # and ``due`` and ``waiting``
-    state = _INT * (_COPY_ARRAYS + 4 * n + n * config.capacity + 2 * n * actions + per_request * requests)
+    state = _INT * (_COPY_ARRAYS + _VEHICLE_ARRAYS * n + n * config.capacity + 2 * n * actions + per_request * requests)
     if view_floats is None:
         view_floats = n * observation_size(config) + state_size(config)
     views = 4 * view_floats + n * actions
@@ -130,9 +137,12 @@ class FleetState:
         self.tallies = np.zeros((copies, len(TALLIES)), np.int64)  # [B, 5]: added to in one call per step
         for column, name in enumerate(TALLIES):
             setattr(self, name, self.tallies[:, column])
+        self.detours = np.zeros(copies, np.float64)
+        self.abandoned = np.zeros(copies, np.int64)
         self.last_dropoff = np.full(copies, -1, np.int64)
         self.position = np.zeros((copies, n), np.int64)
         self.distance = np.zeros((copies, n), np.int64)
+        self.empty_distance = np.zeros((copies, n), np.int64)
         self.load_steps = np.zeros((copies, n), np.int64)
         self.returns = np.zeros((copies, n), np.float64)
         self.seats = np.full((copies, n, config.capacity), -1, np.int64)
@@ -184,13 +194,13 @@ class FleetState:
             self.due[b] = b * self.due_span + never
             self.due[b, :k] += np.minimum(times, never) - never
             self.n_requests[b] = k
-        for name in ("released", "n_waiting", "t", "tallies"):
+        for name in ("released", "n_waiting", "t", "tallies", "abandoned"):
             getattr(self, name)[copies] = 0
         self.last_dropoff[copies] = -1
         self.waiting[copies] = -1
         self.position[copies] = self.start_position
-        self.distance[copies] = self.load_steps[copies] = 0
-        self.returns[copies] = 0.0
+        self.distance[copies] = self.empty_distance[copies] = self.load_steps[copies] = 0
+        self.returns[copies] = self.detours[copies] = 0.0
         self.seats[copies] = -1
 
     def _grow_requests(self, columns: int) -> None:

@@ -33,7 +33,7 @@ DEMANDS = ("paper", "poisson", "scenario")
 PRESETS = ("paper", "default")
 # Bounds on the demand a config may define: every request is drawn at reset and scanned every step,
 # so an unbounded one (poisson_rate=1e9) would hang reset() instead of failing here.
-MAX_REQUESTS = 10_000  # requests in one episode's paper schedule, or in one Poisson draw (longer draws are cut)
+MAX_REQUESTS = 100_000  # requests in one episode's paper schedule, or in one Poisson draw (longer draws are cut)
 MAX_EXPECTED_POISSON_REQUESTS = MAX_REQUESTS // 2  # so the cut (70 standard deviations up) never shapes a draw
 MAX_POISSON_HORIZON = 100_000  # steps of Poisson arrivals drawn at reset
 # Bounds on the fleet, the grid and what is listed, far above the paper (1 shuttle, 10x10) and the city-scale
@@ -44,8 +44,8 @@ MAX_GRID_SIDE = Limit(1024, "cells along one side of the grid")
 MAX_CAPACITY = Limit(1024, "passengers one shuttle carries")
 MAX_STEPS = Limit(1_000_000, "steps of one episode")  # max_cycles, and the durations counted in steps
 MAX_LISTED = Limit(1024, "requests one observation lists")
-MAX_FUTURE = Limit(MAX_REQUESTS, "requests to come that state() lists, the most an episode makes")
-MAX_SCENARIO = Limit(MAX_REQUESTS, "requests of one scenario")
+MAX_FUTURE = Limit(10_000, "requests to come that state() lists")
+MAX_SCENARIO = Limit(10_000, "requests of one scenario")
 
 
 @dataclass(frozen=True)
@@ -86,7 +86,7 @@ class ShuttleConfig:
     poisson_rate: float = 0.3  # Poisson demand: expected requests per step ...
     # ... for steps 1..horizon (plus `initial_requests` at t = 0). Bounded so that reset() ends: the
     # horizon by MAX_POISSON_HORIZON (100,000 steps), the expected count initial_requests + poisson_rate *
-    # poisson_horizon by MAX_EXPECTED_POISSON_REQUESTS (5,000), a draw by MAX_REQUESTS (10,000)
+    # poisson_horizon by MAX_EXPECTED_POISSON_REQUESTS (50,000), a draw by MAX_REQUESTS (100,000)
     poisson_horizon: int = 100
     scenario: tuple[dict, ...] | None = None  # explicit requests, each before max_cycles (demand.parse_scenario)
     max_wait: int | None = None  # a waiting request leaves after this many steps
