@@ -2,7 +2,9 @@
 
 * ``InsertionDispatcher``: each new request is inserted into the route of the shuttle where it adds
   the least passenger time (cheapest insertion), and routes are followed stop by stop.
-  ``ReinsertionDispatcher`` rebuilds all routes that way at every step instead.
+  ``ReinsertionDispatcher`` rebuilds all routes that way at every step instead. ``KnnInsertionDispatcher``
+  (``insertion_knn``) tries each request in the routes of its ``k`` nearest vehicles only, under time windows
+  (``Windows``): what keeps it fast at city scale.
 * ``RollingHorizonPolicy``: re-plans every route with a solver whenever a request appears (the solvers:
   ``masp.algos.planners.replan``).
 
@@ -12,16 +14,60 @@ the present, none of the future.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterable, Mapping
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from masp.algos.planners.heuristics import DROPOFF, PICKUP, PlannerBase, Stop
 from masp.core import validation
+from masp.envs.shuttle.config import MAX_SHUTTLES, MAX_STEPS
 from masp.envs.shuttle.env import ShuttleParallelEnv
 from masp.envs.shuttle.steering import steps_to_reach
 from masp.envs.shuttle.types import UNRELEASED, WAITING, Cell, EpisodeState, Passenger, Shuttle
 from masp.networks.travel import MANHATTAN, Travel
+
+
+@dataclass(frozen=True)
+class Windows:
+    """Time windows on a route's stops (Alonso-Mora et al. 2017): each pickup by ``request_time + max_wait``, each
+    drop-off by ``request_time +`` the direct trip time ``+ max_delay`` (None: that bound is off).
+
+    The past can make a stop late before any insertion: a passenger boards a vehicle that did not plan for it
+    (boarding is automatic) and its drop-off, or the route's other stops, can no longer keep their bounds. Such a
+    route would refuse every insertion. So a stop already planned past its bound keeps its planned step as its
+    bound instead (``late``, made by ``relaxed``): an insertion may not make it later still, and the new
+    request's stops keep their bounds in full."""
+
+    max_wait: int | None = None
+    max_delay: int | None = None
+    late: Mapping[tuple[int, str], int] = field(default_factory=dict)  # (id(passenger), kind) -> planned step
+    # request id -> its direct trip time, shared by the relaxed copies (a drop-off's bound is read per trial)
+    direct: dict[int, int] = field(default_factory=dict, compare=False, repr=False)
+
+    def limit(self, stop: Stop, travel: Travel) -> int | None:
+        """The last step ``stop`` may be made at, or None where no bound applies."""
+        p = stop.passenger
+        if stop.kind == PICKUP:
+            bound = None if self.max_wait is None else p.request_time + self.max_wait
+        elif self.max_delay is None:
+            bound = None
+        else:
+            trip = self.direct.get(id(p))
+            if trip is None:
+                trip = self.direct[id(p)] = travel.time(p.origin, p.destination)
+            bound = p.request_time + trip + self.max_delay
+        late = self.late.get((id(p), stop.kind)) if self.late else None
+        return bound if late is None else max(bound, late)
+
+    def relaxed(self, stops: list[Stop], times: list[int], travel: Travel) -> Windows:
+        """These windows with each of ``stops`` planned (at ``times``) past its bound bounded by its planned step."""
+        late = {}
+        for stop, clock in zip(stops, times):
+            bound = self.limit(stop, travel)
+            if bound is not None and clock > bound:
+                late[(id(stop.passenger), stop.kind)] = clock
+        return replace(self, late=late) if late else self
 
 
 def route_cost(
@@ -32,9 +78,12 @@ def route_cost(
     capacity: int,
     heading: int | None = None,
     travel: Travel = MANHATTAN,
+    windows: Windows | None = None,
+    times: list[int] | None = None,
 ) -> float | None:
     """Total completion time (sum of drop-off ETAs) of ``stops`` from ``start`` at ``t``, or None
-    if the load would exceed capacity on the way; the legs timed by ``travel``.
+    if the load would exceed capacity on the way, or a stop would miss its bound in ``windows``; the legs
+    timed by ``travel``. ``times``, if given, receives the step each stop is made at.
 
     A request not made yet (in a look-ahead planner's sampled future) boards from the step after it is
     made. Given the shuttle's ``heading`` (on the grid), the first leg counts the U-turn it may need.
@@ -54,15 +103,69 @@ def route_cost(
         else:
             load -= 1
             total += clock
+        if windows is not None:
+            bound = windows.limit(stop, travel)
+            if bound is not None and clock > bound:
+                return None
+        if times is not None:
+            times.append(clock)
     return total
 
 
-def shuttle_cost(world: EpisodeState, shuttle: Shuttle, stops: list[Stop], capacity: int) -> float | None:
+def shuttle_cost(
+    world: EpisodeState,
+    shuttle: Shuttle,
+    stops: list[Stop],
+    capacity: int,
+    windows: Windows | None = None,
+    times: list[int] | None = None,
+) -> float | None:
     """``route_cost`` of ``shuttle`` driving ``stops`` from now: from the place it is at or heading to (a
     vehicle mid-edge on a road network reaches it ``steps_left`` steps from now)."""
-    return route_cost(
-        shuttle.cell, world.t + shuttle.steps_left, stops, len(shuttle.onboard), capacity, travel=world.travel
+    t = world.t + shuttle.steps_left
+    return route_cost(shuttle.cell, t, stops, len(shuttle.onboard), capacity, None, world.travel, windows, times)
+
+
+def route_base(
+    world: EpisodeState, shuttle: Shuttle, route: list[Stop], capacity: int, windows: Windows | None
+) -> tuple[float, Windows | None] | None:
+    """``route``'s cost, and ``windows`` relaxed for its stops already late (``Windows``); None if it is over
+    the seats."""
+    times = None if windows is None else []
+    base = shuttle_cost(world, shuttle, route, capacity, times=times)
+    if base is None:
+        return None
+    return base, None if windows is None else windows.relaxed(route, times, world.travel)
+
+
+def added_cost(
+    world: EpisodeState,
+    shuttle: Shuttle,
+    route: list[Stop],
+    base: float,
+    p: Passenger,
+    capacity: int,
+    windows: Windows | None,
+) -> tuple[float, list[Stop]] | None:
+    """The completion time request ``p`` adds to ``route`` (of cost ``base``) inserted cheapest, and the route;
+    None if it fits nowhere within the seats and ``windows``."""
+    trial = cheapest_insertion(
+        shuttle, world.t, route, [Stop(p, PICKUP), Stop(p, DROPOFF)], capacity, world.travel, windows
     )
+    if trial is None:
+        return None
+    return shuttle_cost(world, shuttle, trial, capacity) - base, trial
+
+
+def nearest_vehicles(world: EpisodeState, place: Cell, k: int) -> list[int]:
+    """The indices, in index order, of the ``k`` vehicles that reach ``place`` soonest from where each is or
+    will be next (its cell, ``steps_left`` steps from now); ties to the lower index."""
+    shuttles = world.shuttles
+    if k >= len(shuttles):
+        return list(range(len(shuttles)))
+    time = world.travel.time
+    etas = sorted((s.steps_left + time(s.cell, place), s.index) for s in shuttles)
+    return sorted(index for _, index in etas[:k])
 
 
 class RoutePolicy(PlannerBase):
@@ -125,30 +228,88 @@ class RoutePolicy(PlannerBase):
         raise NotImplementedError
 
 
-class InsertionDispatcher(RoutePolicy):
-    """Cheapest insertion: each new request goes where it adds the least total completion time."""
+DEFAULT = "default"  # a window option's default: max_wait the env config's, max_delay twice max_wait
 
-    name = "dispatch"
 
-    def plan(self, new: list[Passenger]) -> None:
-        insert_requests(self.routes, self.env.world, self.env.config.capacity, oldest_first(new))
+def check_window_options(max_wait: int | str | None, max_delay: int | str | None) -> None:
+    """Each of ``max_wait`` and ``max_delay``: ``DEFAULT``, None or a number of steps (one-line errors)."""
+    for name, value in (("max_wait", max_wait), ("max_delay", max_delay)):
+        if value != DEFAULT:
+            validation.integer(name, value, 0, MAX_STEPS, optional=True)
+
+
+def env_windows(env: ShuttleParallelEnv, max_wait: int | str | None, max_delay: int | str | None) -> Windows | None:
+    """The windows of the options, their defaults read from ``env``'s config; None where both are off."""
+    if max_wait == DEFAULT:
+        max_wait = env.config.max_wait
+    if max_delay == DEFAULT:
+        max_delay = None if max_wait is None else 2 * max_wait
+    return None if max_wait is None and max_delay is None else Windows(max_wait, max_delay)
 
 
 def oldest_first(requests: list[Passenger]) -> list[Passenger]:
     return sorted(requests, key=lambda q: q.request_time)
 
 
-def insert_requests(routes: list[list[Stop]], world: EpisodeState, capacity: int, new: list[Passenger]) -> None:
-    """Put each new request, in the order given, into the route where it adds the least completion time."""
+class InsertionDispatcher(RoutePolicy):
+    """Cheapest insertion: each new request goes where it adds the least total completion time."""
+
+    name = "dispatch"
+    windows: Windows | None = None  # no time windows: every request is inserted somewhere
+
+    def candidates(self, p: Passenger) -> list[int] | None:
+        """The vehicles ``p`` is tried in (None: all)."""
+        return None
+
+    def plan(self, new: list[Passenger]) -> None:
+        world, capacity = self.env.world, self.env.config.capacity
+        insert_requests(self.routes, world, capacity, oldest_first(new), self.windows, self.candidates)
+
+
+class KnnInsertionDispatcher(InsertionDispatcher):
+    """``dispatch`` with candidate pruning and time windows: a new request is tried in the routes of the ``k``
+    vehicles that reach its origin soonest (``nearest_vehicles``) only, and only where every stop keeps its
+    window (``Windows``: pickup within ``max_wait`` of the request, drop-off within the direct trip time plus
+    ``max_delay``); a request that fits no candidate is left unassigned (the env lets it go at its own
+    ``max_wait``, or a vehicle passing its origin with a free seat takes it). ``max_wait`` defaults to the env
+    config's (None: no bound), ``max_delay`` to twice ``max_wait`` (None where that is None). With ``k`` at
+    least the fleet and no window binding, it makes ``dispatch``'s choices exactly."""
+
+    name = "insertion_knn"
+
+    def __init__(self, k: int = 8, max_wait: int | str | None = DEFAULT, max_delay: int | str | None = DEFAULT):
+        validation.integer("k", k, 1, MAX_SHUTTLES)
+        check_window_options(max_wait, max_delay)
+        self.k, self.max_wait, self.max_delay = k, max_wait, max_delay
+
+    def reset(self, env: ShuttleParallelEnv, seed: int | None = None) -> None:
+        super().reset(env, seed)
+        self.windows = env_windows(env, self.max_wait, self.max_delay)
+
+    def candidates(self, p: Passenger) -> list[int]:
+        return nearest_vehicles(self.env.world, p.origin, self.k)
+
+
+def insert_requests(
+    routes: list[list[Stop]],
+    world: EpisodeState,
+    capacity: int,
+    new: list[Passenger],
+    windows: Windows | None = None,
+    candidates: Callable[[Passenger], Iterable[int] | None] | None = None,
+) -> None:
+    """Put each new request, in the order given, into the route where it adds the least completion time (ties:
+    the lowest vehicle index), among the vehicles ``candidates(request)`` names (default: all) and the routes
+    where every stop keeps its window; a request that fits none is left out."""
     for p in new:
         best = None
-        for s, route in zip(world.shuttles, routes):
-            base = shuttle_cost(world, s, route, capacity)
-            trial = cheapest_insertion(s, world.t, route, [Stop(p, PICKUP), Stop(p, DROPOFF)], capacity, world.travel)
-            if trial is not None and base is not None:
-                cost = shuttle_cost(world, s, trial, capacity) - base
-                if best is None or cost < best[0]:
-                    best = (cost, s.index, trial)
+        named = None if candidates is None else candidates(p)
+        for s in world.shuttles if named is None else [world.shuttles[i] for i in named]:
+            route = routes[s.index]
+            base = route_base(world, s, route, capacity, windows)
+            fit = None if base is None else added_cost(world, s, route, base[0], p, capacity, base[1])
+            if fit is not None and (best is None or fit[0] < best[0]):
+                best = (fit[0], s.index, fit[1])
         if best is not None:
             routes[best[1]] = best[2]
 
@@ -205,10 +366,16 @@ def insertion_plan(world: EpisodeState, capacity: int, requests: list[Passenger]
 
 
 def cheapest_insertion(
-    shuttle: Shuttle, t: int, route: list[Stop], stops: list[Stop], capacity: int, travel: Travel = MANHATTAN
+    shuttle: Shuttle,
+    t: int,
+    route: list[Stop],
+    stops: list[Stop],
+    capacity: int,
+    travel: Travel = MANHATTAN,
+    windows: Windows | None = None,
 ) -> list[Stop] | None:
     """``route`` with ``stops`` (one stop, or a pickup and its drop-off in order) inserted where the
-    total completion time grows least; None if no position respects capacity."""
+    total completion time grows least; None if no position respects capacity (and ``windows``)."""
     best, best_cost = None, None
     n = len(route)
     pairs = (
@@ -219,7 +386,9 @@ def cheapest_insertion(
             trial = route[:i] + stops + route[i:]
         else:
             trial = route[:i] + [stops[0]] + route[i:j] + [stops[1]] + route[j:]
-        cost = route_cost(shuttle.cell, t + shuttle.steps_left, trial, len(shuttle.onboard), capacity, travel=travel)
+        cost = route_cost(
+            shuttle.cell, t + shuttle.steps_left, trial, len(shuttle.onboard), capacity, None, travel, windows
+        )
         if cost is not None and (best_cost is None or cost < best_cost):
             best, best_cost = trial, cost
     return best
