@@ -14,7 +14,12 @@ from dataclasses import dataclass, field
 
 from masp.algos.planners.guided import GuidedPolicy
 from masp.algos.planners.heuristics import NearestPolicy, WaitAwarePolicy
-from masp.algos.planners.insertion import InsertionDispatcher, ReinsertionDispatcher, RollingHorizonPolicy
+from masp.algos.planners.insertion import (
+    InsertionDispatcher,
+    KnnInsertionDispatcher,
+    ReinsertionDispatcher,
+    RollingHorizonPolicy,
+)
 from masp.core.episode import Policy, RandomPolicy
 from masp.core.extras import require
 
@@ -68,12 +73,28 @@ def _lookahead(solver: str) -> Callable[..., Policy]:
     return make
 
 
+def _knn_insertion(markov: bool = False, **options) -> Policy:
+    """``k`` (default 8), ``max_wait`` and ``max_delay`` (``KnnInsertionDispatcher``); keeps routes: not markov."""
+    return KnnInsertionDispatcher(**options)
+
+
+def _batch_assign(markov: bool = False, **options) -> Policy:
+    """``every``, ``k``, ``max_trip``, ``max_wait``, ``max_delay``, ``penalty``, ``max_deterministic_time`` and
+    ``seed`` (``masp.algos.planners.batch``); CP-SAT is OR-Tools' (the darp extra)."""
+    require("darp", "batch_assign")
+    from masp.algos.planners.batch import BatchAssignDispatcher
+
+    return BatchAssignDispatcher(**options)
+
+
 PLANNERS: dict[str, Planner] = {
     "random": Planner(_fixed(RandomPolicy)),
     "guided": Planner(_fixed(GuidedPolicy)),  # follows the paper's guidance, so it drives with it on
     "nearest": Planner(_fixed(NearestPolicy), PLANNER_ENV),
     "wait_aware": Planner(_fixed(WaitAwarePolicy), PLANNER_ENV),
     "dispatch": Planner(_fixed(InsertionDispatcher), PLANNER_ENV),  # keeps routes: not markov
+    "insertion_knn": Planner(_knn_insertion, PLANNER_ENV),  # the k nearest vehicles, time windows
+    "batch_assign": Planner(_batch_assign, PLANNER_ENV),  # trips re-assigned by CP-SAT every few steps
     "reinsert": Planner(_fixed(ReinsertionDispatcher), PLANNER_ENV),
     "reinsert_6": Planner(_fixed(lambda: ReinsertionDispatcher(orders=6)), PLANNER_ENV),  # best of 6 orders
     "rolling_exact": Planner(_rolling("exact"), PLANNER_ENV),  # one shuttle only
