@@ -181,10 +181,10 @@ def test_reset_seeds_copy_b_with_seed_plus_b():
 
 def test_the_face_refuses_what_the_core_does_not_cover_in_one_line():
     with pytest.raises(ValueError) as caught:
-        shuttle_v0.vector_env(task="fleet_n4", guidance="paper", max_wait=5, duplicate_arrivals=True)
+        shuttle_v0.vector_env(task="fleet_n4", guidance="paper", reward="paper", duplicate_arrivals=True)
     assert str(caught.value) == (
-        "the array fleet core does not cover guidance='paper' (it needs 'off'); max_wait=5 (it needs None); "
-        "duplicate_arrivals=True (the published env's quirk)"
+        "the array fleet core does not cover guidance='paper' (it needs 'off'); reward='paper' (it needs "
+        "'service'); duplicate_arrivals=True (the published env's quirk)"
     )
     with pytest.raises(ValueError, match=r"^the array fleet core does not cover demand='scenario' "):
         shuttle_v0.vector_env(

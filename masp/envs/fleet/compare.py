@@ -22,6 +22,7 @@ class Played:
     episodes: int  # episodes compared to their end
     terminated: int  # of them, those that ended with everyone served (the others hit the time limit)
     steps: int  # vector steps
+    abandoned: int  # requests that left unserved after waiting max_wait steps, over the episodes compared
 
 
 def choose(masks: np.ndarray, rng: np.random.Generator, greedy: float) -> np.ndarray:
@@ -59,7 +60,7 @@ def play_both(task: str | None, copies: int, seed: int, episodes: int, greedy: f
     observations, _ = vec.reset(seed=seed)
     reference = [env.reset(seed=seed + b)[0] for b, env in enumerate(envs)]
     rng = np.random.default_rng(seed)
-    ended, terminated, step = [0] * copies, 0, 0
+    ended, terminated, abandoned, step = [0] * copies, 0, 0, 0
     while min(ended) < episodes:
         core_state = vec.state()
         for b, env in enumerate(envs):
@@ -88,5 +89,6 @@ def play_both(task: str | None, copies: int, seed: int, episodes: int, greedy: f
             _check(_same_metrics(episode["metrics"], expected["metrics"]), "episode metrics", b, step)
             ended[b] += 1
             terminated += term[agents[0]]
+            abandoned += expected["metrics"]["abandoned"]
             reference[b] = env.reset()[0]
-    return Played(sum(ended), terminated, step)
+    return Played(sum(ended), terminated, step, abandoned)

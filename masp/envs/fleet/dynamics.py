@@ -3,7 +3,8 @@
 Every vehicle drives one step toward the stop its action names, the clock advances, passengers whose
 destination is their vehicle's cell alight, then waiting passengers board at their origin (the
 lowest-indexed vehicle there with a free seat first, each taking the waiting requests in request order),
-and the requests made by the new time join the waiting list. No Python loop runs over vehicles or passengers,
+those still waiting ``max_wait`` steps after their request leave unserved (abandoned), and the requests made
+by the new time join the waiting list. No Python loop runs over vehicles or passengers,
 and no pass reads the requests already served or still to come (``state.py``).
 """
 
@@ -31,7 +32,8 @@ def step(
     state: FleetState, config: ShuttleConfig, motion: Motion | NetworkMotion, target: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """One step of every copy toward ``target`` [B, N] (``aimed``), in the per-object env's order: drive,
-    advance the clock, drop off and pick up, release the new requests; the rewards added to the returns.
+    advance the clock, drop off and pick up, abandon (with ``max_wait``), release the new requests; the rewards
+    added to the returns.
     ``(done, truncated, rewards)``: [B] every request served, [B] out of time and not done, [B, N]. The one
     step rule both faces play."""
     if isinstance(motion, NetworkMotion):
@@ -42,6 +44,8 @@ def step(
         drive(state, motion, target)
         state.t += 1
         serve(state, config)
+    if config.max_wait is not None:
+        abandon(state, config.max_wait)
     release(state)
     done = finished(state)
     truncated = (state.t >= config.max_cycles) & ~done
@@ -51,17 +55,21 @@ def step(
 
 
 def drive(state: FleetState, motion: Motion, target: np.ndarray) -> None:
-    """Each vehicle steps toward its ``target`` cell [B, N]."""
+    """Each vehicle steps toward its ``target`` cell [B, N]; a step begun with nobody on board is empty."""
     cell = state.position // HEADINGS
     state.position = motion.next_position[state.position, target].astype(np.int64)
-    state.distance += state.position // HEADINGS != cell
+    moved = state.position // HEADINGS != cell
+    state.distance += moved
+    state.empty_distance += moved & (state.seats < 0).all(-1)
 
 
 def drive_on_network(state: FleetState, motion: NetworkMotion, target: np.ndarray) -> None:
     """Each vehicle steps toward its ``target`` node [B, N] under the network's rule (``network_motion``): one
     aimed at the node its edge reaches finishes its edge, or stays at its node."""
     position = motion.step(state.position, target)
-    state.distance += position != state.position  # steps driven along edges
+    moved = position != state.position
+    state.distance += moved  # steps driven along edges
+    state.empty_distance += moved & (state.seats < 0).all(-1)
     state.position = position
 
 
@@ -80,15 +88,16 @@ def _alight(state: FleetState, config: ShuttleConfig, cell: np.ndarray) -> None:
     copies = np.arange(state.copies)[:, None, None]
     flat = copies * state.request_columns + np.where(occupied, seats, 0)
     arriving = occupied & (state.destination.take(flat) == cell[..., None])
-    b, n, s = np.nonzero(arriving)
+    b, n, s = np.nonzero(arriving)  # by (copy, vehicle)
     p = seats[b, n, s]
     seats[b, n, s] = -1
-    _tally(state, config, b, p)
+    _tally(state, config, b, n, p)
 
 
-def _tally(state: FleetState, config: ShuttleConfig, b: np.ndarray, p: np.ndarray) -> None:
-    """Passengers ``p`` of copies ``b`` alight now: into the episode's sums (the metrics read nothing else),
-    in the order of ``state.py``'s ``TALLIES``."""
+def _tally(state: FleetState, config: ShuttleConfig, b: np.ndarray, n: np.ndarray, p: np.ndarray) -> None:
+    """Passengers ``p`` of copies ``b`` alight now from vehicles ``n`` (by copy and vehicle): into the
+    episode's sums (the metrics read nothing else), in the order of ``state.py``'s ``TALLIES``, and their
+    detours."""
     if not len(b):
         return
     w, t, travel = config.width, state.t[b], state.places.travel
@@ -103,6 +112,10 @@ def _tally(state: FleetState, config: ShuttleConfig, b: np.ndarray, p: np.ndarra
         state.tallies, b, np.stack([np.ones_like(t), pickup - state.request_time[b, p], t - pickup, trip, late], 1)
     )
     state.last_dropoff[b] = t
+    # The float sum in the per-object env's drop-off order (its vehicles in turn, each's riders in boarding
+    # order): np.add.at adds in the order given, so the sum is the same to the last bit.
+    order = np.lexsort((p, pickup, n, b)) if len(b) > 1 else slice(None)
+    np.add.at(state.detours, b[order], ((t - pickup) / trip)[order])
 
 
 def _board(state: FleetState, config: ShuttleConfig, cell: np.ndarray, inside_edges: bool = False) -> None:
@@ -165,6 +178,30 @@ def _leave_waiting(state: FleetState, b: np.ndarray, column: np.ndarray, width: 
     order = np.argsort(~keep, axis=1, kind="stable")  # those staying first, in their order
     state.waiting[rows, :width] = np.take_along_axis(np.where(keep, lists, -1), order, 1)
     state.n_waiting -= np.bincount(b, minlength=state.copies)
+
+
+def abandon(state: FleetState, max_wait: int) -> None:
+    """Waiting requests made ``max_wait`` or more steps ago leave unserved, counted in ``abandoned``. A
+    waiting list is in request order, so in request-time order: those leaving are its first entries, and the
+    lists where the first entry stays are not read further."""
+    if not state.n_waiting.any():
+        return
+    copies = np.arange(state.copies)
+    oldest = state.waiting[:, 0]
+    deadline = state.t - max_wait  # a request made at or before it has waited max_wait steps
+    expired = (oldest >= 0) & (state.request_time[copies, np.maximum(oldest, 0)] <= deadline)
+    rows = np.flatnonzero(expired)
+    if not len(rows):
+        return
+    width = int(state.n_waiting[rows].max())
+    lists = state.waiting[rows, :width]
+    made = state.request_time[rows[:, None], np.maximum(lists, 0)]
+    leaving = ((lists >= 0) & (made <= deadline[rows, None])).sum(1)
+    shifted = np.arange(width) + leaving[:, None]  # each entry's column after those leaving close up
+    kept = np.take_along_axis(lists, np.minimum(shifted, width - 1), 1)
+    state.waiting[rows, :width] = np.where(shifted < width, kept, -1)
+    state.n_waiting[rows] -= leaving
+    state.abandoned[rows] += leaving
 
 
 def release(state: FleetState) -> None:

@@ -18,6 +18,7 @@ def episode_metrics(state: FleetState, config: ShuttleConfig, copies: np.ndarray
     waits, rides = state.wait_steps[copies], state.ride_steps[copies]
     end, trips, violations = state.last_dropoff[copies], state.trip_cells[copies], state.late_rides[copies]
     distance, load_steps, t = state.distance[copies], state.load_steps[copies], state.t[copies]
+    empty, detours, abandoned = state.empty_distance[copies], state.detours[copies], state.abandoned[copies]
     out = []
     for i in range(len(copies)):  # one dict per finished copy, of Python numbers
         n_served = int(count[i])
@@ -32,7 +33,7 @@ def episode_metrics(state: FleetState, config: ShuttleConfig, copies: np.ndarray
                 "unreleased": int(requests[i] - released[i]),
                 "ended_early": bool(released[i] < requests[i]),
                 "served": n_served,
-                "abandoned": 0,  # the core plays no max_wait (spec.REQUIRED)
+                "abandoned": int(abandoned[i]),
                 "unserved": int(requests[i]) - n_served,
                 "mean_wait": mean(waits[i]),
                 "mean_in_vehicle": mean(rides[i]),
@@ -41,9 +42,12 @@ def episode_metrics(state: FleetState, config: ShuttleConfig, copies: np.ndarray
                 "episode_length": int(t[i]),
                 "distance": int(distance[i].sum()),
                 "distance_per_shuttle": distance[i].tolist(),
+                "empty_distance": int(empty[i].sum()),
+                "empty_distance_per_shuttle": empty[i].tolist(),
                 "mean_occupancy": int(load_steps[i].sum()) / (max(int(t[i]), 1) * config.n_shuttles),
                 "ride_time_violations": int(violations[i]),
                 "cumulative_trip_distance": int(trips[i]),
+                "mean_detour": float(detours[i]) / n_served if n_served else math.nan,
             }
         )
     return out

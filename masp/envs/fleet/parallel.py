@@ -47,7 +47,17 @@ from ..shuttle.config import reset_scenario
 from ..shuttle.env import DemandSeeding, ShuttleParallelEnv, agent_index, checked_actions
 from ..shuttle.guidance import UNRESTRICTED
 from ..shuttle.metrics import episode_report
-from ..shuttle.types import ONBOARD, SERVED, UNRELEASED, WAITING, EpisodeState, NetworkVehicle, Passenger, Shuttle
+from ..shuttle.types import (
+    ABANDONED,
+    ONBOARD,
+    SERVED,
+    UNRELEASED,
+    WAITING,
+    EpisodeState,
+    NetworkVehicle,
+    Passenger,
+    Shuttle,
+)
 from . import dynamics
 from .motion import HEADINGS
 from .state import FleetState
@@ -55,8 +65,8 @@ from .vector import FleetVectorEnv
 
 _COPY = np.zeros(1, np.int64)  # the one copy's row, as the core's functions take rows
 # A request's status as a small code, so that one comparison finds those that changed since the world was read.
-_STATUSES = (UNRELEASED, WAITING, ONBOARD, SERVED)
-_WAITING_CODE, _ONBOARD_CODE, _SERVED_CODE = 1, 2, 3
+_STATUSES = (UNRELEASED, WAITING, ONBOARD, SERVED, ABANDONED)
+_WAITING_CODE, _ONBOARD_CODE, _SERVED_CODE, _ABANDONED_CODE = 1, 2, 3, 4
 
 
 class _Places:
@@ -99,6 +109,7 @@ class _Mirror:
         self.dropoff: list[int | None] = [None] * requests
         self.carrier: list[int | None] = [None] * requests
         self.served: list[int] = []  # requests in drop-off order
+        self.alighted = np.zeros(requests, bool)  # those of them, as a mask
         self.aimed: np.ndarray | None = None  # the place each vehicle's last action drove to (None before a step)
         self.shown = np.zeros(requests, np.int8)  # the status codes of the world last built
         self.world: EpisodeState | None = None  # built on the first read, then updated in place
@@ -119,6 +130,7 @@ class _Mirror:
         for _, _, p in sorted(alighted):  # as the per-object env: vehicle by vehicle, each in boarding order
             self.dropoff[p] = t
             self.served.append(p)
+            self.alighted[p] = True
 
     def view(self, state: FleetState) -> EpisodeState:
         """The episode's ``EpisodeState`` now (the same object all episode, its records updated in place)."""
@@ -138,7 +150,8 @@ class _Mirror:
         released, waiting = int(state.released[0]), state.waiting[0, : int(state.n_waiting[0])].tolist()
         seats = state.seats[0]
         codes = np.zeros(len(passengers), np.int8)
-        codes[:released] = _SERVED_CODE  # a request made, neither waiting nor on board, was served
+        # a request made, neither waiting nor on board, was served, or left unserved (max_wait)
+        codes[:released] = np.where(self.alighted[:released], _SERVED_CODE, _ABANDONED_CODE)
         codes[waiting] = _WAITING_CODE
         codes[seats[seats >= 0]] = _ONBOARD_CODE
         changed = np.flatnonzero(codes != self.shown)
@@ -160,14 +173,15 @@ class _Mirror:
             state.position[0].tolist(),
             state.seats[0].tolist(),
             state.distance[0].tolist(),
+            state.empty_distance[0].tolist(),
             state.load_steps[0].tolist(),
         )
         aimed = None if self.aimed is None else self.places.named(self.aimed.tolist())
-        for i, (vehicle, position, seats, distance, load_steps) in enumerate(rows):
+        for i, (vehicle, position, seats, distance, empty_distance, load_steps) in enumerate(rows):
             self.places.move(vehicle, position)
             riders = sorted((self.pickup[p], p) for p in seats if p >= 0)  # boarding order
             vehicle.onboard = [passengers[p] for _, p in riders]
-            vehicle.distance, vehicle.load_steps = distance, load_steps
+            vehicle.distance, vehicle.empty_distance, vehicle.load_steps = distance, empty_distance, load_steps
             if aimed is not None:
                 vehicle.target = aimed[i]
 

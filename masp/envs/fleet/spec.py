@@ -2,9 +2,10 @@
 
 The core plays ``action_mode="stop"`` fleets with the full observation in the heading frame, the guidance off,
 the service reward and drawn demand (Poisson or the paper's schedule), with any fleet, grid, capacity,
-listing sizes, horizon, loads, start places, reward sharing and ``state_future_requests``. What it does not
-cover (the paper's observation and guidance, turn actions, ``max_wait``'s abandonment, scenarios, the
-published env's quirks, the other-shuttle extras, rendering) is refused in one line naming each option.
+listing sizes, horizon, loads, start places, reward sharing, ``state_future_requests``, ``max_ride`` and
+``max_wait`` (config-wide, as the drawn demand gives every request the config's). What it does not cover (the
+paper's observation and guidance, turn actions, scenarios, the published env's quirks, the other-shuttle
+extras, rendering) is refused in one line naming each option.
 """
 
 from __future__ import annotations
@@ -25,7 +26,6 @@ REQUIRED: dict[str, Any] = {
     "stay_action": True,
     "guidance": "off",
     "reward": "service",
-    "max_wait": None,
     "other_onboard_observed": 0,
     "other_targets_observed": False,
     "render_mode": None,

@@ -32,7 +32,8 @@ def target_cell(shuttle: Shuttle, action: int) -> tuple[int, tuple[int, int]]:
 
 
 def move(shuttle: Shuttle, action: int, width: int, height: int) -> None:
-    """Turn, then step forward if the cell is on the grid and allowed; a turn happens even if blocked."""
+    """Turn, then step forward if the cell is on the grid and allowed; a turn happens even if blocked. A step
+    driven with nobody onboard (the load as the move begins: boarding comes after it) counts as empty."""
     if action == STAY_ACTION:
         return
     heading, (nx, ny) = target_cell(shuttle, action)
@@ -40,6 +41,8 @@ def move(shuttle: Shuttle, action: int, width: int, height: int) -> None:
     if 0 <= nx < width and 0 <= ny < height and shuttle.guidance.allows(nx, ny):
         shuttle.x, shuttle.y = nx, ny
         shuttle.distance += 1
+        if not shuttle.onboard:
+            shuttle.empty_distance += 1
 
 
 def update_guidance(state: EpisodeState, config: ShuttleConfig, now: int) -> None:

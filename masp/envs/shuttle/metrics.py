@@ -12,14 +12,23 @@ a Poisson draw, a scenario's length), made or not when the episode ended:
 * ``unserved``: ``requests - served``: abandoned, unreleased, or still waiting or onboard at the end.
 
 Means are over served passengers, as the paper's tables are; wait = pickup - request, in-vehicle =
-drop-off - pickup, service = W + IV = drop-off - request; end time = the last drop-off. An episode with no
-request (a valid one: a low Poisson rate, an empty scenario), or none served, has NaN means and no end time
-(None). The report's ``passengers`` holds the released requests only.
+drop-off - pickup, service = W + IV = drop-off - request; detour = in-vehicle / the trip's shortest travel
+time (``trip_distance``: 1 for a passenger driven the shortest way, 2 for one who rode twice as long), summed
+in drop-off order; end time = the last drop-off. An episode with no request (a valid one: a low Poisson rate,
+an empty scenario), or none served, has NaN means and no end time (None). The report's ``passengers`` holds
+the released requests only.
+
+Driving: ``distance`` the cells driven (on a road network, steps along edges); ``empty_distance`` those of
+them driven empty: a step counts as empty when nobody was onboard as the move began (the step's drop-offs and
+pickups come after its move, so the step that carries a passenger to their destination is loaded, and the
+step that drives to a pickup is empty).
 """
 
 from __future__ import annotations
 
+import functools
 import math
+import operator
 
 from masp.networks.travel import MANHATTAN, Travel
 
@@ -57,6 +66,12 @@ def _mean(values: list[int]) -> float:
     return sum(values) / len(values) if values else math.nan
 
 
+def _float_mean(values: list[float]) -> float:
+    """The mean of floats added left to right, as the array core adds them (Python 3.12's ``sum`` compensates
+    the rounding of floats, which would part the two in the last bit)."""
+    return functools.reduce(operator.add, values, 0.0) / len(values) if values else math.nan
+
+
 def episode_metrics(state: EpisodeState) -> dict:
     served = [p for p in state.passengers if p.status == SERVED]
     released = sum(1 for p in state.passengers if p.status != UNRELEASED)
@@ -80,11 +95,16 @@ def episode_metrics(state: EpisodeState) -> dict:
         "episode_length": state.t,
         "distance": sum(s.distance for s in state.shuttles),
         "distance_per_shuttle": [s.distance for s in state.shuttles],
+        "empty_distance": sum(s.empty_distance for s in state.shuttles),
+        "empty_distance_per_shuttle": [s.empty_distance for s in state.shuttles],
         "mean_occupancy": sum(s.load_steps for s in state.shuttles) / (steps * n),
         "ride_time_violations": sum(
             1 for p in served if p.max_ride is not None and p.dropoff_time - p.pickup_time > p.max_ride
         ),
         "cumulative_trip_distance": sum(state.travel.time(p.origin, p.destination) for p in served),
+        "mean_detour": _float_mean(
+            [(p.dropoff_time - p.pickup_time) / state.travel.time(p.origin, p.destination) for p in state.served]
+        ),
     }
 
 

@@ -79,6 +79,7 @@ class Shuttle:
     onboard: list[Passenger] = field(default_factory=list)  # in pickup order
     guidance: Guidance = field(default_factory=Guidance)
     distance: int = 0  # cells driven this episode
+    empty_distance: int = 0  # of them, those driven with nobody onboard as the move began
     load_steps: int = 0  # sum over steps of the number onboard, for mean occupancy
     target: Cell | None = None  # action_mode="stop": the cell its last action drove to
     steps_left: int = 0  # steps until it is at ``cell``: 0 on the grid; mid-edge on a road network, > 0
@@ -98,6 +99,7 @@ class NetworkVehicle:
     steps_left: int = 0
     onboard: list[Passenger] = field(default_factory=list)  # in pickup order
     distance: int = 0
+    empty_distance: int = 0
     load_steps: int = 0
     target: int | None = None
 
