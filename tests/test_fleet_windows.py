@@ -204,3 +204,20 @@ def test_in_the_core_a_step_counts_as_empty_when_its_vehicle_began_it_with_nobod
         empty_steps += (moved * began_empty[on]).sum()
         loaded_steps += (moved * ~began_empty[on]).sum()
     assert empty_steps > 0 and loaded_steps > 0
+
+
+def test_the_core_adds_the_detours_of_one_vehicle_in_boarding_order_not_seat_order():
+    """Three riders who boarded together in request order 0, 1, 2 sit in seats 2, 0, 1 and alight at once, with
+    detours 1, 1 and 1/3: the float sum is the per-object env's, (1 + 1) + 1/3, which differs in its last bit
+    from the seat order's (1/3 + 1) + 1."""
+    vec = shuttle_v0.vector_env(task="fleet_n2", num_envs=1, capacity=3, grid_size=10, start_cells=[(2, 5), (0, 0)])
+    vec.reset(seed=0)
+    state, w = vec._state, vec.config.width
+    here = 2 + w * 5
+    state.t[0], state.n_waiting[0], state.waiting[0] = 10, 0, -1  # nobody waiting: the step only drops off
+    state.origin[0, :3] = [3 + w * 5, 2 + w * 4, 5 + w * 5]  # trips of 1, 1 and 3 cells to (2, 5)
+    state.destination[0, :3], state.request_time[0, :3], state.pickup_time[0, :3] = here, 0, 9  # rides of 1
+    state.seats[0, 0], state.seats[0, 1] = [2, 0, 1], -1
+    dynamics.serve(state, vec.config)
+    assert state.served[0] == 3 and (state.seats[0] < 0).all()
+    assert state.detours[0] == (1.0 + 1.0) + 1 / 3 != (1 / 3 + 1.0) + 1.0
