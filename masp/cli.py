@@ -157,7 +157,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
 def cmd_render(args: argparse.Namespace) -> int:
     require("render", "masp render")
     from masp.core.outputs import atomic_write, check_output_file
-    from masp.envs.shuttle.env import ShuttleParallelEnv
+    from masp.envs import shuttle_v0
     from masp.envs.shuttle.viewer import record_episode
     from masp.eval.methods import ONLINE, MethodSpec, method_env
 
@@ -166,14 +166,24 @@ def cmd_render(args: argparse.Namespace) -> int:
     if spec.name not in ONLINE:
         raise ValueError(f"render needs an online method (one that drives the env), got {spec.name!r}")
     out = check_output_file(args.out, (".gif",), what="GIF file")  # exactly the file named, checked first
-    overrides = {} if args.same_env else method_env(spec)  # the env evaluate drives the method in
-    env = ShuttleParallelEnv(**{**env_kwargs_from_args(args), **overrides, "render_mode": "rgb_array"})
+    env_kwargs = env_kwargs_from_args(args)
+    on_network = shuttle_v0.drives_on_network(env_kwargs)
+    overrides = {} if args.same_env else method_env(spec, on_network)  # the env evaluate drives the method in
     policy = ONLINE[spec.name][0](spec.options)
-    reports = []
-    atomic_write(out, lambda tmp: reports.append(record_episode(env, policy, tmp, seed=args.seed, method=method)))
-    report = reports[0]
+    if on_network:  # the map of the streets, and a still beside the GIF
+        from masp.eval.maps import map_options, write_map_episode
+
+        env = shuttle_v0.parallel_env(**{**env_kwargs, **overrides})
+        options = map_options(env_kwargs, method, args.seed, stride=args.stride, credit=args.credit)
+        report = write_map_episode(env, policy, out, options, seed=args.seed).report
+        wrote = f"{args.out} and {out.with_suffix('.png')}"
+    else:
+        env = shuttle_v0.parallel_env(**{**env_kwargs, **overrides, "render_mode": "rgb_array"})
+        reports = []
+        atomic_write(out, lambda tmp: reports.append(record_episode(env, policy, tmp, seed=args.seed, method=method)))
+        report, wrote = reports[0], args.out
     print(strict_json.dumps(report["metrics"] if report else {}, indent=2, default=str))
-    print(f"wrote {args.out}")
+    print(f"wrote {wrote}")
     return 0
 
 
@@ -322,6 +332,17 @@ def build_parser() -> argparse.ArgumentParser:
         "guidance off, shipped models in the action interface they were trained in)",
     )
     rd.add_argument("--out", default="results/episode.gif", help="the GIF file to write (it must end in .gif)")
+    rd.add_argument(
+        "--stride",
+        type=_integer_in(1, validation.ROLLOUT_STEPS),
+        default=1,
+        help="on a road network: a map frame every this many steps",
+    )
+    rd.add_argument(
+        "--credit",
+        help="on a road network: the map's credit line (none by default; an OpenStreetMap network's is "
+        "'© OpenStreetMap contributors, ODbL 1.0')",
+    )
     rd.set_defaults(func=cmd_render)
 
     tr = sub.add_parser("train", help="train from a YAML config")

@@ -288,6 +288,18 @@ def record_map(
     return MapEpisode(frames, step, still, result.report if result.finished else None)
 
 
+def map_options(env_options: dict, method: str, seed: int | None, **given: Any) -> MapOptions:
+    """The ``MapOptions`` of an env given by ``parallel_env``'s keywords: captioned with ``method`` and ``seed``,
+    the clock from the step length and start hour of its requests (a ``node_demand``, or its task's), and the
+    ``given`` options."""
+    from masp.envs.fleet.spec import task_demand
+    from masp.envs.shuttle.viewer import episode_caption
+
+    demand = env_options.get("node_demand") or task_demand(env_options.get("task"))
+    clock_options = {} if demand is None else {"step_seconds": demand.step_seconds, "start_hour": demand.start_hour}
+    return MapOptions(caption=episode_caption(method, seed), **{**clock_options, **given})
+
+
 def write_map_episode(
     env: Any,
     policy: Policy,
