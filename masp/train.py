@@ -1,11 +1,12 @@
-"""``masp train --config X.yaml``: one entry point for the four trainers.
+"""``masp train --config X.yaml``: one entry point for the five trainers.
 
 A training config is YAML with a ``trainer`` key (``gail`` is the default: the paper's GAIL->PPO
-schedule; ``mappo``; ``ippo``; ``rllib``: RLlib's multi-agent PPO), an ``env`` mapping of env options,
-and the trainer's own section (``mappo:`` fields of ``MAPPOConfig``, ``ippo:`` fields of ``IPPOConfig``,
-``rllib:`` fields of ``RLlibConfig``; GAIL configs are ``masp.algos.gail.config.TrainConfig`` documents). This
-module reads and checks the config and hands it to its trainer (``masp.algos.gail``, ``masp.algos.mappo.fleet``,
-``masp.algos.ippo``, ``masp.algos.rllib``).
+schedule; ``mappo``; ``ippo``; ``rllib``: RLlib's multi-agent PPO; ``adp``: the value of the value-guided
+dispatcher), an ``env`` mapping of env options, and the trainer's own section (``mappo:`` fields of
+``MAPPOConfig``, ``ippo:`` fields of ``IPPOConfig``, ``rllib:`` fields of ``RLlibConfig``, ``adp:`` fields of
+``ADPConfig``; GAIL configs are ``masp.algos.gail.config.TrainConfig`` documents). This module reads and checks
+the config and hands it to its trainer (``masp.algos.gail``, ``masp.algos.mappo.fleet``, ``masp.algos.ippo``,
+``masp.algos.rllib``, ``masp.algos.value``).
 """
 
 from __future__ import annotations
@@ -19,14 +20,16 @@ from masp.core.outputs import check_masp_folder, check_output_folder, empty_fold
 from masp.core.validation import build_section
 from masp.core.yaml_config import load_yaml
 
-TRAINERS = ("gail", "mappo", "ippo", "rllib")
-EXTRA = {"gail": "gail", "mappo": "learn", "ippo": "learn", "rllib": "rllib"}  # the extra each trainer needs
+TRAINERS = ("gail", "mappo", "ippo", "rllib", "adp")
+# the extra each trainer needs
+EXTRA = {"gail": "gail", "mappo": "learn", "ippo": "learn", "rllib": "rllib", "adp": "learn"}
 
 
 SECTIONS = {
     "mappo": ("trainer", "env", "mappo", "pretrain"),
     "ippo": ("trainer", "env", "ippo"),
     "rllib": ("trainer", "env", "rllib"),
+    "adp": ("trainer", "env", "adp"),
 }
 
 
@@ -69,6 +72,8 @@ def check_data(data: dict, path: str | Path) -> str:
             from masp.algos.rllib.config import RLlibConfig
 
             build_section(RLlibConfig, data.get("rllib", {}), "rllib")
+        elif trainer == "adp":
+            _adp_config(data)
         else:
             from masp.algos.ippo import IPPOConfig
 
@@ -104,6 +109,10 @@ def train_from_yaml(
         return train_mappo(data, run_dir, resume_from, progress)
     if trainer == "rllib":
         return _train_rllib(data, run_dir, resume_from, progress, address)
+    if trainer == "adp":
+        from masp.algos.value.training import train_adp
+
+        return train_adp(_adp_config(data), data.get("env", {}), run_dir, progress)
     from masp.algos.ippo import IPPOConfig, train_ippo
 
     return train_ippo(
@@ -121,14 +130,25 @@ def _train_rllib(data: dict, run_dir: Path, resume_from: str | None, progress: b
     return train_rllib(config, data.get("env", {}), run_dir, resume_from, progress, address)
 
 
+def _adp_config(data: dict):
+    """The ``adp:`` section, for an env on the grid (the value reads grid cells)."""
+    from masp.algos.value.config import ADPConfig
+    from masp.envs.shuttle.tasks import on_network
+
+    if on_network(data.get("env", {}).get("task")):
+        raise ValueError(f"env.task: the adp trainer plays on the grid only, not {data['env']['task']!r}")
+    return build_section(ADPConfig, data.get("adp", {}), "adp")
+
+
 # What a run writes into its folder, which a new run there would overwrite.
 RUN_OUTPUTS = {
     "gail": ("progress.json", "stage_*.zip", "ppo_final.zip"),
     "mappo": ("update_*.pt", "last.pt", "mappo_final.pt", "pretrain.json", "mappo_curves.csv"),
     "ippo": ("ippo_final.zip",),
     "rllib": ("checkpoint_*", "masp_policy.pt", "rllib_curves.csv"),
+    "adp": ("adp_value.pt", "adp_last.pt", "adp_curves.csv", "adp_summary.json"),
 }
-RUN_NAMES = {"gail": "a GAIL/PPO", "mappo": "a MAPPO", "ippo": "an IPPO", "rllib": "an RLlib"}
+RUN_NAMES = {"gail": "a GAIL/PPO", "mappo": "a MAPPO", "ippo": "an IPPO", "rllib": "an RLlib", "adp": "an ADP"}
 # the checkpoint a resume continues from: its usual name, else the newest of those with this prefix
 LATEST = {"mappo": ("last.pt", "update_"), "rllib": ("checkpoint_final", "checkpoint_")}
 
@@ -137,8 +157,8 @@ def prepare_run_dir(trainer: str, run_dir: Path, resume_from: str | None, force:
     """Check ``run_dir`` before any work and make it a marked masp folder. A resume from a checkpoint inside it
     continues there; otherwise it must be writable, hold no earlier run and no files masp did not write, or
     ``force`` empties it first."""
-    if resume_from is not None and trainer == "ippo":
-        raise ValueError("IPPO training cannot resume: train it into a new run dir")
+    if resume_from is not None and trainer in ("ippo", "adp"):
+        raise ValueError(f"{RUN_NAMES[trainer].split()[1]} training cannot resume: train it into a new run dir")
     if resume_from is not None and Path(resume_from).resolve().is_relative_to(run_dir.resolve()):
         check_output_folder(run_dir)  # the run's own folder, perhaps an older masp's without the marker
     elif force:

@@ -20,7 +20,7 @@ LAYERS = (
     ("masp.envs",),
     ("masp.algos.darp",),
     ("masp.algos.planners",),
-    ("masp.algos.cloning",),
+    ("masp.algos.cloning", "masp.algos.value"),
     ("masp.algos.sb3",),
     ("masp.algos.gail", "masp.algos.ippo", "masp.algos.mappo"),
     ("masp.algos.rllib",),

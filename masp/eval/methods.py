@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from masp.algos.darp.requests import GridRequest
-from masp.algos.planners.registry import PLANNERS, make_planner
+from masp.algos.planners.registry import PLANNER_ENV, PLANNERS, make_planner
 from masp.core.episode import Policy
 from masp.core.extras import require
 from masp.data import pretrained_env, pretrained_model
@@ -85,6 +85,7 @@ TAKES_PATH = {
     "mappo": "runs/<run>/mappo_final.pt",
     "ippo": "runs/<run>/ippo_final.zip",
     "rllib": "runs/<run>/masp_policy.pt",
+    "adp": "runs/<run>/adp_value.pt",
 }
 
 
@@ -146,6 +147,12 @@ def _ippo(options: dict) -> Policy:
     return _SharedSB3(load_ppo(path), options.get("deterministic", True))
 
 
+def _adp(options: dict) -> Policy:
+    from masp.algos.value.dispatcher import ValueDispatcher  # reads the file with weights_only loading
+
+    return ValueDispatcher.load(_needs_path("adp", options))
+
+
 # name -> (factory, env overrides): every planner of the registry, then the trained models
 ONLINE: dict[str, tuple[Callable[[dict], Policy], dict]] = {
     **{name: (functools.partial(_planner, name), planner.env) for name, planner in PLANNERS.items()},
@@ -153,6 +160,7 @@ ONLINE: dict[str, tuple[Callable[[dict], Policy], dict]] = {
     "mappo": (_mappo, {}),
     "ippo": (_ippo, {}),
     "rllib": (_rllib, {}),
+    "adp": (_adp, PLANNER_ENV),  # a planner with a learned value: it drives as the planners do
 }
 
 

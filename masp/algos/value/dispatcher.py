@@ -21,13 +21,14 @@ plans, among them one whose requests went to random vehicles with probability ``
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
 from masp.algos.planners.heuristics import DROPOFF, PICKUP, Stop
 from masp.algos.planners.insertion import RoutePolicy, cheapest_insertion, oldest_first, shuttle_cost
 from masp.algos.value.features import FeatureMaker
-from masp.algos.value.model import ValueFunction
+from masp.algos.value.model import ValueFunction, load_model
 from masp.core import validation
 from masp.envs.shuttle.env import ShuttleParallelEnv
 from masp.envs.shuttle.types import WAITING, Cell, EpisodeState, Passenger
@@ -73,6 +74,13 @@ class ValueDispatcher(RoutePolicy):
         self.value, self.orders, self.epsilon, self.vehicle_noise = value, orders, epsilon, vehicle_noise
         self.seed, self.name = seed, name
         self.record: list[Decision] | None = None
+
+    @staticmethod
+    def load(path: str | Path, weight: float = 1.0) -> ValueDispatcher:
+        """The greedy dispatcher of a model file (``model.save_model``), with the orders it was trained with;
+        ``weight`` scales its value (0: the myopic dispatcher)."""
+        net, settings = load_model(path)
+        return ValueDispatcher(ValueFunction.of(net, weight), settings["orders"])
 
     def reset(self, env: ShuttleParallelEnv, seed: int | None = None) -> None:
         if env.world.travel is not MANHATTAN:
