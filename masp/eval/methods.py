@@ -148,9 +148,10 @@ def _ippo(options: dict) -> Policy:
 
 
 def _adp(options: dict) -> Policy:
+    """``weight`` (default 1) scales the learned value: 0 is the same dispatcher with the value switched off."""
     from masp.algos.value.dispatcher import ValueDispatcher  # reads the file with weights_only loading
 
-    return ValueDispatcher.load(_needs_path("adp", options))
+    return ValueDispatcher.load(_needs_path("adp", options), options.get("weight", 1.0))
 
 
 # name -> (factory, env overrides): every planner of the registry, then the trained models

@@ -1,0 +1,88 @@
+"""The value-guided dispatcher (ADP, ``masp.algos.value``) against the planners it must beat, on one seed block.
+
+Runs each trained value (``--model LABEL=PATH``, or ``adp:pretrained:NAME``'s ``pretrained:NAME``), the same
+dispatcher with the value switched off (the first model's file with weight 0: by construction ``reinsert_6``'s
+actions, run here so the paired figure is measured, not assumed), ``reinsert_6`` and rolling-horizon OR-Tools
+with one search per re-plan (``lns_iterations`` 0, as the fleet tables run it), on the same seeded episodes
+through the one evaluator. Writes the report to ``RESULTS/<task>/`` and prints W, IV, W+IV, served counts,
+ms per decision (mean, p99) and the paired W+IV differences (95% CI) of every model against each of the
+three references, with whether it served at least as many passengers as each.
+
+    python benchmarks/adp.py --task fleet_n4 --model adp=runs/adp_fleet_n4/adp_value.pt --episodes 200
+        [--seed 100000] [--workers 2] [--results results/adp]
+
+Tune on a validation block (``--seed 7000000``); the task's table seeds (``fleet_n4``: 200 from 100,000)
+are for the final figures only.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from masp.core.outputs import check_replaceable, replacing_folder
+from masp.envs.shuttle.tasks import TASKS
+from masp.eval import episodes_from_seeds, evaluate, write_report
+from masp.eval.methods import MethodSpec
+from masp.eval.stats import compare, frame
+
+OFF = "value off"
+ROLLING = MethodSpec("rolling_ortools", {"lns_iterations": 0}, "rolling_ortools")  # as in the task tables
+
+
+def specs(models: list[str]) -> tuple[list[MethodSpec], list[str]]:
+    """The methods, and the labels of the trained values among them."""
+    labelled = []
+    for text in models:
+        label, sep, path = text.partition("=")
+        label, path = (label, path) if sep else (f"adp{len(labelled) or ''}", text)
+        labelled.append(MethodSpec("adp", {"path": path}, label))
+    off = MethodSpec("adp", {"path": labelled[0].options["path"], "weight": 0.0}, OFF)
+    return [*labelled, off, MethodSpec("reinsert_6"), ROLLING], [spec.title for spec in labelled]
+
+
+def paired_lines(rows: list[dict], labels: list[str]) -> list[str]:
+    df = frame(rows)
+    lines = ["| method | vs | W+IV difference, paired (95% CI) | served | reference served | serves at least as many |"]
+    lines.append("|---|---|---|---|---|---|")
+    for reference in (OFF, "reinsert_6", "rolling_ortools"):
+        paired = compare(df, reference)
+        for label in labels:
+            entry = paired[label]["mean_service"]
+            low, high = entry["diff_ci95"]
+            lines.append(
+                f"| {label} | {reference} | {entry['mean_diff']:+.3f} ({low:+.3f} .. {high:+.3f}) | {entry['served']} "
+                f"| {entry['baseline_served']} | {'yes' if not entry['serves_fewer'] else 'NO'} |"
+            )
+    return lines
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--task", choices=sorted(TASKS), default="fleet_n4")
+    parser.add_argument("--model", action="append", required=True, help="LABEL=PATH of a trained value (repeatable)")
+    parser.add_argument("--episodes", type=int, default=200)
+    parser.add_argument("--seed", type=int, help="first episode's seed (default: the task table's)")
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--force", action="store_true", help="replace a results folder masp did not write")
+    parser.add_argument("--results", default="results/adp")
+    args = parser.parse_args()
+    try:  # before the episodes, not after
+        check_replaceable(f"{args.results}/{args.task}", args.force)
+    except ValueError as exc:
+        raise SystemExit(str(exc)) from None
+    from task_tables import compact_table
+
+    seed = TASKS[args.task].seed if args.seed is None else args.seed
+    methods, labels = specs(args.model)
+    rows = evaluate(methods, {"task": args.task}, episodes_from_seeds(args.episodes, seed), workers=args.workers)
+    meta = {"task": args.task, "episodes": args.episodes, "base_seed": seed, "models": args.model}
+    with replacing_folder(f"{args.results}/{args.task}", args.force) as out:
+        summary = write_report(rows, out, meta=meta)
+    print(f"\n{args.task}: {args.episodes} episodes from seed {seed}\n")
+    print(compact_table(summary))
+    print()
+    print("\n".join(paired_lines(rows, labels)))
+
+
+if __name__ == "__main__":
+    main()
