@@ -37,6 +37,8 @@ MAP_SIDE = validation.Limit(4_096, "pixels along one side of a map picture")
 MIN_SIDE = 160  # room for the caption, the legend and a map
 BYTES_PER_PIXEL = 4  # a kept RGB frame (3), and Pillow's palette copy of it while the GIF is written (1)
 DPI = 100
+HEADER_PIXELS = 70  # above the map: the caption and status lines, then two rows of the legend
+CREDIT_PIXELS = 22  # below it: the credit line
 
 STREET = "#c8c8c8"
 FRESH_REQUEST = np.array((1.0, 0.80, 0.0))  # yellow ...
@@ -163,7 +165,7 @@ class MapPainter:
         width, height = options.size
         self.figure = Figure(figsize=(width / DPI, height / DPI), dpi=DPI)
         self.canvas = FigureCanvasAgg(self.figure)
-        top, bottom = 1 - 62 / height, 22 / height  # the header's and the credit's pixels
+        top, bottom = 1 - HEADER_PIXELS / height, CREDIT_PIXELS / height  # the header's and the credit's pixels
         ax = self.figure.add_axes((0.01, bottom, 0.98, top - bottom))
         ax.set_axis_off()
         xy = network.coordinates
@@ -203,7 +205,7 @@ class MapPainter:
             Line2D([], [], color=self.load_colours[-1], alpha=0.6, label="route ahead"),
         ]
         self.figure.legend(
-            handles=handles, loc="upper center", bbox_to_anchor=(0.5, 1 - 28 / self.options.size[1]), ncol=3,
+            handles=handles, loc="upper left", bbox_to_anchor=(0.0, 1 - 36 / self.options.size[1]), ncol=3,
             fontsize=7, frameon=False, handletextpad=0.3, columnspacing=1.0,
         )  # fmt: skip
 
