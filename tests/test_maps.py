@@ -111,9 +111,14 @@ def test_more_frames_than_the_limit_are_refused_in_one_line_before_the_episode()
         MapOptions(size=(100, 200))
 
 
-def test_a_failed_write_leaves_nothing_behind(tmp_path, monkeypatch):
-    def broken(self, *args, **kwargs):
-        raise OSError("disk full")
+@pytest.mark.parametrize("failing", ["GIF", "PNG"])
+def test_a_failed_write_leaves_nothing_behind(tmp_path, monkeypatch, failing):
+    save = Image.Image.save
+
+    def broken(self, fp, format=None, **kwargs):  # the GIF is written first, the still inside it
+        if (format or "GIF") == failing:
+            raise OSError("disk full")
+        return save(self, fp, format=format, **kwargs)
 
     monkeypatch.setattr(Image.Image, "save", broken)
     with pytest.raises(OSError, match="disk full"):
