@@ -7,7 +7,8 @@ dynamic trip-vehicle assignment"):
    windows (``Windows``: pickup within ``max_wait``, drop-off within the direct trip time plus ``max_delay``);
 2. trips: per vehicle, sets of up to ``max_trip`` of its requests, built up from size 1 (a set is tried only
    where each of its subsets one smaller is a trip), each inserted cheapest into the base route, its cost the
-   completion time it adds (``route_cost``), at most ``MAX_TRIPS`` a vehicle (the cheapest);
+   completion time it adds (``route_cost``, each new drop-off counted from now), at most ``MAX_TRIPS`` a vehicle
+   (the cheapest);
 3. the assignment: each vehicle takes at most one trip and each request is in at most one, a request left out
    costing ``penalty`` (one the last batch assigned, ``KEEP`` times that: it stays assigned wherever it still
    fits), solved by OR-Tools CP-SAT on one worker with a fixed seed and a deterministic-time limit (so the same
@@ -50,7 +51,8 @@ MAX_DETERMINISTIC_TIME = 1000.0  # CP-SAT's deterministic-time option, far above
 
 @dataclass(frozen=True)
 class Trip:
-    """Requests one vehicle serves, its route with them inserted, and the completion time they add."""
+    """Requests one vehicle serves, its route with them inserted, and the completion time they add (their own
+    drop-offs counted from now)."""
 
     vehicle: int
     requests: tuple[Passenger, ...]
@@ -180,7 +182,7 @@ def enumerate_trips(
         for p in mine:
             fit = added_cost(world, s, base_route, cost, p, capacity, relaxed)
             if fit is not None:
-                size[(order[id(p)],)] = Trip(s.index, (p,), int(fit[0]), fit[1])
+                size[(order[id(p)],)] = Trip(s.index, (p,), int(fit[0]) - world.t, fit[1])
         kept = sorted(size.values(), key=lambda trip: trip.cost)[:MAX_TRIPS]
         size = {key: trip for key, trip in size.items() if trip in kept}
         members = {key[0]: size[key].requests[0] for key in sorted(size)}
@@ -223,7 +225,8 @@ def _larger(
                 if fit is not None and (best is None or fit[0] < best[0]):
                     best = fit
             if best is not None:
-                larger[grown] = Trip(shuttle.index, tuple(members[m] for m in grown), int(best[0]), best[1])
+                cost = int(best[0]) - world.t * len(grown)  # each drop-off counted from now
+                larger[grown] = Trip(shuttle.index, tuple(members[m] for m in grown), cost, best[1])
     return larger
 
 
