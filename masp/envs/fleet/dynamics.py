@@ -60,7 +60,7 @@ def drive(state: FleetState, motion: Motion, target: np.ndarray) -> None:
     state.position = motion.next_position[state.position, target].astype(np.int64)
     moved = state.position // HEADINGS != cell
     state.distance += moved
-    state.empty_distance += moved & (state.seats < 0).all(-1)
+    state.empty_distance += moved & (state.load == 0)
 
 
 def drive_on_network(state: FleetState, motion: NetworkMotion, target: np.ndarray) -> None:
@@ -69,7 +69,7 @@ def drive_on_network(state: FleetState, motion: NetworkMotion, target: np.ndarra
     position = motion.step(state.position, target)
     moved = position != state.position
     state.distance += moved  # steps driven along edges
-    state.empty_distance += moved & (state.seats < 0).all(-1)
+    state.empty_distance += moved & (state.load == 0)
     state.position = position
 
 
@@ -79,7 +79,8 @@ def serve(state: FleetState, config: ShuttleConfig, where: np.ndarray | None = N
     cell = state.position // HEADINGS if where is None else where
     _alight(state, config, cell)
     _board(state, config, cell, inside_edges=where is not None)
-    state.load_steps += (state.seats >= 0).sum(-1)
+    state.load = (state.seats >= 0).sum(-1)
+    state.load_steps += state.load
 
 
 def _alight(state: FleetState, config: ShuttleConfig, cell: np.ndarray) -> None:

@@ -36,6 +36,8 @@ array               axes        what
 ``position``        [B, N]      each vehicle's cell and heading (on a network: its node or edge point)
 ``distance``        [B, N]      cells driven this episode (on a network: steps along edges)
 ``empty_distance``  [B, N]      of them, those begun with nobody on board
+``load``            [B, N]      the passengers on board now: written where the seats change in a step (the
+                                service), so that the next move reads what it begins with
 ``load_steps``      [B, N]      sum over steps of the passengers on board
 ``returns``         [B, N]      rewards summed this episode
 ``seats``           [B, N, S]   the request in each seat, -1 when free (seat order means nothing: boarding
@@ -71,7 +73,7 @@ TALLIES = ("served", "wait_steps", "ride_steps", "trip_cells", "late_rides")
 VIEW_ARRAYS = ("t", "n_requests", "released", "n_waiting", "position", "seats", "waiting") + REQUEST_ARRAYS
 # the [B] arrays: t, n_requests, released, n_waiting, tallies, detours, abandoned, last_dropoff
 _COPY_ARRAYS = 4 + len(TALLIES) + 3
-_VEHICLE_ARRAYS = 5  # the [B, N] arrays: position, distance, empty_distance, load_steps, returns
+_VEHICLE_ARRAYS = 6  # the [B, N] arrays: position, distance, empty_distance, load, load_steps, returns
 _INT = 8  # bytes of one int64 entry
 
 
@@ -143,6 +145,7 @@ class FleetState:
         self.position = np.zeros((copies, n), np.int64)
         self.distance = np.zeros((copies, n), np.int64)
         self.empty_distance = np.zeros((copies, n), np.int64)
+        self.load = np.zeros((copies, n), np.int64)
         self.load_steps = np.zeros((copies, n), np.int64)
         self.returns = np.zeros((copies, n), np.float64)
         self.seats = np.full((copies, n, config.capacity), -1, np.int64)
@@ -199,7 +202,7 @@ class FleetState:
         self.last_dropoff[copies] = -1
         self.waiting[copies] = -1
         self.position[copies] = self.start_position
-        self.distance[copies] = self.empty_distance[copies] = self.load_steps[copies] = 0
+        self.distance[copies] = self.empty_distance[copies] = self.load[copies] = self.load_steps[copies] = 0
         self.returns[copies] = self.detours[copies] = 0.0
         self.seats[copies] = -1
 
