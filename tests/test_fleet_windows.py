@@ -27,9 +27,11 @@ FORWARD, STAY = 0, 3  # the turn actions (masp/envs/shuttle/dynamics.py)
 # -- the core plays max_wait as the per-object env ----------------------------------------------------
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_the_vector_core_plays_max_wait_as_the_per_object_env_and_requests_are_abandoned(seed):
-    """Observations, masks, state(), rewards, dones, returns and metrics equal at every step (``play_both``)."""
+    """Observations, masks, state(), rewards, dones, returns and metrics equal at every step (``play_both``), on
+    episodes that end at the time limit (random stops) and served, with nobody left waiting (greedier stops)."""
     played = play_both("fleet_n4", copies=3, seed=seed, episodes=2, greedy=(0.0, 0.5, 0.9)[seed], max_wait=8)
     assert played.episodes == 6 and played.abandoned > 0
+    assert played.terminated == (0, 6, 6)[seed]
 
 
 def test_a_window_of_one_step_plays_as_the_per_object_env():
