@@ -223,3 +223,23 @@ def test_the_core_adds_the_detours_of_one_vehicle_in_boarding_order_not_seat_ord
     dynamics.serve(state, vec.config)
     assert state.served[0] == 3 and (state.seats[0] < 0).all()
     assert state.detours[0] == (1.0 + 1.0) + 1 / 3 != (1 / 3 + 1.0) + 1.0
+
+
+def test_on_a_network_the_parallel_face_reports_what_the_vector_face_reports_abandoned_requests_included():
+    """The face's report is built from its world (the per-object env's metrics over the mirror's records); it
+    equals the core's own tallies, and names the abandoned requests."""
+    options = {"task": "fleet_n4", "network": random_network(15, 2), "n_shuttles": 2, "max_wait": 5}
+    face, vec = FleetParallelEnv(**options), shuttle_v0.vector_env(num_envs=1, **options)
+    observations, _ = face.reset(seed=9)
+    vec.reset(seed=9)
+    rng, agents = np.random.default_rng(9), face.possible_agents
+    while face.agents:
+        masks = np.stack([observations[a]["action_mask"] for a in agents])[None]
+        actions = choose(masks, rng, 0.5)
+        observations, _, _, _, infos = face.step(dict(zip(agents, actions[0].tolist())))
+        _, _, _, _, vec_infos = vec.step(actions)
+    report = infos[agents[0]]["episode"]
+    assert same(report["metrics"], vec_infos["episode"][0]["metrics"])
+    statuses = [p["status"] for p in report["passengers"]]
+    assert statuses.count("abandoned") == report["metrics"]["abandoned"] > 0
+    assert all(p["pickup_time"] is None for p in report["passengers"] if p["status"] == "abandoned")
