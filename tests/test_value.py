@@ -140,7 +140,7 @@ def test_the_numpy_value_is_the_torch_nets_and_a_model_file_round_trips(tmp_path
     [
         ({"orders": 0}, r"^adp\.orders must be an integer in \[1, 64\], got 0$"),
         ({"epsilon_start": 1.5}, r"^adp\.epsilon_start must be a finite number in \[0, 1\], got 1.5$"),
-        ({"hidden": []}, r"^adp\.hidden must be a non-empty list of integers >= 1, got \[\]$"),
+        ({"hidden": [0]}, r"^adp\.hidden must be a list of integers >= 1, got \[0\]$"),
         ({"replay_size": 10**9}, r"^adp\.replay_size must be .*decisions one replay buffer holds\), got 1000000000$"),
         ({"val_seed": 20_000_010}, r"^adp\.train_seed's block 20000000\.\. overlaps adp\.val_seed's 20000010\.\."),
     ],

@@ -27,7 +27,7 @@ class ADPConfig:
     epsilon_start: float = 0.2  # exploration: a random candidate plan with this probability, falling ...
     epsilon_end: float = 0.05  # ... linearly to this over the run
     vehicle_noise: float = 0.3  # an exploring decision's extra plan: each request to a random vehicle this often
-    hidden: tuple[int, ...] = (64, 64)
+    hidden: tuple[int, ...] = (64, 64)  # the value net's hidden widths; none: a value linear in the features
     scale: float = 100.0  # passenger-steps per unit of the network's output
     learning_rate: float = 1e-3
     batch_size: int = 256
@@ -36,6 +36,7 @@ class ADPConfig:
     updates_per_episode: int = 20
     target_every: int = 250  # updates between two copies of the net into the target net
     n_step: int = 5  # TD target: the next n steps' realised cost, then the target net's best score
+    value_weights: tuple[float, ...] = (1.0,)  # the best value's weights tried on validation; the best is kept
     seed: int = 0  # the net's initialisation, the replay's sampling and the exploration
     torch_threads: int = 1
 
@@ -49,7 +50,7 @@ class ADPConfig:
         validation.number("adp.epsilon_start", self.epsilon_start, 0.0, 1.0)
         validation.number("adp.epsilon_end", self.epsilon_end, 0.0, 1.0)
         validation.number("adp.vehicle_noise", self.vehicle_noise, 0.0, 1.0)
-        validation.widths("adp.hidden", self.hidden)
+        validation.widths("adp.hidden", self.hidden, empty_ok=True)
         object.__setattr__(self, "hidden", tuple(self.hidden))  # YAML gives a list
         validation.number("adp.scale", self.scale, 0.0, open_low=True)
         validation.number("adp.learning_rate", self.learning_rate, 0.0, 1.0, open_low=True)
@@ -59,6 +60,11 @@ class ADPConfig:
         validation.integer("adp.updates_per_episode", self.updates_per_episode, 0, UPDATES)
         validation.integer("adp.target_every", self.target_every, 1, UPDATES)
         validation.integer("adp.n_step", self.n_step, 1, 10_000)
+        if not (isinstance(self.value_weights, list | tuple) and self.value_weights):
+            validation.fail("adp.value_weights", "a non-empty list of numbers in (0, 10]", self.value_weights)
+        for weight in self.value_weights:
+            validation.number("adp.value_weights", weight, 0.0, 10.0, open_low=True)
+        object.__setattr__(self, "value_weights", tuple(self.value_weights))
         validation.seed("adp.seed", self.seed)
         validation.integer("adp.torch_threads", self.torch_threads, 1, THREADS)
         if self.train_seed < self.val_seed + self.val_episodes and self.val_seed < self.train_seed + self.episodes:

@@ -77,10 +77,10 @@ class ValueDispatcher(RoutePolicy):
 
     @staticmethod
     def load(path: str | Path, weight: float = 1.0) -> ValueDispatcher:
-        """The greedy dispatcher of a model file (``model.save_model``), with the orders it was trained with;
-        ``weight`` scales its value (0: the myopic dispatcher)."""
+        """The greedy dispatcher of a model file (``model.save_model``), with the orders and value weight it was
+        trained and validated with; ``weight`` scales that value further (0: the myopic dispatcher)."""
         net, settings = load_model(path)
-        return ValueDispatcher(ValueFunction.of(net, weight), settings["orders"])
+        return ValueDispatcher(ValueFunction.of(net, weight * settings.get("weight", 1.0)), settings["orders"])
 
     def reset(self, env: ShuttleParallelEnv, seed: int | None = None) -> None:
         if env.world.travel is not MANHATTAN:

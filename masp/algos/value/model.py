@@ -25,12 +25,13 @@ FORMAT = "masp-adp-value-1"
 
 
 class ValueNet(nn.Module):
-    """Per-vehicle value: features -> hidden tanh layers -> one number, times ``scale`` passenger-steps. The
-    last layer starts at zero, so an untrained net values every state at 0: the myopic dispatcher."""
+    """Per-vehicle value: features -> hidden tanh layers -> one number, times ``scale`` passenger-steps (no
+    hidden layer: linear in the features). The last layer starts at zero, so an untrained net values every
+    state at 0: the myopic dispatcher."""
 
     def __init__(self, hidden: tuple[int, ...] = (64, 64), scale: float = 100.0) -> None:
         super().__init__()
-        validation.widths("value.hidden", list(hidden))
+        validation.widths("value.hidden", list(hidden), empty_ok=True)
         validation.number("value.scale", scale, 0, open_low=True)
         self.hidden, self.scale = tuple(hidden), float(scale)
         layers: list[nn.Module] = []

@@ -158,64 +158,98 @@ def _mean(rows: list[dict], key: str) -> float:
     return float(np.mean([row[key] for row in rows]))
 
 
+class _Learner:
+    """The net, its target copy, the optimiser and the replay of one run; ``learn`` takes an episode."""
+
+    def __init__(self, config: ADPConfig, vehicles: int) -> None:
+        self.config = config
+        self.rng = np.random.default_rng(config.seed)
+        self.replay = Replay(config.replay_size, config.orders, vehicles)
+        self.net = ValueNet(config.hidden, config.scale)
+        self.target = copy.deepcopy(self.net)
+        self.optimiser = torch.optim.Adam(self.net.parameters(), lr=config.learning_rate)
+        self.updates, self.losses = 0, []
+
+    def learn(self, decisions: list[Decision], costs: list[int]) -> None:
+        config = self.config
+        self.replay.add_episode(decisions, costs, config.n_step)
+        if len(self.replay) < max(config.warmup, 1):
+            return
+        for _ in range(config.updates_per_episode):
+            self.losses.append(
+                update(self.net, self.target, self.optimiser, self.replay.sample(self.rng, config.batch_size))
+            )
+            self.updates += 1
+            if self.updates % config.target_every == 0:
+                self.target.load_state_dict(self.net.state_dict())
+
+    def recent_loss(self) -> float:
+        recent = self.losses[-self.config.eval_every * max(self.config.updates_per_episode, 1) :]
+        return float(np.mean(recent)) if recent else float("nan")
+
+
 def train_adp(config: ADPConfig, env_options: dict, run_dir: Path, progress: bool = True) -> Path:
     """Train the value for the env ``env_options`` (a task's, driven as the planners drive it) in ``run_dir``:
     ``adp_curves.csv`` (one row per validation), ``adp_summary.json``, the value with the best validation W+IV
-    as ``adp_value.pt`` (returned) and the last as ``adp_last.pt``."""
+    at the best of ``value_weights`` as ``adp_value.pt`` (returned; the value switched off, a zero net, where no
+    validation beat it) and the last as ``adp_last.pt``."""
     from masp.envs import shuttle_v0
 
     torch.set_num_threads(config.torch_threads)
     torch.manual_seed(config.seed)
-    rng = np.random.default_rng(config.seed)
     env = shuttle_v0.parallel_env(**{**env_options, **PLANNER_ENV})
     env.reset(seed=config.train_seed)
-    replay = Replay(config.replay_size, config.orders, len(env.world.shuttles))
-    net = ValueNet(config.hidden, config.scale)
-    target = copy.deepcopy(net)
-    optimiser = torch.optim.Adam(net.parameters(), lr=config.learning_rate)
+    learner = _Learner(config, len(env.world.shuttles))
     settings = {"orders": config.orders, "env": dict(env_options)}
     val_seeds = range(config.val_seed, config.val_seed + config.val_episodes)
+    started = time.perf_counter()
     baseline = evaluate(env, ValueFunction.zero(), config.orders, val_seeds)
-    best = (_mean(baseline, "mean_service"), -1)
-    curves = [_curve_row(0, 0.0, float("nan"), baseline, baseline, time.perf_counter(), time.perf_counter())]
+    curves = [_curve_row(0, 0.0, float("nan"), baseline, baseline, started)]
+    best = {"val_w_iv": curves[0]["val_w_iv"], "episode": -1, "state": None}
     if progress:
-        print(f"value off, validation W+IV {best[0]:.3f} on {config.val_episodes} episodes", flush=True)
-    started, updates, losses = time.perf_counter(), 0, []
+        print(f"value off, validation W+IV {best['val_w_iv']:.3f} on {config.val_episodes} episodes", flush=True)
     for episode in range(config.episodes):
         epsilon = config.epsilon(episode)
         dispatcher = ValueDispatcher(
-            ValueFunction.of(net), config.orders, epsilon, config.vehicle_noise, seed=config.seed
+            ValueFunction.of(learner.net), config.orders, epsilon, config.vehicle_noise, config.seed
         )
         _, decisions, costs = play(env, dispatcher, config.train_seed + episode, record=True)
-        replay.add_episode(decisions, costs, config.n_step)
-        if len(replay) >= max(config.warmup, 1):
-            for _ in range(config.updates_per_episode):
-                losses.append(update(net, target, optimiser, replay.sample(rng, config.batch_size)))
-                updates += 1
-                if updates % config.target_every == 0:
-                    target.load_state_dict(net.state_dict())
+        learner.learn(decisions, costs)
         if (episode + 1) % config.eval_every == 0 or episode + 1 == config.episodes:
-            rows = evaluate(env, ValueFunction.of(net), config.orders, val_seeds)
-            loss = float(np.mean(losses[-config.eval_every * max(config.updates_per_episode, 1) :] or [np.nan]))
-            curves.append(_curve_row(episode + 1, epsilon, loss, rows, baseline, started, time.perf_counter()))
-            if _mean(rows, "mean_service") < best[0]:
-                best = (_mean(rows, "mean_service"), episode + 1)
-                save_model(run_dir / "adp_value.pt", net, settings)
+            rows = evaluate(env, ValueFunction.of(learner.net), config.orders, val_seeds)
+            curves.append(_curve_row(episode + 1, epsilon, learner.recent_loss(), rows, baseline, started))
+            if curves[-1]["val_w_iv"] < best["val_w_iv"]:
+                best = {"val_w_iv": curves[-1]["val_w_iv"], "episode": episode + 1, "state": learner.net.state_dict()}
+                best["state"] = copy.deepcopy(best["state"])
             if progress:
-                row = curves[-1]
-                print(
-                    f"episode {episode + 1}/{config.episodes}: epsilon {epsilon:.3f}, loss {loss:.4f}, validation "
-                    f"W+IV {row['val_w_iv']:.3f} ({row['vs_value_off']:+.3f} vs value off), {row['wall_s']:.0f} s",
-                    flush=True,
-                )
-    save_model(run_dir / "adp_last.pt", net, settings)
-    if best[1] < 0:  # no validation beat the value switched off: ship the untrained (zero) value
-        save_model(run_dir / "adp_value.pt", ValueNet(config.hidden, config.scale), settings)
-    _write_outputs(run_dir, curves, config, best, time.perf_counter() - started, updates)
+                print(_progress_line(curves[-1], config.episodes), flush=True)
+    save_model(run_dir / "adp_last.pt", learner.net, settings)
+    chosen = ValueNet(config.hidden, config.scale)  # zero: the value switched off, unless one beat it
+    weights = []
+    if best["state"] is not None:
+        chosen.load_state_dict(best["state"])
+        weights = [
+            (w, _mean(evaluate(env, ValueFunction.of(chosen, w), config.orders, val_seeds), "mean_service"))
+            for w in config.value_weights
+        ]
+    weight = min(weights, key=lambda pair: pair[1])[0] if weights else 1.0
+    if progress and weights:
+        print("value weights on validation: " + ", ".join(f"{w:g}: {m:.3f}" for w, m in weights), flush=True)
+    save_model(run_dir / "adp_value.pt", chosen, {**settings, "weight": weight})
+    summary = {"best_val_w_iv": best["val_w_iv"], "best_episode": best["episode"], "weight": weight}
+    summary["weights_val_w_iv"] = [list(pair) for pair in weights]
+    _write_outputs(run_dir, curves, config, summary, time.perf_counter() - started, learner.updates)
     return run_dir / "adp_value.pt"
 
 
-def _curve_row(episode, epsilon, loss, rows, baseline, started, now) -> dict:
+def _progress_line(row: dict, episodes: int) -> str:
+    return (
+        f"episode {row['episode']}/{episodes}: epsilon {row['epsilon']:.3f}, loss {row['loss']:.4f}, validation "
+        f"W+IV {row['val_w_iv']:.3f} ({row['vs_value_off']:+.3f} vs value off), {row['wall_s']:.0f} s"
+    )
+
+
+def _curve_row(episode, epsilon, loss, rows, baseline, started) -> dict:
     differences = [r["mean_service"] - b["mean_service"] for r, b in zip(rows, baseline)]
     return {
         "episode": episode,
@@ -226,18 +260,17 @@ def _curve_row(episode, epsilon, loss, rows, baseline, started, now) -> dict:
         "vs_value_off_se": float(np.std(differences, ddof=1) / np.sqrt(len(differences))) if len(rows) > 1 else 0.0,
         "served": int(sum(r["served"] for r in rows)),
         "ms_per_decision": _mean(rows, "ms"),
-        "wall_s": now - started,
+        "wall_s": time.perf_counter() - started,
     }
 
 
-def _write_outputs(run_dir: Path, curves: list[dict], config: ADPConfig, best, wall_s: float, updates: int) -> None:
+def _write_outputs(run_dir: Path, curves: list[dict], config: ADPConfig, found: dict, wall_s: float, updates: int):
     with open(run_dir / "adp_curves.csv", "w", newline="") as handle:
         writer = csv.DictWriter(handle, fieldnames=list(curves[0]))
         writer.writeheader()
         writer.writerows(curves)
     summary = {
-        "best_val_w_iv": best[0],
-        "best_episode": best[1],  # -1: the value switched off stayed best
+        **found,  # best_episode -1: the value switched off stayed best
         "value_off_val_w_iv": curves[0]["val_w_iv"],
         "train_wall_s": wall_s,
         "updates": updates,
