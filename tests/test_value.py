@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -169,3 +170,20 @@ def test_the_dispatcher_refuses_a_road_network_in_one_line():
     env.reset(seed=0)
     with pytest.raises(ValueError, match="plays on the grid only"):
         ValueDispatcher(ValueFunction.zero()).reset(env, 0)
+
+
+def test_a_short_run_writes_its_curves_summary_and_a_model_the_evaluator_loads(tmp_path):
+    from masp.algos.value.training import train_adp
+    from masp.eval.methods import ONLINE
+
+    config = ADPConfig(
+        episodes=2, val_episodes=1, eval_every=1, warmup=1, updates_per_episode=2, batch_size=8, replay_size=500
+    )
+    path = train_adp(config, {"task": "fleet_n4"}, tmp_path, progress=False)
+    assert path == tmp_path / "adp_value.pt" and (tmp_path / "adp_last.pt").exists()
+    curves = (tmp_path / "adp_curves.csv").read_text().splitlines()
+    assert curves[0].startswith("episode,epsilon,loss,val_w_iv,vs_value_off") and len(curves) == 1 + 3
+    summary = json.loads((tmp_path / "adp_summary.json").read_text())
+    assert summary["updates"] == 4 and summary["config"]["episodes"] == 2
+    dispatcher = ONLINE["adp"][0]({"path": str(path)})
+    assert dispatcher.orders == 6 and ONLINE["adp"][1] == PLANNER_ENV
