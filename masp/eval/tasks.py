@@ -12,7 +12,7 @@ from __future__ import annotations
 import json
 
 from masp.data import PRETRAINED_MODELS
-from masp.envs.shuttle_v0 import task_config
+from masp.envs.shuttle_v0 import TASKS, task_config
 
 from .methods import PRETRAINED, MethodSpec
 
@@ -33,6 +33,11 @@ _FLEET_SOLVERS = (
 # every request, and OR-Tools every pair: minutes a step at 1,000 vehicles).
 LARGE_FLEET = 100
 _LARGE = ("nearest", "random")
+# The city tasks (a demand over a street network): batch assignment against k-nearest insertion, the paired
+# comparison issue #27 asks for; the full insertion dispatcher only below LARGE_FLEET (~20 s an episode at 50
+# vehicles, ~10x that at 200). Rolling OR-Tools is left out: it re-plans the whole fleet whenever a request
+# appears, nearly every 10 s step here, at seconds a re-plan.
+_CITY = ("batch_assign", "nearest", "insertion_knn")
 # Without a shipped model, the report's subject is the strongest online planner (docs/tasks.md).
 _SINGLE_SUBJECT, _FLEET_SUBJECT = "rolling_exact", "reinsert_6"
 
@@ -50,6 +55,8 @@ def table_methods(task: str) -> list[str | MethodSpec]:
     baseline (the task's reference method) last; the paper-style tables and figures compare the first with
     the last."""
     config = task_config(task)  # the task's settings over the env's defaults
+    if TASKS[task].demand is not None:
+        return [_CITY[0], *(["dispatch"] if config.n_shuttles < LARGE_FLEET else []), *_CITY[1:]]
     if config.n_shuttles >= LARGE_FLEET:
         return list(_LARGE)
     if config.n_shuttles > 1:

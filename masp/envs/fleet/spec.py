@@ -13,6 +13,7 @@ from __future__ import annotations
 import functools
 from typing import Any
 
+from masp.demand import NodeDemand
 from masp.networks import RoadNetwork
 
 from ..shuttle.config import Quirks, ShuttleConfig, build_config
@@ -69,6 +70,12 @@ def core_config(task: str | None = None, *, on_network: bool = False, **options:
 def task_network(task: str) -> RoadNetwork:
     """The road network of the network task ``task`` (built once: every env of the task shares its tables)."""
     return TASKS[task].network()
+
+
+@functools.cache
+def task_demand(task: str | None) -> NodeDemand | None:
+    """The requests of the network task ``task`` over its network (built once), None where the task has none."""
+    return TASKS[task].demand() if on_network(task) and TASKS[task].demand is not None else None
 
 
 def task_others_observed(task: str | None) -> int | None:

@@ -43,7 +43,7 @@ from . import dynamics, network_observation, observation
 from .metrics import episode_metrics
 from .motion import HEADINGS, grid_motion
 from .network_motion import network_motion
-from .spec import core_config, task_network, task_others_observed
+from .spec import core_config, task_demand, task_network, task_others_observed
 from .state import FleetState, Places, check_memory
 
 MAX_COPIES = Limit(1_048_576, "env copies one vector env steps")
@@ -73,6 +73,7 @@ class FleetVectorEnv:
         self.autoreset = autoreset
         if network is None and on_network(task):
             network = task_network(task)
+            node_demand = task_demand(task) if node_demand is None else node_demand
         self.network = network
         self.num_envs = num_envs
         if network is None:
