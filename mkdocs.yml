@@ -15,6 +15,7 @@ nav:
   - The environment: env.md
   - Road networks: networks.md
   - Demand from trips: demand.md
+  - Episodes on the map: maps.md
   - The array fleet core: fleet-core.md
   - Benchmark tasks: tasks.md
   - Baselines: baselines.md

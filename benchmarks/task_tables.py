@@ -20,6 +20,7 @@ import argparse
 from masp.core.outputs import check_replaceable, replacing_folder
 from masp.envs.shuttle.tasks import TASKS
 from masp.eval import episodes_from_seeds, evaluate, write_report
+from masp.eval.hourly import episode_clock
 from masp.eval.methods import MethodSpec
 from masp.eval.tasks import table_methods
 
@@ -51,6 +52,37 @@ def compact_table(summary: dict) -> str:
     return "\n".join(lines)
 
 
+def city_table(summary: dict) -> str:
+    """A city task's line per method: served %, rejected per episode, the paired unserved share - baseline, W, IV,
+    W+IV (± 95% CI), the paired W+IV - baseline, detour, occupancy, empty driving %, ms per decision (mean, p99)."""
+    baseline = summary["baseline"]
+    lines = [
+        f"| method | served % | rejected / episode | unserved % - {baseline}, paired (95% CI) | W | IV | W+IV "
+        f"| W+IV - {baseline}, paired (95% CI) | detour | occupancy | empty driving % | ms / decision | p99 ms |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for method, stats in summary["methods"].items():
+        service = stats["mean_service"]
+        half = (service["ci95"][1] - service["ci95"][0]) / 2
+        paired = summary["paired"].get(method, {})
+        lines.append(
+            f"| {method} | {100 * stats['served_rate']:.2f} | {stats['abandoned']['mean']:.1f} "
+            f"| {_paired(paired.get('unserved_rate'), 100)} | {stats['mean_wait']['mean']:.2f} "
+            f"| {stats['mean_in_vehicle']['mean']:.2f} | {service['mean']:.2f} ± {half:.2f} "
+            f"| {_paired(paired.get('mean_service'))} | {stats['mean_detour']['mean']:.3f} "
+            f"| {stats['mean_occupancy']['mean']:.2f} | {100 * stats['empty_share']['mean']:.1f} "
+            f"| {_ms(stats['decision_ms']['mean'])} | {_ms(stats['decision_ms_p99']['mean'])} |"
+        )
+    return "\n".join(lines)
+
+
+def _paired(paired: dict | None, scale: float = 1) -> str:
+    if not paired:
+        return ""
+    low, high = (scale * bound for bound in paired["diff_ci95"])
+    return f"{scale * paired['mean_diff']:+.2f} ({low:+.2f} .. {high:+.2f})"
+
+
 def _ms(value: float) -> str:
     return f"{value:.3g}" if value < 100 else f"{value:,.0f}"
 
@@ -60,12 +92,14 @@ def run_task(name: str, also: list[str], episodes: int | None, workers: int, res
     episodes = episodes or task.episodes
     *baselines, reference = table_methods(name)
     methods = [*baselines, *also, reference]  # the reference stays last: the paired baseline
-    rows = evaluate(methods, {"task": name}, episodes_from_seeds(episodes, task.seed), workers=workers)
+    clock = episode_clock({"task": name})  # a city task's steps have a length: its numbers per quarter hour
+    seeds = episodes_from_seeds(episodes, task.seed)
+    rows = evaluate(methods, {"task": name}, seeds, workers=workers, keep_passengers=clock is not None)
     meta = {"task": name, "methods": methods, "episodes": episodes, "base_seed": task.seed}
     with replacing_folder(f"{results}/{name}", force) as staging:
-        summary = write_report(rows, staging, meta=meta)
+        summary = write_report(rows, staging, meta=meta, clock=clock)
     header = f"### `{name}`: {task.summary}\n\n{episodes} episodes, seeds {task.seed:,} + i\n\n"
-    return header + compact_table(summary)
+    return header + (city_table(summary) if clock else compact_table(summary))
 
 
 def parse_also(items: list[str]) -> dict[str, list[str]]:

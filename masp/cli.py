@@ -120,9 +120,11 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     methods, episodes = _evaluation_plan(args)  # a misspelt method is refused now, before the heavy imports
     from masp.core.outputs import replacing_folder
     from masp.eval import evaluate, write_report
+    from masp.eval.hourly import episode_clock
     from masp.eval.paper import paper_side_by_side
     from masp.eval.report import print_results
 
+    clock = episode_clock(env_kwargs)  # steps of a known length: the report's numbers per quarter hour
     with replacing_folder(args.out, force=args.force, written_by="masp evaluate") as staging:
         rows = evaluate(
             methods,
@@ -132,6 +134,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
             backend=args.backend,
             same_env=args.same_env,
             progress=not args.quiet,
+            keep_passengers=clock is not None,
         )
         meta = {
             "env": env_kwargs,
@@ -141,7 +144,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
             "scenarios": args.scenarios,
             "same_env": args.same_env,
         }
-        summary = write_report(rows, staging, baseline=args.baseline, subject=args.subject, meta=meta)
+        summary = write_report(rows, staging, baseline=args.baseline, subject=args.subject, meta=meta, clock=clock)
         side_by_side = paper_side_by_side(rows, staging) if args.scenarios == "paper" else ""
     console = print_results(summary)  # in the terminal's width; every column stays in the files
     if side_by_side:
@@ -340,8 +343,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     rd.add_argument(
         "--credit",
-        help="on a road network: the map's credit line (none by default; an OpenStreetMap network's is "
-        "'© OpenStreetMap contributors, ODbL 1.0')",
+        help="on a road network: the map's credit line (default: the task's, '© OpenStreetMap contributors, ODbL "
+        "1.0' on the city tasks; none on other networks)",
     )
     rd.set_defaults(func=cmd_render)
 

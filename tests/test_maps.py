@@ -168,6 +168,16 @@ def test_the_hours_start_at_the_start_hour_and_are_written_as_csv_and_png(tmp_pa
         assert image.format == "PNG"
 
 
+def test_periods_of_a_quarter_hour_start_on_the_quarter():
+    """Steps of 10 s from 06:00: step 89 (06:14:50) in 06:00, step 90 (06:15) in 06:15, step 269 in 06:30."""
+    rows = [{"method": "q", "passengers": [record(89), record(90), record(269, 270, 280)]}]
+    table = hourly_table(rows, step_seconds=10, start_hour=6, minutes=15)
+    assert list(table["clock"]) == ["06:00", "06:15", "06:30"] and list(table["hour"]) == [6, 6.25, 6.5]
+    assert list(table["requests"]) == [1.0, 1.0, 1.0] and list(table["served"]) == [1.0, 1.0, 1.0]
+    with pytest.raises(ValueError, match=r"^minutes must be"):
+        hourly_table(rows, step_seconds=10, minutes=0)
+
+
 def test_passenger_records_as_a_frame_and_rows_without_records():
     frame = pd.DataFrame([{**record(359, 360, 361), "method": "m"}, {**record(360), "method": "m"}])
     table = hourly_table(frame, step_seconds=10)

@@ -1,10 +1,11 @@
 """Per-hour numbers of an evaluated run on a road network, from its passengers' records: ``hourly_plots``.
 
 A passenger counts in the hour it asked for a ride: ``floor(start_hour + request_time * step_seconds / 3600)``,
-so hour 6 is 06:00-07:00 when step 0 is at 06:00 (``start_hour=0``: the episode's own hours). The hours keep
-counting past midnight (24, 25, ...) so that a run over it stays in order; their labels wrap (00:00, 01:00).
-Per method and hour: the requests, served and abandoned (rejected: they left after waiting too long) per
-episode, and the mean wait and in-vehicle minutes of the served among them, pooled over the episodes.
+so hour 6 is 06:00-07:00 when step 0 is at 06:00 (``start_hour=0``: the episode's own hours); with ``minutes``
+the periods are that long instead (15: 06:00, 06:15, ...). The hours keep counting past midnight (24, 25, ...)
+so that a run over it stays in order; their labels wrap (00:00, 01:00). Per method and period: the requests,
+served and abandoned (rejected: they left after waiting too long) per episode, and the mean wait and in-vehicle
+minutes of the served among them, pooled over the episodes.
 """
 
 from __future__ import annotations
@@ -58,19 +59,23 @@ def passenger_frame(rows_or_frame: list[dict] | pd.DataFrame) -> tuple[pd.DataFr
     return records, episodes
 
 
-def hourly_table(rows_or_frame: list[dict] | pd.DataFrame, step_seconds: float, start_hour: float = 0) -> pd.DataFrame:
-    """Per method and hour (every hour from the first request's to the last's): ``COUNTS`` per episode and
-    ``MEANS`` over the served, with the hour's ``clock`` label and the method's ``episodes``."""
+def hourly_table(
+    rows_or_frame: list[dict] | pd.DataFrame, step_seconds: float, start_hour: float = 0, minutes: int = 60
+) -> pd.DataFrame:
+    """Per method and period of ``minutes`` (an hour by default; every period from the first request's to the
+    last's): ``COUNTS`` per episode and ``MEANS`` over the served, with the period's start (``hour``, in hours of
+    the day), its ``clock`` label and the method's ``episodes``."""
     validation.number("step_seconds", step_seconds, 0, open_low=True)
     validation.number("start_hour", start_hour, 0, 24, open_high=True)
+    validation.integer("minutes", minutes, 1, 24 * 60)
     records, episodes = passenger_frame(rows_or_frame)
     times = {name: pd.to_numeric(records[name], errors="coerce") for name in RECORD_COLUMNS[1:4]}
-    hour = np.floor(start_hour + times["request_time"] * step_seconds / 3600)
+    period = np.floor((start_hour * 60 + times["request_time"] * step_seconds / 60) / minutes)
     served = records["status"] == "served"
     per = pd.DataFrame(
         {
             "method": records["method"],
-            "hour": hour,
+            "hour": period,
             "requests": 1,
             "served": served.astype(int),
             "abandoned": (records["status"] == "abandoned").astype(int),
@@ -90,16 +95,36 @@ def hourly_table(rows_or_frame: list[dict] | pd.DataFrame, step_seconds: float, 
     table["episodes"] = table["method"].map(episodes).astype(int)
     for column in COUNTS:
         table[column] = table[column] / table["episodes"]
-    table["clock"] = [f"{h % 24:02d}:00" for h in table["hour"]]
+    table["hour"] = table["hour"] * minutes / 60
+    table["clock"] = [clock(h) for h in table["hour"]]
     return table[["method", "hour", "clock", "episodes", *PANELS]]
 
 
+def episode_clock(env_options: dict) -> tuple[float, float] | None:
+    """(step seconds, start hour) of an env given by ``parallel_env``'s keywords: those of its requests (a
+    ``node_demand``, or its task's); None where its steps have no length (the grid, Poisson requests)."""
+    from masp.envs.fleet.spec import task_demand
+
+    demand = env_options.get("node_demand") or task_demand(env_options.get("task"))
+    return None if demand is None else (demand.step_seconds, demand.start_hour)
+
+
+def clock(hour: float) -> str:
+    """``hour`` of the day as hh:mm, past midnight wrapped (25.5: 01:30)."""
+    minute = round(hour * 60)
+    return f"{minute // 60 % 24:02d}:{minute % 60:02d}"
+
+
 def hourly_plots(
-    rows_or_frame: list[dict] | pd.DataFrame, out: str | Path, step_seconds: float, start_hour: float = 0
+    rows_or_frame: list[dict] | pd.DataFrame,
+    out: str | Path,
+    step_seconds: float,
+    start_hour: float = 0,
+    minutes: int = 60,
 ) -> pd.DataFrame:
     """``hourly_table`` written into the folder ``out`` as ``hourly.csv`` and ``hourly.png`` (a panel per number,
     a line per method); returns the table."""
-    table = hourly_table(rows_or_frame, step_seconds, start_hour)
+    table = hourly_table(rows_or_frame, step_seconds, start_hour, minutes)
     out = Path(out)
     atomic_write(out / "hourly.csv", lambda tmp: table.to_csv(tmp, index=False))
     atomic_write(out / "hourly.png", lambda tmp: _plot(table, tmp))
@@ -115,7 +140,7 @@ def _plot(table: pd.DataFrame, png: Path) -> None:
     FigureCanvasAgg(figure)
     axes = figure.subplots(math.ceil(len(PANELS) / columns), columns, squeeze=False).ravel()
     hours = sorted(table["hour"].unique())
-    labels = {h: f"{h % 24:02d}:00" for h in hours}
+    labels = {h: clock(h) for h in hours}
     for ax, panel in zip(axes, PANELS):
         for method, rows in table.groupby("method", sort=False):
             ax.plot(rows["hour"], rows[panel], marker="o", ms=3, label=str(method))
@@ -126,6 +151,6 @@ def _plot(table: pd.DataFrame, png: Path) -> None:
         axes[0].legend(fontsize=8)
     for ax in axes[len(PANELS) :]:  # the panels left over
         ax.set_visible(False)
-    figure.suptitle("Per hour of the requests (the hour a passenger asked for a ride)")
+    figure.suptitle("By the time of the requests (when a passenger asked for a ride)")
     figure.tight_layout()
     figure.savefig(png, dpi=100, format="png")

@@ -292,13 +292,18 @@ def record_map(
 
 def map_options(env_options: dict, method: str, seed: int | None, **given: Any) -> MapOptions:
     """The ``MapOptions`` of an env given by ``parallel_env``'s keywords: captioned with ``method`` and ``seed``,
-    the clock from the step length and start hour of its requests (a ``node_demand``, or its task's), and the
-    ``given`` options."""
-    from masp.envs.fleet.spec import task_demand
+    the clock from the step length and start hour of its requests (a ``node_demand``, or its task's), its task's
+    credit line unless ``given`` names one, and the ``given`` options."""
+    from masp.envs.shuttle.tasks import TASKS
     from masp.envs.shuttle.viewer import episode_caption
 
-    demand = env_options.get("node_demand") or task_demand(env_options.get("task"))
-    clock_options = {} if demand is None else {"step_seconds": demand.step_seconds, "start_hour": demand.start_hour}
+    from .hourly import episode_clock
+
+    clock = episode_clock(env_options)
+    clock_options = {} if clock is None else dict(zip(("step_seconds", "start_hour"), clock))
+    task = TASKS.get(env_options.get("task"))
+    if given.get("credit") is None and task is not None:  # a task's map data says whom to credit
+        given["credit"] = task.credit
     return MapOptions(caption=episode_caption(method, seed), **{**clock_options, **given})
 
 

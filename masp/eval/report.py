@@ -221,6 +221,44 @@ def results_table(summary: dict, paired: dict | None = None, baseline: str | Non
     return pd.DataFrame(rows)
 
 
+# The transport table's columns from the summary's statistics: (metric, label, scale)
+_TRANSPORT_COLUMNS = (
+    ("abandoned", "rejected / episode", 1),
+    ("mean_wait", "W", 1),
+    ("mean_in_vehicle", "IV", 1),
+    ("mean_service", "W+IV", 1),
+    ("mean_detour", "detour", 1),
+    ("mean_occupancy", "occupancy", 1),
+    ("empty_share", "empty driving %", 100),
+)
+
+
+def transport_table(summary: dict, paired: dict | None = None) -> pd.DataFrame:
+    """One row per method, what transport studies report: the share of every request served, the rejected
+    (left after waiting ``max_wait``) per episode, W, IV and W+IV of the served (steps), their ride over the trip's
+    shortest time (detour), the passengers on board per vehicle (occupancy), the share of the driving done with
+    nobody on board, the paired difference of the unserved share to the baseline (95% CI) and ms per decision."""
+    rows = []
+    for method, entry in summary.items():
+        row = {"method": method, "served %": 100 * entry["served_rate"]}
+        for metric, label, scale in _TRANSPORT_COLUMNS:
+            row[label] = scale * entry[metric]["mean"] if metric in entry else math.nan
+        unserved = (paired or {}).get(method, {}).get("unserved_rate")
+        row["unserved % - baseline, paired (95% CI)"] = (
+            _number(
+                unserved["mean_diff"],
+                f"{100 * unserved['mean_diff']:+.2f} ({100 * unserved['diff_ci95'][0]:+.2f}"
+                f" .. {100 * unserved['diff_ci95'][1]:+.2f})",
+            )
+            if unserved
+            else ""
+        )
+        if "decision_ms" in entry:
+            row["ms / decision"], row["p99 ms"] = entry["decision_ms"]["mean"], entry["decision_ms_p99"]["mean"]
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
 def console_table(summary: dict):
     """The results at a glance for a terminal (a ``rich`` table that fits 80 columns): per method W+IV with
     its 95% CI half-width, the passengers served and unserved, the paired W+IV difference to the baseline
@@ -291,13 +329,17 @@ def write_report(
     baseline: str | None = None,
     subject: str | None = None,
     meta: dict | None = None,
+    clock: tuple[float, float] | None = None,
 ) -> dict:
     """Write everything into ``out``; returns the JSON summary. ``subject`` vs ``baseline`` fill the paper
     tables (defaults: the first method against the last). Writing into ``masp.core.outputs.replacing_folder``
-    keeps a folder from ever holding parts of two runs."""
+    keeps a folder from ever holding parts of two runs. Rows that hold their ``passengers`` (the evaluator's
+    ``keep_passengers``) give, with the ``clock`` of their steps (seconds a step, the hour at step 0), the
+    numbers per quarter hour of the requests (``masp.eval.hourly``)."""
     if not rows:
         raise ValueError("no episodes to report")
-    df = frame(rows)
+    records = [{"method": row["method"], "passengers": row["passengers"]} for row in rows if "passengers" in row]
+    df = frame([{key: value for key, value in row.items() if key != "passengers"} for row in rows])
     methods = list(df["method"].unique())
     baseline = baseline or methods[-1]
     subject = subject or methods[0]
@@ -326,6 +368,16 @@ def write_report(
         tables_md = paper_tables(df, subject, baseline, out)
         summary["figures"] = paper_figures(df, subject, baseline, out)
         (out / "paper_tables.md").write_text(tables_md)
+    _write_table(
+        transport_table(summary["methods"], summary["paired"]),
+        out,
+        "transport",
+        "What transport studies report (means over episodes; W, IV in steps, of the served passengers)",
+    )
+    if clock is not None and records:
+        from .hourly import hourly_plots
+
+        hourly_plots(records, out, *clock, minutes=15)
     box_plots(df, out)
     (out / "summary.json").write_text(strict_json.dumps(summary, indent=2, default=_json_default))
     return summary

@@ -84,11 +84,17 @@ def _decision_times(seconds: list[float]) -> dict:
     return {"decision_ms": float(ms.mean()), "decision_ms_p99": float(np.percentile(ms, 99))}
 
 
-def run_online(env: ShuttleParallelEnv, policy: Policy, episode: Episode) -> dict:
+# What a row keeps of each passenger when asked to (``keep_passengers``): enough for the per-hour numbers.
+PASSENGER_FIELDS = ("request_time", "pickup_time", "dropoff_time", "status")
+
+
+def run_online(env: ShuttleParallelEnv, policy: Policy, episode: Episode, keep_passengers: bool = False) -> dict:
     timed = _TimedPolicy(policy)
     report = play_episode(env, timed, seed=episode.seed, options=_options(episode)).report
     metrics = dict(report["metrics"])
     metrics["return"] = report["r"]
+    if keep_passengers:
+        metrics["passengers"] = [{key: p[key] for key in PASSENGER_FIELDS} for p in report["passengers"]]
     return {**metrics, **_decision_times(timed.seconds)}
 
 
@@ -123,8 +129,15 @@ def check_method(spec: MethodSpec, env_kwargs: dict, episode: Episode, same_env:
         check_offline(spec.name, env.config)
 
 
-def run_chunk(spec: MethodSpec, env_kwargs: dict, episodes: list[Episode], same_env: bool = False) -> list[dict]:
-    """Play ``episodes`` with one method; one row per episode."""
+def run_chunk(
+    spec: MethodSpec,
+    env_kwargs: dict,
+    episodes: list[Episode],
+    same_env: bool = False,
+    keep_passengers: bool = False,
+) -> list[dict]:
+    """Play ``episodes`` with one method; one row per episode (an online method's with its ``passengers``'
+    ``PASSENGER_FIELDS`` where ``keep_passengers``)."""
     env = _env_for(env_kwargs, spec, same_env)
     policy = _online_policy(spec) if spec.name in ONLINE else None
     if "torch" in sys.modules:  # a learned policy: its forward passes are tiny, extra threads only contend
@@ -133,7 +146,7 @@ def run_chunk(spec: MethodSpec, env_kwargs: dict, episodes: list[Episode], same_
     for episode in episodes:
         start = time.perf_counter()
         if policy is not None:
-            metrics = run_online(env, policy, episode)
+            metrics = run_online(env, policy, episode, keep_passengers)
             metrics["status"] = "ok"
             if hasattr(policy, "fallbacks"):  # re-plans that found no solution in time this episode
                 metrics["replan_fallbacks"], policy.fallbacks = policy.fallbacks, 0
@@ -161,8 +174,11 @@ def evaluate(
     chunk_size: int = 25,
     same_env: bool = False,
     progress: bool = True,
+    keep_passengers: bool = False,
 ) -> list[dict]:
     """Rows of per-episode metrics for every method on every episode, ordered by method then episode.
+    ``keep_passengers``: an online method's rows hold their passengers' times and status (``passengers``), for
+    ``write_report``'s per-hour numbers.
 
     ``backend`` is "process" (a local process pool when ``workers > 1``) or "ray" (needs the
     ``ray`` extra; uses the running cluster, or starts a local one). Planners drive with their
@@ -186,18 +202,20 @@ def evaluate(
     rows: list[dict] = []
     with _progress(progress, total=len(specs) * len(episodes)) as advance:
         if backend == "ray":
-            rows = _run_ray(jobs, env_kwargs, same_env, advance)
+            rows = _run_ray(jobs, env_kwargs, same_env, keep_passengers, advance)
         elif backend != "process":
             raise ValueError(f"backend must be 'process' or 'ray', got {backend!r}")
         elif workers <= 1:
             for spec, chunk in jobs:
-                rows += run_chunk(spec, env_kwargs, chunk, same_env)
+                rows += run_chunk(spec, env_kwargs, chunk, same_env, keep_passengers)
                 advance(len(chunk))
         else:
             # spawn, not fork: checking the methods may have started torch's threads in this process,
             # and a forked child of a threaded parent can deadlock
             with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
-                futures = [pool.submit(run_chunk, spec, env_kwargs, chunk, same_env) for spec, chunk in jobs]
+                futures = [
+                    pool.submit(run_chunk, spec, env_kwargs, chunk, same_env, keep_passengers) for spec, chunk in jobs
+                ]
                 for future in as_completed(futures):
                     chunk_rows = future.result()
                     rows += chunk_rows
@@ -207,14 +225,14 @@ def evaluate(
     return rows
 
 
-def _run_ray(jobs, env_kwargs, same_env, advance) -> list[dict]:
+def _run_ray(jobs, env_kwargs, same_env, keep_passengers, advance) -> list[dict]:
     require("ray", "backend='ray'")
     import ray
 
     if not ray.is_initialized():
         ray.init(ignore_reinit_error=True, log_to_driver=False)
     remote_chunk = ray.remote(run_chunk)
-    pending = [remote_chunk.remote(spec, env_kwargs, chunk, same_env) for spec, chunk in jobs]
+    pending = [remote_chunk.remote(spec, env_kwargs, chunk, same_env, keep_passengers) for spec, chunk in jobs]
     rows: list[dict] = []
     while pending:
         done, pending = ray.wait(pending, num_returns=1)

@@ -18,6 +18,10 @@ LABELS = {
     "served": "served",
 }
 PASSENGER_COUNTS = ("requests", "served", "unserved")  # shown beside every W+IV: means are over served passengers
+# What transport studies report beside the times (the env's metrics, and two shares made of them per episode):
+# the unserved share of every request (lower is better, so it is compared as the times are), the rejected (left
+# after waiting max_wait), the ride over the trip's shortest time, seats taken, the driving with nobody on board.
+TRANSPORT_METRICS = ("unserved_rate", "abandoned", "mean_detour", "mean_occupancy", "empty_share")
 
 
 def frame(rows: list[dict]) -> pd.DataFrame:
@@ -29,6 +33,11 @@ def frame(rows: list[dict]) -> pd.DataFrame:
         df["ended_early"] = df["ended_early"].astype(bool)
     if "unserved" not in df:  # rows written before every row held it
         df["unserved"] = df["requests"] - df["served"]
+    df["unserved_rate"] = df["unserved"] / df["requests"].where(df["requests"] > 0)
+    if "empty_distance" in df:
+        df["empty_share"] = pd.to_numeric(df["empty_distance"]) / pd.to_numeric(df["distance"]).where(
+            df["distance"] > 0
+        )
     return df
 
 
@@ -72,7 +81,9 @@ def describe(values: np.ndarray) -> dict:
     }
 
 
-def summarize(df: pd.DataFrame, metrics=(*TIME_METRICS, "distance", "decision_ms", "decision_ms_p99")) -> dict:
+def summarize(
+    df: pd.DataFrame, metrics=(*TIME_METRICS, "distance", *TRANSPORT_METRICS, "decision_ms", "decision_ms_p99")
+) -> dict:
     """Per method: statistics of each metric over the episodes that ran to their end and had requests,
     the same statistics of the early-ended ones apart (under ``ended_early``), the episodes without
     requests counted apart, and served and unserved counts over every request of every episode."""
@@ -131,7 +142,7 @@ def served_counts(df: pd.DataFrame, method: str, baseline: str) -> dict:
     return counts
 
 
-def compare(df: pd.DataFrame, baseline: str, metrics=TIME_METRICS) -> dict:
+def compare(df: pd.DataFrame, baseline: str, metrics=(*TIME_METRICS, "unserved_rate")) -> dict:
     """Every method against ``baseline`` on the same episodes: % difference statistics as the paper
     computes them ((A - B) / B per episode, then mean/median/min/max), win/tie/loss rates (lower
     wins), a paired Wilcoxon signed-rank test, and beside each metric the passengers both served
