@@ -7,6 +7,7 @@ import itertools
 import re
 from types import SimpleNamespace
 
+import numpy as np
 import pytest
 
 from masp.algos.planners.batch import (
@@ -17,7 +18,7 @@ from masp.algos.planners.batch import (
     solve_assignment,
 )
 from masp.algos.planners.heuristics import DROPOFF, PICKUP, Stop
-from masp.algos.planners.insertion import Windows, nearest_vehicles, route_cost, shuttle_cost
+from masp.algos.planners.insertion import Windows, cheapest_insertion, nearest_vehicles, route_cost, shuttle_cost
 from masp.algos.planners.registry import make_planner
 from masp.core.episode import play_episode
 from masp.envs import shuttle_v0
@@ -81,6 +82,45 @@ def test_a_stop_the_past_made_late_bounds_its_own_delay_but_does_not_block_the_r
     back = request(2, 3, 1, request_time=4)  # in time itself, but the rider then at 17: later than planned
     assert route_cost(0, 4, trip(back) + route, 1, 2, None, TRAVEL, relaxed) is None
     assert windows.relaxed(route, [12], TRAVEL) is windows  # a stop on time is not relaxed
+
+
+def every_trial(shuttle, t, route, stops, capacity, travel, windows):
+    """Cheapest insertion by timing every trial route (what ``cheapest_insertion`` must equal)."""
+    best = None
+    for i in range(len(route) + 1):
+        for j in range(i, len(route) + 1):
+            trial = route[:i] + [stops[0]] + route[i:j] + [stops[1]] + route[j:]
+            cost = route_cost(shuttle.cell, t + shuttle.steps_left, trial, len(shuttle.onboard), capacity, None,
+                              travel, windows)  # fmt: skip
+            if cost is not None and (best is None or cost < best[0]):
+                best = (cost, trial)
+    return None if best is None else best[1]
+
+
+def test_the_cheapest_pair_insertion_places_a_request_where_timing_every_trial_does():
+    network = random_network(12, seed=5)
+    travel = NetworkTravel(network)
+    rng = np.random.default_rng(0)
+    found = 0
+    for case in range(600):
+        riders = [request(k, int(rng.integers(12)), int(rng.integers(12)), status=ONBOARD) for k in range(2)]
+        waiting = [request(2 + k, *map(int, rng.integers(12, size=2)), int(rng.integers(-5, 5))) for k in range(3)]
+        route = [Stop(p, DROPOFF) for p in riders]
+        for p in waiting:  # each request's pickup before its drop-off, at random places
+            route.insert(int(rng.integers(len(route) + 1)), Stop(p, DROPOFF))
+            route.insert(int(rng.integers(route.index(Stop(p, DROPOFF)) + 1)), Stop(p, PICKUP))
+        vehicle = NetworkVehicle(0, node=int(rng.integers(12)), steps_left=int(rng.integers(3)), onboard=riders)
+        new = request(9, *map(int, rng.integers(12, size=2)), int(rng.integers(0, 5)))
+        capacity = int(rng.integers(2, 5))
+        windows = None if case % 3 == 0 else Windows(int(rng.integers(5, 30)), int(rng.integers(0, 30)))
+        if case % 3 == 2:  # tight windows, relaxed to the route as planned: its late stops have no slack at all
+            times: list[int] = []
+            route_cost(vehicle.cell, 3 + vehicle.steps_left, route, 2, capacity, None, travel, times=times)
+            windows = windows.relaxed(route, times, travel)
+        got = cheapest_insertion(vehicle, 3, route, trip(new), capacity, travel, windows)
+        assert got == every_trial(vehicle, 3, route, trip(new), capacity, travel, windows), case
+        found += got is not None
+    assert 100 < found < 500  # both outcomes seen: some requests fit, others do not
 
 
 # -- insertion_knn ------------------------------------------------------------------------------------------

@@ -375,7 +375,12 @@ def cheapest_insertion(
     windows: Windows | None = None,
 ) -> list[Stop] | None:
     """``route`` with ``stops`` (one stop, or a pickup and its drop-off in order) inserted where the
-    total completion time grows least; None if no position respects capacity (and ``windows``)."""
+    total completion time grows least (ties: the earliest positions); None if no position respects capacity
+    (and ``windows``). A request's pair of stops among requests already made is placed by ``_cheapest_pair``,
+    each position priced from the route's timeline in constant time; any other, by timing every trial route."""
+    start, clock, onboard = shuttle.cell, t + shuttle.steps_left, len(shuttle.onboard)
+    if len(stops) == 2 and all(stop.passenger.status != UNRELEASED for stop in (*route, *stops)):
+        return _cheapest_pair(start, clock, onboard, route, stops, capacity, travel, windows)
     best, best_cost = None, None
     n = len(route)
     pairs = (
@@ -386,12 +391,103 @@ def cheapest_insertion(
             trial = route[:i] + stops + route[i:]
         else:
             trial = route[:i] + [stops[0]] + route[i:j] + [stops[1]] + route[j:]
-        cost = route_cost(
-            shuttle.cell, t + shuttle.steps_left, trial, len(shuttle.onboard), capacity, None, travel, windows
-        )
+        cost = route_cost(start, clock, trial, onboard, capacity, None, travel, windows)
         if cost is not None and (best_cost is None or cost < best_cost):
             best, best_cost = trial, cost
     return best
+
+
+NO_BOUND = 1 << 62  # the slack of a stop without a bound
+
+
+@dataclass
+class _Timeline:
+    """A route timed from its start (node 0, then its stops 1..n): each node's place, arrival step, load after it
+    and slack (steps it may be delayed within its bound); ``drops[m]``: the drop-offs among stops m+1..n;
+    ``least_slack[m]``: the least slack among them."""
+
+    places: list
+    clocks: list[int]
+    loads: list[int]
+    slacks: list[int]
+    total: int
+    drops: list[int]
+    least_slack: list[int]
+
+
+def _due(windows: Windows | None, stop: Stop, travel: Travel) -> int:
+    """The last step ``stop`` may be made at (``NO_BOUND``: none)."""
+    bound = None if windows is None else windows.limit(stop, travel)
+    return NO_BOUND if bound is None else bound
+
+
+def _timeline(start, clock, onboard, route, capacity, travel, windows) -> _Timeline | None:
+    """``route``'s timeline (as ``route_cost`` times it), or None if it breaks the seats or a bound."""
+    line = _Timeline([start], [clock], [onboard], [NO_BOUND], 0, [], [])
+    load, total = onboard, 0
+    for stop in route:
+        clock += travel.time(line.places[-1], stop.cell)
+        load += 1 if stop.kind == PICKUP else -1
+        bound = _due(windows, stop, travel)
+        slack = NO_BOUND if bound == NO_BOUND else bound - clock
+        if (stop.kind == PICKUP and load > capacity) or slack < 0:
+            return None
+        total += clock if stop.kind == DROPOFF else 0
+        line.places.append(stop.cell)
+        line.clocks.append(clock)
+        line.loads.append(load)
+        line.slacks.append(slack)
+    line.total = total
+    drops, least = 0, NO_BOUND
+    line.drops, line.least_slack = [0] * (len(route) + 1), [NO_BOUND] * (len(route) + 1)
+    for m in range(len(route) - 1, -1, -1):
+        drops += route[m].kind == DROPOFF
+        least = min(least, line.slacks[m + 1])
+        line.drops[m], line.least_slack[m] = drops, least
+    return line
+
+
+def _cheapest_pair(start, clock, onboard, route, stops, capacity, travel, windows) -> list[Stop] | None:
+    """``cheapest_insertion`` of a pickup and its drop-off among made requests: the pickup after node ``i`` of
+    the route's timeline delays nodes i+1..j by ``shift`` (each needing the slack and a seat for it), the drop-off
+    after node ``j`` delays the rest by ``tail`` (within their slack); each position's cost is the route's total
+    plus those delays at the drop-offs they hold, plus the new drop-off's own step. The same routes as timing
+    every trial (triangle inequality: an insertion never makes a stop earlier), in the same order."""
+    line = _timeline(start, clock, onboard, route, capacity, travel, windows)
+    if line is None:
+        return None
+    pickup, dropoff = stops
+    time, places, clocks, n = travel.time, line.places, line.clocks, len(route)
+    origin, destination = pickup.cell, dropoff.cell
+    due_pickup, due_dropoff = (_due(windows, stop, travel) for stop in stops)
+    direct = time(origin, destination)
+    best, best_cost = None, None
+    for i in range(n + 1):
+        picked = clocks[i] + time(places[i], origin)
+        if line.loads[i] + 1 > capacity or picked > due_pickup:
+            continue
+        shift = 0 if i == n else picked + time(origin, places[i + 1]) - clocks[i + 1]
+        fullest, least = 0, NO_BOUND
+        for j in range(i, n + 1):
+            if j > i:  # node j rides between the two new stops
+                fullest, least = max(fullest, line.loads[j]), min(least, line.slacks[j])
+                if fullest + 1 > capacity or shift > least:
+                    break  # a longer stretch between them holds this node too
+                dropped = clocks[j] + shift + time(places[j], destination)
+            else:
+                dropped = picked + direct
+            if dropped > due_dropoff:
+                continue
+            tail = 0 if j == n else dropped + time(destination, places[j + 1]) - clocks[j + 1]
+            if tail > line.least_slack[j]:
+                continue
+            cost = line.total + shift * (line.drops[i] - line.drops[j]) + dropped + tail * line.drops[j]
+            if best_cost is None or cost < best_cost:
+                best, best_cost = (i, j), cost
+    if best is None:
+        return None
+    i, j = best
+    return route[:i] + [pickup] + route[i:j] + [dropoff] + route[j:]
 
 
 class RollingHorizonPolicy(RoutePolicy):
