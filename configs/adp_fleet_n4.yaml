@@ -25,5 +25,6 @@ adp:
   updates_per_episode: 20
   target_every: 250  # updates between two copies into the target net
   n_step: 5  # the next 5 steps' realised cost, then the target net's best plan score
+  value_weights: [0.5, 1.0]  # the best value tried at these weights on the validation block; the best kept
   seed: 0
   torch_threads: 1  # the machine's cores are shared: one thread (docs/experiments.md, "N = 4: the recipe")

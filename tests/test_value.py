@@ -49,6 +49,7 @@ def test_the_features_of_a_hand_made_post_decision_state():
         "clock": 10 / 200,
         "nearest_other": 3 / 20,
         "mean_other": (7 + 3 + 4) / 3 / 20,
+        "open_requests": 2 / 16,  # p waiting, q aboard; 4 vehicles of 4 seats
     }
     assert list(expected) == list(FEATURES)
     np.testing.assert_allclose(row, list(expected.values()), rtol=1e-6)

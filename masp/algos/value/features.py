@@ -14,7 +14,7 @@ import numpy as np
 from masp.algos.planners.heuristics import PICKUP, Stop
 from masp.envs.shuttle.config import ShuttleConfig
 from masp.envs.shuttle.demand import paper_request_times
-from masp.envs.shuttle.types import UNRELEASED, Cell, EpisodeState, Shuttle
+from masp.envs.shuttle.types import UNRELEASED, WAITING, Cell, EpisodeState, Shuttle
 
 FEATURES = (
     "free_in",  # steps until the route's last stop, / TIME_SCALE
@@ -29,6 +29,9 @@ FEATURES = (
     "clock",  # t / max_cycles
     "nearest_other",  # steps from the route's end to the nearest other vehicle's place, / width + height
     "mean_other",  # mean steps from the route's end to the other vehicles' places, / width + height
+    # the fleet's load now (the same for every plan of a decision): lets the value put a busy period's cost on
+    # the load rather than on the vehicle that happens to be busy longest
+    "open_requests",  # passengers waiting or aboard, / (vehicles x capacity)
 )
 TIME_SCALE = 20.0  # steps: a long route on the 10x10 grid; keeps free_in about in [0, 2]
 
@@ -78,6 +81,8 @@ class FeatureMaker:
         capacity = float(config.capacity)
         places = [s.cell for s in world.shuttles]
         demand_left = self.demand_after(t)
+        waiting = sum(p.status == WAITING for p in world.waiting)
+        open_requests = (waiting + sum(len(s.onboard) for s in world.shuttles)) / (capacity * len(world.shuttles))
         out = np.empty((len(vehicles), len(FEATURES)), dtype=np.float32)
         for row, (shuttle, route) in enumerate(zip(vehicles, routes)):
             (x, y), end = route_end(shuttle, t, route, world.travel)
@@ -95,5 +100,6 @@ class FeatureMaker:
                 t / config.max_cycles,
                 min(others, default=0) / self.span,
                 sum(others) / max(len(others), 1) / self.span,
+                open_requests,
             )
         return out
