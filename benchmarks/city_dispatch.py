@@ -8,7 +8,9 @@ where the array core plays it; on a core without it the env runs with none and t
 ``max_wait`` as their own option, so that their windows still bind (the script says which it did).
 
     python benchmarks/city_dispatch.py [--vehicles 200] [--per-hour 3000] [--minutes 60] [--max-wait 30]
-        [--planners insertion_knn,batch_assign,dispatch] [--seed 0] [--profile batch_assign]
+        [--planners insertion_knn,batch_assign,dispatch] [--every 3] [--seed 0] [--profile batch_assign]
+
+``--every``: batch_assign's batch interval in steps (its default 3, 30 s; 1 re-assigns every step).
 """
 
 from __future__ import annotations
@@ -79,6 +81,7 @@ def main() -> None:
     parser.add_argument("--minutes", type=float, default=60)
     parser.add_argument("--max-wait", type=int, default=30)
     parser.add_argument("--planners", default="insertion_knn,batch_assign,dispatch")
+    parser.add_argument("--every", type=int, default=3, help="batch_assign's steps between batches")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--profile", default=None, help="a planner to run under cProfile (its top 25 calls)")
     args = parser.parse_args()
@@ -93,6 +96,8 @@ def main() -> None:
           f" {'unserved':>8} {'wait':>6} {'in-veh':>6} {'fallbacks':>9}")  # fmt: skip
     for name in args.planners.split(","):
         options = {} if name == "dispatch" else planner_options  # dispatch has no windows
+        if name == "batch_assign":
+            options = {**options, "every": args.every}
         if name == args.profile:
             profiler = cProfile.Profile()
             row = profiler.runcall(play, name, env, args.seed, options)
