@@ -20,7 +20,7 @@ import argparse
 from masp.core.outputs import check_replaceable, replacing_folder
 from masp.envs.shuttle.tasks import TASKS
 from masp.eval import episodes_from_seeds, evaluate, write_report
-from masp.eval.hourly import episode_clock
+from masp.eval.maps import episode_clock
 from masp.eval.methods import MethodSpec
 from masp.eval.tasks import table_methods
 

@@ -120,7 +120,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     methods, episodes = _evaluation_plan(args)  # a misspelt method is refused now, before the heavy imports
     from masp.core.outputs import replacing_folder
     from masp.eval import evaluate, write_report
-    from masp.eval.hourly import episode_clock
+    from masp.eval.maps import episode_clock
     from masp.eval.paper import paper_side_by_side
     from masp.eval.report import print_results
 
@@ -145,6 +145,8 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
             "same_env": args.same_env,
         }
         summary = write_report(rows, staging, baseline=args.baseline, subject=args.subject, meta=meta, clock=clock)
+        if clock is not None:
+            _subject_map(methods, summary["subject"], env_kwargs, episodes[0].seed, staging, args.same_env, clock)
         side_by_side = paper_side_by_side(rows, staging) if args.scenarios == "paper" else ""
     console = print_results(summary)  # in the terminal's width; every column stays in the files
     if side_by_side:
@@ -155,6 +157,16 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         markup=False,
     )
     return 0
+
+
+def _subject_map(methods: list, subject: str, env_kwargs: dict, seed: int, out, same_env: bool, clock) -> None:
+    """A city's report draws its subject's first episode on the map (``map.gif``, ``map.png``), a frame a minute."""
+    from masp.eval.maps import write_method_map
+    from masp.eval.methods import ONLINE, MethodSpec
+
+    method = next(m for m in methods if MethodSpec.parse(m).title == subject)
+    if MethodSpec.parse(method).name in ONLINE:  # an offline schedule drives no episode
+        write_method_map(env_kwargs, method, out / "map.gif", seed, same_env, stride=max(1, round(60 / clock[0])))
 
 
 def cmd_render(args: argparse.Namespace) -> int:
@@ -170,17 +182,16 @@ def cmd_render(args: argparse.Namespace) -> int:
         raise ValueError(f"render needs an online method (one that drives the env), got {spec.name!r}")
     out = check_output_file(args.out, (".gif",), what="GIF file")  # exactly the file named, checked first
     env_kwargs = env_kwargs_from_args(args)
-    on_network = shuttle_v0.drives_on_network(env_kwargs)
-    overrides = {} if args.same_env else method_env(spec, on_network)  # the env evaluate drives the method in
-    policy = ONLINE[spec.name][0](spec.options)
-    if on_network:  # the map of the streets, and a still beside the GIF
-        from masp.eval.maps import map_options, write_map_episode
+    if shuttle_v0.drives_on_network(env_kwargs):  # the map of the streets, and a still beside the GIF
+        from masp.eval.maps import write_method_map
 
-        env = shuttle_v0.parallel_env(**{**env_kwargs, **overrides})
-        options = map_options(env_kwargs, method, args.seed, stride=args.stride, credit=args.credit)
-        report = write_map_episode(env, policy, out, options, seed=args.seed).report
-        wrote = f"{args.out} and {out.with_suffix('.png')}"
+        map_episode = write_method_map(
+            env_kwargs, method, out, args.seed, args.same_env, stride=args.stride, credit=args.credit
+        )
+        report, wrote = map_episode.report, f"{args.out} and {out.with_suffix('.png')}"
     else:
+        overrides = {} if args.same_env else method_env(spec)  # the env evaluate drives the method in
+        policy = ONLINE[spec.name][0](spec.options)
         env = shuttle_v0.parallel_env(**{**env_kwargs, **overrides, "render_mode": "rgb_array"})
         reports = []
         atomic_write(out, lambda tmp: reports.append(record_episode(env, policy, tmp, seed=args.seed, method=method)))

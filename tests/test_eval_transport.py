@@ -7,7 +7,7 @@ import pytest
 
 from masp.demand import NodeDemand
 from masp.eval import episodes_from_seeds, evaluate, write_report
-from masp.eval.hourly import episode_clock
+from masp.eval.maps import episode_clock
 from masp.eval.stats import compare, frame
 from masp.networks import random_network
 
@@ -82,3 +82,20 @@ def test_the_unserved_share_is_compared_per_episode_over_every_request():
     paired = compare(df, "b")["a"]["unserved_rate"]
     assert paired["mean_diff"] == pytest.approx(((0.1 - 0.4) + (0.0 - 0.25)) / 2)
     assert paired["episodes"] == 2 and paired["win_rate"] == 1.0
+
+
+def test_masp_evaluate_on_a_city_task_writes_its_tables_and_pictures(tmp_path):
+    """Five minutes of helsinki_50 from the shipped extract, offline: the tables, the quarter hours and the
+    subject's episode on the map."""
+    from PIL import Image
+
+    from masp.cli import main
+
+    out = tmp_path / "city"
+    argv = ["evaluate", "--task", "helsinki_50", "--methods", "nearest", "--episodes", "1", "--env", "max_cycles=30"]
+    assert main([*argv, "--out", str(out), "--quiet"]) == 0
+    for name in ("results.md", "transport.md", "hourly.csv", "hourly.png", "map.png"):
+        assert (out / name).stat().st_size > 0, name
+    with Image.open(out / "map.gif") as gif:
+        assert gif.n_frames == 30 // 6 + 1  # a frame a minute of 10 s steps, and the first
+    assert list(pd.read_csv(out / "hourly.csv")["clock"]) == ["06:00"]

@@ -19,6 +19,8 @@ import pandas as pd
 from masp.core import validation
 from masp.core.outputs import atomic_write
 
+from .maps import hour_label
+
 RECORD_COLUMNS = ("method", "request_time", "pickup_time", "dropoff_time", "status")
 COUNTS = ("requests", "served", "abandoned")
 MEANS = ("mean_wait_min", "mean_in_vehicle_min")
@@ -96,23 +98,8 @@ def hourly_table(
     for column in COUNTS:
         table[column] = table[column] / table["episodes"]
     table["hour"] = table["hour"] * minutes / 60
-    table["clock"] = [clock(h) for h in table["hour"]]
+    table["clock"] = [hour_label(h) for h in table["hour"]]
     return table[["method", "hour", "clock", "episodes", *PANELS]]
-
-
-def episode_clock(env_options: dict) -> tuple[float, float] | None:
-    """(step seconds, start hour) of an env given by ``parallel_env``'s keywords: those of its requests (a
-    ``node_demand``, or its task's); None where its steps have no length (the grid, Poisson requests)."""
-    from masp.envs.fleet.spec import task_demand
-
-    demand = env_options.get("node_demand") or task_demand(env_options.get("task"))
-    return None if demand is None else (demand.step_seconds, demand.start_hour)
-
-
-def clock(hour: float) -> str:
-    """``hour`` of the day as hh:mm, past midnight wrapped (25.5: 01:30)."""
-    minute = round(hour * 60)
-    return f"{minute // 60 % 24:02d}:{minute % 60:02d}"
 
 
 def hourly_plots(
@@ -140,7 +127,7 @@ def _plot(table: pd.DataFrame, png: Path) -> None:
     FigureCanvasAgg(figure)
     axes = figure.subplots(math.ceil(len(PANELS) / columns), columns, squeeze=False).ravel()
     hours = sorted(table["hour"].unique())
-    labels = {h: clock(h) for h in hours}
+    labels = {h: hour_label(h) for h in hours}
     for ax, panel in zip(axes, PANELS):
         for method, rows in table.groupby("method", sort=False):
             ax.plot(rows["hour"], rows[panel], marker="o", ms=3, label=str(method))

@@ -98,12 +98,26 @@ def check_frames(steps: int, options: MapOptions) -> int:
     return frames
 
 
+def episode_clock(env_options: dict) -> tuple[float, float] | None:
+    """(step seconds, start hour) of an env given by ``parallel_env``'s keywords: those of its requests (a
+    ``node_demand``, or its task's); None where its steps have no length (the grid, Poisson requests)."""
+    from masp.envs.fleet.spec import task_demand
+
+    demand = env_options.get("node_demand") or task_demand(env_options.get("task"))
+    return None if demand is None else (demand.step_seconds, demand.start_hour)
+
+
+def hour_label(hour: float) -> str:
+    """``hour`` of the day as hh:mm, past midnight wrapped (25.5: 01:30)."""
+    minute = round(hour * 60)
+    return f"{minute // 60 % 24:02d}:{minute % 60:02d}"
+
+
 def clock(t: int, step_seconds: float | None, start_hour: float = 0.0) -> str:
     """Step ``t`` as the time of day hh:mm (``start_hour`` at step 0), or ``t=...`` without a step length."""
     if step_seconds is None:
         return f"t={t}"
-    minutes = math.floor(start_hour * 60 + t * step_seconds / 60) % (24 * 60)
-    return f"{minutes // 60:02d}:{minutes % 60:02d}"
+    return hour_label(math.floor(start_hour * 60 + t * step_seconds / 60) / 60)
 
 
 def point_along(network: RoadNetwork, sources: Any, nodes: Any, steps_left: Any) -> np.ndarray:
@@ -297,8 +311,6 @@ def map_options(env_options: dict, method: str, seed: int | None, **given: Any) 
     from masp.envs.shuttle.tasks import TASKS
     from masp.envs.shuttle.viewer import episode_caption
 
-    from .hourly import episode_clock
-
     clock = episode_clock(env_options)
     clock_options = {} if clock is None else dict(zip(("step_seconds", "start_hour"), clock))
     task = TASKS.get(env_options.get("task"))
@@ -331,3 +343,21 @@ def write_map_episode(
 
     atomic_write(gif, write_both)
     return drawn
+
+
+def write_method_map(
+    env_kwargs: dict, method: str, gif: str | Path, seed: int | None = None, same_env: bool = False, **given: Any
+) -> MapEpisode:
+    """The map (GIF and still) of the online ``method``'s episode ``seed`` in the env the evaluator drives it in
+    over ``env_kwargs`` (``same_env``: exactly ``env_kwargs``); ``given``: ``MapOptions`` fields (``stride``, ...)."""
+    from masp.envs import shuttle_v0
+
+    from .methods import ONLINE, MethodSpec, method_env
+
+    spec = MethodSpec.parse(method)
+    if spec.name not in ONLINE:
+        raise ValueError(f"a map needs an online method (one that drives the env), got {spec.name!r}")
+    overrides = {} if same_env else method_env(spec, on_network=True)
+    env = shuttle_v0.parallel_env(**{**env_kwargs, **overrides})
+    policy = ONLINE[spec.name][0](spec.options)
+    return write_map_episode(env, policy, gif, map_options(env_kwargs, method, seed, **given), seed=seed)
