@@ -270,6 +270,20 @@ def test_an_idle_vehicle_heads_for_a_request_no_vehicle_can_reach_in_time():
     assert policy.routes[0] == [] and [stop.passenger for stop in policy.routes[1]] == [near, near]
 
 
+def test_a_request_the_last_batch_assigned_stays_assigned_before_a_cheaper_newcomer():
+    first = request(0, 5, 6)
+    env = line_env([NetworkVehicle(0, node=0)], [first])
+    policy = BatchAssignDispatcher(every=1, k=1, max_trip=1)
+    policy.reset(env)
+    assert policy.targets() == [5] and policy.assigned == {id(first): 0}
+    world = env.world
+    world.t, world.shuttles[0].node = 1, 1  # a step on, toward node 5
+    newcomer = request(1, 0, 2, request_time=1)  # 3 steps from now to its drop-off, where the first needs 5
+    world.passengers.append(newcomer)
+    world.waiting.append(newcomer)
+    assert policy.targets() == [5] and policy.assigned == {id(first): 0}
+
+
 def test_two_idle_vehicles_split_the_requests_left_out_by_the_least_total_travel_time():
     left = [request(0, 9, 8), request(1, 3, 4)]  # max_wait 1: neither vehicle is that near, both are left out
     vehicles = [NetworkVehicle(0, node=1), NetworkVehicle(1, node=6)]
