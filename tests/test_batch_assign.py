@@ -284,6 +284,17 @@ def test_a_request_the_last_batch_assigned_stays_assigned_before_a_cheaper_newco
     assert policy.targets() == [5] and policy.assigned == {id(first): 0}
 
 
+def test_where_cp_sat_finds_nothing_the_greedy_choice_is_taken_and_counted(monkeypatch):
+    from masp.algos.planners import batch
+
+    p = request(0, 3, 6)
+    env = line_env([NetworkVehicle(0, node=0), NetworkVehicle(1, node=9)], [p])
+    policy = BatchAssignDispatcher()
+    policy.reset(env)
+    monkeypatch.setattr(batch, "solve_assignment", lambda *args: None)
+    assert policy.targets() == [3, None] and policy.fallbacks == 1  # vehicle 0 drops it at step 6, vehicle 1 at 9
+
+
 def test_two_idle_vehicles_split_the_requests_left_out_by_the_least_total_travel_time():
     left = [request(0, 9, 8), request(1, 3, 4)]  # max_wait 1: neither vehicle is that near, both are left out
     vehicles = [NetworkVehicle(0, node=1), NetworkVehicle(1, node=6)]
