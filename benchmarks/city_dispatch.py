@@ -1,14 +1,15 @@
-"""City-scale dispatch: one episode of each dispatcher on the Helsinki road network (166 nodes, 10 s steps) with
-200 vehicles of capacity 4 and about 3,000 requests an hour drawn by building floor area, printing each one's
-decision time per step (mean and 99th percentile, in ms of CPU time on one core) and its service: requests served
-and abandoned, mean wait and mean in-vehicle time (in steps).
+"""City-scale dispatch: one episode of each dispatcher, printing its decision time per step (mean, 99th percentile
+and max, in ms of CPU time on one core) and its service: requests served and abandoned, mean wait and mean
+in-vehicle time (in steps).
 
-Requests leave after ``--max-wait`` steps (the env's ``max_wait``, which the dispatchers' windows default to)
-where the array core plays it; on a core without it the env runs with none and the dispatchers get
-``max_wait`` as their own option, so that their windows still bind (the script says which it did).
+By default the env is the Helsinki road network (166 nodes, 10 s steps) with ``--vehicles`` of capacity 4 and
+``--per-hour`` requests drawn by building floor area for ``--minutes``, requests leaving after ``--max-wait``
+steps (the env's ``max_wait``, which the dispatchers' windows default to). ``--task NAME --steps N`` plays the
+first N steps of a named task instead (``--task fleet_n1000 --steps 60``: the largest fleet docs/city.md states).
 
     python benchmarks/city_dispatch.py [--vehicles 200] [--per-hour 3000] [--minutes 60] [--max-wait 30]
-        [--planners insertion_knn,batch_assign,dispatch] [--every 3] [--seed 0] [--profile batch_assign]
+        [--task NAME --steps N] [--planners insertion_knn,batch_assign,dispatch] [--every 3] [--seed 0]
+        [--profile batch_assign]
 
 ``--every``: batch_assign's batch interval in steps (its default 3, 30 s; 1 re-assigns every step).
 """
@@ -33,18 +34,13 @@ CORE = dict(observation="full", action_mode="stop", stay_action=True, guidance="
 
 
 def city_env(vehicles: int, per_hour: float, minutes: float, max_wait: int):
-    """The Helsinki env, and whether it plays ``max_wait`` itself."""
+    """The Helsinki env: ``vehicles`` of capacity 4, ``per_hour`` requests for ``minutes``, ``max_wait`` steps."""
     osm = helsinki(step_seconds=STEP_SECONDS)
     steps = int(minutes * 60 / STEP_SECONDS)
     demand = NodeDemand(building_weights(osm, helsinki_extract()), per_hour * STEP_SECONDS / 3600, STEP_SECONDS, FLAT)
     options = dict(network=osm.network, n_shuttles=vehicles, capacity=4, node_demand=demand, demand="poisson")
-    options.update(CORE, poisson_horizon=steps, max_cycles=steps + 4 * max_wait)
-    try:
-        return shuttle_v0.parallel_env(**options, max_wait=max_wait), True
-    except ValueError as error:
-        if "max_wait" not in str(error):
-            raise
-        return shuttle_v0.parallel_env(**options), False
+    options.update(CORE, poisson_horizon=steps, max_cycles=steps + 4 * max_wait, max_wait=max_wait)
+    return shuttle_v0.parallel_env(**options)
 
 
 def play(name: str, env, seed: int, planner_options: dict) -> dict:
@@ -84,20 +80,23 @@ def main() -> None:
     parser.add_argument("--every", type=int, default=3, help="batch_assign's steps between batches")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--profile", default=None, help="a planner to run under cProfile (its top 25 calls)")
+    parser.add_argument("--task", default=None, help="a named task's env instead of the Helsinki one built here")
+    parser.add_argument("--steps", type=int, default=None, help="with --task: its first this many steps")
     args = parser.parse_args()
-    env, env_waits = city_env(args.vehicles, args.per_hour, args.minutes, args.max_wait)
-    planner_options = {} if env_waits else {"max_wait": args.max_wait}
-    print(
-        f"Helsinki, {args.vehicles} vehicles of capacity 4, {args.per_hour:.0f} requests/hour for {args.minutes:g} "
-        f"min of {STEP_SECONDS} s steps; max_wait {args.max_wait} steps "
-        + ("(the env's)" if env_waits else "(the dispatchers' option only: this env core has no max_wait)")
-    )
+    if args.task is None:
+        env = city_env(args.vehicles, args.per_hour, args.minutes, args.max_wait)
+        print(
+            f"Helsinki, {args.vehicles} vehicles of capacity 4, {args.per_hour:.0f} requests/hour for "
+            f"{args.minutes:g} min of {STEP_SECONDS} s steps; max_wait {args.max_wait} steps"
+        )
+    else:
+        limit = {} if args.steps is None else {"max_cycles": args.steps}
+        env = shuttle_v0.parallel_env(task=args.task, **limit)
+        print(f"task {args.task}, {env.config.n_shuttles} vehicles, {env.config.max_cycles} steps")
     print(f"{'planner':14} {'ms mean':>8} {'ms p99':>8} {'ms max':>8} {'requests':>8} {'served':>7} {'abandoned':>9}"
           f" {'unserved':>8} {'wait':>6} {'in-veh':>6} {'fallbacks':>9}")  # fmt: skip
     for name in args.planners.split(","):
-        options = {} if name == "dispatch" else planner_options  # dispatch has no windows
-        if name == "batch_assign":
-            options = {**options, "every": args.every}
+        options = {"every": args.every} if name == "batch_assign" else {}
         if name == args.profile:
             profiler = cProfile.Profile()
             row = profiler.runcall(play, name, env, args.seed, options)
