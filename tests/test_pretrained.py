@@ -22,7 +22,9 @@ def test_every_listed_model_ships_for_a_task_and_the_readme_shows_its_row():
     for name, model in MODELS.items():
         assert data_path(f"pretrained/{model['file']}").stat().st_size > 0, name
         assert model["task"] in TASKS, name
-        row = next(line for line in README.splitlines() if f"`{model['method']}:pretrained:{name}`" in line)
+        # by the name it is called by (its entry's "name": two methods' models of one task share it), else its key
+        called = model.get("name", name)
+        row = next(line for line in README.splitlines() if f"`{model['method']}:pretrained:{called}`" in line)
         assert f"{model['expected']['mean_service']:.2f}" in row, f"{name}: the README row shows another W+IV"
 
 

@@ -17,6 +17,7 @@ from masp.algos.value.features import FEATURES, FeatureMaker
 from masp.algos.value.model import ValueFunction, ValueNet, load_model, save_model
 from masp.algos.value.training import Replay, n_step_costs, step_cost, td_targets
 from masp.core.episode import play_episode
+from masp.data import data_path
 from masp.envs import shuttle_v0
 from masp.envs.shuttle.config import build_config
 from masp.envs.shuttle.types import ONBOARD, SERVED, WAITING, EpisodeState, Passenger, Shuttle
@@ -188,3 +189,14 @@ def test_a_short_run_writes_its_curves_summary_and_a_model_the_evaluator_loads(t
     assert summary["updates"] == 4 and summary["config"]["episodes"] == 2
     dispatcher = ONLINE["adp"][0]({"path": str(path)})
     assert dispatcher.orders == 6 and ONLINE["adp"][1] == PLANNER_ENV
+
+
+def test_the_shipped_model_loads_by_name_and_plays_an_episode():
+    from masp.eval import episodes_from_seeds, evaluate
+
+    episode = episodes_from_seeds(1, 100_000)
+    (row,) = evaluate(["adp:pretrained:fleet_n4"], {"task": "fleet_n4"}, episode, progress=False)
+    assert row["served"] == row["requests"] > 0
+    assert ValueDispatcher.load(data_path("pretrained/adp_fleet_n4.pt")).value.weight == 0.5  # chosen on validation
+    with pytest.raises(ValueError, match=r"no pretrained adp model 'fleet_n8'; shipped: .*adp:pretrained:adp_fleet_n4"):
+        evaluate(["adp:pretrained:fleet_n8"], {"task": "fleet_n4"}, episodes_from_seeds(1), progress=False)

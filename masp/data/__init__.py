@@ -24,11 +24,15 @@ def data_path(relative: str) -> Path:
 
 
 def _pretrained_entry(name: str, method: str) -> dict:
+    """The entry of ``models.json`` keyed ``name``, or whose ``name`` is ``name`` (the models of two methods for
+    one task share a name, ``mappo:pretrained:fleet_n4`` and ``adp:pretrained:fleet_n4``, under two keys), for
+    ``method``."""
     models = json.loads(PRETRAINED_MODELS.read_text())
-    if name not in models or models[name]["method"] != method:
-        known = ", ".join(f"{model['method']}:pretrained:{shipped}" for shipped, model in models.items())
-        raise ValueError(f"no pretrained {method} model {name!r}; shipped: {known}")
-    return models[name]
+    for key, model in models.items():
+        if name in (key, model.get("name")) and model["method"] == method:
+            return model
+    known = ", ".join(f"{model['method']}:pretrained:{shipped}" for shipped, model in models.items())
+    raise ValueError(f"no pretrained {method} model {name!r}; shipped: {known}")
 
 
 def pretrained_model(name: str, method: str) -> Path:
