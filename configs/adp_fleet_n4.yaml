@@ -1,8 +1,7 @@
-# ADP for the 4-shuttle fleet of the fleet_n4 task: the value-guided dispatcher (best-of-6 cheapest insertion,
-# each request's vehicle and the fleet plan scored by cost plus a learned per-vehicle post-decision value), its
-# value fitted by n-step TD on its own decisions (replay, a target net, epsilon over the candidate plans).
-# Run: masp train --config configs/adp_fleet_n4.yaml; evaluate: masp evaluate --task fleet_n4 --methods
-# adp:runs/adp_fleet_n4/adp_value.pt,reinsert_6. History: docs/experiments.md, "A learned value (ADP)".
+# ADP for the 4-shuttle fleet of the fleet_n4 task: best-of-6 cheapest insertion with each choice scored by cost
+# plus a learned per-vehicle post-decision value, fitted by n-step TD on its own decisions (replay, a target net).
+# Run: masp train --config configs/adp_fleet_n4.yaml; 25 minutes on 2 cores (shared); adp:pretrained:fleet_n4.
+# Results and history: docs/experiments.md, "A learned value (ADP)".
 trainer: adp
 env:
   task: fleet_n4  # 10x10, ~44 Poisson requests; driven as the planners drive it (turn actions, guidance off)

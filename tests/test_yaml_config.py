@@ -86,6 +86,8 @@ BASES = {
     "ippo_n4_turn.yaml": "ippo_n4.yaml",
     "rllib_n4.yaml": None,
     "rllib_n2.yaml": "rllib_n4.yaml",
+    "adp_fleet_n4.yaml": None,
+    "adp_fleet_n4_seed1.yaml": "adp_fleet_n4.yaml",
 }
 
 
