@@ -129,7 +129,12 @@ class ValueDispatcher(RoutePolicy):
         return routes
 
     def _insert(
-        self, world: EpisodeState, capacity: int, start: list[list[Stop]], requests: list[Passenger], noisy=False
+        self,
+        world: EpisodeState,
+        capacity: int,
+        start: list[list[Stop]],
+        requests: list[Passenger],
+        noisy: bool = False,
     ) -> _Plan:
         """Each request of ``requests``, in turn, into the vehicle where cost plus the change of value is
         least (``noisy``: into a random vehicle that fits it, with probability ``vehicle_noise``)."""

@@ -15,6 +15,7 @@ from masp.algos.planners.heuristics import PICKUP, Stop
 from masp.envs.shuttle.config import ShuttleConfig
 from masp.envs.shuttle.demand import paper_request_times
 from masp.envs.shuttle.types import UNRELEASED, WAITING, Cell, EpisodeState, Shuttle
+from masp.networks.travel import Travel
 
 FEATURES = (
     "free_in",  # steps until the route's last stop, / TIME_SCALE
@@ -36,7 +37,7 @@ FEATURES = (
 TIME_SCALE = 20.0  # steps: a long route on the 10x10 grid; keeps free_in about in [0, 2]
 
 
-def route_end(shuttle: Shuttle, t: int, stops: list[Stop], travel) -> tuple[Cell, int]:
+def route_end(shuttle: Shuttle, t: int, stops: list[Stop], travel: Travel) -> tuple[Cell, int]:
     """Where ``stops`` end and when, driven from the shuttle's place (reached ``steps_left`` from ``t``); a
     pickup of a request not made yet waits for it, as ``route_cost`` times it."""
     cell, clock = shuttle.cell, t + shuttle.steps_left
