@@ -16,6 +16,7 @@ nav:
   - Road networks: networks.md
   - Demand from trips: demand.md
   - Episodes on the map: maps.md
+  - City scale: city.md
   - The array fleet core: fleet-core.md
   - Benchmark tasks: tasks.md
   - Baselines: baselines.md
