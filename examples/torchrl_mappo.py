@@ -1,4 +1,5 @@
-"""MAPPO on masp's 4-shuttle fleet with TorchRL, as a third-party client would write it, on either of two faces.
+"""MAPPO (or IPPO) on masp's 4-shuttle fleet with TorchRL, as a third-party client would write it, on either of
+two faces.
 
 The env is masp's named N = 4 fleet task, ``fleet_n4`` (a 10x10 grid, Poisson demand, stop actions with action
 masks, the team's service reward), reached one of two ways (``--face``):
@@ -10,7 +11,9 @@ masks, the team's service reward), reached one of two ways (``--face``):
   ``PettingZooWrapper(return_state=True, use_mask=True)``, one copy, the vehicles in the group ``"shuttle"``.
 
 A shared actor (``MultiAgentMLP``, one set of weights applied per agent) samples from a ``MaskedCategorical`` over
-the env's action mask, and a centralized critic reads the global state and gives one value per agent. A
+the env's action mask, and a centralized critic reads the global state and gives one value per agent (MAPPO; with
+``--critic local`` each agent's value is read from its own observation instead: IPPO, the two PPO algorithms
+BenchMARL names, made of the same TorchRL pieces). A
 ``Collector`` gathers batches, ``GAE`` computes advantages and ``ClipPPOLoss`` trains both nets for a few epochs per
 batch. Each iteration prints the mean return of the episodes finished in its batch and the collector's frames per
 second; at the end the greedy policy (the argmax of the masked logits) and uniformly random valid actions play
@@ -22,6 +25,7 @@ Run (needs the torchrl extra: ``pip install torchrl==0.15.0`` beside masp, gymna
 
     python examples/torchrl_mappo.py --frames 8000 --num-envs 16 --seed 0
     python examples/torchrl_mappo.py --face pettingzoo --frames 8000
+    python examples/torchrl_mappo.py --critic local --frames 8000
 """
 
 import argparse
@@ -50,6 +54,7 @@ parser.add_argument("--epochs", type=int, default=4, help="PPO epochs per batch 
 parser.add_argument("--minibatch", type=int, default=400, help="env steps per PPO minibatch (default 400)")
 parser.add_argument("--eval-episodes", type=int, default=5, help="seeded episodes per policy at the end (default 5)")
 parser.add_argument("--seed", type=int, default=0, help="seed of torch, the env and the eval (default 0)")
+parser.add_argument("--critic", choices=("state", "local"), default="state", help="state: MAPPO (default); local: IPPO")
 args = parser.parse_args()
 for name in ("frames", "num_envs", "frames_per_batch", "epochs", "minibatch", "eval_episodes"):
     if getattr(args, name) < 1:
@@ -118,7 +123,11 @@ class StateCritic(nn.Module):
         return self.mlp(state).unsqueeze(-1)  # (..., n_agents, 1), the shape of ("agents", "reward")
 
 
-critic = TensorDictModule(StateCritic(), in_keys=["state"], out_keys=[(GROUP, "state_value")])
+if args.critic == "state":  # MAPPO: one critic of the global state, a value per agent
+    critic = TensorDictModule(StateCritic(), in_keys=["state"], out_keys=[(GROUP, "state_value")])
+else:  # IPPO: each agent's value from its own observation (a shared MLP, as the actor)
+    local = MultiAgentMLP(obs_dim, 1, n_agents, centralized=False, share_params=True, depth=2, num_cells=128)
+    critic = TensorDictModule(local, in_keys=[OBS], out_keys=[(GROUP, "state_value")])
 
 # --- collector, PPO loss, GAE ------------------------------------------------------------------------
 collector = Collector(
@@ -205,7 +214,7 @@ def first_episodes(greedy: bool) -> list[dict]:
 
 print(f"\nmasp metrics over {args.eval_episodes} seeded episodes (means over served passengers, then episodes)")
 print(f"{'policy':>14} {'served':>12} {'wait W':>8} {'in-veh IV':>10} {'W+IV':>8}")
-for name, greedy in (("MAPPO greedy", True), ("random valid", False)):
+for name, greedy in ((f"{'MAPPO' if args.critic == 'state' else 'IPPO'} greedy", True), ("random valid", False)):
     runs = first_episodes(greedy)
     served = f"{sum(m['served'] for m in runs)}/{sum(m['requests'] for m in runs)}"
     wait, ride, service = (np.nanmean([m[k] for m in runs]) for k in ("mean_wait", "mean_in_vehicle", "mean_service"))
