@@ -19,15 +19,13 @@ import functools
 from collections.abc import Callable
 from dataclasses import dataclass
 from types import MappingProxyType
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from masp.core import validation
+from masp.demand.buildings import building_weights
+from masp.demand.generator import WEEKDAY, NodeDemand
 from masp.networks import RoadNetwork, grid, random_network
-from masp.networks.osm import OSM_CREDIT
-
-if TYPE_CHECKING:
-    from masp.demand import NodeDemand
-    from masp.networks.osm import OsmNetwork
+from masp.networks.osm import OSM_CREDIT, OsmNetwork, helsinki, helsinki_extract
 
 
 @dataclass(frozen=True)
@@ -91,25 +89,19 @@ _CITY = {
 @functools.cache
 def helsinki_network() -> OsmNetwork:
     """The city tasks' network: ``masp.networks.osm.helsinki`` at their step length (read once)."""
-    from masp.networks.osm import helsinki
-
     return helsinki(step_seconds=CITY_STEP_SECONDS)
 
 
 @functools.cache
 def _helsinki_weights() -> Any:
-    from masp.demand.buildings import building_weights
-    from masp.networks.osm import helsinki_extract
-
     return building_weights(helsinki_network(), helsinki_extract())
 
 
 def _helsinki_demand(peak_per_hour: float) -> Callable[[], NodeDemand]:
-    """Requests at ``peak_per_hour`` in the busiest hour of the weekday profile (07:00-08:00), fewer before it."""
+    """Requests at ``peak_per_hour`` in the busiest hour of the weekday profile (07:00-08:00, as 17:00-18:00),
+    fewer in the hour before it."""
 
     def demand() -> NodeDemand:
-        from masp.demand.generator import WEEKDAY, NodeDemand
-
         peak = max(WEEKDAY) / (sum(WEEKDAY) / len(WEEKDAY))  # the profile's busiest hour over its mean
         rate = peak_per_hour * CITY_STEP_SECONDS / 3600 / peak
         return NodeDemand(_helsinki_weights(), rate, CITY_STEP_SECONDS, WEEKDAY, CITY_START_HOUR)
