@@ -37,7 +37,10 @@ _LARGE = ("nearest", "random")
 # comparison issue #27 asks for; the full insertion dispatcher only below LARGE_FLEET (~20 s an episode at 50
 # vehicles, ~10x that at 200). Rolling OR-Tools is left out: it re-plans the whole fleet whenever a request
 # appears, nearly every 10 s step here, at seconds a re-plan.
-_CITY = ("batch_assign", "nearest", "insertion_knn")
+# batch_assign re-assigns every step with trips of up to 3 requests: on 4 validation episodes of helsinki_200 (seeds
+# 7,000,000 + i, never the table's) its defaults (every 3 steps, trips of 2) served fewer than insertion_knn, these
+# more (docs/city.md).
+_CITY = (MethodSpec("batch_assign", {"every": 1, "max_trip": 3}), "nearest", "insertion_knn")
 # Without a shipped model, the report's subject is the strongest online planner (docs/tasks.md).
 _SINGLE_SUBJECT, _FLEET_SUBJECT = "rolling_exact", "reinsert_6"
 
