@@ -57,7 +57,11 @@ def empty_rows(tmp_path_factory):
     """Every method of ``available_methods()`` on episodes without requests, beside episodes with some."""
     folder = tmp_path_factory.mktemp("models")
     sb3 = data_path("pretrained/paper_full.zip")  # the shipped paper model, also played as a shared (IPPO) policy
-    fleet_methods = ["mappo:pretrained:fleet_n4", f"rllib:{rllib_policy_file(folder, QUIET_FLEET)}"]
+    fleet_methods = [
+        "mappo:pretrained:fleet_n4",
+        "adp:pretrained:fleet_n4",
+        f"rllib:{rllib_policy_file(folder, QUIET_FLEET)}",
+    ]
     fleet_methods += ["nearest", "reinsert_6", "rolling_ortools", "offline_darp", "offline_service"]  # 4 vehicles
     single = [m for m in available_methods() if m not in TAKES_PATH] + [f"policy:{sb3}", f"ippo:{sb3}"]
     paper = evaluate(single, PAPER, episodes_from_scenarios([[], SIX, []]), progress=False)

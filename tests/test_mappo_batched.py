@@ -102,7 +102,7 @@ def test_auto_takes_the_core_where_it_covers_the_options():
     auto = MAPPO(env_fn, MAPPOConfig(n_envs=2, n_steps=4, env_backend="auto"), fleet_batched_factory(SMALL, "auto"))
     auto._ensure_envs()
     assert isinstance(auto.vec_env, BatchedFleetVecEnv)
-    uncovered = {**SMALL, "max_wait": 10}  # abandonment: the per-object env only
+    uncovered = {**SMALL, "other_onboard_observed": 1}  # the other shuttles' riders: the per-object env only
     assert fleet_batched_factory(uncovered, "auto") is None
     assert fleet_batched_factory(SMALL, "objects") is None
     objects = MAPPO(
@@ -113,8 +113,8 @@ def test_auto_takes_the_core_where_it_covers_the_options():
 
 
 def test_a_backend_that_cannot_be_had_is_refused_in_one_line():
-    with pytest.raises(ValueError, match=r"mappo\.env_backend='core': .*max_wait") as error:
-        fleet_batched_factory({**SMALL, "max_wait": 10}, "core")
+    with pytest.raises(ValueError, match=r"mappo\.env_backend='core': .*other_onboard_observed") as error:
+        fleet_batched_factory({**SMALL, "other_onboard_observed": 1}, "core")
     assert "\n" not in str(error.value)
     with pytest.raises(ValueError, match=r"mappo\.env_backend"):
         MAPPOConfig(env_backend="gpu")

@@ -236,4 +236,5 @@ def test_compare_refuses_a_baseline_that_was_not_evaluated():
 
 def test_compare_uses_every_time_metric_by_default():
     rows = [row("m", 0, 1.0), row("b", 0, 2.0)]
-    assert set(compare(frame(rows), "b")["m"]) == {"mean_wait", "mean_in_vehicle", "end_time", "mean_service"}
+    compared = {"mean_wait", "mean_in_vehicle", "end_time", "mean_service", "unserved_rate"}
+    assert set(compare(frame(rows), "b")["m"]) == compared

@@ -212,7 +212,7 @@ def test_a_node_demand_is_refused_in_one_line_where_it_does_not_fit():
     with pytest.raises(ValueError, match="leave out poisson_rate"):
         shuttle_v0.vector_env(task="fleet_n4", network=network, node_demand=demand, poisson_rate=0.3)
     with pytest.raises(ValueError, match=r"node_demand expects \d+ requests over poisson_horizon=100 steps"):
-        shuttle_v0.vector_env(task="fleet_n4", network=network, node_demand=NodeDemand(np.ones(40), rate=1000.0))
+        shuttle_v0.vector_env(task="fleet_n4", network=network, node_demand=NodeDemand(np.ones(40), rate=10_000.0))
     with pytest.raises(ValueError, match=r"node_demand must be a masp\.demand\.NodeDemand"):
         shuttle_v0.vector_env(task="fleet_n4", network=network, node_demand="uniform")
 
