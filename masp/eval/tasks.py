@@ -34,9 +34,10 @@ _FLEET_SOLVERS = (
 LARGE_FLEET = 100
 _LARGE = ("nearest", "random")
 # The city tasks (a demand over a street network): batch assignment against k-nearest insertion, the paired
-# comparison issue #27 asks for; the full insertion dispatcher only below LARGE_FLEET (~20 s an episode at 50
-# vehicles, ~10x that at 200). Rolling OR-Tools is left out: it re-plans the whole fleet whenever a request
-# appears, nearly every 10 s step here, at seconds a re-plan.
+# comparison issue #27 asks for; the full insertion dispatcher only below LARGE_FLEET (it tries every vehicle for
+# every request: ~20 s an episode at 50 vehicles, growing with the fleet and the requests). Rolling OR-Tools is
+# left out: it re-plans the whole fleet whenever a request appears, nearly every 10 s step here, at 7.7 s of CPU a
+# decision over helsinki_50's first 20 steps.
 # batch_assign re-assigns every step with trips of up to 3 requests: on 4 validation episodes of helsinki_200 (seeds
 # 7,000,000 + i, never the table's) its defaults (every 3 steps, trips of 2) served fewer than insertion_knn, these
 # more (docs/city.md).
