@@ -12,9 +12,10 @@ from __future__ import annotations
 import numpy as np
 
 from masp.algos.planners.heuristics import PICKUP, Stop
+from masp.algos.planners.insertion import route_cost
 from masp.envs.shuttle.config import ShuttleConfig
 from masp.envs.shuttle.demand import paper_request_times
-from masp.envs.shuttle.types import UNRELEASED, WAITING, Cell, EpisodeState, Shuttle
+from masp.envs.shuttle.types import WAITING, Cell, EpisodeState, Shuttle
 from masp.networks.travel import Travel
 
 FEATURES = (
@@ -40,14 +41,12 @@ TIME_SCALE = 20.0  # steps: a long route on the 10x10 grid; keeps free_in about 
 def route_end(shuttle: Shuttle, t: int, stops: list[Stop], travel: Travel) -> tuple[Cell, int]:
     """Where ``stops`` end and when, driven from the shuttle's place (reached ``steps_left`` from ``t``); a
     pickup of a request not made yet waits for it, as ``route_cost`` times it."""
-    cell, clock = shuttle.cell, t + shuttle.steps_left
-    for stop in stops:
-        clock += travel.time(cell, stop.cell)
-        cell = stop.cell
-        if stop.kind == PICKUP:
-            if stop.passenger.status == UNRELEASED:
-                clock = max(clock, stop.passenger.request_time + 1)
-    return cell, clock
+    start = t + shuttle.steps_left
+    if not stops:
+        return shuttle.cell, start
+    times: list[int] = []  # the dispatcher's own plan: no seat bound to check (len(stops) is never passed)
+    route_cost(shuttle.cell, start, stops, 0, len(stops), travel=travel, times=times)
+    return stops[-1].cell, times[-1]
 
 
 class FeatureMaker:
