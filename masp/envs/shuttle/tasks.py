@@ -109,6 +109,22 @@ def _helsinki_demand(peak_per_hour: float) -> Callable[[], NodeDemand]:
     return demand
 
 
+def _city_task(n: int, expected: int, episodes: int) -> Task:
+    """``helsinki_<n>``: ``n`` vehicles, 30 requests a vehicle in the peak hour, ``expected`` in all (the summary's)."""
+    peak = 30 * n
+    return Task(
+        f"helsinki_{n}",
+        f"{n} shuttles (capacity 4) on central Helsinki's streets (OpenStreetMap), 10 s steps, 06:00-08:00: "
+        f"~{expected} requests between buildings, {peak} in the peak hour; a request not picked up in 5 min leaves",
+        MappingProxyType({**_CITY, "n_shuttles": n, "initial_requests": 0}),
+        seed=100_000,
+        episodes=episodes,
+        network=lambda: helsinki_network().network,
+        demand=_helsinki_demand(peak),
+        credit=OSM_CREDIT,
+    )
+
+
 def _spread(cells: tuple[int, ...]) -> list[tuple[int, int]]:
     """Start cells on a square lattice: every (x, y) of ``cells``, row by row."""
     return [(x, y) for y in cells for x in cells]
@@ -198,28 +214,8 @@ _TASKS = (
         episodes=2,  # a scale task: the greedy planner takes ~1 s a step at this size in Python
         network=lambda: grid(64, 64),
     ),
-    Task(
-        "helsinki_50",
-        "50 shuttles (capacity 4) on central Helsinki's streets (OpenStreetMap), 10 s steps, 06:00-08:00: ~2450 "
-        "requests between buildings, 1500 in the peak hour; a request not picked up in 5 min leaves",
-        MappingProxyType({**_CITY, "n_shuttles": 50, "initial_requests": 0}),
-        seed=100_000,
-        episodes=20,
-        network=lambda: helsinki_network().network,
-        demand=_helsinki_demand(1500),
-        credit=OSM_CREDIT,
-    ),
-    Task(
-        "helsinki_200",
-        "200 shuttles (capacity 4) on central Helsinki's streets (OpenStreetMap), 10 s steps, 06:00-08:00: ~9790 "
-        "requests between buildings, 6000 in the peak hour; a request not picked up in 5 min leaves",
-        MappingProxyType({**_CITY, "n_shuttles": 200, "initial_requests": 0}),
-        seed=100_000,
-        episodes=8,  # ~9,800 requests an episode: the insertion and batch dispatchers take minutes each
-        network=lambda: helsinki_network().network,
-        demand=_helsinki_demand(6000),
-        credit=OSM_CREDIT,
-    ),
+    _city_task(50, 2450, episodes=20),
+    _city_task(200, 9790, episodes=8),  # ~9,800 requests an episode: the dispatchers take minutes each
 )
 TASKS: MappingProxyType = MappingProxyType({task.name: task for task in _TASKS})
 
