@@ -19,9 +19,6 @@ from __future__ import annotations
 
 import argparse
 
-from masp.core.outputs import check_replaceable, replacing_folder
-from masp.envs.shuttle.tasks import TASKS
-from masp.eval import episodes_from_seeds, evaluate, write_report
 from masp.eval.methods import MethodSpec
 from masp.eval.stats import compare, frame
 
@@ -57,27 +54,14 @@ def paired_lines(rows: list[dict], labels: list[str]) -> list[str]:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--task", choices=sorted(TASKS), default="fleet_n4")
-    parser.add_argument("--model", action="append", required=True, help="LABEL=PATH of a trained value (repeatable)")
-    parser.add_argument("--episodes", type=int, default=200)
-    parser.add_argument("--seed", type=int, help="first episode's seed (default: the task table's)")
-    parser.add_argument("--workers", type=int, default=2)
-    parser.add_argument("--force", action="store_true", help="replace a results folder masp did not write")
-    parser.add_argument("--results", default="results/adp")
-    args = parser.parse_args()
-    try:  # before the episodes, not after
-        check_replaceable(f"{args.results}/{args.task}", args.force)
-    except ValueError as exc:
-        raise SystemExit(str(exc)) from None
-    from task_tables import compact_table
+    from task_tables import add_task_run_options, compact_table, run_on_task
 
-    seed = TASKS[args.task].seed if args.seed is None else args.seed
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    add_task_run_options(parser, "fleet_n4", "results/adp")
+    parser.add_argument("--model", action="append", required=True, help="LABEL=PATH of a trained value (repeatable)")
+    args = parser.parse_args()
     methods, labels = specs(args.model)
-    rows = evaluate(methods, {"task": args.task}, episodes_from_seeds(args.episodes, seed), workers=args.workers)
-    meta = {"task": args.task, "episodes": args.episodes, "base_seed": seed, "models": args.model}
-    with replacing_folder(f"{args.results}/{args.task}", args.force) as out:
-        summary = write_report(rows, out, meta=meta)
+    rows, summary, seed = run_on_task(args, methods, models=args.model)
     print(f"\n{args.task}: {args.episodes} episodes from seed {seed}\n")
     print(compact_table(summary))
     print()

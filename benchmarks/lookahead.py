@@ -20,12 +20,9 @@ from __future__ import annotations
 
 import argparse
 
-from task_tables import compact_table
+from task_tables import add_task_run_options, compact_table, run_on_task
 
-from masp.core.outputs import check_replaceable, replacing_folder
 from masp.envs.shuttle.config import build_config
-from masp.envs.shuttle.tasks import TASKS
-from masp.eval import episodes_from_seeds, evaluate, write_report
 from masp.eval.methods import MethodSpec
 
 MYOPIC_SINGLE = ("nearest", "reinsert", "reinsert_6")
@@ -52,28 +49,14 @@ def methods(task: str, scenarios: list[int], rules: list[str], horizon: int, ord
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--task", choices=sorted(TASKS), default="corrected")
-    parser.add_argument("--episodes", type=int, default=200)
+    add_task_run_options(parser, "corrected", "results/lookahead")
     parser.add_argument("--scenarios", type=int, nargs="+", default=[4, 8, 16, 32])
     parser.add_argument("--rules", nargs="+", choices=("consensus", "expectation"), default=["consensus"])
     parser.add_argument("--horizon", type=int, default=10)
     parser.add_argument("--orders", type=int, default=1, help="fleets: insertion orders per scenario plan")
-    parser.add_argument("--seed", type=int, help="first episode's seed (default: the task table's)")
-    parser.add_argument("--workers", type=int, default=2)
-    parser.add_argument("--force", action="store_true", help="replace a results folder masp did not write")
-    parser.add_argument("--results", default="results/lookahead")
     args = parser.parse_args()
-    try:  # before the episodes, not after
-        check_replaceable(f"{args.results}/{args.task}", args.force)
-    except ValueError as exc:
-        raise SystemExit(str(exc)) from None
-    seed = TASKS[args.task].seed if args.seed is None else args.seed
     specs = methods(args.task, args.scenarios, args.rules, args.horizon, args.orders)
-    rows = evaluate(specs, {"task": args.task}, episodes_from_seeds(args.episodes, seed), workers=args.workers)
-    meta = {"task": args.task, "episodes": args.episodes, "base_seed": seed, "horizon": args.horizon}
-    meta["orders"] = args.orders
-    with replacing_folder(f"{args.results}/{args.task}", args.force) as out:
-        summary = write_report(rows, out, meta=meta)
+    _, summary, seed = run_on_task(args, specs, horizon=args.horizon, orders=args.orders)
     print(f"\n{args.task}: {args.episodes} episodes from seed {seed}, horizon {args.horizon}\n")
     print(compact_table(summary))
 

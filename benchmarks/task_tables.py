@@ -102,6 +102,33 @@ def run_task(name: str, also: list[str], episodes: int | None, workers: int, res
     return header + (city_table(summary) if clock else compact_table(summary))
 
 
+def add_task_run_options(parser: argparse.ArgumentParser, task: str, results: str) -> None:
+    """The options of a benchmark that scores methods on one task's seeds: ``--task``, ``--episodes``,
+    ``--seed`` (default: the task table's), ``--workers``, ``--force`` and ``--results`` (its folder)."""
+    parser.add_argument("--task", choices=sorted(TASKS), default=task)
+    parser.add_argument("--episodes", type=int, default=200)
+    parser.add_argument("--seed", type=int, help="first episode's seed (default: the task table's)")
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--force", action="store_true", help="replace a results folder masp did not write")
+    parser.add_argument("--results", default=results)
+
+
+def run_on_task(args: argparse.Namespace, methods: list, **meta) -> tuple[list[dict], dict, int]:
+    """``methods`` on ``args.task``'s episodes, the report written to ``args.results/<task>`` (checked before the
+    episodes, not after): the rows, the summary and the first episode's seed."""
+    folder = f"{args.results}/{args.task}"
+    try:
+        check_replaceable(folder, args.force)
+    except ValueError as exc:
+        raise SystemExit(str(exc)) from None
+    seed = TASKS[args.task].seed if args.seed is None else args.seed
+    rows = evaluate(methods, {"task": args.task}, episodes_from_seeds(args.episodes, seed), workers=args.workers)
+    meta = {"task": args.task, "episodes": args.episodes, "base_seed": seed, **meta}
+    with replacing_folder(folder, args.force) as out:
+        summary = write_report(rows, out, meta=meta)
+    return rows, summary, seed
+
+
 def parse_also(items: list[str]) -> dict[str, list[str]]:
     """``TASK:METHOD`` items, checked before any episode runs."""
     also: dict[str, list[str]] = {}

@@ -152,6 +152,14 @@ def check_masp_command(command: str) -> None:
             assert "rllib" in str(exc), exc
 
 
+def script_source(script: Path) -> str:
+    """A script's text and that of the scripts beside it that it imports from (``from task_tables import ...``):
+    options several benchmarks share are defined once, in one of them."""
+    text = script.read_text()
+    siblings = (script.parent / f"{name}.py" for name in re.findall(r"^\s*from (\w+) import", text, re.MULTILINE))
+    return text + "".join(sibling.read_text() for sibling in siblings if sibling.is_file())
+
+
 @pytest.mark.parametrize(("command", "where"), prose_commands())
 def test_a_command_the_docs_mention_works_as_written(command, where):
     words = shlex.split(command)
@@ -160,7 +168,7 @@ def test_a_command_the_docs_mention_works_as_written(command, where):
         return
     script = ROOT / words[1]
     assert script.is_file(), f"{where}: {words[1]} does not exist"
-    source = script.read_text()
+    source = script_source(script)
     for flag in (word.split("=")[0] for word in words[2:] if word.startswith("--")):
         assert f'"{flag}"' in source, f"{where}: {words[1]} takes no {flag}"
 
