@@ -2,11 +2,12 @@
 
 Runs each trained value (``--model LABEL=PATH``, or ``adp:pretrained:NAME``'s ``pretrained:NAME``), the same
 dispatcher with the value switched off (the first model's file with weight 0: by construction ``reinsert_6``'s
-actions, run here so the paired figure is measured, not assumed), ``reinsert_6`` and rolling-horizon OR-Tools
-with one search per re-plan (``lns_iterations`` 0, as the fleet tables run it), on the same seeded episodes
-through the one evaluator. Writes the report to ``RESULTS/<task>/`` and prints W, IV, W+IV, served counts,
-ms per decision (mean, p99) and the paired W+IV differences (95% CI) of every model against each of the
-three references, with whether it served at least as many passengers as each.
+actions, run here so the paired figure is measured, not assumed) and the planners it must beat, on the same
+seeded episodes through the one evaluator: on a fleet ``reinsert_6`` and rolling-horizon OR-Tools with one
+search per re-plan (``lns_iterations`` 0, as the fleet tables run it); on one shuttle ``rolling_exact`` and
+``reinsert_6``. Writes the report to ``RESULTS/<task>/`` and prints W, IV, W+IV, served counts,
+ms per decision (mean, p99) and the paired W+IV differences (95% CI) of every model against the value off
+and each reference, with whether it served at least as many passengers as each.
 
     python benchmarks/adp.py --task fleet_n4 --model adp=runs/adp_fleet_n4/adp_value.pt --episodes 200
         [--seed 100000] [--workers 2] [--results results/adp]
@@ -23,10 +24,11 @@ from masp.eval.methods import MethodSpec
 from masp.eval.stats import compare, frame
 
 OFF = "value off"
-ROLLING = MethodSpec("rolling_ortools", {"lns_iterations": 0}, "rolling_ortools")  # as in the task tables
+FLEET = (MethodSpec("reinsert_6"), MethodSpec("rolling_ortools", {"lns_iterations": 0}, "rolling_ortools"))
+ONE_SHUTTLE = (MethodSpec("rolling_exact"), MethodSpec("reinsert_6"))
 
 
-def specs(models: list[str]) -> tuple[list[MethodSpec], list[str]]:
+def specs(models: list[str], references: tuple[MethodSpec, ...]) -> tuple[list[MethodSpec], list[str]]:
     """The methods, and the labels of the trained values among them."""
     labelled = []
     for text in models:
@@ -34,14 +36,14 @@ def specs(models: list[str]) -> tuple[list[MethodSpec], list[str]]:
         label, path = (label, path) if sep else (f"adp{len(labelled) or ''}", text)
         labelled.append(MethodSpec("adp", {"path": path}, label))
     off = MethodSpec("adp", {"path": labelled[0].options["path"], "weight": 0.0}, OFF)
-    return [*labelled, off, MethodSpec("reinsert_6"), ROLLING], [spec.title for spec in labelled]
+    return [*labelled, off, *references], [spec.title for spec in labelled]
 
 
-def paired_lines(rows: list[dict], labels: list[str]) -> list[str]:
+def paired_lines(rows: list[dict], labels: list[str], references: tuple[MethodSpec, ...]) -> list[str]:
     df = frame(rows)
     lines = ["| method | vs | W+IV difference, paired (95% CI) | served | reference served | serves at least as many |"]
     lines.append("|---|---|---|---|---|---|")
-    for reference in (OFF, "reinsert_6", "rolling_ortools"):
+    for reference in (OFF, *(spec.title for spec in references)):
         paired = compare(df, reference)
         for label in labels:
             entry = paired[label]["mean_service"]
@@ -60,12 +62,15 @@ def main() -> None:
     add_task_run_options(parser, "fleet_n4", "results/adp")
     parser.add_argument("--model", action="append", required=True, help="LABEL=PATH of a trained value (repeatable)")
     args = parser.parse_args()
-    methods, labels = specs(args.model)
+    from masp.envs.shuttle.config import build_config
+
+    references = ONE_SHUTTLE if build_config(task=args.task).n_shuttles == 1 else FLEET
+    methods, labels = specs(args.model, references)
     rows, summary, seed = run_on_task(args, methods, models=args.model)
     print(f"\n{args.task}: {args.episodes} episodes from seed {seed}\n")
     print(compact_table(summary))
     print()
-    print("\n".join(paired_lines(rows, labels)))
+    print("\n".join(paired_lines(rows, labels, references)))
 
 
 if __name__ == "__main__":

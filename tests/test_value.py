@@ -99,8 +99,8 @@ def test_the_replay_bootstraps_each_decision_from_the_one_n_steps_later():
     assert torch.all(batch["next_rows"][has][:, 0, 0, 0] == batch["rows"][has][:, 0, 0] + 1)
 
 
-def _actions(policy, seed: int) -> list[dict]:
-    env = shuttle_v0.parallel_env(task="fleet_n4", **PLANNER_ENV)
+def _actions(policy, seed: int, task: str = "fleet_n4") -> list[dict]:
+    env = shuttle_v0.parallel_env(task=task, **PLANNER_ENV)
     actions: list[dict] = []
     play_episode(env, policy, seed=seed, on_step=lambda step: actions.append(step.actions))
     return actions
@@ -113,12 +113,32 @@ def test_with_the_value_at_zero_or_constant_the_dispatcher_takes_reinsert_6s_act
     torch.nn.init.constant_(constant.body[-1].bias, 3.0)  # every vehicle valued the same: no choice changes
     assert _actions(ValueDispatcher(ValueFunction.of(constant), orders=6), 7_000_003) == myopic
     # a value that prices being busy late moves requests between vehicles
+    assert _actions(ValueDispatcher(ValueFunction.of(_busy_value()), orders=6), 7_000_003) != myopic
+
+
+def _busy_value() -> ValueNet:
+    """A value that prices being busy late."""
     busy = ValueNet((1,))
     with torch.no_grad():
         busy.body[0].weight.zero_()
         busy.body[0].weight[0, FEATURES.index("free_in")] = 1.0
         busy.body[-1].weight.fill_(1.0)
-    assert _actions(ValueDispatcher(ValueFunction.of(busy), orders=6), 7_000_003) != myopic
+    return busy
+
+
+def test_with_the_exact_plan_and_the_value_at_zero_the_dispatcher_is_rolling_exact_re_planning_every_step():
+    seeds = range(7_000_000, 7_000_012)
+    exact = [_actions(make_planner("rolling_exact", markov=True), seed, "corrected") for seed in seeds]
+    off = ValueDispatcher(ValueFunction.zero(), orders=6, exact_plan=True)
+    assert [_actions(off, seed, "corrected") for seed in seeds] == exact
+    # without the exact plan, 6 insertion orders are another dispatcher on these episodes
+    assert [_actions(ValueDispatcher(ValueFunction.zero(), orders=6), seed, "corrected") for seed in seeds] != exact
+    busy = ValueDispatcher(ValueFunction.of(_busy_value(), weight=20.0), orders=6, exact_plan=True)
+    assert [_actions(busy, seed, "corrected") for seed in seeds] != exact  # the value picks other plans
+    env = shuttle_v0.parallel_env(task="fleet_n4", **PLANNER_ENV)
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=r"^adp: exact_plan re-plans one shuttle; this env has 4$"):
+        off.reset(env, 0)
 
 
 def test_the_numpy_value_is_the_torch_nets_and_a_model_file_round_trips(tmp_path):
@@ -142,6 +162,7 @@ def test_the_numpy_value_is_the_torch_nets_and_a_model_file_round_trips(tmp_path
     ("options", "message"),
     [
         ({"orders": 0}, r"^adp\.orders must be an integer in \[1, 64\], got 0$"),
+        ({"exact_plan": "yes"}, r"^adp\.exact_plan must be True or False, got 'yes'$"),
         ({"epsilon_start": 1.5}, r"^adp\.epsilon_start must be a finite number in \[0, 1\], got 1.5$"),
         ({"hidden": [0]}, r"^adp\.hidden must be a list of integers >= 1, got \[0\]$"),
         ({"replay_size": 10**9}, r"^adp\.replay_size must be .*decisions one replay buffer holds\), got 1000000000$"),

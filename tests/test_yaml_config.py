@@ -88,6 +88,10 @@ BASES = {
     "rllib_n2.yaml": "rllib_n4.yaml",
     "adp_fleet_n4.yaml": None,
     "adp_fleet_n4_seed1.yaml": "adp_fleet_n4.yaml",
+    "adp_fleet_n8.yaml": "adp_fleet_n4.yaml",
+    "adp_fleet_n8_seed1.yaml": "adp_fleet_n8.yaml",
+    "adp_corrected.yaml": "adp_fleet_n4.yaml",
+    "adp_corrected_seed1.yaml": "adp_corrected.yaml",
 }
 
 

@@ -24,6 +24,7 @@ class ADPConfig:
     val_episodes: int = 50
     eval_every: int = 250  # training episodes between two validations
     orders: int = 6  # insertion orders per decision (the candidate plans)
+    exact_plan: bool = False  # one shuttle: the exact re-plan of the present requests is one more candidate
     epsilon_start: float = 0.2  # exploration: a random candidate plan with this probability, falling ...
     epsilon_end: float = 0.05  # ... linearly to this over the run
     vehicle_noise: float = 0.3  # an exploring decision's extra plan: each request to a random vehicle this often
@@ -47,6 +48,7 @@ class ADPConfig:
         validation.integer("adp.val_episodes", self.val_episodes, 1, EPISODES)
         validation.integer("adp.eval_every", self.eval_every, 1, EPISODES)
         validation.integer("adp.orders", self.orders, 1, 64)
+        validation.flag("adp.exact_plan", self.exact_plan)
         validation.number("adp.epsilon_start", self.epsilon_start, 0.0, 1.0)
         validation.number("adp.epsilon_end", self.epsilon_end, 0.0, 1.0)
         validation.number("adp.vehicle_noise", self.vehicle_noise, 0.0, 1.0)

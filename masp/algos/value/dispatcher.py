@@ -13,6 +13,10 @@ values is driven. The value (``model.ValueFunction``) prices what a plan leaves 
 vehicle is free for the requests still to come. With the value at zero every score is the myopic one and the
 dispatcher takes exactly ``reinsert_k``'s actions.
 
+With ``exact_plan`` (one shuttle), the exact re-plan of the present requests (``replan.exact_replanner``,
+``rolling_exact``'s solver) is one more candidate, the first: no plan finishes sooner, so with the value at zero
+the dispatcher drives it at every step, as ``rolling_exact`` re-planning every step (its markov variant) does.
+
 For training, ``epsilon`` > 0 explores: with that probability a decision drives a random one of the candidate
 plans, among them one whose requests went to random vehicles with probability ``vehicle_noise``; and
 ``record`` collects each decision's candidates (``Decision``) for the trainer.
@@ -25,6 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
+from masp.algos.planners import replan
 from masp.algos.planners.heuristics import DROPOFF, PICKUP, Stop
 from masp.algos.planners.insertion import RoutePolicy, cheapest_insertion, oldest_first, shuttle_cost
 from masp.algos.value.features import FeatureMaker
@@ -66,6 +71,7 @@ class ValueDispatcher(RoutePolicy):
         vehicle_noise: float = 0.0,
         seed: int = 0,
         name: str = "adp",
+        exact_plan: bool = False,
     ) -> None:
         validation.integer("orders", orders, 1, 64)
         validation.number("epsilon", epsilon, 0.0, 1.0)
@@ -73,6 +79,7 @@ class ValueDispatcher(RoutePolicy):
         validation.seed("seed", seed)
         self.value, self.orders, self.epsilon, self.vehicle_noise = value, orders, epsilon, vehicle_noise
         self.seed, self.name = seed, name
+        self.exact = replan.exact_replanner() if exact_plan else None
         self.record: list[Decision] | None = None
 
     @staticmethod
@@ -80,11 +87,14 @@ class ValueDispatcher(RoutePolicy):
         """The greedy dispatcher of a model file (``model.save_model``), with the orders and value weight it was
         trained and validated with; ``weight`` scales that value further (0: the myopic dispatcher)."""
         net, settings = load_model(path)
-        return ValueDispatcher(ValueFunction.of(net, weight * settings.get("weight", 1.0)), settings["orders"])
+        value = ValueFunction.of(net, weight * settings.get("weight", 1.0))
+        return ValueDispatcher(value, settings["orders"], exact_plan=settings.get("exact_plan", False))
 
     def reset(self, env: ShuttleParallelEnv, seed: int | None = None) -> None:
         if env.world.travel is not MANHATTAN:
             raise ValueError(f"{self.name} reads grid cells and plays on the grid only, not on {env.world.travel!r}")
+        if self.exact is not None and env.config.n_shuttles != 1:
+            raise ValueError(f"{self.name}: exact_plan re-plans one shuttle; this env has {env.config.n_shuttles}")
         super().reset(env, seed)
         self.features = FeatureMaker(env.config)
         self.rng = np.random.default_rng((self.seed, 0 if seed is None else seed))
@@ -99,6 +109,8 @@ class ValueDispatcher(RoutePolicy):
         waiting = oldest_first([p for p in world.waiting if p.status == WAITING])
         start = self._drop_offs(world, capacity)
         plans = [self._insert(world, capacity, start, sequence) for sequence in self._sequences(world, waiting)]
+        if self.exact is not None:
+            plans.insert(0, self._scored(world, self.exact(world, capacity)))
         greedy = len(plans)
         exploring = self.epsilon > 0 and self.rng.random() < self.epsilon
         if exploring and self.vehicle_noise > 0 and waiting:
@@ -128,6 +140,10 @@ class ValueDispatcher(RoutePolicy):
             routes.append(route)
         return routes
 
+    def _scored(self, world: EpisodeState, routes: list[list[Stop]]) -> _Plan:
+        rows = self.features.rows(world, world.shuttles, routes)
+        return _Plan(routes, rows, self.value(rows))
+
     def _insert(
         self,
         world: EpisodeState,
@@ -140,8 +156,8 @@ class ValueDispatcher(RoutePolicy):
         least (``noisy``: into a random vehicle that fits it, with probability ``vehicle_noise``)."""
         shuttles = world.shuttles
         routes = list(start)
-        rows = self.features.rows(world, shuttles, routes)
-        values = self.value(rows)
+        plan = self._scored(world, routes)
+        rows, values = plan.rows, plan.values
         for p in requests:
             trials, deltas = [], []
             trip = [Stop(p, PICKUP), Stop(p, DROPOFF)]
@@ -163,7 +179,7 @@ class ValueDispatcher(RoutePolicy):
             index = indices[pick]
             routes[index] = trials[pick][1]
             rows[index], values[index] = trial_rows[pick], trial_values[pick]
-        return _Plan(routes, rows, values)
+        return plan
 
     @staticmethod
     def _remaining(world: EpisodeState, capacity: int, routes: list[list[Stop]]) -> float:

@@ -143,9 +143,9 @@ def play(env, dispatcher: ValueDispatcher, seed: int, record: bool) -> tuple[dic
     return result.report["metrics"], decisions, costs
 
 
-def evaluate(env, value: ValueFunction, orders: int, seeds: range) -> list[dict]:
+def evaluate(env, value: ValueFunction, config: ADPConfig, seeds: range) -> list[dict]:
     """The greedy dispatcher's metrics on each seed, with its mean decision milliseconds."""
-    dispatcher = ValueDispatcher(value, orders)
+    dispatcher = ValueDispatcher(value, config.orders, exact_plan=config.exact_plan)
     out = []
     for seed in seeds:
         start = time.perf_counter()
@@ -164,7 +164,7 @@ class _Learner:
     def __init__(self, config: ADPConfig, vehicles: int) -> None:
         self.config = config
         self.rng = np.random.default_rng(config.seed)
-        self.replay = Replay(config.replay_size, config.orders, vehicles)
+        self.replay = Replay(config.replay_size, config.orders + config.exact_plan, vehicles)
         self.net = ValueNet(config.hidden, config.scale)
         self.target = copy.deepcopy(self.net)
         self.optimiser = torch.optim.Adam(self.net.parameters(), lr=config.learning_rate)
@@ -200,10 +200,10 @@ def train_adp(config: ADPConfig, env_options: dict, run_dir: Path, progress: boo
     env = shuttle_v0.parallel_env(**{**env_options, **PLANNER_ENV})
     env.reset(seed=config.train_seed)
     learner = _Learner(config, len(env.world.shuttles))
-    settings = {"orders": config.orders, "env": dict(env_options)}
+    settings = {"orders": config.orders, "exact_plan": config.exact_plan, "env": dict(env_options)}
     val_seeds = range(config.val_seed, config.val_seed + config.val_episodes)
     started = time.perf_counter()
-    baseline = evaluate(env, ValueFunction.zero(), config.orders, val_seeds)
+    baseline = evaluate(env, ValueFunction.zero(), config, val_seeds)
     curves = [_curve_row(0, 0.0, float("nan"), baseline, baseline, started)]
     best = {"val_w_iv": curves[0]["val_w_iv"], "episode": -1, "state": None}
     if progress:
@@ -211,12 +211,17 @@ def train_adp(config: ADPConfig, env_options: dict, run_dir: Path, progress: boo
     for episode in range(config.episodes):
         epsilon = config.epsilon(episode)
         dispatcher = ValueDispatcher(
-            ValueFunction.of(learner.net), config.orders, epsilon, config.vehicle_noise, config.seed
+            ValueFunction.of(learner.net),
+            config.orders,
+            epsilon,
+            config.vehicle_noise,
+            config.seed,
+            exact_plan=config.exact_plan,
         )
         _, decisions, costs = play(env, dispatcher, config.train_seed + episode, record=True)
         learner.learn(decisions, costs)
         if (episode + 1) % config.eval_every == 0 or episode + 1 == config.episodes:
-            rows = evaluate(env, ValueFunction.of(learner.net), config.orders, val_seeds)
+            rows = evaluate(env, ValueFunction.of(learner.net), config, val_seeds)
             curves.append(_curve_row(episode + 1, epsilon, learner.recent_loss(), rows, baseline, started))
             if curves[-1]["val_w_iv"] < best["val_w_iv"]:
                 best = {"val_w_iv": curves[-1]["val_w_iv"], "episode": episode + 1, "state": learner.net.state_dict()}
@@ -229,7 +234,7 @@ def train_adp(config: ADPConfig, env_options: dict, run_dir: Path, progress: boo
     if best["state"] is not None:
         chosen.load_state_dict(best["state"])
         weights = [
-            (w, _mean(evaluate(env, ValueFunction.of(chosen, w), config.orders, val_seeds), "mean_service"))
+            (w, _mean(evaluate(env, ValueFunction.of(chosen, w), config, val_seeds), "mean_service"))
             for w in config.value_weights
         ]
     weight = min(weights, key=lambda pair: pair[1])[0] if weights else 1.0
