@@ -1,7 +1,7 @@
 # ADP for one shuttle on the corrected task: each step's candidate plans are the exact re-plan of the present
 # requests (rolling_exact's solver) and the 6 insertion orders, scored by cost plus a learned value of where and
 # when the shuttle's route ends; fitted by n-step TD on its own decisions (replay, a target net).
-# Run: masp train --config configs/adp_corrected.yaml; minutes on 2 cores: see docs/experiments.md.
+# Run: masp train --config configs/adp_corrected.yaml; 23 minutes on 2 cores shared with two other jobs.
 # Results and history: docs/experiments.md, "A learned value (ADP)"; adp:pretrained:corrected.
 extends: adp_fleet_n4.yaml
 env:

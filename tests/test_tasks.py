@@ -220,7 +220,8 @@ def test_a_task_table_starts_with_the_learned_model_shipped_for_it():
         assert methods[: len(shipped)] == shipped, name
         assert methods[0] != "random" and len(set(methods)) == len(methods), name
     assert str(table_methods("fleet_n4")[0]) == "mappo:pretrained:fleet_n4"
-    assert [table_methods(name)[0] for name in ("fleet_n2", "fleet_n8")] == ["reinsert_6", "reinsert_6"]
+    assert str(table_methods("fleet_n8")[0]) == "adp:pretrained:adp_fleet_n8"
+    assert str(table_methods("fleet_n2")[0]) == "reinsert_6"  # no model shipped for it: the strongest planner
 
 
 @pytest.mark.slow
