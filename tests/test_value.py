@@ -219,5 +219,6 @@ def test_the_shipped_model_loads_by_name_and_plays_an_episode():
     (row,) = evaluate(["adp:pretrained:fleet_n4"], {"task": "fleet_n4"}, episode, progress=False)
     assert row["served"] == row["requests"] > 0
     assert ValueDispatcher.load(data_path("pretrained/adp_fleet_n4.pt")).value.weight == 0.5  # chosen on validation
-    with pytest.raises(ValueError, match=r"no pretrained adp model 'fleet_n16'; shipped: .*adp:pretrained:adp_fleet_n4"):
+    unknown = r"no pretrained adp model 'fleet_n16'; shipped: .*adp:pretrained:adp_fleet_n4"
+    with pytest.raises(ValueError, match=unknown):
         evaluate(["adp:pretrained:fleet_n16"], {"task": "fleet_n4"}, episodes_from_seeds(1), progress=False)
