@@ -118,6 +118,18 @@ def test_fleet_recording_with_worker_processes_equals_one_process():
         record_fleet(SMALL_FLEET, make_expert("reinsert"), 5, seed=3, workers=2)
 
 
+def test_a_dagger_recording_with_worker_processes_equals_one_process():
+    trainer = MAPPO(shuttle_env_factory(SMALL_FLEET), small_config())
+    learner = trainer.policy(deterministic=False)  # sampled actions: each episode's draws seeded by its seed
+    one = record_fleet(SMALL_FLEET, "reinsert", 5, seed=3, noise=0.3, executor=learner)
+    two = record_fleet(SMALL_FLEET, "reinsert", 5, seed=3, noise=0.3, executor=learner, workers=2)
+    trainer.close()
+    for key in one:
+        np.testing.assert_array_equal(one[key], two[key])
+    expert_driven = record_fleet(SMALL_FLEET, "reinsert", 5, seed=3, noise=0.3)
+    assert one["obs"].shape != expert_driven["obs"].shape or (one["obs"] != expert_driven["obs"]).any()
+
+
 def test_an_expert_with_options_labels_with_them_in_every_worker():
     env = {**SMALL_FLEET, "poisson_rate": 0.3, "poisson_horizon": 10}  # a future to look ahead at
     look = {"scenarios": 4, "horizon": 20}

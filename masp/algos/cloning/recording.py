@@ -12,6 +12,7 @@ from __future__ import annotations
 import functools
 import itertools
 import math
+import sys
 from typing import Any
 
 import gymnasium
@@ -106,13 +107,14 @@ def record_fleet(
     and ``actions`` (steps, shuttles), plus ``mean_service``, the W+IV of each episode. ``noise`` and
     ``executor``: see ``LabellingPolicy`` (``policy`` labels). Episode ``i`` is seeded ``seed + i``
     (demand and noise), so ``workers`` processes (a planner named by its registry name, no executor)
-    record exactly what one does. ``progress``: a bar over episodes. ``expert_options``: the options
+    record exactly what one does (an ``executor`` is pickled to each: its ``reset`` must seed it from the
+    episode's seed, as ``MAPPOPolicy``'s does). ``progress``: a bar over episodes. ``expert_options``: the options
     of the planner named by ``policy`` (e.g. a look-ahead planner's ``scenarios``).
     """
     if not isinstance(workers, int) or workers < 1:
         raise ValueError(f"workers must be an integer >= 1, got {workers!r}")
-    if workers > 1 and n_episodes > 1 and (not isinstance(policy, str) or executor is not None):
-        raise ValueError("record_fleet with workers > 1 needs the expert by name and no executor")
+    if workers > 1 and n_episodes > 1 and not isinstance(policy, str):
+        raise ValueError("record_fleet with workers > 1 needs the expert by name")
     bar = tqdm(
         total=n_episodes,
         desc=f"record {policy if isinstance(policy, str) else 'episodes'}",
@@ -121,7 +123,9 @@ def record_fleet(
         leave=False,
     )
     if workers > 1 and n_episodes > 1:
-        return _record_fleet_in_workers(env_kwargs, policy, expert_options, n_episodes, seed, noise, workers, bar)
+        return _record_fleet_in_workers(
+            env_kwargs, policy, expert_options, n_episodes, seed, noise, executor, workers, bar
+        )
     expert = make_expert(policy, expert_options) if isinstance(policy, str) else policy
     driver = LabellingPolicy(expert, executor, noise)
     env = ShuttleParallelEnv(**env_kwargs)
@@ -155,7 +159,15 @@ def record_fleet(
 
 
 def _record_fleet_in_workers(
-    env_kwargs: dict, expert: str, options: dict | None, n_episodes: int, seed: int, noise: float, workers: int, bar
+    env_kwargs: dict,
+    expert: str,
+    options: dict | None,
+    n_episodes: int,
+    seed: int,
+    noise: float,
+    executor: Policy | None,
+    workers: int,
+    bar,
 ) -> dict[str, np.ndarray]:
     from concurrent.futures import ProcessPoolExecutor
 
@@ -164,10 +176,20 @@ def _record_fleet_in_workers(
     chunks = list(itertools.pairwise([*range(0, n_episodes, chunk), n_episodes]))
     sizes = [end - first for first, end in chunks]
     parts = []
-    with ProcessPoolExecutor(min(workers, len(chunks))) as pool, bar:
-        record_chunk = functools.partial(record_fleet, env_kwargs, expert, noise=noise, expert_options=options)
+    with ProcessPoolExecutor(min(workers, len(chunks)), initializer=_one_torch_thread) as pool, bar:
+        record_chunk = functools.partial(
+            record_fleet, env_kwargs, expert, noise=noise, executor=executor, expert_options=options
+        )
         recorded = pool.map(record_chunk, sizes, [seed + first for first, _ in chunks])
         for size, part in zip(sizes, recorded, strict=True):
             parts.append(part)
             bar.update(size)
     return {key: np.concatenate([part[key] for part in parts]) for key in parts[0]}
+
+
+def _one_torch_thread() -> None:
+    """A recording worker runs its executor's network on one thread: the workers are the parallelism, and a
+    forked child must not use the thread pool of the parent's torch."""
+    torch = sys.modules.get("torch")  # imported only where an executor brought it
+    if torch is not None:
+        torch.set_num_threads(1)

@@ -44,7 +44,7 @@ class FleetPretrainConfig:
     dagger_rounds: int = 0
     dagger_episodes: int = 100
     dagger_epochs: int = 10
-    workers: int = 1  # processes recording the expert's own episodes (same data for any number)
+    workers: int = 1  # processes recording the expert's and the DAgger rounds' episodes (same data for any number)
 
     def __post_init__(self) -> None:
         from masp.algos.cloning.recording import make_expert
@@ -94,7 +94,15 @@ def pretrain_mappo(trainer, config: FleetPretrainConfig, env_kwargs: dict, progr
 
     def record(learner, episodes: int, seed: int) -> dict:
         return record_fleet(
-            env_kwargs, config.expert, episodes, seed, config.noise, learner, progress=progress, expert_options=options
+            env_kwargs,
+            config.expert,
+            episodes,
+            seed,
+            config.noise,
+            learner,
+            workers=config.workers,
+            progress=progress,
+            expert_options=options,
         )
 
     data = record_fleet(
