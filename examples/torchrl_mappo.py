@@ -33,6 +33,7 @@ import time
 
 import numpy as np
 import torch
+from fleet_scores import print_scores  # examples/fleet_scores.py
 from tensordict.nn import TensorDictModule
 from torch import nn
 from torchrl.collectors import Collector  # TorchRL 0.15: what SyncDataCollector was before
@@ -193,29 +194,11 @@ print(f"trained on {frames} frames in {time.time() - start:.1f} s (collecting {c
 
 
 # --- evaluation on the numpy face, with masp's own metrics --------------------------------------------
-def first_episodes(greedy: bool) -> list[dict]:
-    """The metrics of each copy's first episode: copy i plays seed 1000 + i (as parallel_env with that seed)."""
-    faces = shuttle_v0.vector_env(task=TASK, num_envs=args.eval_episodes)
-    observations, _ = faces.reset(seed=1000)
-    rng, metrics = np.random.default_rng(args.seed), {}
-    while len(metrics) < args.eval_episodes:
-        mask = torch.as_tensor(observations["action_mask"]).bool()
-        if greedy:
-            with torch.no_grad():
-                logits = actor_net(torch.as_tensor(observations["observation"]))
-            actions = logits.masked_fill(~mask, float("-inf")).argmax(-1).numpy()
-        else:
-            actions = (rng.random(mask.shape) * mask.numpy()).argmax(-1)  # a uniform allowed action
-        observations, _, _, _, infos = faces.step(actions)
-        for copy, episode in zip(infos["ended"].tolist(), infos["episode"]):
-            metrics.setdefault(copy, episode["metrics"])
-    return list(metrics.values())
+def greedy(observations: dict) -> np.ndarray:
+    mask = torch.as_tensor(observations["action_mask"]).bool()
+    with torch.no_grad():
+        logits = actor_net(torch.as_tensor(observations["observation"]))
+    return logits.masked_fill(~mask, float("-inf")).argmax(-1).numpy()
 
 
-print(f"\nmasp metrics over {args.eval_episodes} seeded episodes (means over served passengers, then episodes)")
-print(f"{'policy':>14} {'served':>12} {'wait W':>8} {'in-veh IV':>10} {'W+IV':>8}")
-for name, greedy in ((f"{'MAPPO' if args.critic == 'state' else 'IPPO'} greedy", True), ("random valid", False)):
-    runs = first_episodes(greedy)
-    served = f"{sum(m['served'] for m in runs)}/{sum(m['requests'] for m in runs)}"
-    wait, ride, service = (np.nanmean([m[k] for m in runs]) for k in ("mean_wait", "mean_in_vehicle", "mean_service"))
-    print(f"{name:>14} {served:>12} {wait:8.2f} {ride:10.2f} {service:8.2f}")
+print_scores(f"{'MAPPO' if args.critic == 'state' else 'IPPO'} greedy", greedy, TASK, args.eval_episodes, args.seed)
