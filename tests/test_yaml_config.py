@@ -80,6 +80,7 @@ BASES = {
     "mappo_n4_seed1.yaml": "mappo_n4.yaml",
     "mappo_n4_wide.yaml": "mappo_n4.yaml",
     "mappo_n4_batched.yaml": "mappo_n4.yaml",
+    "mappo_n4_short.yaml": "mappo_n4_batched.yaml",
     "mappo_n4_turn.yaml": None,
     "mappo_n4_scratch.yaml": None,
     "ippo_n4.yaml": None,
