@@ -29,7 +29,9 @@ class RLlibConfig:
     gamma: float = 0.99
     gae_lambda: float = 0.95
     clip_coef: float = 0.2
-    vf_clip: float = 10.0  # RLlib's vf_clip_param: the value loss is clipped at this
+    # RLlib's vf_clip_param: the squared value error is clipped at this. RLlib's own default, 10, stops the critic
+    # learning from any error over 3.2 on returns in the tens (docs/rllib.md): masp's is high enough never to bind.
+    vf_clip: float = 1e6
     vf_coef: float = 0.5
     ent_coef: float = 0.01
     kl_coef: float = 0.2  # RLlib's adaptive KL penalty, its starting weight (RLlib's default); 0: clipping only
