@@ -77,6 +77,7 @@ TESTS_BY_MODULE = {
     "masp/algos/planners/heuristics.py": ["tests/test_baselines_mutants.py"],
     "masp/algos/planners/insertion.py": ["tests/test_baselines_mutants.py"],
     "masp/algos/planners/lookahead.py": ["tests/test_anticipation_mutants.py"],
+    "masp/algos/cloning/recording.py": ["tests/test_demonstrations.py", "tests/test_fleet_learning.py"],
 }
 # functions left out of a module's score: drawing, whose mutants change only how a figure looks
 NOT_SCORED = {"masp/core/outputs.py": ("_plot_curves", "_shade_phases")}
@@ -93,7 +94,7 @@ SCORED_ONLY = {
 }
 # modules whose tests use torch: torch's thread pools do not survive mutmut's fork of the test process, so these
 # run with one thread (mutmut's "forkserver" isolation would be safe too, but ran far slower here)
-TORCH = {"masp/core/checkpoints.py", "masp/algos/mappo/trainer.py"}
+TORCH = {"masp/core/checkpoints.py", "masp/algos/mappo/trainer.py", "masp/algos/cloning/recording.py"}
 ONE_THREAD = {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 # status names as mutmut's results give them -> the columns of the score table
 COUNTED = ("killed", "survived", "timeout", "no tests", "suspicious", "segfault", "not checked")

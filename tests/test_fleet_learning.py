@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib.util
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -10,7 +11,7 @@ import pytest
 import torch
 from small_envs import SMALL_FLEET
 
-from masp.algos.cloning.recording import make_expert, record_fleet
+from masp.algos.cloning.recording import make_expert, observation_array, observation_space_part, record_fleet
 from masp.algos.mappo import MAPPO, MAPPOConfig, MAPPOPolicy, evaluate_policy
 from masp.algos.mappo.fleet import FleetPretrainConfig, pretrain_mappo, shuttle_env_factory
 from masp.core.episode import RandomPolicy
@@ -116,6 +117,29 @@ def test_fleet_recording_with_worker_processes_equals_one_process():
         np.testing.assert_array_equal(one[key], two[key])
     with pytest.raises(ValueError, match="by name"):
         record_fleet(SMALL_FLEET, make_expert("reinsert"), 5, seed=3, workers=2)
+
+
+def test_a_learner_sees_the_observation_entry_of_a_masked_observation_and_its_space():
+    env = ShuttleParallelEnv(**SMALL_FLEET)  # stop actions: observations are dicts with an action mask
+    observations, _ = env.reset(seed=0)
+    agent = env.possible_agents[0]
+    space = observation_space_part(env.observation_space(agent))
+    assert space is env.observation_space(agent)["observation"]
+    assert space.contains(observation_array(observations[agent]))
+    plain = ShuttleParallelEnv(**{**SMALL_FLEET, "action_mode": "turn", "action_masks": False})
+    assert observation_space_part(plain.observation_space(agent)) is plain.observation_space(agent)
+
+
+def test_a_recording_worker_runs_torch_on_one_thread_and_imports_no_torch(monkeypatch):
+    from masp.algos.cloning import recording
+
+    threads = []
+    monkeypatch.setattr(torch, "set_num_threads", threads.append)
+    recording._one_torch_thread()
+    assert threads == [1]
+    monkeypatch.delitem(sys.modules, "torch")  # a worker whose expert needs no torch does not import it
+    recording._one_torch_thread()
+    assert threads == [1] and "torch" not in sys.modules
 
 
 def test_a_dagger_recording_with_worker_processes_equals_one_process():
