@@ -149,12 +149,11 @@ def added_cost(
 ) -> tuple[float, list[Stop]] | None:
     """The completion time request ``p`` adds to ``route`` (of cost ``base``) inserted cheapest, and the route;
     None if it fits nowhere within the seats and ``windows``."""
-    trial = cheapest_insertion(
-        shuttle, world.t, route, [Stop(p, PICKUP), Stop(p, DROPOFF)], capacity, world.travel, windows
-    )
-    if trial is None:
+    fit = _cheapest(shuttle, world.t, route, [Stop(p, PICKUP), Stop(p, DROPOFF)], capacity, world.travel, windows)
+    if fit is None:
         return None
-    return shuttle_cost(world, shuttle, trial, capacity) - base, trial
+    trial, cost = fit
+    return cost - base, trial
 
 
 def nearest_vehicles(world: EpisodeState, place: Cell, k: int) -> list[int]:
@@ -301,17 +300,21 @@ def insert_requests(
     """Put each new request, in the order given, into the route where it adds the least completion time (ties:
     the lowest vehicle index), among the vehicles ``candidates(request)`` names (default: all) and the routes
     where every stop keeps its window; a request that fits none is left out."""
+    bases = {}  # each shuttle's route_base, until a request changes its route
     for p in new:
         best = None
         named = None if candidates is None else candidates(p)
         for s in world.shuttles if named is None else [world.shuttles[i] for i in named]:
             route = routes[s.index]
-            base = route_base(world, s, route, capacity, windows)
+            if s.index not in bases:
+                bases[s.index] = route_base(world, s, route, capacity, windows)
+            base = bases[s.index]
             fit = None if base is None else added_cost(world, s, route, base[0], p, capacity, base[1])
             if fit is not None and (best is None or fit[0] < best[0]):
                 best = (fit[0], s.index, fit[1])
         if best is not None:
             routes[best[1]] = best[2]
+            del bases[best[1]]
 
 
 class ReinsertionDispatcher(RoutePolicy):
@@ -378,6 +381,12 @@ def cheapest_insertion(
     total completion time grows least (ties: the earliest positions); None if no position respects capacity
     (and ``windows``). A request's pair of stops among requests already made is placed by ``_cheapest_pair``,
     each position priced from the route's timeline in constant time; any other, by timing every trial route."""
+    fit = _cheapest(shuttle, t, route, stops, capacity, travel, windows)
+    return None if fit is None else fit[0]
+
+
+def _cheapest(shuttle, t, route, stops, capacity, travel, windows) -> tuple[list[Stop], int] | None:
+    """``cheapest_insertion``'s route and its total completion time (``shuttle_cost``'s, windows aside)."""
     start, clock, onboard = shuttle.cell, t + shuttle.steps_left, len(shuttle.onboard)
     if len(stops) == 2 and all(stop.passenger.status != UNRELEASED for stop in (*route, *stops)):
         return _cheapest_pair(start, clock, onboard, route, stops, capacity, travel, windows)
@@ -394,7 +403,7 @@ def cheapest_insertion(
         cost = route_cost(start, clock, trial, onboard, capacity, None, travel, windows)
         if cost is not None and (best_cost is None or cost < best_cost):
             best, best_cost = trial, cost
-    return best
+    return None if best is None else (best, best_cost)
 
 
 NO_BOUND = 1 << 62  # the slack of a stop without a bound
@@ -447,12 +456,13 @@ def _timeline(start, clock, onboard, route, capacity, travel, windows) -> _Timel
     return line
 
 
-def _cheapest_pair(start, clock, onboard, route, stops, capacity, travel, windows) -> list[Stop] | None:
+def _cheapest_pair(start, clock, onboard, route, stops, capacity, travel, windows) -> tuple[list[Stop], int] | None:
     """``cheapest_insertion`` of a pickup and its drop-off among made requests: the pickup after node ``i`` of
     the route's timeline delays nodes i+1..j by ``shift`` (each needing the slack and a seat for it), the drop-off
     after node ``j`` delays the rest by ``tail`` (within their slack); each position's cost is the route's total
-    plus those delays at the drop-offs they hold, plus the new drop-off's own step. The same routes as timing
-    every trial (triangle inequality: an insertion never makes a stop earlier), in the same order."""
+    plus those delays at the drop-offs they hold, plus the new drop-off's own step: the trial route's own total.
+    The same routes as timing every trial (triangle inequality: an insertion never makes a stop earlier), in the
+    same order; returned with that total."""
     line = _timeline(start, clock, onboard, route, capacity, travel, windows)
     if line is None:
         return None
@@ -487,7 +497,7 @@ def _cheapest_pair(start, clock, onboard, route, stops, capacity, travel, window
     if best is None:
         return None
     i, j = best
-    return route[:i] + [pickup] + route[i:j] + [dropoff] + route[j:]
+    return route[:i] + [pickup] + route[i:j] + [dropoff] + route[j:], best_cost
 
 
 class RollingHorizonPolicy(RoutePolicy):
