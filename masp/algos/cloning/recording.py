@@ -106,9 +106,9 @@ def record_fleet(
     Returns ``obs`` (steps, shuttles, D), ``masks`` (steps, shuttles, A; all ones without action masks)
     and ``actions`` (steps, shuttles), plus ``mean_service``, the W+IV of each episode. ``noise`` and
     ``executor``: see ``LabellingPolicy`` (``policy`` labels). Episode ``i`` is seeded ``seed + i``
-    (demand and noise), so ``workers`` processes (a planner named by its registry name, no executor)
-    record exactly what one does (an ``executor`` is pickled to each: its ``reset`` must seed it from the
-    episode's seed, as ``MAPPOPolicy``'s does). ``progress``: a bar over episodes. ``expert_options``: the options
+    (demand and noise), so ``workers`` processes (a planner named by its registry name) record exactly what
+    one does (an ``executor`` is pickled to each: its ``reset`` must seed it from the episode's seed, as
+    ``MAPPOPolicy``'s does). ``progress``: a bar over episodes. ``expert_options``: the options
     of the planner named by ``policy`` (e.g. a look-ahead planner's ``scenarios``).
     """
     if not isinstance(workers, int) or workers < 1:
