@@ -75,7 +75,13 @@ TESTS_BY_MODULE = {
     # check the same rules on small hand-built states in seconds
     "masp/algos/darp/exact.py": ["tests/test_exact_mutants.py"],
     "masp/algos/planners/heuristics.py": ["tests/test_baselines_mutants.py"],
-    "masp/algos/planners/insertion.py": ["tests/test_baselines_mutants.py"],
+    # and the tests of the windows, the k-nearest candidates and the road networks the planners gained since
+    "masp/algos/planners/insertion.py": [
+        "tests/test_baselines_mutants.py",
+        "tests/test_baselines.py",
+        "tests/test_batch_assign.py",
+        "tests/test_planners_on_networks.py",
+    ],
     "masp/algos/planners/lookahead.py": ["tests/test_anticipation_mutants.py"],
     "masp/algos/cloning/recording.py": ["tests/test_demonstrations.py", "tests/test_fleet_learning.py"],
 }
