@@ -24,13 +24,11 @@ import json
 import time
 from pathlib import Path
 
-import yaml
-
 from masp.algos.mappo.fleet import train_mappo
 from masp.algos.rllib.config import RLlibConfig
 from masp.algos.rllib.trainer import train_rllib
 from masp.core.validation import build_section
-from masp.core.yaml_config import load_yaml
+from masp.core.yaml_config import load_yaml, parse_yaml
 from masp.envs.shuttle.config import build_config
 from masp.eval import episodes_from_seeds, evaluate, write_report
 from masp.eval.report import markdown_table, results_table
@@ -84,17 +82,13 @@ def throughput_table(runs: dict, shuttles: int) -> str:
 
 
 def overrides(parser: argparse.ArgumentParser, pairs: list[str]) -> dict:
-    """``FIELD=VALUE`` pairs as rllib settings, each value read as YAML (numbers, lists, booleans)."""
+    """``FIELD=VALUE`` pairs as rllib settings, each value read as a config's YAML (numbers, lists, booleans)."""
     values = {}
     for pair in pairs:
         field, equals, value = pair.partition("=")
         if not equals or not field:
             parser.error(f"--set {pair!r}: expected FIELD=VALUE")
-        parsed = yaml.safe_load(value)
-        try:  # YAML 1.1 reads 1e6 as a string
-            values[field] = float(parsed) if isinstance(parsed, str) else parsed
-        except ValueError:
-            values[field] = parsed
+        values[field] = parse_yaml(value)  # the configs' own reader: 1e6 is a float
     return values
 
 
