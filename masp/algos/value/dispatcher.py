@@ -30,8 +30,8 @@ from pathlib import Path
 import numpy as np
 
 from masp.algos.planners import replan
-from masp.algos.planners.heuristics import DROPOFF, PICKUP, Stop
-from masp.algos.planners.insertion import RoutePolicy, cheapest_insertion, oldest_first, shuttle_cost
+from masp.algos.planners.heuristics import DROPOFF, Stop
+from masp.algos.planners.insertion import RoutePolicy, added_cost, cheapest_insertion, oldest_first, shuttle_cost
 from masp.algos.value.features import FeatureMaker
 from masp.algos.value.model import ValueFunction, load_model
 from masp.core import validation
@@ -160,13 +160,12 @@ class ValueDispatcher(RoutePolicy):
         rows, values = plan.rows, plan.values
         for p in requests:
             trials, deltas = [], []
-            trip = [Stop(p, PICKUP), Stop(p, DROPOFF)]
             for s, route in zip(shuttles, routes):
-                trial = cheapest_insertion(s, world.t, route, trip, capacity, world.travel)
                 base = shuttle_cost(world, s, route, capacity)
-                if trial is not None and base is not None:
-                    trials.append((s.index, trial))
-                    deltas.append(shuttle_cost(world, s, trial, capacity) - base)
+                fit = None if base is None else added_cost(world, s, route, base, p, capacity, None)
+                if fit is not None:
+                    deltas.append(fit[0])
+                    trials.append((s.index, fit[1]))
             if not trials:
                 continue
             indices = [i for i, _ in trials]
