@@ -3,13 +3,27 @@
 ``first_episodes(choose, task, episodes)`` plays copy i of ``shuttle_v0.vector_env`` on seed 1000 + i (as
 ``parallel_env`` with that seed) until every copy has ended once, each step's actions from ``choose(observations)``
 (the numpy face's observation dict in, [copies, shuttles] actions out), and returns each copy's episode metrics;
-``print_scores`` prints them beside uniformly random valid actions. W, IV and W + IV are means over the passengers
-served, so read them beside "served".
+``print_scores`` prints them beside uniformly random valid actions. ``greedy(net)`` is such a ``choose``: the best
+allowed action by ``net``'s per-vehicle scores (an actor's logits, a Q-network's values). W, IV and W + IV are
+means over the passengers served, so read them beside "served".
 """
 
 import numpy as np
+import torch
 
 from masp.envs import shuttle_v0
+
+
+def greedy(net):
+    """The actions of the highest of ``net``'s [copies, shuttles, actions] outputs among the allowed ones."""
+
+    def choose(observations: dict) -> np.ndarray:
+        mask = torch.as_tensor(observations["action_mask"]).bool()
+        with torch.no_grad():
+            scores = net(torch.as_tensor(observations["observation"]))
+        return scores.masked_fill(~mask, float("-inf")).argmax(-1).numpy()
+
+    return choose
 
 
 def first_episodes(choose, task: str, episodes: int) -> list[dict]:
@@ -28,12 +42,12 @@ def random_valid(seed: int):
     return lambda observations: (rng.random(observations["action_mask"].shape) * observations["action_mask"]).argmax(-1)
 
 
-def print_scores(name: str, greedy, task: str, episodes: int, seed: int) -> None:
-    """``greedy(observations)``: the trained policy's actions; printed beside random valid actions."""
+def print_scores(name: str, choose, task: str, episodes: int, seed: int) -> None:
+    """``choose(observations)``: the trained policy's actions; printed beside random valid actions."""
     print(f"\nmasp metrics over {episodes} seeded episodes (means over served passengers, then episodes)")
     print(f"{'policy':>14} {'served':>12} {'wait W':>8} {'in-veh IV':>10} {'W+IV':>8}")
-    for label, choose in ((name, greedy), ("random valid", random_valid(seed))):
-        runs = first_episodes(choose, task, episodes)
+    for label, policy in ((name, choose), ("random valid", random_valid(seed))):
+        runs = first_episodes(policy, task, episodes)
         served = f"{sum(m['served'] for m in runs)}/{sum(m['requests'] for m in runs)}"
         keys = ("mean_wait", "mean_in_vehicle", "mean_service")
         wait, ride, service = (np.nanmean([m[key] for m in runs]) for key in keys)

@@ -31,9 +31,8 @@ Run (needs the torchrl extra: ``pip install torchrl==0.15.0`` beside masp, gymna
 import argparse
 import time
 
-import numpy as np
 import torch
-from fleet_scores import print_scores  # examples/fleet_scores.py
+from fleet_scores import greedy, print_scores  # examples/fleet_scores.py
 from tensordict.nn import TensorDictModule
 from torch import nn
 from torchrl.collectors import Collector  # TorchRL 0.15: what SyncDataCollector was before
@@ -194,11 +193,5 @@ print(f"trained on {frames} frames in {time.time() - start:.1f} s (collecting {c
 
 
 # --- evaluation on the numpy face, with masp's own metrics --------------------------------------------
-def greedy(observations: dict) -> np.ndarray:
-    mask = torch.as_tensor(observations["action_mask"]).bool()
-    with torch.no_grad():
-        logits = actor_net(torch.as_tensor(observations["observation"]))
-    return logits.masked_fill(~mask, float("-inf")).argmax(-1).numpy()
-
-
-print_scores(f"{'MAPPO' if args.critic == 'state' else 'IPPO'} greedy", greedy, TASK, args.eval_episodes, args.seed)
+method = "MAPPO" if args.critic == "state" else "IPPO"
+print_scores(f"{method} greedy", greedy(actor_net), TASK, args.eval_episodes, args.seed)

@@ -21,9 +21,8 @@ Run (needs the torchrl extra: ``pip install torchrl==0.15.0`` beside masp, gymna
 import argparse
 import time
 
-import numpy as np
 import torch
-from fleet_scores import print_scores  # examples/fleet_scores.py
+from fleet_scores import greedy, print_scores  # examples/fleet_scores.py
 from tensordict.nn import TensorDictModule, TensorDictSequential
 from torch import nn
 from torchrl.collectors import Collector  # TorchRL 0.15: what SyncDataCollector was before
@@ -149,11 +148,4 @@ print(f"trained on {frames} frames in {time.time() - start:.1f} s (collecting {c
 
 
 # --- evaluation on the numpy face, with masp's own metrics --------------------------------------------
-def greedy(observations: dict) -> np.ndarray:
-    mask = torch.as_tensor(observations["action_mask"]).bool()
-    with torch.no_grad():
-        values = q_net(torch.as_tensor(observations["observation"]))
-    return values.masked_fill(~mask, float("-inf")).argmax(-1).numpy()
-
-
-print_scores(f"{args.mixer.upper()} greedy", greedy, TASK, args.eval_episodes, args.seed)
+print_scores(f"{args.mixer.upper()} greedy", greedy(q_net), TASK, args.eval_episodes, args.seed)
