@@ -28,11 +28,13 @@ from masp.algos.planners.insertion import (
     ReinsertionDispatcher,
     RollingHorizonPolicy,
     RoutePolicy,
+    added_cost,
     cheapest_insertion,
     insert_requests,
     insertion_plan,
     oldest_first,
     route_cost,
+    shuttle_cost,
 )
 from masp.envs.shuttle.config import build_config
 from masp.envs.shuttle.dynamics import FORWARD_ACTION, RIGHT_ACTION, STAY_ACTION
@@ -332,6 +334,28 @@ def test_a_request_goes_to_the_shuttle_where_it_adds_least():
     routes = [trip(x), []]
     insert_requests(routes, env.world, 2, [p])
     assert [legs(r) for r in routes] == [["+P1", "+P2", "-P2", "-P1"], []]
+
+
+def test_a_later_request_is_priced_on_the_route_an_earlier_one_changed():
+    # x goes to s0 at (0, 0) (cost 9; 12 on s1 at (3, 2)); then p from (0, 2) to (0, 3) adds 3 on s0's new route
+    # and 4 on s1: s0 takes it. Priced against s0's route before x (nothing: 12 for x and p), s1 would.
+    x, p = waiting(0, (0, 1), (0, 9)), waiting(1, (0, 2), (0, 3))
+    env = fleet_env([Shuttle(0, 0, 0, 0), Shuttle(1, 3, 2, 0)], [x, p])
+    routes = [[], []]
+    insert_requests(routes, env.world, 2, [x, p])
+    assert [legs(r) for r in routes] == [["+P1", "+P2", "-P2", "-P1"], []]
+
+
+def test_the_added_cost_is_what_the_trial_route_adds_to_the_completion_times():
+    # x rides (0, 1) -> (0, 9); p from (0, 2) to (0, 3) on the way adds 3 (12 - 9); q, made at t = 4 (a sampled
+    # future: the pair is priced by timing every trial), boards at (0, 5) at t = 5 and leaves at (0, 6)
+    x, p, q = waiting(0, (0, 1), (0, 9)), waiting(1, (0, 2), (0, 3)), rider(2, (0, 5), (0, 6), request_time=4)
+    world = fleet_env([Shuttle(0, 0, 0, 0)], [x, p, q]).world
+    shuttle, route = world.shuttles[0], trip(x)
+    base = shuttle_cost(world, shuttle, route, 2)
+    for request, added in ((p, 3), (q, 6)):
+        cost, trial = added_cost(world, shuttle, route, base, request, 2, None)
+        assert (cost, shuttle_cost(world, shuttle, trial, 2) - base) == (added, added), request.name
 
 
 def test_a_tie_between_shuttles_goes_to_the_first():
