@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import itertools
 import json
 import time
 from pathlib import Path
@@ -92,6 +93,14 @@ def overrides(parser: argparse.ArgumentParser, pairs: list[str]) -> dict:
     return values
 
 
+def integers(parser: argparse.ArgumentParser, option: str, text: str) -> list[int]:
+    """A comma-separated list of integers, or a one-line refusal naming ``option``."""
+    try:
+        return [int(item) for item in text.split(",")]
+    except ValueError:
+        parser.error(f"{option} {text!r}: expected integers separated by commas")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--env-steps", type=int, default=50_000, help="env steps each method trains for")
@@ -116,12 +125,18 @@ def main() -> None:
     env, settings = rllib_yaml["env"], {**rllib_yaml["rllib"], **overrides(parser, args.set)}
     if args.envs_per_runner is not None:
         settings = {**settings, "num_envs_per_env_runner": args.envs_per_runner}
-    build_section(RLlibConfig, settings, "rllib")  # a bad --set fails here, before any training
+    seeds = integers(parser, "--train-seeds", args.train_seeds)
+    runner_counts = integers(parser, "--runners", args.runners)
+    for seed, runners in itertools.product(seeds, runner_counts):  # a bad --set, seed or count fails here, first
+        try:
+            build_section(RLlibConfig, {**settings, "seed": seed, "num_env_runners": runners}, "rllib")
+        except ValueError as error:
+            parser.error(str(error))
     copies = settings.get("num_envs_per_env_runner", 1)
     runs = {}
-    for seed in [int(seed) for seed in args.train_seeds.split(",")]:
+    for seed in seeds:
         runs[f"mappo_s{seed}"] = run_mappo(env, args.env_steps, seed, out / f"mappo_s{seed}")
-        for runners in [int(count) for count in args.runners.split(",")]:
+        for runners in runner_counts:
             label = f"rllib_{runners}x{copies}_s{seed}"  # env runners x env copies in each, training seed
             runs[label] = run_rllib(env, settings, runners, args.env_steps, seed, out / label)
     methods = [f"{label}={run['method']}" for label, run in runs.items()] + ["dispatch"]
