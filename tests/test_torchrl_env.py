@@ -24,8 +24,12 @@ SHORT = {"task": "fleet_n4", "max_cycles": 40, "poisson_rate": 0.0, "initial_req
 
 @pytest.mark.parametrize(
     "options",
-    [{"task": "fleet_n4"}, {"task": "fleet_n4", "network": masp.networks.random_network(40, seed=1)}],
-    ids=["grid", "network"],
+    [
+        {"task": "fleet_n4"},
+        {"task": "fleet_n4", "network": masp.networks.random_network(40, seed=1)},
+        {"task": "fleet_n4", "backend": "torch"},
+    ],
+    ids=["grid", "network", "grid-torch-core"],
 )
 def test_the_specs_pass_torchrls_check(options):
     env = shuttle_v0.torchrl_env(num_envs=3, **options)
@@ -55,9 +59,13 @@ def assert_same_views(td, observations, state=None, copies=slice(None)):
         np.testing.assert_array_equal(td["state"].numpy()[copies], state)
 
 
-@pytest.mark.parametrize("network", [None, masp.networks.random_network(40, seed=1)], ids=["grid", "network"])
-def test_the_torchrl_face_plays_the_numpy_face_through_partial_resets(network):
-    env = shuttle_v0.torchrl_env(num_envs=6, network=network, **SHORT)
+@pytest.mark.parametrize(
+    ("network", "backend"),
+    [(None, "numpy"), (masp.networks.random_network(40, seed=1), "numpy"), (None, "torch")],
+    ids=["grid", "network", "grid-torch-core"],
+)
+def test_the_torchrl_face_plays_the_numpy_face_through_partial_resets(network, backend):
+    env = shuttle_v0.torchrl_env(num_envs=6, network=network, backend=backend, **SHORT)
     numpy_face = shuttle_v0.vector_env(num_envs=6, network=network, **SHORT)  # auto-reset, the default
     env.set_seed(3)
     td = env.reset()
@@ -88,13 +96,14 @@ def test_the_torchrl_face_plays_the_numpy_face_through_partial_resets(network):
     assert partial >= 5 and ends.min() >= 2
 
 
-def test_a_partial_reset_restarts_only_the_copies_named():
-    env = shuttle_v0.torchrl_env(num_envs=4, **SHORT)
+@pytest.mark.parametrize("backend", ["numpy", "torch"])
+def test_a_partial_reset_restarts_only_the_copies_named(backend):
+    env = shuttle_v0.torchrl_env(num_envs=4, backend=backend, **SHORT)
     env.set_seed(0)
     td = env.reset()
     for _ in range(3):
         td = env.rand_step(td)["next"]
-    clock = env.core._state.t.copy()
+    clock = torch.as_tensor(env.core._state.t).clone()
     td["_reset"] = torch.tensor([[True], [False], [False], [True]])
     reset = env.reset(td.clone())
     np.testing.assert_array_equal(env.core._state.t, [0, clock[1], clock[2], 0])
@@ -106,8 +115,9 @@ def test_a_partial_reset_restarts_only_the_copies_named():
     np.testing.assert_array_equal(env.core._state.t, [1, 0, clock[2] + 1, 1])
 
 
-def test_a_collector_chains_steps_across_partial_resets():
-    env = shuttle_v0.torchrl_env(num_envs=4, **SHORT)
+@pytest.mark.parametrize("backend", ["numpy", "torch"])
+def test_a_collector_chains_steps_across_partial_resets(backend):
+    env = shuttle_v0.torchrl_env(num_envs=4, backend=backend, **SHORT)
     env.set_seed(1)
     collector = Collector(env, None, frames_per_batch=4 * 90, total_frames=4 * 90)
     batch = next(iter(collector))
@@ -142,6 +152,8 @@ def test_seeding_copy_b_with_seed_plus_b():
         ({"num_envs": 2_000_000}, r"^num_envs must be an integer in \[1, 1048576\]"),
         ({"num_envs": 2, "device": "nowhere"}, r"^device must be a torch device such as 'cpu' or 'cuda'"),
         ({"num_envs": 2, "render_mode": "human"}, r"does not cover render_mode='human'"),
+        ({"num_envs": 2, "backend": "jax"}, r"^backend must be one of 'numpy', 'torch'"),
+        ({"num_envs": 2, "backend": "torch", "network": masp.networks.random_network(9, seed=0)}, r"^network: the"),
     ],
 )
 def test_bad_input_is_refused_in_one_line(options, message):

@@ -86,12 +86,13 @@ def vector_env(task: str | None = None, num_envs: int = 1, network=None, **optio
     return FleetVectorEnv(task=task, num_envs=num_envs, network=network, **options)
 
 
-def torchrl_env(task: str | None = None, num_envs: int = 1, device="cpu", **options):
+def torchrl_env(task: str | None = None, num_envs: int = 1, device="cpu", backend: str = "numpy", **options):
     """``vector_env(task, num_envs, **options)`` as a TorchRL ``EnvBase`` of batch size [num_envs], with the
     vehicles in the group ``"agents"`` (``masp.envs.torchrl.TorchRLFleetEnv``; docs/fleet-core.md, "The TorchRL
-    face"). Needs the ``torchrl`` extra; imported here only when called, so that this module never imports torch."""
+    face"); ``backend="torch"`` steps the grid's core itself as tensors on ``device``. Needs the ``torchrl``
+    extra; imported here only when called, so that this module never imports torch."""
     try:
         from .torchrl import TorchRLFleetEnv
     except ImportError as error:
         raise ImportError(f'torchrl_env needs the torchrl extra: pip install "masp[torchrl]" ({error})') from error
-    return TorchRLFleetEnv(task=task, num_envs=num_envs, device=device, **options)
+    return TorchRLFleetEnv(task=task, num_envs=num_envs, device=device, backend=backend, **options)

@@ -18,12 +18,16 @@ and at the root ``"done" | "terminated" | "truncated"`` [B, 1] bool and ``"state
 (``FleetVectorEnv.state()``, for a centralized critic). ``done`` is ``terminated`` (every request served) or
 ``truncated`` (out of time); a copy's vehicles end together.
 
+With ``backend="torch"`` the core itself runs on ``device`` (``masp.envs.fleet.torch_core``: the same episodes,
+equal on the CPU), so that on a GPU nothing crosses to the CPU in a step but the count of ended copies.
+
 The core runs without auto-reset: the step that ends a copy returns its final observation, and TorchRL's
 ``reset`` with a partial ``"_reset"`` mask (at the root or in the group; the collectors pass both) restarts only
 the copies named, drawing each one's next demand from its own generator, the others keeping their episodes.
 ``set_seed(s)`` makes copy b's generator ``default_rng(s + b)`` at the next reset (of the copies it restarts), as
-``vector_env(...).reset(seed=s)`` does, so that the TorchRL face and the numpy face play the same episodes. The
-core's arrays stay numpy on the CPU: ``device`` is where the tensors are put (one copy each way per step).
+``vector_env(...).reset(seed=s)`` does, so that the TorchRL face and the numpy face play the same episodes. With
+the default ``backend="numpy"`` the core's arrays stay on the CPU: ``device`` is where the tensors are put (one
+copy each way per step).
 """
 
 from __future__ import annotations
@@ -38,8 +42,10 @@ from torchrl.envs import EnvBase
 
 from masp.core import validation
 
+from .fleet.torch_core.vector import TorchFleetVectorEnv, checked_device
 from .fleet.vector import FleetVectorEnv
 
+BACKENDS = ("numpy", "torch")  # the core the env steps: numpy on the CPU, or torch tensors on ``device``
 GROUP = "agents"  # the group key of TorchRL's multi-agent envs (VMAS, BenchMARL)
 _DONE_KEYS = ("done", "terminated", "truncated")
 
@@ -48,16 +54,17 @@ class TorchRLFleetEnv(EnvBase):
     """``num_envs`` copies of ``task``'s stop-action fleet (``FleetVectorEnv``'s ``task``, ``network`` and
     options) as a TorchRL env of batch size [num_envs] on ``device``."""
 
-    def __init__(self, task: str | None = None, num_envs: int = 1, device: Any = "cpu", **options: Any) -> None:
-        try:
-            device = torch.device(device)
-        except (RuntimeError, TypeError) as error:
-            raise ValueError(f"device must be a torch device such as 'cpu' or 'cuda', got {device!r}") from error
-        if device.type == "cuda" and not torch.cuda.is_available():
-            raise ValueError(f"device is {str(device)!r}, but torch sees no CUDA device here (use device='cpu')")
-        core = FleetVectorEnv(task=task, num_envs=num_envs, autoreset=False, **options)  # checks every option
+    def __init__(
+        self, task: str | None = None, num_envs: int = 1, device: Any = "cpu", backend: str = "numpy", **options: Any
+    ) -> None:
+        device = checked_device(device)
+        validation.choice("backend", backend, BACKENDS)
+        if backend == "torch":
+            core = TorchFleetVectorEnv(task=task, num_envs=num_envs, device=device, autoreset=False, **options)
+        else:  # checks every option
+            core = FleetVectorEnv(task=task, num_envs=num_envs, autoreset=False, **options)
         super().__init__(device=device, batch_size=torch.Size([num_envs]))
-        self.core = core
+        self.core, self.backend = core, backend
         self.n_agents = core.config.n_shuttles
         self._seed: int | None = None  # set_seed's seed, used by the next reset
         self._make_specs()
@@ -109,7 +116,9 @@ class TorchRLFleetEnv(EnvBase):
         return self._tensordict(observations, None, false, false)
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
-        actions = tensordict.get((GROUP, "action")).numpy(force=True)
+        actions = tensordict.get((GROUP, "action"))
+        if self.backend == "numpy":
+            actions = actions.numpy(force=True)
         observations, rewards, terminated, truncated, _ = self.core.step(actions)
         return self._tensordict(observations, rewards, terminated, truncated)
 
@@ -123,21 +132,20 @@ class TorchRLFleetEnv(EnvBase):
         if not masks:
             return None
         copies = torch.stack(masks).any(0).numpy(force=True)
-        return None if copies.all() else copies
+        return None if copies.all() else copies  # a numpy mask: both cores' reset(copies=...) read it
 
-    def _tensordict(
-        self, observations: dict, rewards: np.ndarray | None, terminated: np.ndarray, truncated: np.ndarray
-    ) -> TensorDict:
-        """The step's (or with ``rewards`` None the reset's) outputs: the core's [B, N] arrays as tensors."""
+    def _tensordict(self, observations: dict, rewards: Any, terminated: Any, truncated: Any) -> TensorDict:
+        """The step's (or with ``rewards`` None the reset's) outputs: the core's [B, N] arrays (numpy, or tensors
+        of the torch core) as tensors on the device."""
         b, n, device = self.core.num_envs, self.n_agents, self.device
-        ended = {"terminated": terminated[..., None], "truncated": truncated[..., None]}
-        ended["done"] = ended["terminated"] | ended["truncated"]
-        group = {key: torch.from_numpy(value) for key, value in ended.items()}  # [B, N, 1]
-        group["observation"] = torch.from_numpy(observations["observation"])
-        group["action_mask"] = torch.from_numpy(observations["action_mask"].astype(bool))
+        terminated, truncated = torch.as_tensor(terminated)[..., None], torch.as_tensor(truncated)[..., None]
+        group = {"terminated": terminated, "truncated": truncated}
+        group["done"] = group["terminated"] | group["truncated"]  # [B, N, 1]
+        group["observation"] = torch.as_tensor(observations["observation"])
+        group["action_mask"] = torch.as_tensor(observations["action_mask"]).bool()
         if rewards is not None:
-            group["reward"] = torch.from_numpy(rewards.astype(np.float32)[..., None])
+            group["reward"] = torch.as_tensor(rewards).float()[..., None]
         root = {key: value[:, 0] for key, value in group.items() if key in _DONE_KEYS}  # [B, 1]: copies end whole
-        root["state"] = torch.from_numpy(self.core.state())
+        root["state"] = torch.as_tensor(self.core.state())
         root[GROUP] = TensorDict(group, batch_size=(b, n))
         return TensorDict(root, batch_size=(b,)).to(device)

@@ -57,6 +57,10 @@ class FleetVectorEnv:
     ``"fleet_n1000"``'s 16), its requests drawn from ``node_demand`` (a ``masp.demand.NodeDemand`` over the
     ``poisson_horizon`` steps from step 1 on, in place of the config's Poisson requests uniform over the nodes)."""
 
+    # the step and the views on the grid, as modules of the same functions (``torch_core`` has its own)
+    _dynamics = dynamics
+    _observation = observation
+
     def __init__(
         self,
         task: str | None = None,
@@ -111,12 +115,16 @@ class FleetVectorEnv:
             places = Places(network.num_nodes, 1, starts, starts, self._motion.travel, floats, demand)
         self.possible_agents = [f"shuttle_{i}" for i in range(config.n_shuttles)]
         self.single_action_space = spaces.Discrete(config.n_actions)
-        self._state = FleetState(config, num_envs, places)
+        self._state = self._new_state(config, num_envs, places)
         self._generators: list[np.random.Generator] | None = None
         self._observations: dict[str, np.ndarray] | None = None
         self._ended = np.zeros(num_envs, bool)  # without autoreset: the copies that ended and wait for a reset
         # the views of the last full observation: the arrays every step changes and every reset calls _start
         self._views: observation.Views | network_observation.NetworkViews | None = None
+
+    @staticmethod
+    def _new_state(config, copies: int, places: Places | None) -> FleetState:
+        return FleetState(config, copies, places)
 
     def _checked_demand(self, demand: NodeDemand | None, options: dict) -> NodeDemand | None:
         """``demand`` if it can draw this network's requests: a weight per node, an expected count within the
@@ -183,7 +191,7 @@ class FleetVectorEnv:
         if seed is not None:
             for b in copies.tolist():
                 self._generators[b] = np.random.default_rng(seed + b)
-        observations = {name: value.copy() for name, value in self._observations.items()}
+        observations = {name: self._copied(value) for name, value in self._observations.items()}
         if len(copies):
             self._start(copies)
             for name, value in self._observe(self._state.rows(copies), copies).items():
@@ -213,16 +221,12 @@ class FleetVectorEnv:
             raise RuntimeError(
                 f"copies {np.flatnonzero(self._ended).tolist()} ended: reset(copies=...) them before stepping"
             )
-        state, cfg = self._state, self.config
-        done, truncated, rewards = dynamics.step(state, cfg, self._motion, dynamics.aimed(state, self._motion, actions))
-        observations = self._observe(state)
-        ended = np.flatnonzero(done | truncated)
+        done, truncated, rewards = self._advance(actions)
+        observations = self._observe(self._state)
+        ended = self._indices(done | truncated)
         infos = {"ended": ended, "episode": (), "final_observation": {k: v[ended] for k, v in observations.items()}}
         if len(ended):
-            metrics = episode_metrics(state, cfg, ended)
-            infos["episode"] = tuple(
-                {"r": state.returns[b].copy(), "l": int(state.t[b]), "metrics": m} for b, m in zip(ended, metrics)
-            )
+            infos["episode"] = self._episodes(ended)
         if len(ended) and not self.autoreset:
             self._ended[ended] = True
         elif len(ended):
@@ -230,8 +234,7 @@ class FleetVectorEnv:
             for name, value in self._observe(self._state.rows(ended), ended).items():
                 observations[name][ended] = value
         self._observations = observations
-        n = cfg.n_shuttles
-        return observations, rewards, np.repeat(done[:, None], n, 1), np.repeat(truncated[:, None], n, 1), infos
+        return observations, rewards, self._per_vehicle(done), self._per_vehicle(truncated), infos
 
     def state(self) -> np.ndarray:
         """[B, state_size] every copy's centralized state (``parallel_env``'s ``state()``)."""
@@ -243,21 +246,52 @@ class FleetVectorEnv:
         views = self._views if self._views is not None else self._views_of(self._state)
         if self.network is not None:
             return network_observation.global_state(self._state, self.config, views)
-        return observation.global_state(self._state, self.config, views)
+        return self._observation.global_state(self._state, self.config, views)
 
     def close(self) -> None:
         """Nothing to release (the face holds arrays only); there for the vector-env protocol."""
 
-    # -- internals -----------------------------------------------------------------------------
+    # -- internals: the array library's part (``torch_core.vector`` plays them on tensors) -------------
+    def _advance(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """One step of every copy: ``(done, truncated, rewards)``."""
+        state = self._state
+        return dynamics.step(state, self.config, self._motion, dynamics.aimed(state, self._motion, actions))
+
+    def _episodes(self, ended: np.ndarray) -> tuple[dict, ...]:
+        """The episode records of the copies ``ended`` (``parallel_env``'s ``infos[agent]["episode"]``)."""
+        rows, index = self._finished_rows(ended)
+        metrics = episode_metrics(rows, self.config, index)
+        return tuple({"r": rows.returns[i].copy(), "l": int(rows.t[i]), "metrics": m} for i, m in zip(index, metrics))
+
+    def _finished_rows(self, ended: np.ndarray) -> tuple[Any, np.ndarray]:
+        """What ``episode_metrics`` reads of the copies ``ended``, and their rows in it."""
+        return self._state, ended
+
+    @staticmethod
+    def _mask(targets: np.ndarray) -> np.ndarray:
+        return (targets >= 0).astype(np.int8)
+
+    @staticmethod
+    def _indices(mask: np.ndarray) -> np.ndarray:
+        return np.flatnonzero(mask)
+
+    @staticmethod
+    def _copied(value: np.ndarray) -> np.ndarray:
+        return value.copy()
+
+    def _per_vehicle(self, value: np.ndarray) -> np.ndarray:
+        """[B] -> [B, N]: a copy's vehicles end together."""
+        return np.repeat(value[:, None], self.config.n_shuttles, 1)
+
     def _start(self, copies: np.ndarray) -> None:
         self._state.reset(copies, [self._generators[b] for b in copies])
         self._ended[copies] = False
         self._views = None
-        dynamics.release(self._state)
+        self._dynamics.release(self._state)
 
     def _views_of(self, state: FleetState) -> observation.Views | network_observation.NetworkViews:
         if self.network is None:
-            return observation.Views(state, self.config)
+            return self._observation.Views(state, self.config)
         return network_observation.NetworkViews(state, self.config, self._motion)
 
     def _observe(self, state: FleetState, copies: np.ndarray | None = None) -> dict[str, np.ndarray]:
@@ -265,8 +299,8 @@ class FleetVectorEnv:
         with every copy observed its views, which ``state()`` reads until the arrays next change."""
         views = self._views_of(state)
         if self.network is None:
-            targets = observation.stop_targets(state, self.config, views)
-            seen = observation.full_observations(state, self.config, views)
+            targets = self._observation.stop_targets(state, self.config, views)
+            seen = self._observation.full_observations(state, self.config, views)
         else:
             targets = network_observation.stop_targets(state, self.config, views)
             seen = network_observation.observations(state, self.config, views, self.others_observed)
@@ -274,7 +308,7 @@ class FleetVectorEnv:
             self._state.targets, self._views = targets, views
         else:
             self._state.targets[copies] = targets
-        return {"observation": seen, "action_mask": (targets >= 0).astype(np.int8)}
+        return {"observation": seen, "action_mask": self._mask(targets)}
 
     def _checked(self, actions: Any) -> np.ndarray:
         array = np.asarray(actions)
