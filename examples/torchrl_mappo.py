@@ -6,7 +6,8 @@ masks, the team's service reward), reached one of two ways (``--face``):
 
 * ``batched`` (the default): ``shuttle_v0.torchrl_env(task="fleet_n4", num_envs=B)``, B copies of the fleet stepped as
   arrays in one TorchRL env of batch size [B], the vehicles in the group ``"agents"``; a copy whose episode ends is
-  restarted by the collector's partial reset while the others play on;
+  restarted by the collector's partial reset while the others play on; with ``--backend torch`` the fleet's core
+  itself runs as torch tensors on ``--device`` (on a GPU, the env, the nets and the collector all stay there);
 * ``pettingzoo``: ``shuttle_v0.parallel_env(task="fleet_n4")`` wrapped in TorchRL's generic
   ``PettingZooWrapper(return_state=True, use_mask=True)``, one copy, the vehicles in the group ``"shuttle"``.
 
@@ -26,6 +27,7 @@ Run (needs the torchrl extra: ``pip install torchrl==0.15.0`` beside masp, gymna
     python examples/torchrl_mappo.py --frames 8000 --num-envs 16 --seed 0
     python examples/torchrl_mappo.py --face pettingzoo --frames 8000
     python examples/torchrl_mappo.py --critic local --frames 8000
+    python examples/torchrl_mappo.py --backend torch --device cuda --num-envs 1024 --frames-per-batch 102400
 """
 
 import argparse
@@ -54,12 +56,16 @@ parser.add_argument("--epochs", type=int, default=4, help="PPO epochs per batch 
 parser.add_argument("--minibatch", type=int, default=400, help="env steps per PPO minibatch (default 400)")
 parser.add_argument("--eval-episodes", type=int, default=5, help="seeded episodes per policy at the end (default 5)")
 parser.add_argument("--seed", type=int, default=0, help="seed of torch, the env and the eval (default 0)")
+parser.add_argument("--backend", choices=("numpy", "torch"), default="numpy", help="batched: the core's arrays")
+parser.add_argument("--device", default="cpu", help="where the nets, the collector and a torch core run (default cpu)")
 parser.add_argument("--critic", choices=("state", "local"), default="state", help="state: MAPPO (default); local: IPPO")
 args = parser.parse_args()
 for name in ("frames", "num_envs", "frames_per_batch", "epochs", "minibatch", "eval_episodes"):
     if getattr(args, name) < 1:
         parser.error(f"--{name.replace('_', '-')} must be at least 1, got {getattr(args, name)}")
 copies = args.num_envs if args.face == "batched" else 1
+if args.face == "pettingzoo" and (args.backend, args.device) != ("numpy", "cpu"):
+    parser.error("--backend and --device are the batched face's")
 if args.frames_per_batch % copies:
     parser.error(f"--frames-per-batch ({args.frames_per_batch}) must be a multiple of --num-envs ({copies})")
 torch.manual_seed(args.seed)
@@ -69,7 +75,7 @@ torch.set_num_threads(1)
 TASK = "fleet_n4"
 if args.face == "batched":
     GROUP = "agents"
-    env = shuttle_v0.torchrl_env(task=TASK, num_envs=copies)
+    env = shuttle_v0.torchrl_env(task=TASK, num_envs=copies, device=args.device, backend=args.backend)
     env.set_seed(args.seed)  # copy b's demand from default_rng(seed + b), as vector_env(...).reset(seed=seed)
     OBS = (GROUP, "observation")
 else:
@@ -102,6 +108,7 @@ actor_net = MultiAgentMLP(
     depth=2,
     num_cells=64,
     activation_class=nn.Tanh,
+    device=args.device,
 )
 actor = ProbabilisticActor(
     TensorDictModule(actor_net, in_keys=[OBS], out_keys=[(GROUP, "logits")]),
@@ -117,7 +124,14 @@ actor = ProbabilisticActor(
 class StateCritic(nn.Module):
     def __init__(self):
         super().__init__()
-        self.mlp = MLP(in_features=state_dim, out_features=n_agents, depth=2, num_cells=128, activation_class=nn.Tanh)
+        self.mlp = MLP(
+            in_features=state_dim,
+            out_features=n_agents,
+            depth=2,
+            num_cells=128,
+            activation_class=nn.Tanh,
+            device=args.device,
+        )
 
     def forward(self, state):
         return self.mlp(state).unsqueeze(-1)  # (..., n_agents, 1), the shape of ("agents", "reward")
@@ -126,7 +140,9 @@ class StateCritic(nn.Module):
 if args.critic == "state":  # MAPPO: one critic of the global state, a value per agent
     critic = TensorDictModule(StateCritic(), in_keys=["state"], out_keys=[(GROUP, "state_value")])
 else:  # IPPO: each agent's value from its own observation (a shared MLP, as the actor)
-    local = MultiAgentMLP(obs_dim, 1, n_agents, centralized=False, share_params=True, depth=2, num_cells=128)
+    local = MultiAgentMLP(
+        obs_dim, 1, n_agents, centralized=False, share_params=True, depth=2, num_cells=128, device=args.device
+    )
     critic = TensorDictModule(local, in_keys=[OBS], out_keys=[(GROUP, "state_value")])
 
 # --- collector, PPO loss, GAE ------------------------------------------------------------------------
@@ -135,11 +151,13 @@ collector = Collector(
     actor,
     frames_per_batch=args.frames_per_batch,  # [B, frames_per_batch / B] per batch
     total_frames=args.frames,
-    device="cpu",
+    device=args.device,
     auto_register_policy_transforms=False,
 )
 buffer = ReplayBuffer(
-    storage=LazyTensorStorage(args.frames_per_batch), sampler=SamplerWithoutReplacement(), batch_size=args.minibatch
+    storage=LazyTensorStorage(args.frames_per_batch, device=args.device),
+    sampler=SamplerWithoutReplacement(),
+    batch_size=args.minibatch,
 )
 loss_module = ClipPPOLoss(
     actor_network=actor,
@@ -194,4 +212,4 @@ print(f"trained on {frames} frames in {time.time() - start:.1f} s (collecting {c
 
 # --- evaluation on the numpy face, with masp's own metrics --------------------------------------------
 method = "MAPPO" if args.critic == "state" else "IPPO"
-print_scores(f"{method} greedy", greedy(actor_net), TASK, args.eval_episodes, args.seed)
+print_scores(f"{method} greedy", greedy(actor_net.cpu()), TASK, args.eval_episodes, args.seed)

@@ -10,14 +10,7 @@ from dataclasses import dataclass
 import torch
 
 from ...shuttle.config import ShuttleConfig
-from ...shuttle.observation import (
-    ONBOARD_FEATURES,
-    OTHER_FEATURES,
-    OWN_FEATURES,
-    WAITING_FEATURES,
-    observation_size,
-    state_size,
-)
+from ...shuttle.observation import state_size
 from ..motion import HEADINGS
 from ..observation import _LAST, _NONE, SHIFT, _relative
 from .state import TorchFleetState
@@ -118,46 +111,34 @@ class Views:
         return self.tables.offset[index]
 
 
-def _slots(out: torch.Tensor, start: int, count: int, step: int) -> torch.Tensor:
-    """[B, N, count, step] the view of ``count`` listing slots of ``step`` floats each from ``start`` on."""
-    return out[..., start : start + step * count].unflatten(-1, (count, step))
-
-
 def full_observations(state: TorchFleetState, config: ShuttleConfig, views: Views) -> torch.Tensor:
-    """[B, N, observation_size] float32: own block, listed onboard, listed waiting, the other vehicles."""
+    """[B, N, observation_size] float32: own block, listed onboard, listed waiting, the other vehicles, each
+    block built whole and the blocks laid end to end (``shuttle.observation``'s layout)."""
     copies, n = views.cell.shape
     t, horizon = state.t, config.max_cycles
-    out = torch.empty((copies, n, observation_size(config)), dtype=torch.float32, device=t.device)
-    out[..., :6] = views.tables.own[views.position]
-    out[..., 6] = _divided(views.load, config.capacity, torch.float64)
-    out[..., 7] = _divided(t, horizon, torch.float64)[:, None]
-    start = OWN_FEATURES
+    f64 = torch.float64
+    load = _divided(views.load, config.capacity, f64).float()
+    clock = _divided(t, horizon, f64).float()[:, None].expand(copies, n)
+    own = torch.cat([views.tables.own[views.position], load[..., None], clock[..., None]], -1)
 
-    k_on = config.max_onboard_observed
     listed = views.onboard >= 0
     flat = views.copies * state.request_columns + views.onboard.clamp(min=0)
-    ride = _divided(t[:, None, None] - state.pickup_time.view(-1)[flat], horizon, torch.float64).clamp(max=1.0)
-    onboard = _slots(out, start, k_on, ONBOARD_FEATURES)
-    onboard[..., 0] = listed
-    onboard[..., 1:3] = views.seen(state.destination.view(-1)[flat], listed)
-    onboard[..., 3] = torch.where(listed, ride, 0.0)
-    start += ONBOARD_FEATURES * k_on
-
-    _waiting_block(_slots(out, start, config.max_waiting_observed, WAITING_FEATURES), state, config, views)
-    start += WAITING_FEATURES * config.max_waiting_observed
+    ride = _divided(t[:, None, None] - state.pickup_time.view(-1)[flat], horizon, f64).clamp(max=1.0).float()
+    seen = views.seen(state.destination.view(-1)[flat], listed)
+    onboard = torch.cat([listed[..., None].float(), seen, torch.where(listed, ride, 0.0)[..., None]], -1)
+    blocks = [own, onboard.flatten(2), _waiting_block(state, config, views).flatten(2)]
 
     if n > 1:  # the others in a fixed order relative to the observer: offset and load
         device = t.device
         others = (torch.arange(n, device=device)[:, None] + torch.arange(1, n, device=device)[None, :]) % n
-        others_block = _slots(out, start, n - 1, OTHER_FEATURES)
-        seen = views.base[..., None] + views.tables.key[views.cell][:, others]
-        others_block[..., :2] = views.tables.offset[seen]
-        others_block[..., 2] = _divided(views.load, config.capacity, torch.float64).float()[:, others]
-    return out
+        where = views.tables.offset[views.base[..., None] + views.tables.key[views.cell][:, others]]
+        blocks.append(torch.cat([where, load[:, others][..., None]], -1).flatten(2))
+    return torch.cat(blocks, -1)
 
 
-def _waiting_block(block: torch.Tensor, state: TorchFleetState, config: ShuttleConfig, views: Views) -> None:
-    """Per listed waiting request: present, its origin as seen, its trip as seen, its wait so far."""
+def _waiting_block(state: TorchFleetState, config: ShuttleConfig, views: Views) -> torch.Tensor:
+    """[B, N, k_wait, 6] per listed waiting request: present, its origin as seen, its trip as seen, its wait
+    so far."""
     tables, width = views.tables, views.waiting.shape[1]
     slots = views.copies[..., 0] * state.request_columns + views.waiting.clamp(min=0)  # [B, W]
     origin, destination = state.origin.view(-1)[slots], state.destination.view(-1)[slots]
@@ -168,10 +149,9 @@ def _waiting_block(block: torch.Tensor, state: TorchFleetState, config: ShuttleC
     column = views.copies * width + views.nearest.clamp(min=0)  # [B, N, k]
     trip_index = (views.heading * tables.per_heading)[..., None] + trip.view(-1)[column]
     trip_index = torch.where(listed, trip_index, len(tables.offset) - 1)
-    block[..., 0] = listed
-    block[..., 1:3] = views.seen(origin.view(-1)[column], listed)
-    block[..., 3:5] = tables.offset[trip_index]
-    block[..., 5] = torch.where(listed, wait.view(-1)[column], 0.0)
+    present = listed[..., None].float()
+    waited = torch.where(listed, wait.view(-1)[column], 0.0)[..., None]
+    return torch.cat([present, views.seen(origin.view(-1)[column], listed), tables.offset[trip_index], waited], -1)
 
 
 def stop_targets(state: TorchFleetState, config: ShuttleConfig, views: Views) -> torch.Tensor:
