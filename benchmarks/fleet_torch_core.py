@@ -89,7 +89,8 @@ def main() -> None:
                 best[name, b] = max(best[name, b], steps_per_second(args.task, b, args.steps, device))
     names = [name for name, _ in cores]
     print(f"{args.task}: vehicle-steps per wall-second, best of {args.rounds} rounds, torch threads {args.threads}")
-    print(f"{'B':>6} " + " ".join(f"{name:>14}" for name in names) + " " + " ".join(f"{'/ numpy':>9}" for _ in names[1:]))
+    ratios = " ".join(f"{'/ numpy':>9}" for _ in names[1:])
+    print(f"{'B':>6} " + " ".join(f"{name:>14}" for name in names) + " " + ratios)
     for b in copies:
         rates = [best[name, b] for name in names]
         ratios = " ".join(f"{rate / rates[0]:>8.2f}x" for rate in rates[1:])

@@ -77,6 +77,7 @@ TESTS_BY_MODULE = {
     "masp/algos/planners/heuristics.py": ["tests/test_baselines_mutants.py"],
     # and the tests of the windows, the k-nearest candidates and the road networks the planners gained since
     "masp/algos/planners/insertion.py": [
+        "tests/test_insertion_mutants.py",
         "tests/test_baselines_mutants.py",
         "tests/test_baselines.py",
         "tests/test_batch_assign.py",
