@@ -19,7 +19,8 @@ and at the root ``"done" | "terminated" | "truncated"`` [B, 1] bool and ``"state
 ``truncated`` (out of time); a copy's vehicles end together.
 
 With ``backend="torch"`` the core itself runs on ``device`` (``masp.envs.fleet.torch_core``: the same episodes,
-equal on the CPU), so that on a GPU nothing crosses to the CPU in a step but the count of ended copies.
+equal on the CPU), so that on a GPU a step sends the CPU only what it decides on there (how many copies ended,
+how wide the waiting lists are).
 
 The core runs without auto-reset: the step that ends a copy returns its final observation, and TorchRL's
 ``reset`` with a partial ``"_reset"`` mask (at the root or in the group; the collectors pass both) restarts only

@@ -59,7 +59,7 @@ class TorchFleetState:
     def due_span(self) -> int:
         return self.config.max_cycles + 2
 
-    def rows(self, copies: torch.Tensor) -> TorchFleetState:
+    def rows(self, copies: np.ndarray) -> TorchFleetState:
         """A new state of ``copies``' rows alone (the arrays the observations read)."""
         part = object.__new__(TorchFleetState)
         part.config, part.device, part.places = self.config, self.device, self.places

@@ -24,7 +24,6 @@ import numpy as np
 import torch
 
 from ...shuttle.tasks import on_network
-from ..motion import HEADINGS
 from ..vector import FleetVectorEnv
 from . import dynamics, observation
 from .state import TorchFleetState
@@ -61,10 +60,6 @@ class TorchFleetVectorEnv(FleetVectorEnv):
 
     def _new_state(self, config, copies: int, places) -> TorchFleetState:
         return TorchFleetState(config, copies, self.device)
-
-    def vehicle_nodes(self) -> torch.Tensor:
-        """[B, N] each vehicle's cell."""
-        return self._state.position // HEADINGS
 
     def _advance(self, actions: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         state = self._state
