@@ -120,3 +120,15 @@ def test_the_torch_face_refuses_what_it_does_not_play_in_one_line():
         env.step(torch.full((2, 4), 12))
     observations, *_ = env.step(np.zeros((2, 4), np.int64))  # numpy actions are read as well
     assert observations["observation"].device.type == "cpu"
+
+
+def test_a_fleet_too_big_for_the_devices_free_memory_is_refused_before_allocating(monkeypatch):
+    from masp.envs.fleet.torch_core.state import check_device_memory
+    from masp.envs.shuttle.config import build_config
+
+    config = build_config(task="fleet_n4")
+    monkeypatch.setattr(torch.cuda, "mem_get_info", lambda device: (2**28, 80 * 2**30))  # 256 MiB free
+    check_device_memory(config, 1_000, 50, torch.device("cuda:0"))  # a few MiB
+    with pytest.raises(ValueError, match=r"^num_envs=100000: the torch core's arrays would take about 0.6. GiB on"):
+        check_device_memory(config, 100_000, 50, torch.device("cuda:0"))  # within masp's bound of the host's
+    check_device_memory(config, 100_000, 50, torch.device("cpu"))  # the CPU: masp's own bound only

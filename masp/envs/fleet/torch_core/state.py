@@ -12,17 +12,33 @@ import torch
 
 from ...shuttle.config import ShuttleConfig
 from ..demand import draw_trips, request_times
-from ..state import REQUEST_ARRAYS, TALLIES, VIEW_ARRAYS, check_memory, grid_places
+from ..state import REQUEST_ARRAYS, TALLIES, VIEW_ARRAYS, bytes_per_copy, check_memory, grid_places
 
 _VEHICLE_COUNTS = ("distance", "empty_distance", "load", "load_steps")
 _RECORD_ARRAYS = ("n_requests", "released", "tallies", "last_dropoff", "t", "detours", "abandoned", "returns")
 _RECORD_ARRAYS += _VEHICLE_COUNTS
 
 
+def check_device_memory(config: ShuttleConfig, copies: int, requests: int, device: torch.device) -> None:
+    """``check_memory``'s bound, and on a CUDA device the device's free memory: a one-line error naming
+    ``num_envs`` before any allocation there."""
+    check_memory(config, copies, requests)
+    if device.type != "cuda":
+        return
+    free, _ = torch.cuda.mem_get_info(device)
+    needed = copies * bytes_per_copy(config, requests)
+    if needed > free:
+        raise ValueError(
+            f"num_envs={copies}: the torch core's arrays would take about {needed / 2**30:.2f} GiB on {device}, "
+            f"which has {free / 2**30:.2f} GiB free (lower num_envs)"
+        )
+
+
 class TorchFleetState:
     """The arrays of ``copies`` copies of ``config``'s fleet on the grid, on ``device``."""
 
     def __init__(self, config: ShuttleConfig, copies: int, device: torch.device) -> None:
+        check_device_memory(config, copies, max(1, config.initial_requests), device)  # before any allocation
         n = config.n_shuttles
         self.config, self.device = config, device
         self.places = places = grid_places(config)
@@ -111,8 +127,8 @@ class TorchFleetState:
         extra = columns - self.request_columns
         if extra <= 0:
             return
-        check_memory(self.config, self.copies, columns)
         copies = self.copies
+        check_device_memory(self.config, copies, columns, self.device)
         for name in ("waiting", *REQUEST_ARRAYS):
             pad = torch.full((copies, extra), -1, dtype=torch.int64, device=self.device)
             setattr(self, name, torch.cat([getattr(self, name), pad], 1))
