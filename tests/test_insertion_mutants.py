@@ -54,7 +54,10 @@ def _instance(seed: int):
         i = rng.randrange(len(route) + 1)
         j = rng.randrange(i, len(route) + 1)
         route = route[:i] + [Stop(p, PICKUP)] + route[i:j] + [Stop(p, DROPOFF)] + route[j:]
-    new = Passenger(next(index), cell(), cell(), t - rng.randrange(4), status=WAITING)
+    if rng.random() < 0.3:  # a request not made yet, as a look-ahead planner's sampled future holds them
+        new = Passenger(next(index), cell(), cell(), t + rng.randrange(1, 8), status=UNRELEASED)
+    else:
+        new = Passenger(next(index), cell(), cell(), t - rng.randrange(4), status=WAITING)
     return shuttle, t, route, new, rng.randrange(1, 4)
 
 
