@@ -2,6 +2,11 @@
 device; ``vector``: its batched face, ``TorchFleetVectorEnv``), for sampling on a GPU. Needs torch; the numpy
 core stays the default and never imports it."""
 
+try:
+    import torch  # noqa: F401
+except ImportError as error:
+    raise ImportError(f"masp.envs.fleet.torch_core needs torch: pip install torch ({error})") from error
+
 from .vector import TorchFleetVectorEnv
 
 __all__ = ["TorchFleetVectorEnv"]
