@@ -7,6 +7,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 torch = pytest.importorskip("torch")
 
@@ -75,6 +77,21 @@ def test_variations_play_as_the_numpy_core_with_and_without_auto_reset(options):
     steps = options.get("max_cycles", 150) + 30
     assert play_faces("fleet_n4", copies=4, seed=11, steps=steps, greedy=0.8, **options) >= 4
     assert play_faces("fleet_n4", copies=4, seed=12, steps=steps, greedy=0.8, autoreset=False, **options) >= 4
+
+
+@given(
+    seed=st.integers(0, 2**31),
+    n=st.integers(1, 5),
+    side=st.integers(2, 6),
+    capacity=st.integers(1, 4),
+    rate=st.floats(0.0, 2.0),
+    greedy=st.floats(0.0, 1.0),
+    autoreset=st.booleans(),
+)
+def test_random_fleets_play_as_the_numpy_core(seed, n, side, capacity, rate, greedy, autoreset):
+    options = {"n_shuttles": n, "grid_size": side, "start_cells": None, "capacity": capacity, "poisson_rate": rate}
+    options.update(poisson_horizon=10, max_cycles=20)
+    play_faces("fleet_n4", copies=3, seed=seed, steps=45, greedy=greedy, autoreset=autoreset, **options)
 
 
 def test_the_detours_are_summed_in_boarding_order_on_both_cores():
