@@ -149,3 +149,12 @@ def test_a_fleet_too_big_for_the_devices_free_memory_is_refused_before_allocatin
     with pytest.raises(ValueError, match=r"^num_envs=100000: the torch core's arrays would take about 0.6. GiB on"):
         check_device_memory(config, 100_000, 50, torch.device("cuda:0"))  # within masp's bound of the host's
     check_device_memory(config, 100_000, 50, torch.device("cpu"))  # the CPU: masp's own bound only
+
+
+def test_the_modules_example_runs():
+    import doctest
+
+    from masp.envs.fleet.torch_core import vector
+
+    result = doctest.testmod(vector)
+    assert result.attempted == 6 and result.failed == 0
