@@ -1,5 +1,6 @@
 """The array core on torch tensors (``state``, ``dynamics``, ``observation``: the numpy core's passes on one
-device; ``vector``: its batched face, ``TorchFleetVectorEnv``), for sampling on a GPU. Needs torch; the numpy
+device, ``arithmetic`` numpy's division where torch's differs; ``vector``: its batched face,
+``TorchFleetVectorEnv``), for sampling on a GPU. Needs torch; the numpy
 core stays the default and never imports it."""
 
 try:

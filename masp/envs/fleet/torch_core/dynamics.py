@@ -10,6 +10,7 @@ import torch
 
 from ...shuttle.config import ShuttleConfig
 from ..motion import HEADINGS
+from .arithmetic import divided
 from .state import TorchFleetState
 
 
@@ -185,4 +186,4 @@ def rewards(state: TorchFleetState, config: ShuttleConfig) -> torch.Tensor:
     if config.reward_sharing == "team":
         total = torch.cumsum(own, 1)[:, -1] + waiting  # left to right, as Python's sum
         return total[:, None].expand(-1, config.n_shuttles).clone()
-    return own + (waiting / config.n_shuttles)[:, None]
+    return own + divided(waiting, config.n_shuttles, torch.float64)[:, None]

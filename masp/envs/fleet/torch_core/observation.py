@@ -13,6 +13,7 @@ from ...shuttle.config import ShuttleConfig
 from ...shuttle.observation import state_size
 from ..motion import HEADINGS
 from ..observation import _LAST, _NONE, SHIFT, _relative
+from .arithmetic import divided
 from .state import TorchFleetState
 
 
@@ -48,11 +49,6 @@ def _tables(width: int, height: int, device: torch.device) -> _Tables:
         moved(relative.distance),
         moved(own),
     )
-
-
-def _divided(values: torch.Tensor, by: float, dtype: torch.dtype) -> torch.Tensor:
-    """``values / by`` in ``dtype`` as numpy divides (a true division, not a product with 1 / by)."""
-    return values.to(dtype) / torch.tensor(by, dtype=dtype, device=values.device)
 
 
 def _smallest(keys: torch.Tensor, k: int, empty: int) -> torch.Tensor:
@@ -117,13 +113,13 @@ def full_observations(state: TorchFleetState, config: ShuttleConfig, views: View
     copies, n = views.cell.shape
     t, horizon = state.t, config.max_cycles
     f64 = torch.float64
-    load = _divided(views.load, config.capacity, f64).float()
-    clock = _divided(t, horizon, f64).float()[:, None].expand(copies, n)
+    load = divided(views.load, config.capacity, f64).float()
+    clock = divided(t, horizon, f64).float()[:, None].expand(copies, n)
     own = torch.cat([views.tables.own[views.position], load[..., None], clock[..., None]], -1)
 
     listed = views.onboard >= 0
     flat = views.copies * state.request_columns + views.onboard.clamp(min=0)
-    ride = _divided(t[:, None, None] - state.pickup_time.view(-1)[flat], horizon, f64).clamp(max=1.0).float()
+    ride = divided(t[:, None, None] - state.pickup_time.view(-1)[flat], horizon, f64).clamp(max=1.0).float()
     seen = views.seen(state.destination.view(-1)[flat], listed)
     onboard = torch.cat([listed[..., None].float(), seen, torch.where(listed, ride, 0.0)[..., None]], -1)
     blocks = [own, onboard.flatten(2), _waiting_block(state, config, views).flatten(2)]
@@ -143,7 +139,7 @@ def _waiting_block(state: TorchFleetState, config: ShuttleConfig, views: Views) 
     slots = views.copies[..., 0] * state.request_columns + views.waiting.clamp(min=0)  # [B, W]
     origin, destination = state.origin.view(-1)[slots], state.destination.view(-1)[slots]
     trip = tables.key[destination] - tables.key[origin] + tables.centre  # [B, W]
-    wait = _divided(state.t[:, None] - state.request_time.view(-1)[slots], config.max_cycles, torch.float32)
+    wait = divided(state.t[:, None] - state.request_time.view(-1)[slots], config.max_cycles, torch.float32)
     wait = wait.clamp(max=1.0)
     listed = views.nearest >= 0
     column = views.copies * width + views.nearest.clamp(min=0)  # [B, N, k]
@@ -181,11 +177,11 @@ def global_state(state: TorchFleetState, config: ShuttleConfig, views: Views) ->
     copies, n = views.cell.shape
     f64 = torch.float64
     out = torch.zeros((copies, state_size(config)), dtype=f64, device=state.t.device)
-    out[:, 0] = _divided(state.t, horizon, f64).clamp(max=1.0)
+    out[:, 0] = divided(state.t, horizon, f64).clamp(max=1.0)
     vehicles = out[:, 1 : 1 + 7 * n].unflatten(-1, (n, 7))
-    vehicles[..., 0], vehicles[..., 1] = _divided(views.x, w, f64), _divided(views.y, h, f64)
+    vehicles[..., 0], vehicles[..., 1] = divided(views.x, w, f64), divided(views.y, h, f64)
     vehicles[..., 2:6] = torch.nn.functional.one_hot(views.heading, HEADINGS).to(f64)
-    vehicles[..., 6] = _divided(views.load, config.capacity, f64)
+    vehicles[..., 6] = divided(views.load, config.capacity, f64)
     start = 1 + 7 * n
 
     k_wait = config.max_waiting_observed
@@ -202,10 +198,10 @@ def global_state(state: TorchFleetState, config: ShuttleConfig, views: Views) ->
     listed = boarded != _NONE
     flat = views.copies * columns + torch.where(listed, boarded % columns, 0)
     destination, pickup = state.destination.view(-1)[flat], state.pickup_time.view(-1)[flat]
-    ride = _divided(state.t[:, None, None] - pickup, horizon, f64).clamp(max=1.0)
+    ride = divided(state.t[:, None, None] - pickup, horizon, f64).clamp(max=1.0)
     onboard[..., 0] = listed
-    onboard[..., 1] = torch.where(listed, _divided(destination % w, w, f64), 0.0)
-    onboard[..., 2] = torch.where(listed, _divided(destination // w, h, f64), 0.0)
+    onboard[..., 1] = torch.where(listed, divided(destination % w, w, f64), 0.0)
+    onboard[..., 2] = torch.where(listed, divided(destination // w, h, f64), 0.0)
     onboard[..., 3] = torch.where(listed, ride, 0.0)
     start += 4 * k_on * n
 
@@ -228,12 +224,12 @@ def _requests(
     flat = state.copy_index[:, None] * state.request_columns + slots.clamp(min=0)
     origin, destination = state.origin.view(-1)[flat], state.destination.view(-1)[flat]
     cells = (
-        _divided(origin % w, w, f64),
-        _divided(origin // w, h, f64),
-        _divided(destination % w, w, f64),
-        _divided(destination // w, h, f64),
+        divided(origin % w, w, f64),
+        divided(origin // w, h, f64),
+        divided(destination % w, w, f64),
+        divided(destination // w, h, f64),
     )
-    since_made = _divided(state.t[:, None] - state.request_time.view(-1)[flat], config.max_cycles, f64)
+    since_made = divided(state.t[:, None] - state.request_time.view(-1)[flat], config.max_cycles, f64)
     values = (1.0, (-since_made).clamp(max=1.0), *cells) if to_come else (1.0, *cells, since_made.clamp(max=1.0))
     for column, value in enumerate(values):
         block[..., column] = torch.where(listed, value, 0.0)
