@@ -65,7 +65,7 @@ def check_data(data: dict, path: str | Path) -> str:
 
             mappo = build_section(MAPPOConfig, data.get("mappo", {}), "mappo")
             check_mappo_memory(mappo, data.get("env", {}))
-            fleet_batched_factory(data.get("env", {}), mappo.env_backend)  # "core" on options it does not cover
+            fleet_batched_factory(data.get("env", {}), mappo.env_backend, mappo.device)  # "core" or "torch" refusals
             if data.get("pretrain"):
                 build_section(FleetPretrainConfig, data["pretrain"], "pretrain")
         elif trainer == "rllib":

@@ -150,3 +150,23 @@ def test_a_road_network_task_is_sized_and_trained_on_the_core():
     assert isinstance(trainer.vec_env, BatchedFleetVecEnv) and trainer.n_episodes == 2
     assert history[0]["episode/length"] == 12
     trainer.close()
+
+
+def test_training_on_the_torch_core_gives_the_same_losses_and_parameters():
+    """``env_backend: torch`` (the core on torch tensors, here on the CPU) trains as the numpy core does."""
+    from masp.envs.fleet.torch_core import TorchFleetVectorEnv
+
+    spec = inspect_env(shuttle_env_factory(SMALL)())
+    copies = fleet_batched_factory(SMALL, "torch")(2, spec)
+    assert isinstance(copies.envs, TorchFleetVectorEnv) and copies.takes_tensors
+    (core, _), (on_torch, _) = _train("core", SMALL), _train("torch", SMALL)
+    assert all(_same(a, b) for a, b in zip(core.history, on_torch.history)), (core.history, on_torch.history)
+    assert core.n_episodes == on_torch.n_episodes > 0
+    for mine, theirs in ((core.actor, on_torch.actor), (core.critic, on_torch.critic)):
+        for (key, a), (_, b) in zip(mine.state_dict().items(), theirs.state_dict().items()):
+            assert torch.equal(a, b), key
+
+
+def test_the_torch_backend_refuses_a_road_network_in_one_line():
+    with pytest.raises(ValueError, match=r"^mappo\.env_backend='torch': task 'network_n8' drives on a road network"):
+        fleet_batched_factory({"task": "network_n8"}, "torch")

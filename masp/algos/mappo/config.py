@@ -22,7 +22,8 @@ class MAPPOConfig:
     n_workers: int | None = None  # subproc only; None -> min(n_envs, cpu count)
     start_method: str = "forkserver"  # multiprocessing start method for subproc workers
     # Where the rollout's copies come from: "core" the env's batched array face (every copy stepped at once;
-    # the fleet's ``vector_env``), "objects" one PettingZoo env per copy (``vectorization`` applies to these
+    # the fleet's ``vector_env``), "torch" that face on torch tensors on ``device`` (the grid's fleets: the env
+    # beside the nets on a GPU), "objects" one PettingZoo env per copy (``vectorization`` applies to these
     # only), "auto" the batched face where the env has one covering its options. Same seeds, same results.
     env_backend: str = "auto"
 
@@ -96,7 +97,7 @@ def _check(config: MAPPOConfig) -> None:
     validation.integer(where("torch_threads"), config.torch_threads, 1, validation.THREADS, optional=True)
     for name, choices in (
         ("vectorization", ("sync", "subproc")),
-        ("env_backend", ("auto", "core", "objects")),
+        ("env_backend", ("auto", "core", "torch", "objects")),
         ("start_method", mp.get_all_start_methods()),
         ("activation", ("relu", "tanh")),
         ("critic_input", ("state", "agent_specific")),

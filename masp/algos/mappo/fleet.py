@@ -153,7 +153,8 @@ def train_mappo(data: dict, run_dir: Path, resume_from: str | None, progress: bo
     pretrain = build_section(FleetPretrainConfig, data["pretrain"], "pretrain") if data.get("pretrain") else None
     check_mappo_memory(config, data.get("env", {}))
     env_kwargs = data.get("env", {})
-    trainer = MAPPO(shuttle_env_factory(env_kwargs), config, fleet_batched_factory(env_kwargs, config.env_backend))
+    batched = fleet_batched_factory(env_kwargs, config.env_backend, config.device)
+    trainer = MAPPO(shuttle_env_factory(env_kwargs), config, batched)
     try:
         if pretrain is not None and resume_from is None:
             record, clone_data = pretrain_mappo(trainer, pretrain, data.get("env", {}), progress)

@@ -137,8 +137,9 @@ class MAPPO:
     def __init__(self, env_fn: EnvFn, config: MAPPOConfig | None = None, batched_env_fn: BatchedEnvFn | None = None):
         self.env_fn = env_fn
         self.config = cfg = config if config is not None else MAPPOConfig()
-        if cfg.env_backend == "core" and batched_env_fn is None:
-            raise ValueError("mappo.env_backend='core' needs the env's batched face, and this env has none")
+        if cfg.env_backend in ("core", "torch") and batched_env_fn is None:
+            backend = cfg.env_backend
+            raise ValueError(f"mappo.env_backend={backend!r} needs the env's batched face, and this env has none")
         self.batched_env_fn = batched_env_fn if cfg.env_backend != "objects" else None
         probe = env_fn()
         try:
@@ -259,7 +260,9 @@ class MAPPO:
             logp_buf[t] = torch.log_softmax(logits, dim=-1).gather(-1, actions.unsqueeze(-1)).squeeze(-1)
             value_buf[t] = self.critic(critic_in)
 
-            result = self.vec_env.step(actions.cpu().numpy())
+            # a vec env on tensors takes them where they are (on a GPU: no copy to the CPU and back)
+            on_tensors = getattr(self.vec_env, "takes_tensors", False)
+            result = self.vec_env.step(actions if on_tensors else actions.cpu().numpy())
             rewards = self._tensor(result.rewards)
             # A time limit is not part of the task: the return goes on past it, so the critic's value of
             # the state the episode was cut at is folded into the last reward. A termination has no future.
