@@ -5,7 +5,8 @@
 (the numpy face's observation dict in, [copies, shuttles] actions out), and returns each copy's episode metrics;
 ``print_scores`` prints them beside uniformly random valid actions. ``greedy(net)`` is such a ``choose``: the best
 allowed action by ``net``'s per-vehicle scores (an actor's logits, a Q-network's values). W, IV and W + IV are
-means over the passengers served, so read them beside "served".
+means over the passengers served, so read them beside "served". ``mean_episode_reward`` summarises a collected
+batch for the examples' progress lines.
 """
 
 import numpy as np
@@ -24,6 +25,14 @@ def greedy(net):
         return scores.masked_fill(~mask, float("-inf")).argmax(-1).numpy()
 
     return choose
+
+
+def mean_episode_reward(batch, group: str) -> str:
+    """The mean reward of the episodes that ended in a collector's ``batch`` (each averaged over the ``group``'s
+    agents, from its ``RewardSum``), and how many, as the progress line prints it."""
+    done = batch["next", "done"].squeeze(-1)  # the steps that ended a copy's episode
+    returns = batch["next", group, "episode_reward"][done].mean(-2)
+    return f"{returns.mean().item():8.2f} over {len(returns)} episodes" if len(returns) else "     (no episode ended)"
 
 
 def first_episodes(choose, task: str, episodes: int) -> list[dict]:

@@ -34,7 +34,7 @@ import argparse
 import time
 
 import torch
-from fleet_scores import greedy, print_scores  # examples/fleet_scores.py
+from fleet_scores import greedy, mean_episode_reward, print_scores  # examples/fleet_scores.py
 from tensordict.nn import TensorDictModule
 from torch import nn
 from torchrl.collectors import Collector  # TorchRL 0.15: what SyncDataCollector was before
@@ -196,11 +196,7 @@ for iteration, batch in enumerate(collector):  # batched: [B, T], time last
             nn.utils.clip_grad_norm_(loss_module.parameters(), 1.0)
             optimizer.step()
     collector.update_policy_weights_()
-    done = batch["next", "done"].squeeze(-1)  # the steps that ended a copy's episode
-    returns = batch["next", GROUP, "episode_reward"][done].mean(-2)  # per episode, averaged over agents
-    mean_return = (
-        f"{returns.mean().item():8.2f} over {len(returns)} episodes" if len(returns) else "     (no episode ended)"
-    )
+    mean_return = mean_episode_reward(batch, GROUP)
     print(
         f"iteration {iteration}: frames {frames:6d}, mean episode reward {mean_return}, "
         f"collector {frames / collect_seconds:7.0f} frames/s"

@@ -22,7 +22,7 @@ import argparse
 import time
 
 import torch
-from fleet_scores import greedy, print_scores  # examples/fleet_scores.py
+from fleet_scores import greedy, mean_episode_reward, print_scores  # examples/fleet_scores.py
 from tensordict.nn import TensorDictModule, TensorDictSequential
 from torch import nn
 from torchrl.collectors import Collector  # TorchRL 0.15: what SyncDataCollector was before
@@ -133,11 +133,7 @@ for iteration, batch in enumerate(collector):  # [B, T], time last
         target_update.step()
     explore.step(batch.numel())  # anneal epsilon by the frames collected
     collector.update_policy_weights_()
-    done = batch["next", "done"].squeeze(-1)  # the steps that ended a copy's episode
-    returns = batch["next", GROUP, "episode_reward"][done].mean(-2)  # per episode, averaged over agents
-    mean_return = (
-        f"{returns.mean().item():8.2f} over {len(returns)} episodes" if len(returns) else "     (no episode ended)"
-    )
+    mean_return = mean_episode_reward(batch, GROUP)
     print(
         f"iteration {iteration}: frames {frames:6d}, epsilon {explore.eps.item():.2f}, loss {loss.item():8.3f}, "
         f"mean episode reward {mean_return}, collector {frames / collect_seconds:7.0f} frames/s"
