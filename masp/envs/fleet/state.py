@@ -127,6 +127,17 @@ def grid_places(config: ShuttleConfig) -> Places:
     return Places(w, config.height, home, start_position)
 
 
+def episode_requests(
+    config: ShuttleConfig, places: Places, rng: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """One copy's episode demand from its own generator, as the per-object env draws it: (request times,
+    origins, destinations), from ``places.demand`` where it has one, else the config's times over the places."""
+    if places.demand is not None:
+        return node_demand_trips(places.demand, config, rng)
+    times = request_times(config, rng)
+    return (times, *draw_trips(rng, len(times), places.width, places.height))
+
+
 class FleetState:
     """The arrays of ``copies`` copies of ``config``'s fleet (the table in the module's docstring)."""
 
@@ -181,14 +192,8 @@ class FleetState:
 
     def reset(self, copies: np.ndarray, generators: list[np.random.Generator]) -> None:
         """Start a new episode in each of ``copies``, its demand drawn from its own generator, in order."""
-        cfg, places = self.config, self.places
-        drawn = []
-        for generator in generators:  # each copy's own generator, as the per-object env draws its demand
-            if places.demand is not None:
-                drawn.append(node_demand_trips(places.demand, cfg, generator))
-                continue
-            times = request_times(cfg, generator)
-            drawn.append((times, *draw_trips(generator, len(times), places.width, places.height)))
+        cfg = self.config
+        drawn = [episode_requests(cfg, self.places, generator) for generator in generators]
         self._grow_requests(max((len(times) for times, _, _ in drawn), default=0))
         never = cfg.max_cycles + 1
         for b, (times, origins, destinations) in zip(copies, drawn):

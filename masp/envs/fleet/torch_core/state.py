@@ -11,8 +11,7 @@ import numpy as np
 import torch
 
 from ...shuttle.config import ShuttleConfig
-from ..demand import draw_trips, request_times
-from ..state import REQUEST_ARRAYS, TALLIES, VIEW_ARRAYS, bytes_per_copy, check_memory, grid_places
+from ..state import REQUEST_ARRAYS, TALLIES, VIEW_ARRAYS, bytes_per_copy, check_memory, episode_requests, grid_places
 
 _VEHICLE_COUNTS = ("distance", "empty_distance", "load", "load_steps")
 _RECORD_ARRAYS = ("n_requests", "released", "tallies", "last_dropoff", "t", "detours", "abandoned", "returns")
@@ -94,11 +93,8 @@ class TorchFleetState:
 
     def reset(self, copies: np.ndarray, generators: list[np.random.Generator]) -> None:
         """Start a new episode in each of ``copies`` (numpy indices), its demand drawn from its own generator."""
-        cfg, places = self.config, self.places
-        drawn = []
-        for generator in generators:  # each copy's own generator, in the numpy core's order of draws
-            times = request_times(cfg, generator)
-            drawn.append((times, *draw_trips(generator, len(times), places.width, places.height)))
+        cfg = self.config
+        drawn = [episode_requests(cfg, self.places, generator) for generator in generators]
         self._grow_requests(max((len(times) for times, _, _ in drawn), default=0))
         never = cfg.max_cycles + 1
         rows = {name: np.full((len(copies), self.request_columns), -1, np.int64) for name in REQUEST_ARRAYS}
